@@ -1,0 +1,25 @@
+"""Exceptions of digtwin.
+
+All subclass builtins, so ``except ValueError`` catches bad input of any kind.
+Messages are one line and name the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+__all__ = ["DigtwinError", "ParameterError", "UnreachableError", "SimulationError"]
+
+
+class DigtwinError(Exception):
+    """Base class of every error digtwin raises on purpose."""
+
+
+class ParameterError(DigtwinError, ValueError):
+    """A parameter (rig, task, option) is missing, unknown, of the wrong type or out of range."""
+
+
+class UnreachableError(DigtwinError, ValueError):
+    """A point lies outside the workspace, or piston positions lie outside their strokes."""
+
+
+class SimulationError(DigtwinError, RuntimeError):
+    """A numerical failure during simulation; the message carries the time and the state."""

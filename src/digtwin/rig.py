@@ -1,0 +1,486 @@
+"""The rig's parameters: typed, immutable, with units and provenance.
+
+A :class:`Rig` is a tree of frozen dataclasses whose leaves are SI floats (or a
+few strings with a fixed set of choices). Every leaf is declared once, here,
+with its SI unit, the unit used at the edges (files, ``--set``, ``rig show``),
+its allowed range and a description. The values themselves and their
+provenance (seed section or "reconstructed" with the reasoning) live in the
+TOML file ``data/default_rig.toml`` shipped with the package.
+
+A user's rig file is read on top of the default rig: it may set any subset of
+the known keys. Each value is either a table ``{ value = ..., unit = "...",
+source = "..." }`` or a bare number in the field's edge unit. Overrides by
+dotted name (``{"tilt.valve.nominal_flow": 19}``, or ``"19 l/min"``) follow the
+same rules. Unknown keys are errors that suggest the nearest known key.
+
+Conventions (see docs/model.md):
+
+* beam frame: x along the beam's centre line from pivot B towards the
+  end-effector L, y perpendicular, positive upwards when the beam is level;
+* pistons: ``xp`` (horizontal) and ``xm`` (tilt) are 0 fully retracted;
+  ``x1 = x1_max - xp`` is the horizontal distance from B to the swivel A (4.16);
+  ``x2 = tilt_length_retracted + xm`` is the pin-to-pin length |AC|.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from . import units
+from .errors import ParameterError
+
+__all__ = ["Rig", "Geometry", "Environment", "Masses", "Supply", "Cylinder", "Valve",
+           "Friction", "Sensor", "Actuator", "Controller",
+           "load_rig", "default_rig", "field_specs", "FieldSpec"]
+
+
+def _p(si: str, edge: str, lo: float, hi: float, doc: str, *, lo_open: bool = False,
+       hi_open: bool = False):
+    """Declare a float parameter: SI unit, edge unit, range [lo, hi] (or open ends)."""
+    return field(metadata=dict(si=si, edge=edge, lo=lo, hi=hi, lo_open=lo_open,
+                               hi_open=hi_open, doc=doc, choices=None))
+
+
+def _choice(choices: tuple[str, ...], doc: str):
+    """Declare a string parameter with a fixed set of choices."""
+    return field(metadata=dict(si=None, edge=None, lo=None, hi=None, lo_open=False,
+                               hi_open=False, doc=doc, choices=choices))
+
+
+# ---------------------------------------------------------------- groups
+@dataclass(frozen=True)
+class Geometry:
+    """Lengths of the mechanism (figure 3.1 of the seed)."""
+
+    beam_length: float = _p("m", "m", 0.0, 10.0, "l: pivot B to end-effector L along the beam", lo_open=True)
+    tilt_pin_distance: float = _p("m", "m", 0.0, 10.0, "l1: B to tilt pin C, along the centre line", lo_open=True)
+    tilt_pin_offset: float = _p("m", "m", 0.0, 1.0, "offset of C below the centre line (alpha = atan(offset/l1))")
+    swivel_depth: float = _p("m", "m", 0.0, 10.0, "d: height of the guide line through B above the swivel A", lo_open=True)
+    x1_max: float = _p("m", "m", 0.0, 10.0, "xmax: x1 = |horizontal A..B| with the horizontal piston retracted (4.16)", lo_open=True)
+    tilt_length_retracted: float = _p("m", "m", 0.0, 10.0, "pin-to-pin length |AC| with the tilt piston retracted", lo_open=True)
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Site constants."""
+
+    gravity: float = _p("m/s^2", "m/s^2", 0.0, 30.0, "gravitational acceleration g")
+
+
+@dataclass(frozen=True)
+class Masses:
+    """Mass elements: the truss beam, the sledge on the guide, and the load (seed 3.3, App. A)."""
+
+    beam_mass: float = _p("kg", "kg", 0.0, 1e5, "truss beam without load (the 13 steel elements)", lo_open=True)
+    beam_cog_x: float = _p("m", "m", -10.0, 10.0, "beam centre of gravity from B, along the centre line")
+    beam_cog_y: float = _p("m", "m", -10.0, 10.0, "beam centre of gravity from B, across the centre line (up)")
+    beam_inertia: float = _p("kg*m^2", "kg*m^2", 0.0, 1e6, "beam moment of inertia about its own centre of gravity")
+    inertia_convention: str = _choice(("physical", "thesis"),
+                                      "'physical': J_B = m1 lm1^2 + J_cog; 'thesis': J_B = 2 m1 lm1^2 as App. A with (3.13)")
+    sledge_mass: float = _p("kg", "kg", 0.0, 1e5, "m2: sledge on the linear guide, point B")
+    load_mass: float = _p("kg", "kg", 0.0, 1e4, "load in the bucket (mass element 14)")
+    load_x: float = _p("m", "m", -10.0, 10.0, "load position from B, along the centre line")
+    load_y: float = _p("m", "m", -10.0, 10.0, "load position from B, across the centre line (up)")
+
+
+@dataclass(frozen=True)
+class Supply:
+    """Hydraulic supply shared by both valves."""
+
+    pressure: float = _p("Pa", "bar", 0.0, 1e8, "supply pressure Ps", lo_open=True)
+    return_pressure: float = _p("Pa", "bar", 0.0, 1e8, "return (tank) pressure Pr, gauge")
+    bulk_modulus: float = _p("Pa", "bar", 1e6, 1e11, "effective oil bulk modulus E")
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A symmetric double-rod cylinder (2.17)."""
+
+    area: float = _p("m^2", "cm^2", 0.0, 1.0, "piston (annulus) area A", lo_open=True)
+    stroke: float = _p("m", "m", 0.0, 10.0, "full stroke S", lo_open=True)
+    dead_volume_1: float = _p("m^3", "l", 0.0, 1.0, "dead volume of chamber 1 (the one that grows as x grows)")
+    dead_volume_2: float = _p("m^3", "l", 0.0, 1.0, "dead volume of chamber 2")
+    leakage: float = _p("m^3/(s*Pa)", "m^3/(s*Pa)", 0.0, 1e-8, "internal leakage coefficient Cip")
+    cushion_length: float = _p("m", "m", 0.0, 1.0, "length of each end cushion (end stops act inside it)")
+
+
+@dataclass(frozen=True)
+class Valve:
+    """A servovalve: second-order spool dynamics (2.2) and orifice flow (2.10)."""
+
+    nominal_flow: float = _p("m^3/s", "l/min", 0.0, 1.0, "qN: no-load flow at full opening at the supply pressure (2.8)", lo_open=True)
+    natural_frequency: float = _p("rad/s", "rad/s", 0.0, 1e5, "spool natural frequency wn", lo_open=True)
+    damping: float = _p("-", "-", 0.0, 10.0, "spool damping ratio zeta", lo_open=True)
+    rated_current: float = _p("A", "A", 0.0, 10.0, "current at full opening (spool normalised by it)", lo_open=True)
+    amplifier_gain: float = _p("A/V", "A/V", 0.0, 10.0, "servo amplifier: controller volts to valve current", lo_open=True)
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Piston friction Ff = Cv v + sign(v) Fc (4.7), sign smoothed as (2/pi) atan(eps v) (C.1)."""
+
+    coulomb: float = _p("N", "N", 0.0, 1e6, "Coulomb friction Fc")
+    viscous: float = _p("N*s/m", "N*s/m", 0.0, 1e8, "viscous friction coefficient Cv")
+    smoothing: float = _p("s/m", "s/m", 0.0, 1e8, "eps of the smooth sign (C.1)", lo_open=True)
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Position transducer scaling as seen by the controller."""
+
+    position_gain: float = _p("V/m", "V/m", 0.0, 1e6, "volts per metre of piston travel", lo_open=True)
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A valve-controlled cylinder with its sensor and friction."""
+
+    cylinder: Cylinder
+    valve: Valve
+    friction: Friction
+    sensor: Sensor
+
+    @property
+    def max_speed(self) -> float:
+        """No-load piston speed at full opening, qN / A [m/s]."""
+        return self.valve.nominal_flow / self.cylinder.area
+
+
+@dataclass(frozen=True)
+class Controller:
+    """The seed's P position controllers (3.2, App. C.1.1)."""
+
+    kp_horizontal: float = _p("V/V", "V/V", 0.0, 1e4, "P gain, horizontal axis (volts out per volt of position error)")
+    kp_tilt: float = _p("V/V", "V/V", 0.0, 1e4, "P gain, tilt axis")
+    sample_time: float = _p("s", "ms", 0.0, 1.0, "controller sample time (0 = continuous)")
+
+
+_GROUPS: dict[str, type] = {
+    "geometry": Geometry, "environment": Environment, "masses": Masses, "supply": Supply,
+    "controller": Controller,
+}
+_ACTUATOR_PARTS: dict[str, type] = {
+    "cylinder": Cylinder, "valve": Valve, "friction": Friction, "sensor": Sensor,
+}
+ACTUATORS = ("horizontal", "tilt")
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """The declaration of one rig parameter."""
+
+    name: str           #: dotted name, e.g. "tilt.valve.nominal_flow"
+    si: str | None      #: SI unit (None for a choice)
+    edge: str | None    #: unit at the edges: files, --set, rig show
+    lo: float | None
+    hi: float | None
+    lo_open: bool
+    hi_open: bool
+    doc: str
+    choices: tuple[str, ...] | None
+
+    def allowed(self) -> str:
+        """What values are allowed, in edge units, for error messages."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        lo = units.from_si(self.lo, self.edge)
+        hi = units.from_si(self.hi, self.edge)
+        return (f"{'(' if self.lo_open else '['}{lo:g}, {hi:g}{')' if self.hi_open else ']'} "
+                f"{self.edge}")
+
+    def check(self, value) -> None:
+        """Raise ParameterError unless `value` (SI) is allowed."""
+        if self.choices is not None:
+            if value not in self.choices:
+                raise ParameterError(f"rig parameter {self.name} = {value!r} is not allowed: "
+                                     f"must be {self.allowed()}")
+            return
+        if not math.isfinite(value):
+            raise ParameterError(f"rig parameter {self.name} = {value} is not finite: "
+                                 f"must be a number in {self.allowed()}")
+        bad_lo = value <= self.lo if self.lo_open else value < self.lo
+        bad_hi = value >= self.hi if self.hi_open else value > self.hi
+        if bad_lo or bad_hi:
+            shown = units.from_si(value, self.edge)
+            raise ParameterError(f"rig parameter {self.name} = {shown:g} {self.edge} is out of "
+                                 f"range: allowed {self.allowed()}")
+
+
+def _specs_of(cls, prefix: str) -> list[FieldSpec]:
+    out = []
+    for f in dataclasses.fields(cls):
+        md = f.metadata
+        out.append(FieldSpec(prefix + f.name, md["si"], md["edge"], md["lo"], md["hi"],
+                             md["lo_open"], md["hi_open"], md["doc"], md["choices"]))
+    return out
+
+
+def field_specs() -> dict[str, FieldSpec]:
+    """All rig parameters by dotted name, in file order."""
+    specs: list[FieldSpec] = []
+    for gname, cls in _GROUPS.items():
+        if gname == "controller":
+            for a in ACTUATORS:
+                for pname, pcls in _ACTUATOR_PARTS.items():
+                    specs += _specs_of(pcls, f"{a}.{pname}.")
+        specs += _specs_of(cls, gname + ".")
+    return {s.name: s for s in specs}
+
+
+_SPECS = field_specs()
+
+
+@dataclass(frozen=True)
+class Rig:
+    """The whole rig. All floats are SI. Build it with :func:`load_rig`.
+
+    ``sources`` maps each dotted parameter name to its provenance.
+    """
+
+    name: str
+    geometry: Geometry
+    environment: Environment
+    masses: Masses
+    supply: Supply
+    horizontal: Actuator
+    tilt: Actuator
+    controller: Controller
+    sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
+
+    # -- access by dotted name
+    def get(self, name: str):
+        """The SI value of the parameter `name` (dotted)."""
+        _spec(name)
+        obj: Any = self
+        for part in name.split("."):
+            obj = getattr(obj, part)
+        return obj
+
+    def actuator(self, which: str) -> Actuator:
+        """``rig.actuator("horizontal")`` or ``rig.actuator("tilt")``."""
+        if which not in ACTUATORS:
+            raise ParameterError(f"actuator = {which!r} is not known: must be one of "
+                                 + ", ".join(repr(a) for a in ACTUATORS))
+        return getattr(self, which)
+
+    def values(self) -> dict[str, Any]:
+        """All parameters as ``{dotted name: SI value}``."""
+        return {n: self.get(n) for n in _SPECS}
+
+    def with_overrides(self, overrides: Mapping[str, Any], source: str = "override") -> "Rig":
+        """A new rig with some values replaced; see :func:`load_rig` for the value forms."""
+        flat = self.values()
+        sources = dict(self.sources)
+        for key, raw in overrides.items():
+            spec = _spec(key)
+            flat[key] = _convert(spec, raw, where="override")
+            sources[key] = _source_of(raw, source)
+        return _build(self.name, flat, sources)
+
+    def table(self) -> list[dict[str, Any]]:
+        """Rows for a parameter table: name, value in edge unit, unit, SI value, description, source."""
+        rows = []
+        for name, spec in _SPECS.items():
+            v = self.get(name)
+            shown = v if spec.choices is not None else units.from_si(v, spec.edge)
+            rows.append(dict(name=name, value=shown, unit=spec.edge or "", si_value=v,
+                             si_unit=spec.si or "", description=spec.doc,
+                             source=self.sources.get(name, "")))
+        return rows
+
+    def to_toml_dict(self) -> dict[str, Any]:
+        """The rig as a nested dict in the file format (edge units, with sources)."""
+        out: dict[str, Any] = {"name": self.name}
+        for row in self.table():
+            node = out
+            *path, leaf = row["name"].split(".")
+            for part in path:
+                node = node.setdefault(part, {})
+            entry: dict[str, Any] = {"value": row["value"]}
+            if row["unit"]:
+                entry["unit"] = row["unit"]
+            if row["source"]:
+                entry["source"] = row["source"]
+            node[leaf] = entry
+        return out
+
+
+# ---------------------------------------------------------------- loading
+def _spec(name: str) -> FieldSpec:
+    try:
+        return _SPECS[name]
+    except KeyError:
+        near = difflib.get_close_matches(name, list(_SPECS), n=1, cutoff=0.5)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        raise ParameterError(f"unknown rig parameter {name!r}{hint}") from None
+
+
+def _source_of(raw, default: str) -> str:
+    if isinstance(raw, Mapping) and "source" in raw:
+        return str(raw["source"])
+    return default
+
+
+def _convert(spec: FieldSpec, raw, where: str):
+    """Turn a file or override value into SI, checking its type and unit (not its range)."""
+    unit = None
+    value = raw
+    if isinstance(raw, Mapping):
+        extra = set(raw) - {"value", "unit", "source"}
+        if extra:
+            raise ParameterError(f"rig parameter {spec.name} in {where}: unknown entry "
+                                 f"{sorted(extra)[0]!r}; allowed: value, unit, source")
+        if "value" not in raw:
+            raise ParameterError(f"rig parameter {spec.name} in {where}: missing 'value'")
+        value = raw["value"]
+        unit = raw.get("unit")
+    if spec.choices is not None:
+        if not isinstance(value, str):
+            raise ParameterError(f"rig parameter {spec.name} = {value!r} has the wrong type: "
+                                 f"must be {spec.allowed()}")
+        return value
+    if isinstance(value, str):
+        try:
+            value, unit_in = units.parse_quantity(value)
+        except ValueError as exc:
+            raise ParameterError(f"rig parameter {spec.name} = {raw!r} is not a number"
+                                 f" (with an optional unit): {exc}") from None
+        unit = unit_in or unit
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"rig parameter {spec.name} = {value!r} has the wrong type "
+                             f"{type(value).__name__}: must be a number in {spec.edge}")
+    unit = unit or spec.edge
+    if unit not in units.UNITS:
+        raise ParameterError(f"rig parameter {spec.name}: unknown unit {unit!r}; "
+                             f"use {spec.edge} or a compatible unit")
+    if not units.compatible(unit, spec.si):
+        raise ParameterError(f"rig parameter {spec.name}: unit {unit!r} does not convert to "
+                             f"{spec.si}; use {spec.edge}")
+    return float(units.to_si(float(value), unit))
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat = {}
+    for key, val in tree.items():
+        name = prefix + key
+        is_leaf = (not isinstance(val, Mapping)) or "value" in val
+        if is_leaf:
+            flat[name] = val
+        else:
+            flat.update(_flatten(val, name + "."))
+    return flat
+
+
+def _build(name: str, flat: Mapping[str, Any], sources: Mapping[str, str]) -> Rig:
+    missing = [n for n in _SPECS if n not in flat]
+    if missing:
+        raise ParameterError(f"rig parameter {missing[0]!r} is missing")
+    for n, spec in _SPECS.items():
+        spec.check(flat[n])
+
+    def group(cls, prefix):
+        return cls(**{f.name: flat[prefix + f.name] for f in dataclasses.fields(cls)})
+
+    acts = {a: Actuator(**{p: group(c, f"{a}.{p}.") for p, c in _ACTUATOR_PARTS.items()})
+            for a in ACTUATORS}
+    rig = Rig(name=name, **{g: group(c, g + ".") for g, c in _GROUPS.items()}, **acts,
+              sources=MappingProxyType(dict(sources)))
+    _check_consistency(rig)
+    return rig
+
+
+def _check_consistency(rig: Rig) -> None:
+    """Checks that involve several parameters."""
+    g = rig.geometry
+    if g.tilt_pin_distance >= g.beam_length:
+        raise ParameterError(f"rig parameter geometry.tilt_pin_distance = {g.tilt_pin_distance:g} m "
+                             f"must be shorter than geometry.beam_length = {g.beam_length:g} m")
+    if rig.supply.return_pressure >= rig.supply.pressure:
+        raise ParameterError(f"rig parameter supply.return_pressure = "
+                             f"{units.from_si(rig.supply.return_pressure, 'bar'):g} bar must be below "
+                             f"supply.pressure = {units.from_si(rig.supply.pressure, 'bar'):g} bar")
+    for a in ACTUATORS:
+        cyl = rig.actuator(a).cylinder
+        if 2 * cyl.cushion_length >= cyl.stroke:
+            raise ParameterError(f"rig parameter {a}.cylinder.cushion_length = {cyl.cushion_length:g} m "
+                                 f"must be less than half of {a}.cylinder.stroke = {cyl.stroke:g} m")
+    from .kinematics import start_pose  # geometry check needs the kinematics
+    start_pose(rig)
+
+
+def _read_toml(path: Path | str, what: str) -> dict[str, Any]:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParameterError(f"{what} {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ParameterError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def _from_tree(tree: Mapping[str, Any], where: str, base: Rig | None) -> Rig:
+    tree = dict(tree)
+    name = tree.pop("name", None)
+    tree.pop("description", None)
+    flat_in = _flatten(tree)
+    flat = base.values() if base is not None else {}
+    sources = dict(base.sources) if base is not None else {}
+    for key, raw in flat_in.items():
+        spec = _spec(key)
+        flat[key] = _convert(spec, raw, where)
+        sources[key] = _source_of(raw, f"user file {where}")
+    return _build(str(name) if name is not None else (base.name if base else "rig"), flat, sources)
+
+
+_DEFAULT: Rig | None = None
+
+
+def default_rig() -> Rig:
+    """The seed's lab rig (``data/default_rig.toml``), loaded once."""
+    global _DEFAULT
+    if _DEFAULT is None:
+        text = resources.files("digtwin").joinpath("data/default_rig.toml").read_bytes()
+        _DEFAULT = _from_tree(tomllib.loads(text.decode()), "default_rig.toml", None)
+    return _DEFAULT
+
+
+def load_rig(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Rig:
+    """Load a rig.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A TOML rig file, read on top of the default rig (it may set any subset
+        of the known keys). None: the default rig, the seed's lab rig.
+    overrides : dict, optional
+        ``{dotted name: value}``. A value is a number in the field's edge unit
+        (see ``digtwin rig show``), a string with a unit (``"19 l/min"``), or a
+        table ``{"value": ..., "unit": ..., "source": ...}``.
+
+    Returns
+    -------
+    Rig
+
+    Raises
+    ------
+    ParameterError
+        Unknown key (with the nearest known one), wrong type, unknown or
+        incompatible unit, value out of range, inconsistent values, or a start
+        pose that cannot be reached.
+    """
+    rig = default_rig()
+    if path is not None:
+        rig = _from_tree(_read_toml(path, "rig file"), str(path), rig)
+    if overrides:
+        rig = rig.with_overrides(overrides)
+    return rig

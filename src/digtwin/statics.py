@@ -1,0 +1,103 @@
+"""Statics and masses: centre of gravity, static actuator forces, dynamic masses,
+hydraulic natural frequencies and no-load speeds (seed 2.3.2, 3.3-3.5).
+
+Static forces come from virtual work, so they hold at every pose (the seed's
+(3.6) is its special case): with V(q) the potential energy and
+J = d(xp, xm)/d(x1, psi), equilibrium is J^T F = dV/dq, so F = J^{-T} dV/dq.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kinematics import _out, configuration, joint_jacobian, mechanism_constants
+from .plant.mechanics import body, gravity_force, mass_matrix
+
+__all__ = ["centre_of_gravity", "static_forces", "piston_mass_matrix", "dynamic_masses",
+           "thesis_dynamic_masses", "hydraulic_stiffness", "natural_frequency",
+           "thesis_natural_frequency", "max_speeds"]
+
+
+def centre_of_gravity(rig, load_mass: float | None = None):
+    """Centre of gravity of beam + load from B in the beam frame, ``(Zx, Zy)`` [m] (3.1)."""
+    b = body(rig, load_mass)
+    return b.cog_x, b.cog_y
+
+
+def static_forces(rig, xp, xm, load_mass: float | None = None):
+    """Piston forces that hold the pose statically, ``(f_horizontal, f_tilt)`` [N].
+
+    Positive = extending the piston. Gravity only; friction is not counted.
+    Raises UnreachableError outside the strokes.
+    """
+    x1, psi = configuration(rig, xp, xm)
+    G = gravity_force(body(rig, load_mass), psi, rig.environment.gravity)
+    J = joint_jacobian(rig, x1, psi)
+    F = np.linalg.solve(np.swapaxes(J, -1, -2), G[..., None])[..., 0]
+    return _out(F[..., 0], F[..., 1])
+
+
+def piston_mass_matrix(rig, xp, xm, load_mass: float | None = None):
+    """The mass matrix in piston coordinates, J^{-T} M J^{-1}, shape (..., 2, 2) [kg]."""
+    x1, psi = configuration(rig, xp, xm)
+    M = mass_matrix(body(rig, load_mass), psi)
+    Ji = np.linalg.inv(joint_jacobian(rig, x1, psi))
+    return np.swapaxes(Ji, -1, -2) @ M @ Ji
+
+
+def dynamic_masses(rig, xp, xm, load_mass: float | None = None):
+    """Equivalent dynamic masses ``(Mp, Mm)`` [kg] seen by each actuator with the other
+    held still: the diagonal of :func:`piston_mass_matrix` (the kinetic energy of a
+    motion of one piston alone is 1/2 M_ii v^2). The seed's (3.3), (3.5)."""
+    Mq = piston_mass_matrix(rig, xp, xm, load_mass)
+    return _out(Mq[..., 0, 0], Mq[..., 1, 1])
+
+
+def thesis_dynamic_masses(rig, load_mass: float | None = None):
+    """The seed's dynamic masses as App. A computes them, ``(Mp, Mm)`` [kg].
+
+    Mm = Jm1 / l3^2 with Jm1 = m1 lm1^2 (3.5, App. A). App. A's Mp = 185.4 kg is a bare
+    number; it equals Mm + m2 (the tilt's rotational mass plus the sledge) within
+    0.3 %, which is how this function reproduces it. The physically derived masses
+    are :func:`dynamic_masses`.
+    """
+    b = body(rig, load_mass)
+    l3 = mechanism_constants(rig)[2]
+    Mm = b.mass * b.lm1 ** 2 / l3 ** 2
+    return Mm + b.sledge_mass, Mm
+
+
+def _chambers(rig, actuator: str, x):
+    cyl = rig.actuator(actuator).cylinder
+    V1 = cyl.dead_volume_1 + cyl.area * x
+    V2 = cyl.dead_volume_2 + cyl.area * (cyl.stroke - x)
+    return cyl, V1, V2
+
+
+def hydraulic_stiffness(rig, actuator: str, x):
+    """Oil spring stiffness of a cylinder at piston position x, E A^2 (1/V1 + 1/V2) [N/m]
+    (4.5 with the dead volumes)."""
+    cyl, V1, V2 = _chambers(rig, actuator, np.asarray(x, float))
+    return _out(rig.supply.bulk_modulus * cyl.area ** 2 * (1.0 / V1 + 1.0 / V2))
+
+
+def natural_frequency(rig, actuator: str, xp, xm, load_mass: float | None = None):
+    """Hydraulic natural frequency w0 = sqrt(C / M) [rad/s] of one actuator at a pose,
+    with the chamber volumes (dead volumes included) and the dynamic mass there."""
+    Mp, Mm = dynamic_masses(rig, xp, xm, load_mass)
+    if actuator == "horizontal":
+        return _out(np.sqrt(hydraulic_stiffness(rig, actuator, xp) / Mp))
+    rig.actuator(actuator)
+    return _out(np.sqrt(hydraulic_stiffness(rig, actuator, xm) / Mm))
+
+
+def thesis_natural_frequency(rig, actuator: str, mass: float):
+    """The seed's minimum natural frequency (2.30), sqrt(4 E A^2 / (M Vt)) with
+    Vt = A S (App. A, no dead volumes) at mid-stroke [rad/s]."""
+    cyl = rig.actuator(actuator).cylinder
+    return float(np.sqrt(4.0 * rig.supply.bulk_modulus * cyl.area ** 2 / (mass * cyl.area * cyl.stroke)))
+
+
+def max_speeds(rig):
+    """No-load piston speeds at full valve opening, qN / A, ``(horizontal, tilt)`` [m/s]."""
+    return rig.horizontal.max_speed, rig.tilt.max_speed

@@ -1,0 +1,127 @@
+"""Unit conversion, in one place.
+
+Everything inside digtwin is SI (m, kg, s, N, Pa, m^3/s, rad). Units other
+than SI appear only at the edges (TOML files, the CLI, figures, reports), and
+every conversion between them goes through this module.
+
+Each unit is known by a string and maps to a factor and the SI unit it
+converts to: ``value_si = value * factor``. Two units are compatible when they
+map to the same SI unit.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["UNITS", "to_si", "from_si", "compatible", "parse_quantity",
+           "BAR", "LPM", "MM", "DEG"]
+
+#: Common factors, for code at the edges (plots, reports) that wants them by name.
+BAR = 1e5            # Pa per bar
+LPM = 1e-3 / 60.0    # m^3/s per l/min
+MM = 1e-3            # m per mm
+DEG = math.pi / 180  # rad per degree
+
+#: unit string -> (factor to SI, SI unit string)
+UNITS: dict[str, tuple[float, str]] = {
+    # dimensionless
+    "-": (1.0, "-"),
+    "%": (0.01, "-"),
+    # length
+    "m": (1.0, "m"),
+    "cm": (1e-2, "m"),
+    "mm": (MM, "m"),
+    # area
+    "m^2": (1.0, "m^2"),
+    "cm^2": (1e-4, "m^2"),
+    "mm^2": (1e-6, "m^2"),
+    # volume
+    "m^3": (1.0, "m^3"),
+    "l": (1e-3, "m^3"),
+    "cm^3": (1e-6, "m^3"),
+    # mass, inertia
+    "kg": (1.0, "kg"),
+    "g": (1e-3, "kg"),
+    "kg*m^2": (1.0, "kg*m^2"),
+    # time, frequency
+    "s": (1.0, "s"),
+    "ms": (1e-3, "s"),
+    "rad/s": (1.0, "rad/s"),
+    "Hz": (2.0 * math.pi, "rad/s"),
+    # angle
+    "rad": (1.0, "rad"),
+    "deg": (DEG, "rad"),
+    # kinematics
+    "m/s": (1.0, "m/s"),
+    "mm/s": (MM, "m/s"),
+    "m/s^2": (1.0, "m/s^2"),
+    "m/s^3": (1.0, "m/s^3"),
+    # force, pressure
+    "N": (1.0, "N"),
+    "kN": (1e3, "N"),
+    "N*s/m": (1.0, "N*s/m"),
+    "s/m": (1.0, "s/m"),
+    "N/m": (1.0, "N/m"),
+    "kN/mm": (1e6, "N/m"),
+    "Pa": (1.0, "Pa"),
+    "kPa": (1e3, "Pa"),
+    "MPa": (1e6, "Pa"),
+    "GPa": (1e9, "Pa"),
+    "bar": (BAR, "Pa"),
+    # flow, leakage
+    "m^3/s": (1.0, "m^3/s"),
+    "l/min": (LPM, "m^3/s"),
+    "m^3/(s*Pa)": (1.0, "m^3/(s*Pa)"),
+    "(l/min)/bar": (LPM / BAR, "m^3/(s*Pa)"),
+    # electrical chain of the controller
+    "V": (1.0, "V"),
+    "V/m": (1.0, "V/m"),
+    "V/mm": (1e3, "V/m"),
+    "V/V": (1.0, "V/V"),
+    "A": (1.0, "A"),
+    "mA": (1e-3, "A"),
+    "A/V": (1.0, "A/V"),
+    "mA/V": (1e-3, "A/V"),
+    # soil
+    "kg/m^3": (1.0, "kg/m^3"),
+    "N/m^3": (1.0, "N/m^3"),
+}
+
+
+def _lookup(unit: str) -> tuple[float, str]:
+    try:
+        return UNITS[unit]
+    except KeyError:
+        raise ValueError(f"unknown unit {unit!r}; known units: "
+                         + ", ".join(sorted(UNITS))) from None
+
+
+def compatible(unit: str, si_unit: str) -> bool:
+    """True when `unit` converts to `si_unit`."""
+    return _lookup(unit)[1] == si_unit
+
+
+def to_si(value, unit: str):
+    """Convert `value` (float or array) given in `unit` to SI."""
+    return value * _lookup(unit)[0]
+
+
+def from_si(value, unit: str):
+    """Convert `value` (float or array) in SI to `unit`."""
+    return value / _lookup(unit)[0]
+
+
+def parse_quantity(text: str) -> tuple[float, str | None]:
+    """Parse ``"19"`` or ``"19 l/min"`` into ``(19.0, None)`` or ``(19.0, "l/min")``.
+
+    Raises ValueError when the number does not parse or the unit is unknown.
+    """
+    parts = text.strip().split(None, 1)
+    if not parts:
+        raise ValueError("empty value")
+    value = float(parts[0])
+    if len(parts) == 1:
+        return value, None
+    unit = parts[1].strip()
+    _lookup(unit)
+    return value, unit
