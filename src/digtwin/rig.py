@@ -371,7 +371,7 @@ def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     flat = {}
     for key, val in tree.items():
         name = prefix + key
-        is_leaf = (not isinstance(val, Mapping)) or "value" in val
+        is_leaf = (not isinstance(val, Mapping)) or "value" in val or name in _SPECS
         if is_leaf:
             flat[name] = val
         else:

@@ -12,6 +12,7 @@ map to the same SI unit.
 from __future__ import annotations
 
 import math
+import re
 
 __all__ = ["UNITS", "to_si", "from_si", "compatible", "parse_quantity",
            "BAR", "LPM", "MM", "DEG"]
@@ -88,6 +89,10 @@ UNITS: dict[str, tuple[float, str]] = {
 }
 
 
+_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf|nan)\s*(.*?)\s*$",
+                       re.IGNORECASE)
+
+
 def _lookup(unit: str) -> tuple[float, str]:
     try:
         return UNITS[unit]
@@ -116,12 +121,12 @@ def parse_quantity(text: str) -> tuple[float, str | None]:
 
     Raises ValueError when the number does not parse or the unit is unknown.
     """
-    parts = text.strip().split(None, 1)
-    if not parts:
-        raise ValueError("empty value")
-    value = float(parts[0])
-    if len(parts) == 1:
+    m = _QUANTITY.match(text)
+    if m is None:
+        raise ValueError(f"{text.strip()!r} does not start with a number")
+    value = float(m.group(1))
+    unit = m.group(2).strip()
+    if not unit:
         return value, None
-    unit = parts[1].strip()
     _lookup(unit)
     return value, unit

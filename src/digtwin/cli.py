@@ -1,0 +1,293 @@
+"""The command line: thin. It parses arguments, calls the public API, prints and
+writes files. Bad input exits with code 2 and one line on stderr."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import units
+from .errors import DigtwinError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and exit code 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        sys.stderr.write(f"digtwin: error: {message}\n")
+        raise SystemExit(2)
+
+
+class _UsageError(DigtwinError, ValueError):
+    pass
+
+
+# ---------------------------------------------------------------- helpers
+def _quantity(text: str, si: str, name: str) -> np.ndarray:
+    """Parse ``0.02``, ``"20 mm"`` or a comma list ``0.02,0.1`` into SI floats."""
+    out = []
+    for item in text.split(","):
+        try:
+            value, unit = units.parse_quantity(item)
+        except ValueError as exc:
+            raise _UsageError(f"--{name} = {item.strip()!r} is not a number with an optional unit "
+                              f"({si} by default): {exc}") from None
+        unit = unit or si
+        if not units.compatible(unit, si):
+            raise _UsageError(f"--{name} = {item.strip()!r}: unit {unit!r} does not convert to {si}")
+        out.append(units.to_si(value, unit))
+    arr = np.asarray(out, float)
+    if not np.all(np.isfinite(arr)):
+        raise _UsageError(f"--{name} = {text!r} is not finite")
+    return arr if arr.size > 1 else arr[0]
+
+
+def _overrides(pairs) -> dict:
+    out = {}
+    for pair in pairs or ():
+        if "=" not in pair:
+            raise _UsageError(f"--set {pair!r} must be KEY=VALUE, e.g. tilt.valve.nominal_flow=19")
+        key, value = pair.split("=", 1)
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _rig(args):
+    from .rig import load_rig
+    return load_rig(getattr(args, "rig", None), _overrides(getattr(args, "set", None)))
+
+
+def _emit(args, data: dict, text: str) -> None:
+    from .io import dumps_json
+    sys.stdout.write(dumps_json(data) if getattr(args, "json", False) else text.rstrip() + "\n")
+
+
+def _rig_options(p):
+    p.add_argument("--rig", metavar="FILE", help="rig TOML file read on top of the default rig")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append",
+                   help="override one rig value by dotted name (edge unit, or 'VALUE UNIT'); repeatable")
+    p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+
+
+# ---------------------------------------------------------------- rig summary
+def rig_summary(rig) -> dict:
+    """Derived figures of a rig: start pose, static forces, masses, speeds, frequencies."""
+    from .kinematics import forward, start_pose
+    from .plant.mechanics import body
+    from .statics import (dynamic_masses, max_speeds, natural_frequency, static_forces,
+                          thesis_dynamic_masses)
+    from .workspace import workspace
+    xp0, xm0 = start_pose(rig)
+    x, y = forward(rig, xp0, xm0)
+    fh, ft = static_forces(rig, xp0, xm0)
+    b = body(rig)
+    xpc, xmc = rig.horizontal.cylinder.stroke / 2, rig.tilt.cylinder.stroke / 2
+    Mp, Mm = dynamic_masses(rig, xpc, xmc)
+    Mp_t, Mm_t = thesis_dynamic_masses(rig)
+    vh, vt = max_speeds(rig)
+    ws = workspace(rig)
+    xmin, xmax, ymin, ymax = ws.bounds()
+    return {
+        "name": rig.name,
+        "start_pose": {"xp_m": xp0, "xm_m": xm0, "x_m": x, "y_m": y},
+        "static_forces_at_start_N": {"horizontal": fh, "tilt": ft},
+        "centre_of_gravity_m": {"x": b.cog_x, "y": b.cog_y, "mass_kg": b.mass},
+        "dynamic_masses_at_mid_stroke_kg": {"horizontal": Mp, "tilt": Mm},
+        "thesis_dynamic_masses_kg": {"horizontal": Mp_t, "tilt": Mm_t},
+        "natural_frequency_at_mid_stroke_rad_s": {
+            "horizontal": natural_frequency(rig, "horizontal", xpc, xmc),
+            "tilt": natural_frequency(rig, "tilt", xpc, xmc)},
+        "max_speed_m_s": {"horizontal": vh, "tilt": vt},
+        "workspace": {"area_m2": ws.area, "x_range_m": [xmin, xmax], "y_range_m": [ymin, ymax]},
+    }
+
+
+def _summary_text(s: dict) -> str:
+    sp = s["start_pose"]
+    f = s["static_forces_at_start_N"]
+    dm = s["dynamic_masses_at_mid_stroke_kg"]
+    tm = s["thesis_dynamic_masses_kg"]
+    wn = s["natural_frequency_at_mid_stroke_rad_s"]
+    v = s["max_speed_m_s"]
+    w = s["workspace"]
+    cg = s["centre_of_gravity_m"]
+    return "\n".join([
+        f"rig: {s['name']}",
+        f"  start pose (4.17): xp = {sp['xp_m'] / units.MM:.1f} mm, xm = {sp['xm_m'] / units.MM:.1f} mm"
+        f" -> L = ({sp['x_m']:.4f}, {sp['y_m']:.4f}) m",
+        f"  static forces there: horizontal {f['horizontal']:.1f} N, tilt {f['tilt']:.1f} N (seed 4.3.3: F_C = 1135 N)",
+        f"  beam + load: m1 = {cg['mass_kg']:.2f} kg, centre of gravity ({cg['x']:.3f}, {cg['y']:.3f}) m from B",
+        f"  dynamic masses at mid-stroke: horizontal {dm['horizontal']:.1f} kg, tilt {dm['tilt']:.1f} kg"
+        f" (thesis convention: {tm['horizontal']:.1f} kg, {tm['tilt']:.1f} kg; seed Mp = 185.4 kg)",
+        f"  hydraulic natural frequency at mid-stroke: horizontal {wn['horizontal']:.0f} rad/s,"
+        f" tilt {wn['tilt']:.0f} rad/s",
+        f"  no-load max speed qN/A: horizontal {v['horizontal']:.4f} m/s, tilt {v['tilt']:.4f} m/s",
+        f"  workspace: {w['area_m2']:.4f} m^2, x in [{w['x_range_m'][0]:.3f}, {w['x_range_m'][1]:.3f}] m,"
+        f" y in [{w['y_range_m'][0]:.3f}, {w['y_range_m'][1]:.3f}] m",
+    ])
+
+
+# ---------------------------------------------------------------- commands
+def _cmd_rig_show(args):
+    rig = _rig(args)
+    rows = rig.table()
+    if args.json:
+        _emit(args, {"name": rig.name, "parameters": rows, "derived": rig_summary(rig)}, "")
+        return
+    lines = [f"{rig.name}", f"{'parameter':38s} {'value':>12s} {'unit':10s} source"]
+    for r in rows:
+        val = r["value"] if isinstance(r["value"], str) else f"{r['value']:.6g}"
+        lines.append(f"{r['name']:38s} {val:>12s} {r['unit']:10s} {r['source']}")
+    lines += ["", _summary_text(rig_summary(rig))]
+    _emit(args, {}, "\n".join(lines))
+
+
+def _cmd_forward(args):
+    from .kinematics import forward_pose
+    rig = _rig(args)
+    xp = _quantity(args.xp, "m", "xp")
+    xm = _quantity(args.xm, "m", "xm")
+    p = forward_pose(rig, xp, xm)
+    data = {"xp_m": p.xp, "xm_m": p.xm, "x_m": p.x, "y_m": p.y, "beam_angle_rad": p.beam_angle,
+            "psi_rad": p.psi, "phi_rad": p.phi}
+    text = "\n".join(
+        f"xp = {a / units.MM:8.2f} mm, xm = {b / units.MM:8.2f} mm -> L = ({x:.4f}, {y:.4f}) m, "
+        f"beam {ba / units.DEG:+.2f} deg above horizontal, tilt actuator {ph / units.DEG:+.2f} deg from vertical"
+        for a, b, x, y, ba, ph in zip(*(np.atleast_1d(v) for v in (p.xp, p.xm, p.x, p.y, p.beam_angle, p.phi))))
+    _emit(args, data, text)
+
+
+def _cmd_backward(args):
+    from .kinematics import backward
+    rig = _rig(args)
+    x = _quantity(args.x, "m", "x")
+    y = _quantity(args.y, "m", "y")
+    xp, xm = backward(rig, x, y)
+    data = {"x_m": x, "y_m": y, "xp_m": xp, "xm_m": xm}
+    text = "\n".join(f"L = ({a:.4f}, {b:.4f}) m -> xp = {c / units.MM:.3f} mm, xm = {d / units.MM:.3f} mm"
+                     for a, b, c, d in zip(*(np.atleast_1d(v) for v in (x, y, xp, xm))))
+    _emit(args, data, text)
+
+
+def _cmd_statics(args):
+    from .statics import dynamic_masses, natural_frequency, static_forces
+    rig = _rig(args)
+    xp = _quantity(args.xp, "m", "xp")
+    xm = _quantity(args.xm, "m", "xm")
+    load = None if args.load is None else float(_quantity(args.load, "kg", "load"))
+    if load is not None and load < 0:
+        raise _UsageError(f"--load = {load:g} kg must be >= 0 kg")
+    fh, ft = static_forces(rig, xp, xm, load)
+    Mp, Mm = dynamic_masses(rig, xp, xm, load)
+    data = {"xp_m": xp, "xm_m": xm, "load_kg": rig.masses.load_mass if load is None else load,
+            "force_horizontal_N": fh, "force_tilt_N": ft,
+            "pressure_difference_horizontal_bar": units.from_si(fh / rig.horizontal.cylinder.area, "bar"),
+            "pressure_difference_tilt_bar": units.from_si(ft / rig.tilt.cylinder.area, "bar"),
+            "dynamic_mass_horizontal_kg": Mp, "dynamic_mass_tilt_kg": Mm,
+            "natural_frequency_horizontal_rad_s": natural_frequency(rig, "horizontal", xp, xm, load),
+            "natural_frequency_tilt_rad_s": natural_frequency(rig, "tilt", xp, xm, load)}
+    text = "\n".join(
+        f"xp = {a / units.MM:.2f} mm, xm = {b / units.MM:.2f} mm: F_horizontal = {c:.1f} N "
+        f"({units.from_si(c / rig.horizontal.cylinder.area, 'bar'):.2f} bar), F_tilt = {d:.1f} N "
+        f"({units.from_si(d / rig.tilt.cylinder.area, 'bar'):.2f} bar); dynamic masses {e:.1f} kg, {f:.1f} kg"
+        for a, b, c, d, e, f in zip(*(np.atleast_1d(v) for v in (xp, xm, fh, ft, Mp, Mm))))
+    _emit(args, data, text)
+
+
+def _write_workspace(rig, out: Path) -> dict:
+    from .kinematics import forward_pose, start_pose
+    from .plots import figure_workspace, save_figure
+    from .workspace import workspace
+    ws = workspace(rig)
+    pose = forward_pose(rig, *start_pose(rig))
+    files = save_figure(figure_workspace(rig, ws, pose), out / "workspace")
+    return {"area_m2": ws.area, "bounds_m": ws.bounds(), "files": [str(f) for f in files]}
+
+
+def _cmd_workspace(args):
+    rig = _rig(args)
+    info = _write_workspace(rig, Path(args.out))
+    b = info["bounds_m"]
+    _emit(args, info, f"workspace of {rig.name}: {info['area_m2']:.4f} m^2, x in [{b[0]:.3f}, {b[1]:.3f}] m, "
+                      f"y in [{b[2]:.3f}, {b[3]:.3f}] m\nwrote " + ", ".join(info["files"]))
+
+
+def _cmd_demo(args):
+    from .io import write_json
+    rig = _rig(args)
+    out = Path(args.out)
+    summary = rig_summary(rig)
+    info = _write_workspace(rig, out)
+    write_json(out / "rig_summary.json", summary)
+    _emit(args, {"summary": summary, "workspace": info},
+          _summary_text(summary) + "\nwrote " + ", ".join(info["files"] + [str(out / "rig_summary.json")]))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+    p = _Parser(prog="digtwin", description="Digital twin and motion planner for electro-hydraulic "
+                                             "excavator arms (after Kerkhof 2007). SI units; lengths "
+                                             "may be given as '20 mm'.")
+    p.add_argument("--version", action="version", version=f"digtwin {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    rig = sub.add_parser("rig", help="the rig's parameters")
+    rsub = rig.add_subparsers(dest="rig_command", required=True, parser_class=_Parser)
+    show = rsub.add_parser("show", help="parameter table with units and provenance")
+    _rig_options(show)
+    show.set_defaults(func=_cmd_rig_show)
+
+    kin = sub.add_parser("kinematics", help="forward and backward kinematics")
+    ksub = kin.add_subparsers(dest="kin_command", required=True, parser_class=_Parser)
+    fw = ksub.add_parser("forward", help="piston positions -> end-effector L")
+    fw.add_argument("--xp", required=True, help="horizontal piston position [m], e.g. 0.02 or '20 mm' or a comma list")
+    fw.add_argument("--xm", required=True, help="tilt piston position [m]")
+    _rig_options(fw)
+    fw.set_defaults(func=_cmd_forward)
+    bw = ksub.add_parser("backward", help="end-effector L -> piston positions")
+    bw.add_argument("--x", required=True, help="end-effector x [m]")
+    bw.add_argument("--y", required=True, help="end-effector y [m]")
+    _rig_options(bw)
+    bw.set_defaults(func=_cmd_backward)
+
+    st = sub.add_parser("statics", help="static piston forces and dynamic masses at a pose")
+    st.add_argument("--xp", required=True, help="horizontal piston position [m]")
+    st.add_argument("--xm", required=True, help="tilt piston position [m]")
+    st.add_argument("--load", help="load mass in the bucket [kg] (default: the rig's)")
+    _rig_options(st)
+    st.set_defaults(func=_cmd_statics)
+
+    ws = sub.add_parser("workspace", help="draw the workspace and the rig (PNG and SVG)")
+    ws.add_argument("--out", default="out/workspace", help="output folder")
+    _rig_options(ws)
+    ws.set_defaults(func=_cmd_workspace)
+
+    demo = sub.add_parser("demo", help="the main job (make demo)")
+    demo.add_argument("--out", default="out/demo", help="output folder")
+    _rig_options(demo)
+    demo.set_defaults(func=_cmd_demo)
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``digtwin`` command."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except (DigtwinError, ValueError) as exc:
+        sys.stderr.write(f"digtwin: error: {exc}\n")
+        return 2
+    except OSError as exc:
+        sys.stderr.write(f"digtwin: error: {exc}\n")
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""Figures. matplotlib is imported lazily, inside each function, with the Agg
+backend unless one is already chosen; the numerical core never imports this."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .units import MM
+
+__all__ = ["figure_workspace", "save_figure"]
+
+
+def _plt():
+    import matplotlib
+    if matplotlib.get_backend().lower() not in ("agg", "svg", "pdf") and not matplotlib.is_interactive():
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 200, "font.size": 9,
+                         "axes.grid": True, "grid.alpha": 0.3})
+    return plt
+
+
+def save_figure(fig, stem: str | Path, formats=("png", "svg")) -> list[Path]:
+    """Save `fig` as ``stem.png`` and ``stem.svg`` (atomically) and close it."""
+    from .io import atomic_write
+    stem = Path(stem)
+    out = []
+    for fmt in formats:
+        path = stem.with_suffix("." + fmt)
+        atomic_write(path, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, bbox_inches="tight"))
+        out.append(path)
+    _plt().close(fig)
+    return out
+
+
+def draw_rig(ax, pose, rig, *, color="k", label_points=True):
+    """Draw the mechanism at a :class:`~digtwin.kinematics.Pose` (scalar) in metres."""
+    A, B, C, L = (np.asarray(p, float) for p in (pose.A, pose.B, pose.C, pose.L))
+    # guide line, and the horizontal actuator: barrel fixed to the frame, rod to B
+    x_rod_end = -rig.geometry.x1_max  # B with the piston retracted
+    stroke = rig.horizontal.cylinder.stroke
+    ax.plot([x_rod_end - stroke - 0.1, 0.35], [0, 0], color="0.6", lw=1, ls="--", zorder=1)
+    ax.plot([x_rod_end - stroke - 0.1, x_rod_end - 0.05], [0, 0], color="tab:blue", lw=7,
+            solid_capstyle="butt", zorder=2, label="horizontal actuator")
+    ax.plot([x_rod_end - 0.05, B[0]], [0, 0], color="tab:blue", lw=2.5, zorder=2)
+    # truss beam: B - C - L triangle and the centre line
+    ax.fill([B[0], C[0], L[0]], [B[1], C[1], L[1]], color="0.85", zorder=2)
+    ax.plot([B[0], L[0]], [B[1], L[1]], color=color, lw=2, zorder=3, label="truss beam")
+    ax.plot([B[0], C[0], L[0]], [B[1], C[1], L[1]], color=color, lw=0.8, zorder=3)
+    # tilt actuator A - C
+    ax.plot([A[0], C[0]], [A[1], C[1]], color="tab:orange", lw=4, zorder=4, label="tilt actuator")
+    ax.plot(*A, marker="^", ms=10, color="k", zorder=5)
+    for name, P in (("A", A), ("B", B), ("C", C), ("L", L)):
+        ax.plot(*P, "o", ms=5, color="k", mfc="w", zorder=6)
+        if label_points:
+            ax.annotate(name, P, xytext=(5, 5), textcoords="offset points", fontweight="bold")
+
+
+def figure_workspace(rig, ws, pose, *, setpoints=None, title=None):
+    """The rig drawn at `pose` over its workspace `ws` (figure 3.6 of the seed)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    b = ws.boundary
+    ax.fill(b[:, 0], b[:, 1], color="tab:green", alpha=0.15, zorder=0,
+            label=f"workspace ({ws.area:.3f} m$^2$)")
+    styles = {"I": "xp max", "II": "xm max", "III": "xp min", "IV": "xm min"}
+    centre = b.mean(axis=0)
+    for name, seg in ws.segments.items():
+        ax.plot(seg[:, 0], seg[:, 1], lw=1.2, color="tab:green")
+        mid = seg[len(seg) // 2]
+        away = (mid - centre) / np.linalg.norm(mid - centre)
+        ax.annotate(f"{name}: {styles[name]}", mid, fontsize=7, color="darkgreen",
+                    xytext=tuple(18 * away), textcoords="offset points",
+                    ha="left" if away[0] > 0.3 else ("right" if away[0] < -0.3 else "center"),
+                    va="center")
+    draw_rig(ax, pose, rig)
+    if setpoints is not None:
+        sp = np.asarray(setpoints, float)
+        ax.plot(sp[:, 0], sp[:, 1], "s", color="tab:red", ms=5, label="setpoints", zorder=7)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title or f"{rig.name}\npose xp = {float(pose.xp) / MM:.1f} mm, "
+                 f"xm = {float(pose.xm) / MM:.1f} mm")
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
+    return fig
