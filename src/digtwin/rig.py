@@ -98,6 +98,8 @@ class Supply:
     pressure: float = _p("Pa", "bar", 0.0, 1e8, "supply pressure Ps", lo_open=True)
     return_pressure: float = _p("Pa", "bar", 0.0, 1e8, "return (tank) pressure Pr, gauge")
     bulk_modulus: float = _p("Pa", "bar", 1e6, 1e11, "effective oil bulk modulus E")
+    cavitation_pressure: float = _p("Pa", "bar", -1.01325e5, 0.0, "gauge pressure below which oil cannot be expanded (vapour/air release)")
+    cavitation_knee: float = _p("Pa", "bar", 0.0, 1e7, "pressure span above cavitation_pressure over which expansion is choked", lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -109,14 +111,18 @@ class Cylinder:
     dead_volume_1: float = _p("m^3", "l", 0.0, 1.0, "dead volume of chamber 1 (the one that grows as x grows)")
     dead_volume_2: float = _p("m^3", "l", 0.0, 1.0, "dead volume of chamber 2")
     leakage: float = _p("m^3/(s*Pa)", "m^3/(s*Pa)", 0.0, 1e-8, "internal leakage coefficient Cip")
-    cushion_length: float = _p("m", "m", 0.0, 1.0, "length of each end cushion (end stops act inside it)")
+    cushion_length: float = _p("m", "m", 0.0, 1.0, "length of each end cushion; planners keep out of it")
+    end_stop_stiffness: float = _p("N/m", "N/m", 0.0, 1e12, "stiffness of the end stops at 0 and the full stroke", lo_open=True)
+    end_stop_damping: float = _p("s/m", "s/m", 0.0, 1e6, "Hunt-Crossley damping of the end stops: F = k d (1 + c dd/dt)")
 
 
 @dataclass(frozen=True)
 class Valve:
     """A servovalve: second-order spool dynamics (2.2) and orifice flow (2.10)."""
 
-    nominal_flow: float = _p("m^3/s", "l/min", 0.0, 1.0, "qN: no-load flow at full opening at the supply pressure (2.8)", lo_open=True)
+    nominal_flow: float = _p("m^3/s", "l/min", 0.0, 1.0, "qN: flow at full opening and the rated pressure drop (2.8)", lo_open=True)
+    rated_pressure_drop: float = _p("Pa", "bar", 0.0, 1e8, "total valve pressure drop (two lands) at which qN is rated", lo_open=True)
+    transition_pressure: float = _p("Pa", "bar", 0.0, 1e7, "port pressure drop below which the orifice law turns linear (regularisation)", lo_open=True)
     natural_frequency: float = _p("rad/s", "rad/s", 0.0, 1e5, "spool natural frequency wn", lo_open=True)
     damping: float = _p("-", "-", 0.0, 10.0, "spool damping ratio zeta", lo_open=True)
     rated_current: float = _p("A", "A", 0.0, 10.0, "current at full opening (spool normalised by it)", lo_open=True)
@@ -130,6 +136,8 @@ class Friction:
     coulomb: float = _p("N", "N", 0.0, 1e6, "Coulomb friction Fc")
     viscous: float = _p("N*s/m", "N*s/m", 0.0, 1e8, "viscous friction coefficient Cv")
     smoothing: float = _p("s/m", "s/m", 0.0, 1e8, "eps of the smooth sign (C.1)", lo_open=True)
+    stribeck_force: float = _p("N", "N", 0.0, 1e6, "static friction in excess of Coulomb (0 = no Stribeck effect)")
+    stribeck_velocity: float = _p("m/s", "mm/s", 0.0, 10.0, "Stribeck velocity: the excess decays as exp(-(v/vs)^2)", lo_open=True)
 
 
 @dataclass(frozen=True)

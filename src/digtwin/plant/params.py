@@ -1,0 +1,119 @@
+"""Packing of a rig into a flat float64 array for the compiled kernels.
+
+Compiled kernels take arrays and floats, never a Rig. The named index
+constants below are the one place that says which slot holds what; they are
+compile-time constants of the kernels, not parameters.
+
+General block: ``P[G_*]``. Each actuator has a block of ``NA`` slots starting
+at ``OFF_H`` (horizontal) or ``OFF_T`` (tilt), indexed ``P[off + A_*]``.
+
+State vector ``y`` (``S_*``): mechanism coordinates and velocities, spool
+positions and velocities, chamber pressures, and four work integrals. In the
+``thesis`` formulation the first pressure slot of each actuator holds the load
+pressure Pl and the second is unused.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kinematics import mechanism_constants
+from .mechanics import body
+
+__all__ = ["pack", "pack_body", "NP", "NA", "OFF_H", "OFF_T", "NSTATE", "NDYN", "state_scale",
+           "FORMULATIONS", "port_coefficient"]
+
+# general block
+G_M1, G_M2, G_ZX, G_ZY, G_JB, G_GRAV = 0, 1, 2, 3, 4, 5
+G_L, G_L3, G_SALPHA, G_CALPHA, G_D, G_X1MAX, G_X20 = 6, 7, 8, 9, 10, 11, 12
+G_PS, G_PR, G_E, G_PCAV, G_PKNEE = 13, 14, 15, 16, 17
+NG = 20
+
+# actuator block
+A_AREA, A_STROKE, A_V01, A_V02, A_CIP = 0, 1, 2, 3, 4
+A_K, A_QN, A_DPLIN = 5, 6, 7
+A_WN, A_ZETA = 8, 9
+A_FC, A_CV, A_EPS, A_FS, A_VS = 10, 11, 12, 13, 14
+A_KSTOP, A_CSTOP = 15, 16
+NA = 20
+
+OFF_H = NG
+OFF_T = NG + NA
+NP = NG + 2 * NA
+
+# state
+S_X1, S_PSI, S_DX1, S_DPSI = 0, 1, 2, 3
+S_XVH, S_VVH, S_XVT, S_VVT = 4, 5, 6, 7
+S_P1H, S_P2H, S_P1T, S_P2T = 8, 9, 10, 11
+S_WHYD, S_WFRIC, S_WSTOP, S_WSUP = 12, 13, 14, 15
+NDYN = 12      # states that are dynamics (error-controlled); the rest are quadratures
+NSTATE = 16
+
+#: hydraulic formulations, by name -> kernel code
+FORMULATIONS = {"two-chamber": 0, "thesis": 1}
+
+
+def port_coefficient(valve) -> float:
+    """Orifice coefficient K of one land [m^3/s/sqrt(Pa)]: qN at full opening with half
+    the rated drop across each of the two lands, qN = K sqrt(dp_rated / 2)."""
+    return valve.nominal_flow / np.sqrt(valve.rated_pressure_drop / 2.0)
+
+
+def pack_body(P: np.ndarray, rig, load_mass: float | None = None) -> None:
+    """Write the mass properties of beam + load into ``P`` (in place)."""
+    b = body(rig, load_mass)
+    P[G_M1] = b.mass
+    P[G_M2] = b.sledge_mass
+    P[G_ZX] = b.cog_x
+    P[G_ZY] = b.cog_y
+    P[G_JB] = b.inertia_pivot
+
+
+def pack(rig, load_mass: float | None = None) -> np.ndarray:
+    """The rig as a float64 array of length ``NP`` (SI)."""
+    P = np.zeros(NP)
+    pack_body(P, rig, load_mass)
+    l, l1, l3, alpha, d, x1max, x20 = mechanism_constants(rig)
+    P[G_GRAV] = rig.environment.gravity
+    P[G_L] = l
+    P[G_L3] = l3
+    P[G_SALPHA] = np.sin(alpha)
+    P[G_CALPHA] = np.cos(alpha)
+    P[G_D] = d
+    P[G_X1MAX] = x1max
+    P[G_X20] = x20
+    s = rig.supply
+    P[G_PS] = s.pressure
+    P[G_PR] = s.return_pressure
+    P[G_E] = s.bulk_modulus
+    P[G_PCAV] = s.cavitation_pressure
+    P[G_PKNEE] = s.cavitation_knee
+    for off, act in ((OFF_H, rig.horizontal), (OFF_T, rig.tilt)):
+        c, v, f = act.cylinder, act.valve, act.friction
+        P[off + A_AREA] = c.area
+        P[off + A_STROKE] = c.stroke
+        P[off + A_V01] = c.dead_volume_1
+        P[off + A_V02] = c.dead_volume_2
+        P[off + A_CIP] = c.leakage
+        P[off + A_K] = port_coefficient(v)
+        P[off + A_QN] = v.nominal_flow * np.sqrt((s.pressure - s.return_pressure) / v.rated_pressure_drop)
+        P[off + A_DPLIN] = v.transition_pressure
+        P[off + A_WN] = v.natural_frequency
+        P[off + A_ZETA] = v.damping
+        P[off + A_FC] = f.coulomb
+        P[off + A_CV] = f.viscous
+        P[off + A_EPS] = f.smoothing
+        P[off + A_FS] = f.stribeck_force
+        P[off + A_VS] = f.stribeck_velocity
+        P[off + A_KSTOP] = c.end_stop_stiffness
+        P[off + A_CSTOP] = c.end_stop_damping
+    return P
+
+
+def state_scale(rig) -> np.ndarray:
+    """Typical magnitude of each state, for absolute tolerances (atol = rtol * scale)."""
+    ps = rig.supply.pressure
+    wn_h = rig.horizontal.valve.natural_frequency
+    wn_t = rig.tilt.valve.natural_frequency
+    return np.array([0.1, 0.1, 0.1, 0.1, 1.0, wn_h, 1.0, wn_t, ps, ps, ps, ps,
+                     1e3, 1e3, 1e3, 1e3])

@@ -1,0 +1,126 @@
+"""Reference trajectories for the closed loop: piston positions (and, where known,
+velocities and accelerations) on a uniform time grid.
+
+A :class:`Reference` is what the simulator's compiled kernel reads: a table of
+``(xp, xm, vp, vm, ap, am)`` rows at ``t0 + k dt``, linearly interpolated and
+held at the last row after its end. Build one from arrays
+(:meth:`Reference.from_arrays`), from a step (:meth:`Reference.step`), or from any
+object with a ``sample(rate)`` method returning ``t, xp, xm, vp, vm, ap, am``
+(the planner's trajectories).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = ["Reference", "as_reference"]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Piston references on a uniform grid (SI).
+
+    ``table`` has shape (n, 6): xp, xm [m], vp, vm [m/s], ap, am [m/s^2].
+    """
+
+    t0: float
+    dt: float
+    table: np.ndarray
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times [s]."""
+        return self.t0 + self.dt * np.arange(self.table.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time span of the table [s]."""
+        return self.dt * (self.table.shape[0] - 1)
+
+    def at(self, t):
+        """Rows at times `t` (linear interpolation, held at the ends), shape (..., 6)."""
+        t = np.asarray(t, float)
+        idx = np.clip((t - self.t0) / self.dt, 0.0, self.table.shape[0] - 1.0)
+        i = np.minimum(np.floor(idx).astype(int), self.table.shape[0] - 2)
+        w = (idx - i)[..., None]
+        return self.table[i] * (1.0 - w) + self.table[i + 1] * w
+
+    @classmethod
+    def from_arrays(cls, rig, t, xp, xm, vp=None, vm=None, ap=None, am=None, *, dt=None):
+        """Validate and resample arrays of a reference onto a uniform grid.
+
+        Velocities and accelerations default to finite differences of the
+        positions. `dt` defaults to the median spacing of `t`.
+
+        Raises ParameterError on NaN, a non-increasing time column, fewer than two
+        samples, or positions outside the strokes.
+        """
+        t = np.asarray(t, float)
+        cols = {"xp": xp, "xm": xm, "vp": vp, "vm": vm, "ap": ap, "am": am}
+        if t.ndim != 1 or t.size < 2:
+            raise ParameterError(f"reference time column has {t.size} samples: at least 2 are needed")
+        arrays = {}
+        for name, col in cols.items():
+            if col is None:
+                continue
+            a = np.asarray(col, float)
+            if a.shape != t.shape:
+                raise ParameterError(f"reference column {name} has {a.size} samples, the time column {t.size}")
+            arrays[name] = a
+        for name, a in {"t": t, **arrays}.items():
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                raise ParameterError(f"reference column {name} is not finite at row {bad[0]} "
+                                     f"(t = {t[bad[0]] if np.isfinite(t[bad[0]]) else 'nan'})")
+        dts = np.diff(t)
+        bad = np.flatnonzero(dts <= 0)
+        if bad.size:
+            raise ParameterError(f"reference time column is not increasing at row {bad[0] + 1}: "
+                                 f"t = {t[bad[0]]:.9g} then {t[bad[0] + 1]:.9g} s")
+        for name, stroke in (("xp", rig.horizontal.cylinder.stroke), ("xm", rig.tilt.cylinder.stroke)):
+            a = arrays[name]
+            bad = np.flatnonzero((a < 0.0) | (a > stroke))
+            if bad.size:
+                raise ParameterError(f"reference column {name} = {a[bad[0]]:.6g} m at row {bad[0]} "
+                                     f"(t = {t[bad[0]]:.6g} s) is outside the stroke [0, {stroke:g}] m")
+        if dt is None:
+            dt = float(np.median(dts))
+        n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
+        tu = t[0] + dt * np.arange(n)
+        table = np.empty((n, 6))
+        table[:, 0] = np.interp(tu, t, arrays["xp"])
+        table[:, 1] = np.interp(tu, t, arrays["xm"])
+        for k, (vname, pname) in enumerate((("vp", "xp"), ("vm", "xm"))):
+            v = arrays.get(vname)
+            table[:, 2 + k] = np.interp(tu, t, v) if v is not None else np.gradient(table[:, k], dt)
+        for k, aname in enumerate(("ap", "am")):
+            a = arrays.get(aname)
+            table[:, 4 + k] = np.interp(tu, t, a) if a is not None else np.gradient(table[:, 2 + k], dt)
+        return cls(float(t[0]), float(dt), table)
+
+    @classmethod
+    def step(cls, rig, *, xp0, xm0, xp1=None, xm1=None, t_step=0.1, duration=2.0, dt=1e-3):
+        """A step of the piston references at ``t_step`` from (xp0, xm0) to (xp1, xm1)."""
+        t = np.arange(0.0, duration + 0.5 * dt, dt)
+        xp = np.where(t < t_step, xp0, xp0 if xp1 is None else xp1)
+        xm = np.where(t < t_step, xm0, xm0 if xm1 is None else xm1)
+        zero = np.zeros_like(t)
+        return cls.from_arrays(rig, t, xp, xm, zero, zero, zero, zero, dt=dt)
+
+
+def as_reference(rig, reference) -> Reference:
+    """Turn a Reference, a planner trajectory (``.sample(rate)``) or a tuple
+    ``(t, xp, xm)`` into a validated :class:`Reference`."""
+    if isinstance(reference, Reference):
+        return Reference.from_arrays(rig, reference.t, *reference.table.T, dt=reference.dt)
+    if hasattr(reference, "sample"):
+        s = reference.sample(1000.0)
+        return Reference.from_arrays(rig, s["t"], s["xp"], s["xm"], s.get("vp"), s.get("vm"),
+                                     s.get("ap"), s.get("am"))
+    if isinstance(reference, (tuple, list)) and len(reference) >= 3:
+        return Reference.from_arrays(rig, *reference)
+    raise ParameterError("reference must be a Reference, a trajectory with .sample(rate), or (t, xp, xm)")

@@ -1,0 +1,575 @@
+"""Closed-loop simulation: controller + valves + cylinders + mechanics.
+
+Two integrators behind one API (:func:`simulate`):
+
+* ``"compiled"`` (default): an embedded explicit Runge-Kutta pair with error
+  control, compiled with numba, no Python in the inner loop: Heun-Euler 2(1)
+  (default; two evaluations per step) or Bogacki-Shampine 3(2) (three, its last
+  stage carried over the valve-command jump since the plant is affine in its
+  inputs). With a sampled controller (zero-order hold) steps end at every sample
+  instant, where the command jumps; each sample interval is usually one step.
+* ``"scipy"``: :func:`scipy.integrate.solve_ivp` (Radau by default) on the same
+  compiled right-hand side, as the reference.
+
+The kernel records the state and the valve currents at every output instant;
+derived signals (piston positions, forces, flows) are computed afterwards by
+the same compiled plant functions.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from .control import Controller, PController, control_law
+from .errors import ParameterError, SimulationError
+from .kinematics import configuration
+from .plant.model import NOUT, input_step, mechanism, plant_outputs, plant_rhs
+from .plant.params import (FORMULATIONS, NDYN, NSTATE, S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H,
+                           S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH, S_XVT,
+                           pack, state_scale)
+from .reference import Reference, as_reference
+from .statics import static_forces
+from .units import BAR, MM
+
+__all__ = ["simulate", "SimulationResult", "initial_state", "INTEGRATORS", "METHODS"]
+
+
+#: integrators by name
+INTEGRATORS = ("compiled", "scipy")
+
+
+# ---------------------------------------------------------------- kernels
+@njit(cache=True, inline="always")
+def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
+    """Valve currents at (t, y): measured pistons, interpolated reference, law."""
+    n = ref.shape[0]
+    idx = (t - r0) / rdt
+    if idx < 0.0:
+        idx = 0.0
+    if idx > n - 1.0:
+        idx = n - 1.0
+    i = int(idx)
+    if i > n - 2:
+        i = n - 2
+    w = idx - i
+    for k in range(6):
+        rowbuf[k] = ref[i, k] * (1.0 - w) + ref[i + 1, k] * w
+    from_mech = _pistons(y, P)
+    control_law(code, C, t, from_mech[0], from_mech[1], from_mech[2], from_mech[3],
+                y[S_P1H], y[S_P2H], y[S_P1T], y[S_P2T], rowbuf, cur)
+    for k in range(2):
+        lim = C[6 + k]
+        if cur[k] > lim:
+            cur[k] = lim
+        elif cur[k] < -lim:
+            cur[k] = -lim
+
+
+@njit(cache=True, inline="always")
+def _pistons(y, P):
+    xp, xm, vp, vm, j21, j22, sphi, cphi, sn, cs = mechanism(y[S_X1], y[S_PSI], y[S_DX1], y[S_DPSI], P)
+    return xp, xm, vp, vm
+
+
+@njit(cache=True)
+def _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, dy):
+    if cont:
+        _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
+    plant_rhs(t, y, cur[0] / C[6], cur[1] / C[7], P, form, 0.0, 0.0, dy)
+
+
+#: methods of the compiled integrator -> kernel code, default rtol
+METHODS = {"heun-euler": (0, 1e-4), "bogacki-shampine": (1, 1e-6)}
+
+# Bogacki-Shampine 3(2), first same as last (stages at c = 0, 1/2, 3/4, 1)
+_B1, _B2, _B3 = 2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0
+_E1, _E2, _E3, _E4 = 2.0 / 9.0 - 7.0 / 24.0, 1.0 / 3.0 - 1.0 / 4.0, 4.0 / 9.0 - 1.0 / 3.0, -1.0 / 8.0
+
+
+@njit(cache=True)
+def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont, method,
+               rtol, atol, h0, out_t, out_y, out_i, rec0, info):
+    """Integrate `n_int` intervals of length T from (t0, y) in place with an embedded
+    explicit Runge-Kutta pair and error control (rms norm over the dynamic states):
+    method 0 Heun-Euler 2(1), 1 Bogacki-Shampine 3(2).
+
+    At each interval start a sampled controller sets new valve commands. For the
+    first-same-as-last Bogacki-Shampine pair the last stage carries over the jump
+    with :func:`input_step`, since the plant is affine in its inputs.
+    Records every `rec_every`-th interval end into out_* from row `rec0`.
+    info: [status, t_fail, nfev, nsteps, nreject, h_last]; status 0 ok,
+    1 step size underflow, 2 non-finite state.
+    """
+    ns = NSTATE
+    k1 = np.empty(ns)
+    k2 = np.empty(ns)
+    k3 = np.empty(ns)
+    k4 = np.empty(ns)
+    yt = np.empty(ns)
+    cur = np.zeros(2)
+    rowbuf = np.zeros(6)
+    h = h0
+    nfev = 0
+    nsteps = 0
+    nrej = 0
+    rec = rec0
+    order = 2 if method == 0 else 3          # order of the higher member of the pair
+    expo = -1.0 / order
+    grow_lim = (0.9 / 5.0) ** order
+    t = t0
+    _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
+    have_k1 = False
+    if method == 1:
+        _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k1)
+        nfev += 1
+    for k in range(n_int):
+        t_end = t0 + (k + 1) * T
+        have_k1 = False
+        while t < t_end - 1e-13 * T:
+            if h > t_end - t:
+                h = t_end - t
+            if method == 0:
+                # Heun (2nd order), error against its Euler predictor (1st order)
+                if not have_k1:
+                    if cont:
+                        _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k1)
+                    else:   # the common case: the plant inlined
+                        plant_rhs(t, y, cur[0] / C[6], cur[1] / C[7], P, form, 0.0, 0.0, k1)
+                    nfev += 1
+                for j in range(ns):
+                    k3[j] = y[j] + h * k1[j]
+                if cont:
+                    _f(t + h, k3, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k2)
+                else:
+                    plant_rhs(t + h, k3, cur[0] / C[6], cur[1] / C[7], P, form, 0.0, 0.0, k2)
+                nfev += 1
+                err = 0.0
+                for j in range(ns):
+                    yt[j] = y[j] + 0.5 * h * (k1[j] + k2[j])
+                for j in range(NDYN):
+                    r = 0.5 * h * (k2[j] - k1[j]) / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
+                    err += r * r
+            else:
+                # Bogacki-Shampine 3(2), first same as last
+                for j in range(ns):
+                    yt[j] = y[j] + 0.5 * h * k1[j]
+                _f(t + 0.5 * h, yt, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k2)
+                for j in range(ns):
+                    yt[j] = y[j] + 0.75 * h * k2[j]
+                _f(t + 0.75 * h, yt, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k3)
+                for j in range(ns):
+                    yt[j] = y[j] + h * (_B1 * k1[j] + _B2 * k2[j] + _B3 * k3[j])
+                _f(t + h, yt, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k4)
+                nfev += 3
+                err = 0.0
+                for j in range(NDYN):
+                    e = h * (_E1 * k1[j] + _E2 * k2[j] + _E3 * k3[j] + _E4 * k4[j])
+                    r = e / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
+                    err += r * r
+            finite = True
+            for j in range(ns):
+                if not math.isfinite(yt[j]):
+                    finite = False
+            err = math.sqrt(err / NDYN)
+            if not finite or not math.isfinite(err):
+                err = 1e10
+            if err <= 1.0:
+                t += h
+                for j in range(ns):
+                    y[j] = yt[j]
+                if method == 0:
+                    have_k1 = False
+                else:
+                    for j in range(ns):
+                        k1[j] = k4[j]
+                nsteps += 1
+                if err < grow_lim:
+                    h *= 5.0     # (avoids a pow when the step is capped by the sample anyway)
+                else:
+                    h *= min(5.0, 0.9 * err ** expo)
+            else:
+                nrej += 1
+                if method == 0:
+                    have_k1 = True       # k1 = f(t, y) is still valid
+                h *= max(0.1, 0.9 * err ** expo)
+                if h < 1e-12:
+                    info[0] = 1 if finite else 2
+                    info[1] = t
+                    info[2] += nfev
+                    info[3] += nsteps
+                    info[4] += nrej
+                    info[5] = h
+                    return rec
+        # the controller samples at t_end: its command holds over the next interval
+        u0h = cur[0] / C[6]
+        u0t = cur[1] / C[7]
+        _control(t_end, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
+        if method == 1 and not cont:
+            # the plant is affine in u: carry the last stage across the sample
+            input_step(cur[0] / C[6] - u0h, cur[1] / C[7] - u0t, P, k1)
+        if (k + 1) % rec_every == 0:
+            out_t[rec] = t_end
+            for j in range(ns):
+                out_y[rec, j] = y[j]
+            xp, xm, vp, vm = _pistons(y, P)
+            out_i[rec, 0] = cur[0]
+            out_i[rec, 1] = cur[1]
+            out_i[rec, 2] = rowbuf[0]
+            out_i[rec, 3] = rowbuf[1]
+            out_i[rec, 4] = xp
+            out_i[rec, 5] = xm
+            rec += 1
+    info[0] = 0
+    info[2] += nfev
+    info[3] += nsteps
+    info[4] += nrej
+    info[5] = h
+    return rec
+
+
+@njit(cache=True)
+def _outputs(Y, P, form):
+    n = Y.shape[0]
+    out = np.empty((n, NOUT))
+    for i in range(n):
+        plant_outputs(Y[i], P, form, out[i])
+    return out
+
+
+@njit(cache=True)
+def _rhs_eval(t, y, P, form, C, code, ref, r0, rdt, cont, cur):
+    dy = np.empty(y.shape[0])
+    rowbuf = np.zeros(6)
+    _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, dy)
+    return dy
+
+
+@njit(cache=True)
+def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
+    """The kernel's record row at (t, y): currents, references, pistons."""
+    cur = np.zeros(2)
+    rowbuf = np.zeros(6)
+    _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
+    xp, xm, vp, vm = _pistons(y, P)
+    return np.array([cur[0], cur[1], rowbuf[0], rowbuf[1], xp, xm])
+
+
+# ---------------------------------------------------------------- initial state
+def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
+                  load_mass: float | None = None) -> np.ndarray:
+    """A consistent initial state: at rest at (xp, xm), spools closed, and chamber
+    pressures that hold the pose statically, symmetric about (Ps + Pr)/2."""
+    form = _formulation(formulation)
+    x1, psi = configuration(rig, xp, xm)
+    fh, ft = static_forces(rig, xp, xm, load_mass)
+    y = np.zeros(NSTATE)
+    y[S_X1] = x1
+    y[S_PSI] = psi
+    mid = 0.5 * (rig.supply.pressure + rig.supply.return_pressure)
+    for f, act, i1 in ((fh, rig.horizontal, S_P1H), (ft, rig.tilt, S_P1T)):
+        dp = f / act.cylinder.area
+        if form == 0:
+            y[i1] = mid + 0.5 * dp
+            y[i1 + 1] = mid - 0.5 * dp
+        else:
+            y[i1] = dp
+    return y
+
+
+def _formulation(name: str) -> int:
+    try:
+        return FORMULATIONS[name]
+    except KeyError:
+        raise ParameterError(f"formulation = {name!r} is not known: choose one of "
+                             + ", ".join(repr(k) for k in FORMULATIONS)) from None
+
+
+# ---------------------------------------------------------------- result
+#: names of the time series of a SimulationResult, with their SI units
+SERIES_UNITS = {
+    "t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s",
+    "xp_ref": "m", "xm_ref": "m", "error_p": "m", "error_m": "m",
+    "p1_h": "Pa", "p2_h": "Pa", "p1_t": "Pa", "p2_t": "Pa",
+    "spool_h": "-", "spool_t": "-", "current_h": "A", "current_t": "A",
+    "force_hyd_h": "N", "force_hyd_t": "N", "friction_h": "N", "friction_t": "N",
+    "stop_h": "N", "stop_t": "N", "flow_supply_h": "m^3/s", "flow_supply_t": "m^3/s",
+    "x_L": "m", "y_L": "m", "phi": "rad", "psi": "rad",
+    "work_hydraulic": "J", "work_friction": "J", "work_stops": "J", "energy_supply": "J",
+}
+
+
+class SimulationResult:
+    """Time series of a closed-loop run (SI) and its summary.
+
+    ``result.series`` maps each name of ``SERIES_UNITS`` to an array; each is also
+    an attribute (``result.xp``). ``states`` is the raw state history (see
+    :mod:`digtwin.plant.params`). Positions, references and errors come straight
+    from the kernel's record; the other derived series (forces, flows, L) are
+    computed on first access, by the same compiled plant functions.
+    """
+
+    def __init__(self, t, states, record, rig, P, form, settings, stats):
+        self.states = states
+        self.rig = rig
+        self.settings = settings
+        self.stats = stats
+        self._P = P
+        self._form = form
+        self._series = {"t": t, "xp": record[:, 4], "xm": record[:, 5],
+                        "xp_ref": record[:, 2], "xm_ref": record[:, 3],
+                        "error_p": record[:, 2] - record[:, 4], "error_m": record[:, 3] - record[:, 5],
+                        "current_h": record[:, 0], "current_t": record[:, 1],
+                        "p1_h": states[:, S_P1H], "p2_h": states[:, S_P2H],
+                        "p1_t": states[:, S_P1T], "p2_t": states[:, S_P2T],
+                        "work_hydraulic": states[:, S_WHYD], "work_friction": states[:, S_WFRIC],
+                        "work_stops": states[:, S_WSTOP], "energy_supply": states[:, S_WSUP]}
+        self._complete = False
+
+    @property
+    def series(self) -> dict:
+        """All named time series (computes the derived ones on first access)."""
+        if not self._complete:
+            O = _outputs(self.states, self._P, self._form)
+            Y = self.states
+            self._series.update({
+                "vp": O[:, 2], "vm": O[:, 3],
+                "spool_h": np.clip(Y[:, S_XVH], -1, 1), "spool_t": np.clip(Y[:, S_XVT], -1, 1),
+                "force_hyd_h": O[:, 6], "force_hyd_t": O[:, 7], "friction_h": O[:, 8],
+                "friction_t": O[:, 9], "stop_h": O[:, 10], "stop_t": O[:, 11],
+                "flow_supply_h": O[:, 12], "flow_supply_t": O[:, 13], "x_L": O[:, 4],
+                "y_L": O[:, 5], "phi": O[:, 14], "psi": O[:, 15]})
+            self._complete = True
+        return self._series
+
+    def __getattr__(self, name):
+        if name.startswith("_") or name not in SERIES_UNITS:
+            raise AttributeError(name)
+        if name in self._series:
+            return self._series[name]
+        return self.series[name]
+
+    @property
+    def t(self):
+        """Sample times [s]."""
+        return self._series["t"]
+
+    def __repr__(self):
+        return (f"SimulationResult({self.t.size} samples, {self.t[-1] - self.t[0]:.3f} s, "
+                f"{self.settings.get('integrator')}/{self.settings.get('method')})")
+
+    def summary(self) -> dict:
+        """Max and RMS tracking error per actuator (mm and % of stroke), peak pressures,
+        energy drawn from the supply, duration."""
+        s = self._series
+        out = {"duration_s": float(s["t"][-1] - s["t"][0])}
+        for key, err, stroke in (("horizontal", s["error_p"], self.rig.horizontal.cylinder.stroke),
+                                 ("tilt", s["error_m"], self.rig.tilt.cylinder.stroke)):
+            emax = float(np.max(np.abs(err)))
+            erms = float(np.sqrt(np.mean(err ** 2)))
+            out[key] = {"max_error_mm": emax / MM, "rms_error_mm": erms / MM,
+                        "max_error_pct_stroke": 100 * emax / stroke,
+                        "rms_error_pct_stroke": 100 * erms / stroke}
+        if self.settings.get("formulation") == "thesis":
+            peaks = {"load_h": s["p1_h"], "load_t": s["p1_t"]}
+        else:
+            peaks = {k: s[k] for k in ("p1_h", "p2_h", "p1_t", "p2_t")}
+        out["peak_pressure_bar"] = {k: float(np.max(v)) / BAR for k, v in peaks.items()}
+        out["min_pressure_bar"] = {k: float(np.min(v)) / BAR for k, v in peaks.items()}
+        out["energy_supply_J"] = float(s["energy_supply"][-1] - s["energy_supply"][0])
+        out["work_hydraulic_J"] = float(s["work_hydraulic"][-1] - s["work_hydraulic"][0])
+        out["friction_loss_J"] = float(s["work_friction"][-1] - s["work_friction"][0])
+        return out
+
+    def table(self, names=None):
+        """``(names, 2-D array)`` of the series, for export."""
+        names = list(SERIES_UNITS) if names is None else list(names)
+        series = self.series
+        return names, np.column_stack([series[n] for n in names])
+
+
+# ---------------------------------------------------------------- API
+def simulate(rig, reference, controller: Controller | None = None, *, integrator: str = "compiled",
+             formulation: str = "two-chamber", t_end: float | None = None, rtol: float | None = None,
+             output_rate: float = 1000.0, initial=None, method: str | None = None,
+             progress=None) -> SimulationResult:
+    """Run the closed loop.
+
+    Parameters
+    ----------
+    rig : Rig
+    reference : Reference, trajectory with ``.sample(rate)``, or ``(t, xp, xm)`` arrays
+        piston references [m]; held at its last value after its end.
+    controller : Controller, optional
+        default :class:`~digtwin.control.PController` with the rig's gains.
+    integrator : {"compiled", "scipy"}
+    formulation : {"two-chamber", "thesis"}
+        hydraulic model: two chamber pressures (default) or the seed's load pressure.
+    t_end : float, optional
+        end time [s]; default the reference's end.
+    rtol : float, optional
+        relative tolerance of the local error per step; default per method (see
+        `method`), 1e-9 for scipy. Absolute tolerances are rtol times a typical
+        magnitude of each state (0.1 m, 0.1 rad, 1 for spools, Ps for pressures).
+    output_rate : float
+        samples per second of the result [Hz]; with a sampled controller it must
+        divide the controller rate.
+    initial : (xp, xm), optional
+        initial piston positions [m]; default the reference's first row. The state
+        starts consistent: at rest, pressures holding the pose.
+    method : str, optional
+        compiled: "heun-euler" (default, 2(1), rtol 1e-4) or "bogacki-shampine" (3(2),
+        rtol 1e-6); scipy: any solve_ivp method (default "Radau").
+    progress : callable, optional
+        ``progress(fraction)`` called as the run advances.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ParameterError
+        bad reference, unknown integrator, formulation or method.
+    SimulationError
+        numerical failure, with the time and the state.
+    """
+    if integrator not in INTEGRATORS:
+        raise ParameterError(f"integrator = {integrator!r} is not known: choose one of "
+                             + ", ".join(repr(k) for k in INTEGRATORS))
+    form = _formulation(formulation)
+    ref = as_reference(rig, reference)
+    controller = PController() if controller is None else controller
+    if not isinstance(controller, Controller):
+        raise ParameterError("controller must be a digtwin.control.Controller")
+    Ts = controller.sample_time(rig)
+    t0 = ref.t0
+    t_end = ref.t0 + ref.duration if t_end is None else float(t_end)
+    if not (np.isfinite(t_end) and t_end > t0):
+        raise ParameterError(f"t_end = {t_end!r} s must be after the reference's start {t0:g} s")
+    if not (np.isfinite(output_rate) and output_rate > 0):
+        raise ParameterError(f"output_rate = {output_rate!r} Hz must be > 0")
+    dt_out = 1.0 / output_rate
+    if Ts > 0:
+        rec_every = int(round(dt_out / Ts))
+        if rec_every < 1 or abs(rec_every * Ts - dt_out) > 1e-9 * dt_out:
+            raise ParameterError(f"output_rate = {output_rate:g} Hz must divide the controller rate "
+                                 f"{1 / Ts:g} Hz")
+        T = Ts
+    else:
+        rec_every = 1
+        T = dt_out
+    n_int = int(round((t_end - t0) / T))
+    if initial is None:
+        xp0, xm0 = ref.table[0, 0], ref.table[0, 1]
+    else:
+        xp0, xm0 = initial
+    y0 = initial_state(rig, xp0, xm0, formulation)
+    P = pack(rig)
+    C = controller.parameters(rig)
+    code = controller.code
+    cont = Ts == 0
+    scale = state_scale(rig)
+    n_rec = n_int // rec_every + 1
+    out_t = np.empty(n_rec)
+    out_y = np.empty((n_rec, NSTATE))
+    out_i = np.empty((n_rec, 6))
+    out_t[0] = t0
+    out_y[0] = y0
+    out_i[0] = _control_eval(t0, y0, P, form, C, code, ref.table, ref.t0, ref.dt)
+    wall = time.perf_counter()
+    if integrator == "compiled":
+        name = method or "heun-euler"
+        if name not in METHODS:
+            raise ParameterError(f"method = {name!r} is not known for the compiled integrator: "
+                                 "choose one of " + ", ".join(repr(k) for k in METHODS))
+        mcode, rtol_default = METHODS[name]
+        rtol = rtol_default if rtol is None else float(rtol)
+        atol = rtol * scale
+        info = np.zeros(6)
+        y = y0.copy()
+        h = min(T, 1e-4)
+        chunk = max(rec_every, int(round(2.0 / T)) // rec_every * rec_every)
+        done = 0
+        rec = 1
+        while done < n_int:
+            n = min(chunk, n_int - done)
+            rec = _integrate(y, t0 + done * T, n, T, rec_every, P, form, C, code, ref.table,
+                             ref.t0, ref.dt, cont, mcode, rtol, atol, h,
+                             out_t, out_y, out_i, rec, info)
+            if info[0] != 0:
+                _fail(info[1], y, "step size underflow" if info[0] == 1 else "non-finite state")
+            h = info[5]
+            done += n
+            if progress is not None:
+                progress(done / n_int)
+        stats = {"nfev": int(info[2]), "nsteps": int(info[3]), "nreject": int(info[4])}
+    else:
+        rtol = 1e-9 if rtol is None else float(rtol)
+        stats = _run_scipy(y0, t0, n_int, T, rec_every, P, form, C, code, ref, cont, rtol,
+                           rtol * scale, method or "Radau", out_t, out_y, out_i, progress)
+        name = method or "Radau"
+    stats["wall_s"] = time.perf_counter() - wall
+    if not np.all(np.isfinite(out_y)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(out_y), axis=1))[0])
+        _fail(out_t[bad], out_y[bad - 1], "non-finite state")
+    settings = {"integrator": integrator, "method": name, "formulation": formulation, "rtol": rtol,
+                "sample_time_s": Ts, "output_rate_Hz": output_rate, "t_end_s": t_end,
+                "controller": controller.describe(rig)}
+    return _assemble(rig, ref, out_t, out_y, out_i, P, form, settings, stats)
+
+
+def _fail(t, y, what):
+    raise SimulationError(
+        f"simulation failed at t = {t:.6f} s ({what}): x1 = {y[S_X1]:.6g} m, psi = {y[S_PSI]:.6g} rad, "
+        f"dx1 = {y[S_DX1]:.6g} m/s, dpsi = {y[S_DPSI]:.6g} rad/s, spools = ({y[S_XVH]:.4g}, {y[S_XVT]:.4g}), "
+        f"pressures = ({y[S_P1H] / BAR:.4g}, {y[S_P2H] / BAR:.4g}, {y[S_P1T] / BAR:.4g}, "
+        f"{y[S_P2T] / BAR:.4g}) bar")
+
+
+def _run_scipy(y0, t0, n_int, T, rec_every, P, form, C, code, ref, cont, rtol, atol, method,
+               out_t, out_y, out_i, progress):
+    from scipy.integrate import solve_ivp
+    cur = np.zeros(2)
+    stats = {"nfev": 0, "nsteps": 0, "nreject": 0}
+
+    def fun(t, y):
+        return _rhs_eval(t, y, P, form, C, code, ref.table, ref.t0, ref.dt, cont, cur)
+
+    y = y0.copy()
+    if cont:
+        t_eval = t0 + T * np.arange(1, n_int + 1)
+        sol = solve_ivp(fun, (t0, t0 + n_int * T), y, method=method, rtol=rtol, atol=atol,
+                        t_eval=t_eval, dense_output=False)
+        if not sol.success:
+            raise SimulationError(f"simulation failed (solve_ivp: {sol.message}) at t = {sol.t[-1]:.6f} s")
+        out_t[1:] = sol.t
+        out_y[1:] = sol.y.T
+        for i in range(1, out_t.size):
+            out_i[i] = _control_eval(out_t[i], out_y[i], P, form, C, code, ref.table, ref.t0, ref.dt)
+        stats["nfev"] = int(sol.nfev)
+        return stats
+    rec = 1
+    for k in range(n_int):
+        ta = t0 + k * T
+        cur[:] = _control_eval(ta, y, P, form, C, code, ref.table, ref.t0, ref.dt)[:2]
+        sol = solve_ivp(fun, (ta, ta + T), y, method=method, rtol=rtol, atol=atol)
+        if not sol.success:
+            raise SimulationError(f"simulation failed (solve_ivp: {sol.message}) at t = {ta:.6f} s")
+        y = sol.y[:, -1].copy()
+        stats["nfev"] += int(sol.nfev)
+        if (k + 1) % rec_every == 0:
+            out_t[rec] = ta + T
+            out_y[rec] = y
+            out_i[rec] = _control_eval(ta + T, y, P, form, C, code, ref.table, ref.t0, ref.dt)
+            rec += 1
+        if progress is not None and k % 1000 == 0:
+            progress(k / n_int)
+    return stats
+
+
+def _assemble(rig, ref, t, Y, I, P, form, settings, stats) -> SimulationResult:
+    return SimulationResult(t, Y, I, rig, P, form, settings, stats)
