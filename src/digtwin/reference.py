@@ -2,8 +2,10 @@
 velocities and accelerations) on a uniform time grid.
 
 A :class:`Reference` is what the simulator's compiled kernel reads: a table of
-``(xp, xm, vp, vm, ap, am)`` rows at ``t0 + k dt``, linearly interpolated and
-held at the last row after its end. Build one from arrays
+``(xp, xm, vp, vm, ap, am, wh, wt)`` rows at ``t0 + k dt``, linearly
+interpolated and held at the last row after its end. ``wh, wt`` are currents
+[A] added to the controller's output before the valves: the injection point of
+the seed's closed-loop FRF measurement (4.1), or an open-loop command. Build one from arrays
 (:meth:`Reference.from_arrays`), from a step (:meth:`Reference.step`), or from any
 object with a ``sample(rate)`` method returning ``t, xp, xm, vp, vm, ap, am``
 (the planner's trajectories).
@@ -24,7 +26,7 @@ __all__ = ["Reference", "as_reference"]
 class Reference:
     """Piston references on a uniform grid (SI).
 
-    ``table`` has shape (n, 6): xp, xm [m], vp, vm [m/s], ap, am [m/s^2].
+    ``table`` has shape (n, 8): xp, xm [m], vp, vm [m/s], ap, am [m/s^2], wh, wt [A].
     """
 
     t0: float
@@ -42,7 +44,7 @@ class Reference:
         return self.dt * (self.table.shape[0] - 1)
 
     def at(self, t):
-        """Rows at times `t` (linear interpolation, held at the ends), shape (..., 6)."""
+        """Rows at times `t` (linear interpolation, held at the ends), shape (..., 8)."""
         t = np.asarray(t, float)
         idx = np.clip((t - self.t0) / self.dt, 0.0, self.table.shape[0] - 1.0)
         i = np.minimum(np.floor(idx).astype(int), self.table.shape[0] - 2)
@@ -50,17 +52,19 @@ class Reference:
         return self.table[i] * (1.0 - w) + self.table[i + 1] * w
 
     @classmethod
-    def from_arrays(cls, rig, t, xp, xm, vp=None, vm=None, ap=None, am=None, *, dt=None):
+    def from_arrays(cls, rig, t, xp, xm, vp=None, vm=None, ap=None, am=None, wh=None, wt=None,
+                    *, dt=None):
         """Validate and resample arrays of a reference onto a uniform grid.
 
         Velocities and accelerations default to finite differences of the
-        positions. `dt` defaults to the median spacing of `t`.
+        positions, the injected currents `wh`, `wt` [A] to zero. `dt` defaults to
+        the median spacing of `t`.
 
         Raises ParameterError on NaN, a non-increasing time column, fewer than two
         samples, or positions outside the strokes.
         """
         t = np.asarray(t, float)
-        cols = {"xp": xp, "xm": xm, "vp": vp, "vm": vm, "ap": ap, "am": am}
+        cols = {"xp": xp, "xm": xm, "vp": vp, "vm": vm, "ap": ap, "am": am, "wh": wh, "wt": wt}
         if t.ndim != 1 or t.size < 2:
             raise ParameterError(f"reference time column has {t.size} samples: at least 2 are needed")
         arrays = {}
@@ -89,17 +93,28 @@ class Reference:
                                      f"(t = {t[bad[0]]:.6g} s) is outside the stroke [0, {stroke:g}] m")
         if dt is None:
             dt = float(np.median(dts))
+        if not (np.isfinite(dt) and dt > 0):
+            raise ParameterError(f"reference sample spacing dt = {dt!r} s must be > 0")
         n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
         tu = t[0] + dt * np.arange(n)
-        table = np.empty((n, 6))
-        table[:, 0] = np.interp(tu, t, arrays["xp"])
-        table[:, 1] = np.interp(tu, t, arrays["xm"])
-        for k, (vname, pname) in enumerate((("vp", "xp"), ("vm", "xm"))):
+        uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=1e-9 * dt)
+
+        def resample(a):
+            return a.copy() if uniform else np.interp(tu, t, a)
+
+        table = np.zeros((n, 8))
+        table[:, 0] = resample(arrays["xp"])
+        table[:, 1] = resample(arrays["xm"])
+        for k, vname in enumerate(("vp", "vm")):
             v = arrays.get(vname)
-            table[:, 2 + k] = np.interp(tu, t, v) if v is not None else np.gradient(table[:, k], dt)
+            table[:, 2 + k] = resample(v) if v is not None else np.gradient(table[:, k], dt)
         for k, aname in enumerate(("ap", "am")):
             a = arrays.get(aname)
-            table[:, 4 + k] = np.interp(tu, t, a) if a is not None else np.gradient(table[:, 2 + k], dt)
+            table[:, 4 + k] = resample(a) if a is not None else np.gradient(table[:, 2 + k], dt)
+        for k, wname in enumerate(("wh", "wt")):
+            w = arrays.get(wname)
+            if w is not None:
+                table[:, 6 + k] = resample(w)
         return cls(float(t[0]), float(dt), table)
 
     @classmethod
@@ -111,6 +126,62 @@ class Reference:
         zero = np.zeros_like(t)
         return cls.from_arrays(rig, t, xp, xm, zero, zero, zero, zero, dt=dt)
 
+    @classmethod
+    def point_to_point(cls, rig, pistons, durations, *, dwell=0.0, dt=1e-3):
+        """Rest-to-rest moves through piston poses, each a quintic in time (zero
+        velocity and acceleration at every pose), with an optional dwell at each.
+
+        Parameters
+        ----------
+        pistons : sequence of (xp, xm) [m]
+        durations : sequence of float [s], one per move (len(pistons) - 1)
+        dwell : float [s], rest at each pose after arriving
+        """
+        pts = np.asarray(pistons, float)
+        durs = np.asarray(durations, float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
+            raise ParameterError("pistons must be at least two (xp, xm) poses")
+        if durs.shape != (pts.shape[0] - 1,) or not np.all(np.isfinite(durs) & (durs > 0)):
+            raise ParameterError(f"durations must be {pts.shape[0] - 1} positive numbers of seconds")
+        segs = [(0.0, pts[0], pts[0])] if dwell > 0 else []
+        for i, T in enumerate(durs):
+            segs.append((T, pts[i], pts[i + 1]))
+            if dwell > 0:
+                segs.append((dwell, pts[i + 1], pts[i + 1]))
+        total = sum(T for T, _, _ in segs)
+        t = np.arange(0.0, total + 0.5 * dt, dt)
+        pos = np.empty((t.size, 2))
+        vel = np.zeros((t.size, 2))
+        acc = np.zeros((t.size, 2))
+        start = 0.0
+        pos[:] = pts[-1]
+        for T, a, b in segs:
+            if T <= 0:
+                continue
+            m = (t >= start - 1e-12) & (t <= start + T + 1e-12)
+            u = (t[m] - start) / T
+            s = u ** 3 * (10 - 15 * u + 6 * u * u)
+            ds = 30 * u ** 2 * (1 - u) ** 2 / T
+            dds = 60 * u * (1 - u) * (1 - 2 * u) / T ** 2
+            pos[m] = a + np.outer(s, b - a)
+            vel[m] = np.outer(ds, b - a)
+            acc[m] = np.outer(dds, b - a)
+            start += T
+        return cls.from_arrays(rig, t, pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1], acc[:, 0],
+                               acc[:, 1], dt=dt)
+
+    def with_injection(self, wh=None, wt=None):
+        """A copy with currents [A] (arrays on this grid) added before the valves."""
+        table = self.table.copy()
+        for k, w in enumerate((wh, wt)):
+            if w is not None:
+                w = np.asarray(w, float)
+                if w.shape != (table.shape[0],) or not np.all(np.isfinite(w)):
+                    raise ParameterError(f"injected current {'wh' if k == 0 else 'wt'} must be a finite "
+                                         f"array of {table.shape[0]} samples")
+                table[:, 6 + k] = w
+        return Reference(self.t0, self.dt, table)
+
 
 def as_reference(rig, reference) -> Reference:
     """Turn a Reference, a planner trajectory (``.sample(rate)``) or a tuple
@@ -120,7 +191,7 @@ def as_reference(rig, reference) -> Reference:
     if hasattr(reference, "sample"):
         s = reference.sample(1000.0)
         return Reference.from_arrays(rig, s["t"], s["xp"], s["xm"], s.get("vp"), s.get("vm"),
-                                     s.get("ap"), s.get("am"))
+                                     s.get("ap"), s.get("am"), dt=1e-3)
     if isinstance(reference, (tuple, list)) and len(reference) >= 3:
         return Reference.from_arrays(rig, *reference)
     raise ParameterError("reference must be a Reference, a trajectory with .sample(rate), or (t, xp, xm)")

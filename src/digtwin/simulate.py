@@ -56,11 +56,13 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
     if i > n - 2:
         i = n - 2
     w = idx - i
-    for k in range(6):
+    for k in range(8):
         rowbuf[k] = ref[i, k] * (1.0 - w) + ref[i + 1, k] * w
     from_mech = _pistons(y, P)
     control_law(code, C, t, from_mech[0], from_mech[1], from_mech[2], from_mech[3],
                 y[S_P1H], y[S_P2H], y[S_P1T], y[S_P2T], rowbuf, cur)
+    cur[0] += rowbuf[6]        # injected currents (FRF noise, open-loop commands)
+    cur[1] += rowbuf[7]
     for k in range(2):
         lim = C[6 + k]
         if cur[k] > lim:
@@ -92,7 +94,7 @@ _E1, _E2, _E3, _E4 = 2.0 / 9.0 - 7.0 / 24.0, 1.0 / 3.0 - 1.0 / 4.0, 4.0 / 9.0 - 
 
 @njit(cache=True)
 def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont, method,
-               rtol, atol, h0, out_t, out_y, out_i, rec0, info):
+               rtol, atol, h0, max_steps, out_t, out_y, out_i, rec0, info):
     """Integrate `n_int` intervals of length T from (t0, y) in place with an embedded
     explicit Runge-Kutta pair and error control (rms norm over the dynamic states):
     method 0 Heun-Euler 2(1), 1 Bogacki-Shampine 3(2).
@@ -102,7 +104,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
     with :func:`input_step`, since the plant is affine in its inputs.
     Records every `rec_every`-th interval end into out_* from row `rec0`.
     info: [status, t_fail, nfev, nsteps, nreject, h_last]; status 0 ok,
-    1 step size underflow, 2 non-finite state.
+    1 step size underflow, 2 non-finite state, 3 more than `max_steps` steps.
     """
     ns = NSTATE
     k1 = np.empty(ns)
@@ -111,7 +113,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
     k4 = np.empty(ns)
     yt = np.empty(ns)
     cur = np.zeros(2)
-    rowbuf = np.zeros(6)
+    rowbuf = np.zeros(8)
     h = h0
     nfev = 0
     nsteps = 0
@@ -191,13 +193,21 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                     h *= 5.0     # (avoids a pow when the step is capped by the sample anyway)
                 else:
                     h *= min(5.0, 0.9 * err ** expo)
+                if nsteps + nrej > max_steps:
+                    info[0] = 3
+                    info[1] = t
+                    info[2] += nfev
+                    info[3] += nsteps
+                    info[4] += nrej
+                    info[5] = h
+                    return rec
             else:
                 nrej += 1
                 if method == 0:
                     have_k1 = True       # k1 = f(t, y) is still valid
                 h *= max(0.1, 0.9 * err ** expo)
-                if h < 1e-12:
-                    info[0] = 1 if finite else 2
+                if h < 1e-12 or nsteps + nrej > max_steps:
+                    info[0] = 3 if h >= 1e-12 else (1 if finite else 2)
                     info[1] = t
                     info[2] += nfev
                     info[3] += nsteps
@@ -243,7 +253,7 @@ def _outputs(Y, P, form):
 @njit(cache=True)
 def _rhs_eval(t, y, P, form, C, code, ref, r0, rdt, cont, cur):
     dy = np.empty(y.shape[0])
-    rowbuf = np.zeros(6)
+    rowbuf = np.zeros(8)
     _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, dy)
     return dy
 
@@ -252,7 +262,7 @@ def _rhs_eval(t, y, P, form, C, code, ref, r0, rdt, cont, cur):
 def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
     """The kernel's record row at (t, y): currents, references, pistons."""
     cur = np.zeros(2)
-    rowbuf = np.zeros(6)
+    rowbuf = np.zeros(8)
     _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
     xp, xm, vp, vm = _pistons(y, P)
     return np.array([cur[0], cur[1], rowbuf[0], rowbuf[1], xp, xm])
@@ -395,7 +405,7 @@ class SimulationResult:
 def simulate(rig, reference, controller: Controller | None = None, *, integrator: str = "compiled",
              formulation: str = "two-chamber", t_end: float | None = None, rtol: float | None = None,
              output_rate: float = 1000.0, initial=None, method: str | None = None,
-             progress=None) -> SimulationResult:
+             max_steps: int | None = None, progress=None) -> SimulationResult:
     """Run the closed loop.
 
     Parameters
@@ -423,6 +433,9 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     method : str, optional
         compiled: "heun-euler" (default, 2(1), rtol 1e-4) or "bogacki-shampine" (3(2),
         rtol 1e-6); scipy: any solve_ivp method (default "Radau").
+    max_steps : int, optional
+        step budget of the compiled integrator; default 1000 per sample interval.
+        Exceeding it (a problem too stiff for an explicit method) is an error.
     progress : callable, optional
         ``progress(fraction)`` called as the run advances.
 
@@ -495,13 +508,16 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         chunk = max(rec_every, int(round(2.0 / T)) // rec_every * rec_every)
         done = 0
         rec = 1
+        budget = 1000 * n_int if max_steps is None else int(max_steps)
         while done < n_int:
             n = min(chunk, n_int - done)
             rec = _integrate(y, t0 + done * T, n, T, rec_every, P, form, C, code, ref.table,
                              ref.t0, ref.dt, cont, mcode, rtol, atol, h,
-                             out_t, out_y, out_i, rec, info)
+                             budget - int(info[3] + info[4]), out_t, out_y, out_i, rec, info)
             if info[0] != 0:
-                _fail(info[1], y, "step size underflow" if info[0] == 1 else "non-finite state")
+                _fail(info[1], y, {1: "step size underflow", 2: "non-finite state",
+                                   3: f"more than max_steps = {budget} steps: too stiff for the "
+                                      "explicit integrator; try integrator='scipy'"}[int(info[0])])
             h = info[5]
             done += n
             if progress is not None:
