@@ -111,3 +111,61 @@ def test_console_script_exit_code_without_traceback(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "masses.beam_mass" in proc.stderr
+
+
+def test_simulate_step_writes_consistent_files(capsys, tmp_path):
+    code, out, err = run(capsys, "simulate", "--step", "--to", "0.1,0.12", "--duration", "2",
+                         "--out", str(tmp_path), "--json")
+    assert code == 0, err
+    summary = json.loads(out)["summary"]
+    import numpy as np
+    from scipy.io import loadmat
+    import pyarrow.parquet as pq
+    from digtwin.io import read_csv_columns
+    cols = read_csv_columns(tmp_path / "simulation.csv")
+    assert cols["_units"]["xp"] == "m" and cols["_units"]["p1_h"] == "Pa"
+    assert np.max(np.abs(cols["error_p"])) * 1e3 == pytest.approx(summary["horizontal"]["max_error_mm"], rel=1e-6)
+    mat = loadmat(tmp_path / "simulation.mat")["simulation"]
+    np.testing.assert_allclose(mat["xm"][0, 0].ravel(), cols["xm"], rtol=1e-9)
+    table = pq.read_table(tmp_path / "simulation.parquet")
+    np.testing.assert_allclose(table.column("t").to_numpy(), cols["t"], rtol=1e-9)
+    assert table.schema.field("vp").metadata[b"unit"] == b"m/s"
+    assert (tmp_path / "simulation.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "summary.json").read_text())["summary"] == summary
+
+
+def test_simulate_reference_csv(capsys, tmp_path):
+    import numpy as np
+    t = np.arange(0, 1.0001, 1e-3)
+    ref = tmp_path / "ref.csv"
+    np.savetxt(ref, np.column_stack([t, 20 + 30 * t, np.full_like(t, 142.0)]), delimiter=",",
+               header="t [s],xp [mm],xm [mm]", comments="")
+    code, out, err = run(capsys, "simulate", str(ref), "--json")
+    assert code == 0, err
+    assert json.loads(out)["summary"]["duration_s"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("rows, words", [
+    ("t,xp,xm\n0,0.1,0.1\n0,0.1,0.1\n", ["not increasing"]),
+    ("t,xp,xm\n0,0.1,0.1\n1,nan,0.1\n", ["not finite"]),
+    ("t,xp,xm\n0,0.1,0.1\n1,0.9,0.1\n", ["xp", "stroke"]),
+    ("t,xp\n0,0.1\n1,0.1\n", ["lacks the column", "xm"]),
+    ("t,xp,xm\n0,0.1\n", ["columns"]),
+    ("t [s],xp [bar],xm\n0,0.1,0.1\n1,0.1,0.1\n", ["unit", "bar"]),
+])
+def test_simulate_bad_reference_csv(capsys, tmp_path, rows, words):
+    f = tmp_path / "bad.csv"
+    f.write_text(rows)
+    code, out, err = run_exit(capsys, "simulate", str(f))
+    assert code == 2 and err.count("\n") == 1, err
+    for w in words:
+        assert w in err, (w, err)
+
+
+def test_linear_json_and_bode(capsys, tmp_path):
+    code, out, err = run(capsys, "linear", "--actuator", "tilt", "--xp", "0.02", "--out", str(tmp_path), "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["w0_rad_s"] == pytest.approx(d["linearised_w0_rad_s"], rel=0.05)
+    assert d["c4_s2"] == pytest.approx(1 / d["w0_rad_s"] ** 2)
+    assert (tmp_path / "bode_tilt.png").exists()

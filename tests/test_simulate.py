@@ -11,16 +11,9 @@ from digtwin.errors import ParameterError, SimulationError
 from digtwin.linear import linearise, transfer_model
 from digtwin.plant import mechanics
 from digtwin.plant.params import S_DPSI, S_DX1, S_PSI
-from digtwin.reference import Reference
+from digtwin.reference import DIG_LIKE_POINTS as DIG_XY
+from digtwin.reference import Reference, dig_like
 from digtwin.simulate import simulate
-
-DIG_XY = [(0.75, 0.0), (0.80, -0.25), (1.00, -0.28), (1.05, -0.10), (0.75, 0.0)]
-
-
-def dig_like(rig, durations=(5.0, 12.0, 3.0, 16.0), dwell=1.0):
-    """A 40 s dig-like cycle: down to the ground, along it, up, back (rest-to-rest moves)."""
-    pistons = [digtwin.backward(rig, x, y) for x, y in DIG_XY]
-    return Reference.point_to_point(rig, pistons, durations, dwell=dwell)
 
 
 def fast_dig(rig, fraction=0.8):

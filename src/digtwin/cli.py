@@ -228,6 +228,154 @@ def _cmd_demo(args):
           _summary_text(summary) + "\nwrote " + ", ".join(info["files"] + [str(out / "rig_summary.json")]))
 
 
+def _progress_bar(desc: str):
+    """A tqdm bar on stderr that appears only for runs longer than a second."""
+    from tqdm import tqdm
+    bar = tqdm(total=100, desc=desc, unit="%", delay=1.0, leave=False, file=sys.stderr,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+
+    def update(fraction):
+        bar.update(int(100 * fraction) - bar.n)
+    return bar, update
+
+
+def _reference_from_args(args, rig):
+    from .io import read_csv_columns
+    from .kinematics import start_pose
+    from .reference import Reference
+    if args.reference and args.step:
+        raise _UsageError("give either REFERENCE.csv or --step, not both")
+    if args.reference:
+        cols = read_csv_columns(args.reference)
+        units_ = cols.pop("_units")
+        missing = [c for c in ("t", "xp", "xm") if c not in cols]
+        if missing:
+            raise _UsageError(f"reference {args.reference!r} lacks the column {missing[0]!r}; "
+                              "needed: t [s], xp [m], xm [m] (optional vp, vm, ap, am)")
+        si = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2", "am": "m/s^2"}
+        conv = {}
+        for name, col in cols.items():
+            if name not in si:
+                continue
+            unit = units_.get(name, si[name])
+            if unit not in units.UNITS or not units.compatible(unit, si[name]):
+                raise _UsageError(f"reference column {name} has unit {unit!r}; use {si[name]}")
+            conv[name] = units.to_si(col, unit)
+        return Reference.from_arrays(rig, conv["t"], conv["xp"], conv["xm"], conv.get("vp"),
+                                     conv.get("vm"), conv.get("ap"), conv.get("am"))
+    if not args.step:
+        raise _UsageError("give a REFERENCE.csv (columns t, xp, xm) or --step")
+    xp0, xm0 = start_pose(rig) if args.start is None else _pair(args.start, "start")
+    xp1, xm1 = (xp0, xm0) if args.to is None else _pair(args.to, "to")
+    return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=args.t_step,
+                          duration=args.duration)
+
+
+def _pair(text, name):
+    v = np.atleast_1d(_quantity(text, "m", name))
+    if v.size != 2:
+        raise _UsageError(f"--{name} = {text!r} must be two positions XP,XM")
+    return float(v[0]), float(v[1])
+
+
+def _cmd_simulate(args):
+    from .control import make_controller
+    from .io import export_series, write_json
+    from .plots import figure_simulation, save_figure
+    from .simulate import SERIES_UNITS, simulate
+    rig = _rig(args)
+    ref = _reference_from_args(args, rig)
+    ctl = make_controller(args.controller, sample_time=None if args.sample_time is None
+                          else float(_quantity(args.sample_time, "s", "sample-time")))
+    bar, update = _progress_bar("simulate")
+    try:
+        res = simulate(rig, ref, ctl, integrator=args.integrator, formulation=args.formulation,
+                       progress=update)
+    finally:
+        bar.close()
+    summary = {"summary": res.summary(), "settings": res.settings, "stats": res.stats}
+    files = []
+    if args.out:
+        out = Path(args.out)
+        names, data = res.table()
+        files += export_series(out, "simulation", names, data, SERIES_UNITS)
+        files += save_figure(figure_simulation(res), out / "simulation")
+        files.append(write_json(out / "summary.json", summary))
+    s = summary["summary"]
+    text = (f"simulated {s['duration_s']:.3f} s in {res.stats['wall_s'] * 1e3:.1f} ms "
+            f"({s['duration_s'] / max(res.stats['wall_s'], 1e-12):.0f}x real time, {args.integrator})\n"
+            f"max |error|: horizontal {s['horizontal']['max_error_mm']:.2f} mm "
+            f"({s['horizontal']['max_error_pct_stroke']:.2f} % of stroke), tilt "
+            f"{s['tilt']['max_error_mm']:.2f} mm ({s['tilt']['max_error_pct_stroke']:.2f} %)\n"
+            f"energy drawn from the supply: {s['energy_supply_J']:.1f} J")
+    if files:
+        text += "\nwrote " + ", ".join(str(f) for f in files)
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, text)
+
+
+def _cmd_linear(args):
+    from .io import write_json
+    from .linear import linearise, transfer_model
+    from .plots import figure_bode, save_figure
+    rig = _rig(args)
+    xp = rig.horizontal.cylinder.stroke / 2 if args.xp is None else float(_quantity(args.xp, "m", "xp"))
+    xm = rig.tilt.cylinder.stroke / 2 if args.xm is None else float(_quantity(args.xm, "m", "xm"))
+    tm = transfer_model(rig, args.actuator, xp, xm)
+    lin = linearise(rig, xp, xm)
+    mode = lin.mode(args.actuator)
+    data = {"actuator": args.actuator, "xp_m": xp, "xm_m": xm,
+            "c3_m_per_s": tm.c3, "c4_s2": tm.c4, "c5_s": tm.c5, "c6_Pa_s": tm.c6,
+            "w0_rad_s": tm.w0, "beta": tm.beta, "kq_m3_s": tm.kq, "kc_m3_s_Pa": tm.kc,
+            "friction_slope_N_s_m": tm.B, "dynamic_mass_kg": tm.M, "effective_volume_m3": tm.Ve,
+            "linearised_w0_rad_s": mode["w0"], "linearised_damping": mode["damping"]}
+    text = (f"{args.actuator} actuator at xp = {xp / units.MM:.1f} mm, xm = {xm / units.MM:.1f} mm:\n"
+            f"  x/xv = c3 / (s (c4 s^2 + c5 s + 1)): c3 = {tm.c3:.4g} m/s, c4 = {tm.c4:.4g} s^2, "
+            f"c5 = {tm.c5:.4g} s\n  Pl/xv: c6 = {tm.c6:.4g} Pa s\n"
+            f"  w0 = {tm.w0:.1f} rad/s, beta = {tm.beta:.3f} (dynamic mass {tm.M:.1f} kg)\n"
+            f"  numerical linearisation of the nonlinear model: w0 = {mode['w0']:.1f} rad/s, "
+            f"damping {mode['damping']:.3f}")
+    if args.out:
+        out = Path(args.out)
+        files = save_figure(figure_bode([tm], lin, title=f"{args.actuator} actuator, xp = "
+                                                           f"{xp / units.MM:.0f} mm, xm = {xm / units.MM:.0f} mm"),
+                            out / f"bode_{args.actuator}")
+        files.append(write_json(out / f"linear_{args.actuator}.json", data))
+        data["files"] = [str(f) for f in files]
+        text += "\nwrote " + ", ".join(data["files"])
+    _emit(args, data, text)
+
+
+def _cmd_bench(args):
+    from .bench import BENCHMARKS
+    from .io import write_json
+    names = list(BENCHMARKS) if args.name == "all" else [args.name]
+    results = {}
+    for name in names:
+        kwargs = {}
+        if name == "sim" and args.quick:
+            kwargs = {"repeats": 3, "scipy_seconds": 4.0}
+        results[name] = BENCHMARKS[name](progress=lambda m: sys.stderr.write(f"bench {name}: {m}\n"),
+                                         **kwargs)
+        path = write_json(Path(args.out) / f"{name}.json", results[name])
+        results[name]["file"] = str(path)
+    lines = []
+    for name, r in results.items():
+        if name == "sim":
+            c, sc = r["compiled"], r["scipy"]
+            lines += [f"sim: 40 s dig-like run at {r['run']['controller_rate_Hz']:.0f} Hz, {r['run']['integrator']}",
+                      f"  compiled: {c['wall_s_median'] * 1e3:.1f} ms -> {c['realtime_factor_median']:.0f}x real time "
+                      f"(best {c['realtime_factor_best']:.0f}x; kernel alone {c['kernel_realtime_factor_median']:.0f}x)",
+                      f"  scipy reference: {sc['realtime_factor']:.2f}x real time over {sc['simulated_s']:.0f} s; "
+                      f"compiled / scipy = {r['ratio_compiled_over_scipy']:.0f}",
+                      f"  max piston difference compiled vs scipy: {r['max_piston_difference_m'] * 1e3:.2e} mm",
+                      f"  compile: {r['compile']['first_run_empty_cache_s']:.1f} s from an empty cache, "
+                      f"{r['compile']['first_run_with_cache_s']:.2f} s with the cache",
+                      f"  memory: {r['memory']['peak_traced_MB']:.1f} MB peak",
+                      f"  wrote {r['file']}"]
+    _emit(args, results, "\n".join(lines))
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     p = _Parser(prog="digtwin", description="Digital twin and motion planner for electro-hydraulic "
@@ -266,6 +414,37 @@ def build_parser() -> argparse.ArgumentParser:
     ws.add_argument("--out", default="out/workspace", help="output folder")
     _rig_options(ws)
     ws.set_defaults(func=_cmd_workspace)
+
+    sim = sub.add_parser("simulate", help="closed-loop simulation of a piston reference")
+    sim.add_argument("reference", nargs="?", help="CSV with columns t [s], xp [m], xm [m] "
+                                                  "(optional vp, vm, ap, am; units in [brackets])")
+    sim.add_argument("--step", action="store_true", help="a step of the piston references instead")
+    sim.add_argument("--start", metavar="XP,XM", help="step: initial pistons [m] (default the start pose)")
+    sim.add_argument("--to", metavar="XP,XM", help="step: final pistons [m]")
+    sim.add_argument("--t-step", type=float, default=0.5, help="step: time of the step [s]")
+    sim.add_argument("--duration", type=float, default=3.0, help="step: length of the run [s]")
+    sim.add_argument("--integrator", choices=("compiled", "scipy"), default="compiled")
+    sim.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber")
+    sim.add_argument("--controller", default="p", help="controller name (default p)")
+    sim.add_argument("--sample-time", help="controller sample time [s] (0 = continuous; default the rig's)")
+    sim.add_argument("--out", help="folder for simulation.csv/.parquet/.mat, summary.json and figures")
+    _rig_options(sim)
+    sim.set_defaults(func=_cmd_simulate)
+
+    lin = sub.add_parser("linear", help="transfer functions (2.26), (2.32) and a Bode figure")
+    lin.add_argument("--actuator", choices=("horizontal", "tilt"), required=True)
+    lin.add_argument("--xp", help="horizontal piston [m] (default mid-stroke)")
+    lin.add_argument("--xm", help="tilt piston [m] (default mid-stroke)")
+    lin.add_argument("--out", help="folder for the Bode figure and the coefficients")
+    _rig_options(lin)
+    lin.set_defaults(func=_cmd_linear)
+
+    bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
+    bench.add_argument("name", choices=("sim", "all"))
+    bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
+    bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
+    bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+    bench.set_defaults(func=_cmd_bench)
 
     demo = sub.add_parser("demo", help="the main job (make demo)")
     demo.add_argument("--out", default="out/demo", help="output folder")

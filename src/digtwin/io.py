@@ -15,7 +15,8 @@ import numpy as np
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
-__all__ = ["atomic_write", "write_text", "write_json", "to_jsonable", "write_toml"]
+__all__ = ["atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv",
+           "write_mat", "write_parquet", "read_csv_columns", "export_series"]
 
 
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -75,3 +76,82 @@ def write_toml(path: str | Path, tree: dict) -> Path:
     """Write a nested dict as TOML atomically."""
     import tomli_w
     return write_text(path, tomli_w.dumps(to_jsonable(tree)))
+
+
+def write_csv(path: str | Path, names, data, units=None) -> Path:
+    """Write columns as CSV atomically. The header names each column with its unit
+    in brackets (``xp [m]``) when `units` maps names to units."""
+    header = ",".join(f"{n} [{units[n]}]" if units and n in units else n for n in names)
+
+    def w(tmp):
+        np.savetxt(tmp, np.asarray(data, float), delimiter=",", header=header, comments="",
+                   fmt="%.10g")
+    return atomic_write(path, w)
+
+
+def write_mat(path: str | Path, variables: dict) -> Path:
+    """Write a MATLAB .mat file (v5) atomically."""
+    from scipy.io import savemat
+
+    def w(tmp):
+        with open(tmp, "wb") as fh:
+            savemat(fh, variables, do_compression=True, oned_as="column")
+    return atomic_write(path, w)
+
+
+def write_parquet(path: str | Path, names, data, units=None) -> Path:
+    """Write columns as Parquet atomically; units go into the column metadata."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    data = np.asarray(data, float)
+    fields = [pa.field(n, pa.float64(), metadata={"unit": units.get(n, "")} if units else None)
+              for n in names]
+    table = pa.Table.from_arrays([pa.array(data[:, i]) for i in range(len(names))],
+                                 schema=pa.schema(fields))
+    return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def read_csv_columns(path: str | Path) -> dict:
+    """Read a CSV with a header row into ``{name: array}``; a ``[unit]`` suffix of a
+    header is stripped (the unit is returned under ``"_units"``)."""
+    from .errors import ParameterError
+    try:
+        with open(path, encoding="utf-8") as fh:
+            header = fh.readline()
+    except OSError as exc:
+        raise ParameterError(f"CSV file {str(path)!r} cannot be read: {exc.strerror}") from None
+    names, units = [], {}
+    for raw in header.strip().split(","):
+        raw = raw.strip()
+        if "[" in raw and raw.endswith("]"):
+            n, u = raw[:-1].split("[", 1)
+            names.append(n.strip())
+            units[n.strip()] = u.strip()
+        else:
+            names.append(raw)
+    if not names or not all(names):
+        raise ParameterError(f"CSV file {str(path)!r} has no header row of column names")
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise ParameterError(f"CSV file {str(path)!r} has a row that is not numbers: {exc}") from None
+    if data.shape[1] != len(names):
+        raise ParameterError(f"CSV file {str(path)!r} has {data.shape[1]} columns but "
+                             f"{len(names)} names in its header")
+    out = {n: data[:, i] for i, n in enumerate(names)}
+    out["_units"] = units
+    return out
+
+
+def export_series(out_dir: str | Path, stem: str, names, data, units) -> list[Path]:
+    """Write the same table as CSV, Parquet and .mat (a struct of columns plus the
+    matrix itself) into `out_dir`; returns the paths."""
+    out_dir = Path(out_dir)
+    paths = [write_csv(out_dir / f"{stem}.csv", names, data, units),
+             write_parquet(out_dir / f"{stem}.parquet", names, data, units)]
+    data = np.asarray(data, float)
+    mat = {n: data[:, i] for i, n in enumerate(names)}
+    mat["columns"] = np.array(names, dtype=object)
+    mat["units"] = np.array([units.get(n, "") for n in names], dtype=object)
+    paths.append(write_mat(out_dir / f"{stem}.mat", {stem: mat}))
+    return paths

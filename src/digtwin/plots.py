@@ -86,3 +86,67 @@ def figure_workspace(rig, ws, pose, *, setpoints=None, title=None):
                  f"xm = {float(pose.xm) / MM:.1f} mm")
     ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
     return fig
+
+
+def figure_simulation(result):
+    """Piston positions against their references and the tracking errors (as the
+    seed's figures 6.2/6.4), chamber pressures and actuator forces."""
+    from .units import BAR
+    plt = _plt()
+    s = result.series
+    t = s["t"]
+    fig, axes = plt.subplots(3, 2, figsize=(9.0, 7.5), sharex=True)
+    for k, (name, x, xr, e) in enumerate((("horizontal", "xp", "xp_ref", "error_p"),
+                                          ("tilt", "xm", "xm_ref", "error_m"))):
+        ax = axes[0, k]
+        ax.plot(t, s[xr] / MM, color="0.5", lw=1.5, ls="--", label="reference")
+        ax.plot(t, s[x] / MM, color="tab:blue", lw=1.0, label="simulated")
+        ax.set_ylabel(f"{x} [mm]")
+        ax.set_title(f"{name} actuator")
+        ax.legend(fontsize=7)
+        ax = axes[1, k]
+        ax.plot(t, s[e] / MM, color="tab:red", lw=1.0)
+        ax.set_ylabel(f"error {x} [mm]")
+        ax = axes[2, k]
+        suffix = "h" if k == 0 else "t"
+        if result.settings.get("formulation") == "thesis":
+            ax.plot(t, s[f"p1_{suffix}"] / BAR, lw=1.0, label="load pressure Pl")
+        else:
+            ax.plot(t, s[f"p1_{suffix}"] / BAR, lw=1.0, label="p1")
+            ax.plot(t, s[f"p2_{suffix}"] / BAR, lw=1.0, label="p2")
+        ax.set_ylabel("pressure [bar]")
+        ax.set_xlabel("t [s]")
+        ax2 = ax.twinx()
+        ax2.plot(t, s[f"force_hyd_{suffix}"], color="k", lw=0.6, alpha=0.5, label="hydraulic force")
+        ax2.set_ylabel("force [N]")
+        ax2.grid(False)
+        ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"closed loop: {result.settings.get('controller', {}).get('name', '')} controller, "
+                 f"{result.settings.get('formulation')} model", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def figure_bode(models, linearisation=None, w=None, title=""):
+    """Bode magnitude and phase of the transfer functions (2.26) (TransferModel list)
+    and, if given, of the numerical linearisation's matching diagonal entries."""
+    plt = _plt()
+    w = np.logspace(0, 3.5, 400) if w is None else w
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(6.5, 5.5), sharex=True)
+    for m in models:
+        H = m.frequency_response(w)
+        am.loglog(w, np.abs(H), lw=1.5, label=f"(2.26) {m.actuator}: w0 = {m.w0:.0f} rad/s, "
+                                               f"beta = {m.beta:.3f}")
+        ap.semilogx(w, np.degrees(np.unwrap(np.angle(H))), lw=1.5)
+        if linearisation is not None:
+            k = 0 if m.actuator == "horizontal" else 1
+            Hl = linearisation.frequency_response(w)[:, k, k]
+            am.loglog(w, np.abs(Hl), "--", lw=1.0, color="k", label=f"linearised model, {m.actuator}")
+            ap.semilogx(w, np.degrees(np.unwrap(np.angle(Hl))), "--", lw=1.0, color="k")
+    am.set_ylabel("|x / xv| [m per unit spool]")
+    ap.set_ylabel("phase [deg]")
+    ap.set_xlabel("angular frequency [rad/s]")
+    am.legend(fontsize=7)
+    am.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig

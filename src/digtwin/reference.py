@@ -19,7 +19,13 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["Reference", "as_reference"]
+__all__ = ["Reference", "as_reference", "dig_like", "DIG_LIKE_POINTS"]
+
+#: end-effector points (x, y) [m] of a dig-like cycle in the default rig's workspace:
+#: start, down to the ground, along it, up, back (the shape of the seed's figure 3.7)
+_COLUMNS = ("xp", "xm", "vp", "vm", "ap", "am", "wh", "wt")
+
+DIG_LIKE_POINTS = ((0.75, 0.0), (0.80, -0.25), (1.00, -0.28), (1.05, -0.10), (0.75, 0.0))
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,28 @@ class Reference:
         i = np.minimum(np.floor(idx).astype(int), self.table.shape[0] - 2)
         w = (idx - i)[..., None]
         return self.table[i] * (1.0 - w) + self.table[i + 1] * w
+
+    def validate(self, rig) -> "Reference":
+        """Check the table (finite, at least two rows, positions within the strokes);
+        returns self. Raises ParameterError."""
+        tab = self.table
+        if tab.ndim != 2 or tab.shape[0] < 2 or tab.shape[1] != 8:
+            raise ParameterError(f"reference table has shape {tab.shape}: (n >= 2, 8) is needed")
+        if not (np.isfinite(self.dt) and self.dt > 0 and np.isfinite(self.t0)):
+            raise ParameterError(f"reference t0 = {self.t0!r} s, dt = {self.dt!r} s: need finite, dt > 0")
+        bad = ~np.isfinite(tab)
+        if bad.any():
+            row, col = np.argwhere(bad)[0]
+            raise ParameterError(f"reference column {_COLUMNS[col]} is not finite at row {row}")
+        for k, (name, stroke) in enumerate((("xp", rig.horizontal.cylinder.stroke),
+                                            ("xm", rig.tilt.cylinder.stroke))):
+            a = tab[:, k]
+            if a.min() < 0.0 or a.max() > stroke:
+                row = int(np.flatnonzero((a < 0.0) | (a > stroke))[0])
+                raise ParameterError(f"reference column {name} = {a[row]:.6g} m at row {row} "
+                                     f"(t = {self.t0 + row * self.dt:.6g} s) is outside the stroke "
+                                     f"[0, {stroke:g}] m")
+        return self
 
     @classmethod
     def from_arrays(cls, rig, t, xp, xm, vp=None, vm=None, ap=None, am=None, wh=None, wt=None,
@@ -187,7 +215,7 @@ def as_reference(rig, reference) -> Reference:
     """Turn a Reference, a planner trajectory (``.sample(rate)``) or a tuple
     ``(t, xp, xm)`` into a validated :class:`Reference`."""
     if isinstance(reference, Reference):
-        return Reference.from_arrays(rig, reference.t, *reference.table.T, dt=reference.dt)
+        return reference.validate(rig)
     if hasattr(reference, "sample"):
         s = reference.sample(1000.0)
         return Reference.from_arrays(rig, s["t"], s["xp"], s["xm"], s.get("vp"), s.get("vm"),
@@ -195,3 +223,11 @@ def as_reference(rig, reference) -> Reference:
     if isinstance(reference, (tuple, list)) and len(reference) >= 3:
         return Reference.from_arrays(rig, *reference)
     raise ParameterError("reference must be a Reference, a trajectory with .sample(rate), or (t, xp, xm)")
+
+
+def dig_like(rig, durations=(5.0, 12.0, 3.0, 16.0), dwell=1.0, points=DIG_LIKE_POINTS) -> Reference:
+    """A dig-like cycle of rest-to-rest moves through ``points`` (40 s by default):
+    a fixed benchmark and test reference that needs no planner."""
+    from .kinematics import backward
+    pistons = [backward(rig, x, y) for x, y in points]
+    return Reference.point_to_point(rig, pistons, durations, dwell=dwell)

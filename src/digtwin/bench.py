@@ -1,0 +1,113 @@
+"""Benchmarks. Speeds are reported as ratios against a baseline measured in the
+same run (these machines are shared and noisy), and written as JSON.
+
+* ``sim``: simulated seconds per wall second of a 40 s closed-loop dig-like run
+  at the 1 kHz controller rate, compiled (after compilation) against the SciPy
+  reference path; compile time from an empty cache and with the cache; memory.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+
+__all__ = ["bench_sim", "BENCHMARKS"]
+
+_FIRST_RUN = """
+import time, sys
+t0 = time.perf_counter()
+import digtwin
+from digtwin.reference import dig_like
+from digtwin.simulate import simulate
+rig = digtwin.load_rig()
+ref = dig_like(rig)
+t1 = time.perf_counter()
+simulate(rig, ref)
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1)
+"""
+
+
+def _first_run(cache_dir: str) -> tuple[float, float]:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    out = subprocess.run([sys.executable, "-c", _FIRST_RUN], capture_output=True, text=True,
+                         env=env, check=True).stdout.split()
+    return float(out[0]), float(out[1])
+
+
+def bench_sim(*, repeats: int = 7, scipy_seconds: float | None = None, progress=None) -> dict:
+    """Benchmark the closed-loop simulator on the 40 s dig-like reference.
+
+    Parameters
+    ----------
+    repeats : int
+        timed compiled runs (the median and the best are reported).
+    scipy_seconds : float, optional
+        simulate only this long with the SciPy path (its speed is per simulated second,
+        so the ratio holds); default the whole run.
+    """
+    import numpy as np
+
+    import digtwin
+    from .reference import dig_like
+    from .simulate import simulate
+
+    def step(msg):
+        if progress is not None:
+            progress(msg)
+
+    rig = digtwin.load_rig()
+    ref = dig_like(rig)
+    T = ref.duration
+    step("compile from an empty cache (subprocess)")
+    with tempfile.TemporaryDirectory() as cache:
+        import_s, cold_s = _first_run(cache)
+        _, cached_s = _first_run(cache)
+    simulate(rig, ref)                         # warm this process
+    step("compiled runs")
+    walls, kernels = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = simulate(rig, ref)
+        walls.append(time.perf_counter() - t0)
+        kernels.append(r.stats["wall_s"])
+    tracemalloc.start()
+    r = simulate(rig, ref)
+    _ = r.series                              # all derived series, as an export would
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    step("SciPy reference path (Radau, rtol 1e-9, zero-order hold)")
+    t_sc = T if scipy_seconds is None else min(T, float(scipy_seconds))
+    t0 = time.perf_counter()
+    rs = simulate(rig, ref, integrator="scipy", t_end=ref.t0 + t_sc)
+    scipy_wall = time.perf_counter() - t0
+    n = rs.t.size
+    diff = max(float(np.max(np.abs(rs.xp - r.xp[:n]))), float(np.max(np.abs(rs.xm - r.xm[:n]))))
+    med = statistics.median(walls)
+    out = {
+        "benchmark": "sim",
+        "run": {"simulated_s": T, "controller_rate_Hz": 1.0 / rig.controller.sample_time,
+                "integrator": r.settings["method"], "rtol": r.settings["rtol"],
+                "rhs_evaluations": r.stats["nfev"], "steps": r.stats["nsteps"]},
+        "compiled": {"wall_s_median": med, "wall_s_best": min(walls),
+                     "kernel_s_median": statistics.median(kernels),
+                     "realtime_factor_median": T / med, "realtime_factor_best": T / min(walls),
+                     "kernel_realtime_factor_median": T / statistics.median(kernels)},
+        "scipy": {"simulated_s": t_sc, "wall_s": scipy_wall, "realtime_factor": t_sc / scipy_wall},
+        "ratio_compiled_over_scipy": (T / med) / (t_sc / scipy_wall),
+        "max_piston_difference_m": diff,
+        "compile": {"first_run_empty_cache_s": cold_s, "first_run_with_cache_s": cached_s,
+                    "import_s": import_s},
+        "memory": {"peak_traced_MB": peak / 1e6},
+        "targets": {"realtime_factor_min": 2000, "memory_MB_max": 50},
+    }
+    return out
+
+
+#: benchmarks by name
+BENCHMARKS = {"sim": bench_sim}
