@@ -5,22 +5,30 @@ Public API (SI units throughout):
 * :func:`load_rig` - the rig's parameters (the seed's lab rig by default);
 * :func:`forward`, :func:`backward` - piston positions <-> end-effector;
 * :func:`static_forces` - piston forces that hold a pose;
+* :func:`load_task`, :func:`plan` - setpoints to a verified piston trajectory;
+* :func:`simulate` - the closed loop (controller, valves, cylinders, mechanics);
 * :class:`UnreachableError`, :class:`ParameterError`.
 """
 
 import logging as _logging
 
-from .errors import DigtwinError, ParameterError, SimulationError, UnreachableError
+from .errors import DigtwinError, ParameterError, PlanningError, SimulationError, UnreachableError
 from .kinematics import backward, forward, forward_pose, inverse_jacobian, jacobian, start_pose
 from .rig import Rig, load_rig
 from .statics import dynamic_masses, max_speeds, natural_frequency, static_forces
 from .workspace import Workspace, workspace
+from .io import load_task
+from .trajectory import Task, Trajectory, plan, task_from_setpoints
+from .simulate import SimulationResult, simulate
+from .reference import Reference
 
 __version__ = "0.1.0"
 
 __all__ = ["load_rig", "Rig", "forward", "backward", "forward_pose", "jacobian",
            "inverse_jacobian", "start_pose", "static_forces", "dynamic_masses",
            "natural_frequency", "max_speeds", "workspace", "Workspace", "DigtwinError",
-           "ParameterError", "UnreachableError", "SimulationError"]
+           "ParameterError", "UnreachableError", "SimulationError", "PlanningError", "load_task",
+           "plan", "Task", "Trajectory", "task_from_setpoints", "simulate", "SimulationResult",
+           "Reference"]
 
 _logging.getLogger(__name__).addHandler(_logging.NullHandler())

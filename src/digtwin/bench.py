@@ -16,7 +16,7 @@ import tempfile
 import time
 import tracemalloc
 
-__all__ = ["bench_sim", "BENCHMARKS"]
+__all__ = ["bench_sim", "bench_plan", "toppra_duration", "BENCHMARKS"]
 
 _FIRST_RUN = """
 import time, sys
@@ -109,5 +109,77 @@ def bench_sim(*, repeats: int = 7, scipy_seconds: float | None = None, progress=
     return out
 
 
+def toppra_duration(rig, task, grid: int = 100):
+    """TOPP-RA's velocity + acceleration time-optimal duration on the task's path
+    (the same joint-space spline per section; rest to rest), and its compute time."""
+    import logging
+
+    import numpy as np
+    import toppra
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    from .trajectory.path import section_path
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    pts = np.array([[sp.x, sp.y] for sp in task.setpoints])
+    lim = task.limits
+    vlim = np.column_stack([-lim.velocity, lim.velocity])
+    alim = np.column_stack([-lim.acceleration, lim.acceleration])
+    total = 0.0
+    t0 = time.perf_counter()
+    for a, b in task.sections:
+        m = b - a
+        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], [sp.path for sp in task.setpoints[a + 1:b + 1]])
+        ss = np.linspace(0, m, 200 * m + 1)
+        p = toppra.SplineInterpolator(ss, path.poly(ss))
+        inst = algo.TOPPRA([constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
+                           p, gridpoints=np.linspace(0, m, grid * m + 1), parametrizer="ParametrizeConstAccel")
+        total += inst.compute_trajectory(0, 0).duration
+    return total, time.perf_counter() - t0
+
+
+def bench_plan(*, repeats: int = 7, progress=None) -> dict:
+    """Benchmark the planners on the default dig task: durations against the seed's
+    method and TOPP-RA, and compute times as a ratio to TOPP-RA in the same run."""
+    from importlib import resources
+
+    import digtwin
+    from .io import load_task
+    from .trajectory import plan
+    rig = digtwin.load_rig()
+    task = load_task(str(resources.files("digtwin").joinpath("data/dig_task.toml")), rig)
+    nojerk = digtwin.task_from_setpoints(rig, task.setpoints, task.limits.replace(jerk=task.limits.jerk * 1e4))
+    plan(rig, task, "optimal")                    # warm-up (compilation)
+    toppra_duration(rig, task)
+    times = {"thesis": [], "optimal": [], "toppra": []}
+    for _ in range(repeats):
+        for m in ("thesis", "optimal"):
+            t0 = time.perf_counter()
+            tr = plan(rig, task, m)
+            times[m].append(time.perf_counter() - t0)
+            if m == "thesis":
+                th = tr
+            else:
+                op = tr
+        t0 = time.perf_counter()
+        d_tp, _ = toppra_duration(rig, task)
+        times["toppra"].append(time.perf_counter() - t0)
+    nj = plan(rig, nojerk, "optimal")
+    med = {k: statistics.median(v) for k, v in times.items()}
+    return {
+        "benchmark": "plan",
+        "thesis": {"duration_s": th.duration, "compute_s_median": med["thesis"], "active": th.active},
+        "optimal": {"duration_s": op.duration, "compute_s_median": med["optimal"], "active": op.active,
+                    "section_durations_s": op.summary()["section_durations_s"]},
+        "optimal_without_jerk_limit": {"duration_s": nj.duration},
+        "toppra": {"duration_s": d_tp, "compute_s_median": med["toppra"]},
+        "optimal_shorter_than_thesis": 1 - op.duration / th.duration,
+        "optimal_longer_than_toppra": op.duration / d_tp - 1,
+        "optimal_nojerk_longer_than_toppra": nj.duration / d_tp - 1,
+        "compute_ratio_optimal_over_toppra": med["optimal"] / med["toppra"],
+        "targets": {"shorter_than_thesis_min": 0.40, "longer_than_toppra_max": 0.03, "compute_s_max": 0.05},
+    }
+
+
 #: benchmarks by name
-BENCHMARKS = {"sim": bench_sim}
+BENCHMARKS = {"sim": bench_sim, "plan": bench_plan}

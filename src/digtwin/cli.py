@@ -373,7 +373,55 @@ def _cmd_bench(args):
                       f"{r['compile']['first_run_with_cache_s']:.2f} s with the cache",
                       f"  memory: {r['memory']['peak_traced_MB']:.1f} MB peak",
                       f"  wrote {r['file']}"]
+        if name == "plan":
+            lines += ["plan: the dig task, default limits",
+                      f"  thesis {r['thesis']['duration_s']:.2f} s, optimal {r['optimal']['duration_s']:.2f} s "
+                      f"({100 * r['optimal_shorter_than_thesis']:.1f} % shorter)",
+                      f"  TOPP-RA (velocity + acceleration only) {r['toppra']['duration_s']:.2f} s; optimal is "
+                      f"{100 * r['optimal_longer_than_toppra']:.1f} % longer while holding the jerk limit, "
+                      f"{100 * r['optimal_nojerk_longer_than_toppra']:.1f} % with a jerk limit that cannot bind",
+                      f"  compute: optimal {r['optimal']['compute_s_median'] * 1e3:.1f} ms, thesis "
+                      f"{r['thesis']['compute_s_median'] * 1e3:.1f} ms, TOPP-RA "
+                      f"{r['toppra']['compute_s_median'] * 1e3:.1f} ms (optimal / TOPP-RA "
+                      f"{r['compute_ratio_optimal_over_toppra']:.1f})",
+                      f"  wrote {r['file']}"]
     _emit(args, results, "\n".join(lines))
+
+
+def _task(args, rig):
+    from importlib import resources
+    from .io import load_task
+    path = args.task or str(resources.files("digtwin").joinpath("data/dig_task.toml"))
+    return load_task(path, rig)
+
+
+def _cmd_plan(args):
+    from .io import export_trajectory, write_json
+    from .plots import figure_plan_path, figure_plan_profiles, save_figure
+    from .trajectory import plan
+    rig = _rig(args)
+    task = _task(args, rig)
+    traj = plan(rig, task, method=args.method)
+    summary = traj.summary()
+    if args.out:
+        out = Path(args.out)
+        files = export_trajectory(traj, out)
+        files += save_figure(figure_plan_path(rig, traj), out / "path")
+        files += save_figure(figure_plan_profiles(traj), out / "profiles")
+        files.append(write_json(out / "plan.json", summary))
+        summary["files"] = [str(f) for f in files]
+    a = traj.active
+    text = (f"task {task.name}, method {args.method}: {traj.duration:.3f} s "
+            f"(sections {', '.join(f'{d:.2f}' for d in summary['section_durations_s'])} s), "
+            f"active constraint: {a['piston']} {a['limit']} at t = {a['t']:.2f} s, "
+            f"computed in {traj.compute_time_s * 1e3:.1f} ms")
+    for name in ("velocity", "acceleration", "jerk"):
+        u = traj.utilisation[name]
+        text += (f"\n  {name}: horizontal {100 * u['horizontal']['utilisation']:.1f} %, "
+                 f"tilt {100 * u['tilt']['utilisation']:.1f} % of the limit")
+    if args.out:
+        text += "\nwrote " + ", ".join(summary["files"])
+    _emit(args, summary, text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -439,8 +487,15 @@ def build_parser() -> argparse.ArgumentParser:
     _rig_options(lin)
     lin.set_defaults(func=_cmd_linear)
 
+    pl = sub.add_parser("plan", help="plan a trajectory for a task file (default: the dig task)")
+    pl.add_argument("task", nargs="?", help="task TOML file (default: the shipped dig task)")
+    pl.add_argument("--method", choices=("thesis", "optimal"), default="optimal")
+    pl.add_argument("--out", help="folder for trajectory.csv/.json/.mat, plan.json and figures")
+    _rig_options(pl)
+    pl.set_defaults(func=_cmd_plan)
+
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
-    bench.add_argument("name", choices=("sim", "all"))
+    bench.add_argument("name", choices=("sim", "plan", "all"))
     bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
     bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")

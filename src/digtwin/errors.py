@@ -6,7 +6,7 @@ Messages are one line and name the field, the value and what is allowed.
 
 from __future__ import annotations
 
-__all__ = ["DigtwinError", "ParameterError", "UnreachableError", "SimulationError"]
+__all__ = ["DigtwinError", "ParameterError", "UnreachableError", "SimulationError", "PlanningError"]
 
 
 class DigtwinError(Exception):
@@ -23,3 +23,7 @@ class UnreachableError(DigtwinError, ValueError):
 
 class SimulationError(DigtwinError, RuntimeError):
     """A numerical failure during simulation; the message carries the time and the state."""
+
+
+class PlanningError(DigtwinError, ValueError):
+    """A planned trajectory breaks a limit; the message says which, where, and what to try."""

@@ -15,7 +15,7 @@ import numpy as np
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
-__all__ = ["atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv",
+__all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv",
            "write_mat", "write_parquet", "read_csv_columns", "export_series"]
 
 
@@ -154,4 +154,46 @@ def export_series(out_dir: str | Path, stem: str, names, data, units) -> list[Pa
     mat["columns"] = np.array(names, dtype=object)
     mat["units"] = np.array([units.get(n, "") for n in names], dtype=object)
     paths.append(write_mat(out_dir / f"{stem}.mat", {stem: mat}))
+    return paths
+
+
+def load_task(path: str | Path, rig=None):
+    """Read a task file (TOML) and validate it against `rig` (default: the default rig).
+
+    Raises ParameterError (unreadable file, bad TOML, unknown key, bad value) or
+    UnreachableError (a setpoint outside the workspace)."""
+    import tomllib
+    from .errors import ParameterError
+    from .rig import load_rig
+    from .trajectory.task import task_from_dict
+    try:
+        with open(path, "rb") as fh:
+            tree = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParameterError(f"task file {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ParameterError(f"task file {str(path)!r} cannot be read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"task file {str(path)!r} is not valid TOML: {exc}") from None
+    return task_from_dict(rig if rig is not None else load_rig(), tree, Path(path).stem)
+
+
+TRAJECTORY_UNITS = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2",
+                    "am": "m/s^2", "jp": "m/s^3", "jm": "m/s^3", "x": "m", "y": "m"}
+
+
+def export_trajectory(traj, out_dir: str | Path, rate: float = 1000.0, stem: str = "trajectory") -> list[Path]:
+    """Write a planned trajectory as CSV, JSON (summary + samples) and .mat (a
+    ``[t xp xm]`` matrix ``ref`` for dSPACE/Simulink plus every column)."""
+    out_dir = Path(out_dir)
+    s = traj.sample(rate)
+    names = list(TRAJECTORY_UNITS)
+    data = np.column_stack([s[n] for n in names])
+    paths = [write_csv(out_dir / f"{stem}.csv", names, data, TRAJECTORY_UNITS)]
+    paths.append(write_json(out_dir / f"{stem}.json", {"summary": traj.summary(), "rate_Hz": rate,
+                                                       "units": TRAJECTORY_UNITS,
+                                                       "samples": {n: s[n] for n in names}}))
+    mat = {n: s[n] for n in names}
+    mat["ref"] = np.column_stack([s["t"], s["xp"], s["xm"]])
+    paths.append(write_mat(out_dir / f"{stem}.mat", mat))
     return paths

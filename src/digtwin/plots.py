@@ -150,3 +150,65 @@ def figure_bode(models, linearisation=None, w=None, title=""):
     am.set_title(title, fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def figure_plan_path(rig, traj, ws=None):
+    """The planned end-effector path over the workspace with the setpoints (seed 5.4)."""
+    from .kinematics import forward_pose, start_pose
+    from .workspace import workspace
+    plt = _plt()
+    ws = workspace(rig) if ws is None else ws
+    s = traj.sample(200.0)
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    b = ws.boundary
+    ax.fill(b[:, 0], b[:, 1], color="tab:green", alpha=0.12, label="workspace")
+    ax.plot(b[:, 0], b[:, 1], color="tab:green", lw=0.8)
+    ax.plot(s["x"], s["y"], color="tab:blue", lw=1.5, label=f"path ({traj.method}, {traj.duration:.2f} s)")
+    for i, sp in enumerate(traj.task.setpoints):
+        ax.plot(sp.x, sp.y, "s" if sp.static else "o", color="tab:red" if sp.static else "tab:orange",
+                ms=6, zorder=5)
+        ax.annotate(f"({i})", (sp.x, sp.y), xytext=(4, 4), textcoords="offset points", fontsize=8)
+    ax.plot([], [], "s", color="tab:red", label="static setpoint")
+    ax.plot([], [], "o", color="tab:orange", label="dynamic setpoint")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"task {traj.task.name}: end-effector path", fontsize=9)
+    return fig
+
+
+def figure_plan_profiles(traj):
+    """Piston position, velocity, acceleration and jerk with their limits, the active
+    constraint marked (seed 5.5-5.6)."""
+    plt = _plt()
+    s = traj.sample(1000.0)
+    lim = traj.task.limits
+    fig, axes = plt.subplots(4, 2, figsize=(9.0, 8.5), sharex=True)
+    rows = (("x", "position [mm]", lim.position, 1e3), ("v", "velocity [mm/s]", lim.velocity, 1e3),
+            ("a", "acceleration [mm/s$^2$]", lim.acceleration, 1e3), ("j", "jerk [mm/s$^3$]", lim.jerk, 1e3))
+    keys = {"x": ("xp", "xm"), "v": ("vp", "vm"), "a": ("ap", "am"), "j": ("jp", "jm")}
+    names = {"x": None, "v": "velocity", "a": "acceleration", "j": "jerk"}
+    for c, axis in enumerate(("horizontal", "tilt")):
+        for r, (key, label, limit, sc) in enumerate(rows):
+            ax = axes[r, c]
+            ax.plot(s["t"], s[keys[key][c]] * sc, lw=1.0, color="tab:blue")
+            if key == "x":
+                for v in limit[c]:
+                    ax.axhline(v * sc, color="tab:red", lw=0.8, ls="--")
+            else:
+                for v in (-limit[c], limit[c]):
+                    ax.axhline(v * sc, color="tab:red", lw=0.8, ls="--")
+                u = traj.utilisation[names[key]][axis]
+                ax.set_title(f"{axis} {names[key]}: {100 * u['utilisation']:.1f} % of limit", fontsize=8)
+                if traj.active["limit"] == names[key] and traj.active["piston"] == axis:
+                    ax.plot(u["t"], np.sign(traj.at_time([u["t"]], r)[0, c]) * u["max"] * sc, "*",
+                            color="tab:red", ms=12, label="active constraint")
+                    ax.legend(fontsize=7)
+            for ts in traj.setpoint_times:
+                ax.axvline(ts, color="0.8", lw=0.6, zorder=0)
+            ax.set_ylabel(label, fontsize=8)
+        axes[-1, c].set_xlabel("t [s]")
+    fig.suptitle(f"task {traj.task.name}, {traj.method} planner: {traj.duration:.2f} s", fontsize=10)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,253 @@
+r"""The minimum-time planner: time-optimal timing along the path under velocity,
+acceleration and jerk limits of both pistons.
+
+1. **Velocity and acceleration: time-optimal profile** (the problem TOPP-RA
+   solves). Along a section's path q(s) the timing is x(s) = (ds/dt)^2 with the
+   path acceleration u = d^2s/dt^2 constant on each interval of a grid in s
+   (x_{i+1} = x_i + 2 ds u_i). Per piston,
+
+   .. math:: \dot q = q' \dot s,\qquad \ddot q = q' u + q'' x
+
+   so |q_dot| <= v bounds x and |q_ddot| <= a is linear in (x, u) at both ends of
+   every interval. A backward pass finds the largest x from which the section can
+   still stop in time (bisection on each interval's two-variable feasibility), a
+   forward pass accelerates as hard as that allows (reachability analysis, as in
+   TOPP-RA). Compiled with numba.
+2. **Jerk**: the path speed ds/dt(t) is averaged over a moving window of length
+   tau = max over pistons of a/j (an FIR jerk limiter, as in motion controllers):
+   the distance is unchanged, the acceleration stays within its bound, and a
+   step of the path acceleration by a becomes a ramp of slope a/tau = j. A
+   second window of tau/4 makes the jerk continuous. The section takes 1.25 tau
+   longer. Where the jerk still exceeds its limit (path curvature, reversals of
+   the acceleration), the path speed is capped locally and the profile planned
+   again, a few passes.
+3. **A piecewise polynomial in time**: the path is sampled at the smoothed times
+   and the pistons interpolated by a quintic spline with zero velocity and
+   acceleration at the section ends; setpoints are knots, so they are passed
+   exactly. Its limits are then checked exactly, and a uniform time scaling per
+   section makes the most critical one exactly active (removing what the
+   discretisation left over, or leaving slack where it was conservative).
+
+Dynamic setpoints are passed at speed; a corner of the path (where a straight
+line meets another segment at an angle) is passed at rest.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+from scipy.interpolate import BSpline, PPoly, make_interp_spline
+
+from ..errors import PlanningError
+from .path import section_path
+from .piecewise import PiecewisePoly
+from .trajectory import Trajectory, check_trajectory, critical_factor, utilisation
+
+__all__ = ["plan_optimal", "topp_profile", "GRID_PER_SEGMENT", "SAMPLE_DT"]
+
+#: grid intervals in s per path segment (setpoint to setpoint)
+GRID_PER_SEGMENT = 100
+#: passes of the jerk iteration (local slow-downs where the jerk exceeds its limit)
+_JERK_ITERATIONS = 6
+#: time step of the smoothed profile and of the spline knots [s]
+SAMPLE_DT = 0.005
+#: shortest smoothing window [s] (keeps the quintic spline from ringing at acceleration steps)
+MIN_WINDOW = 0.02
+
+
+@njit(cache=True)
+def _u_range(i, x, cu, cx, a, ds, xnext_max):
+    """Feasible [lo, hi] of u on interval i at speed x (lo > hi: infeasible)."""
+    lo = -x / (2.0 * ds)                       # x_{i+1} >= 0
+    hi = (xnext_max - x) / (2.0 * ds)          # x_{i+1} <= its bound
+    for k in range(cu.shape[1]):
+        c = cu[i, k]
+        rest = cx[i, k] * x
+        bound = a[k]
+        if c > 1e-15:
+            lo = max(lo, (-bound - rest) / c)
+            hi = min(hi, (bound - rest) / c)
+        elif c < -1e-15:
+            lo = max(lo, (bound - rest) / c)
+            hi = min(hi, (-bound - rest) / c)
+        elif abs(rest) > bound:
+            return 1.0, -1.0
+    return lo, hi
+
+
+@njit(cache=True)
+def _topp(ds, xv, cu, cx, a):
+    """Backward (controllable) and forward (greedy) passes; returns x at the grid."""
+    N = ds.shape[0]
+    K = np.empty(N + 1)
+    K[N] = 0.0
+    for i in range(N - 1, -1, -1):
+        top = xv[i]
+        lo, hi = _u_range(i, top, cu, cx, a, ds[i], K[i + 1])
+        if lo <= hi:
+            K[i] = top
+            continue
+        a_lo, a_hi = 0.0, top
+        lo, hi = _u_range(i, 0.0, cu, cx, a, ds[i], K[i + 1])
+        if lo > hi:
+            K[i] = 0.0
+            continue
+        for _ in range(60):
+            mid = 0.5 * (a_lo + a_hi)
+            lo, hi = _u_range(i, mid, cu, cx, a, ds[i], K[i + 1])
+            if lo <= hi:
+                a_lo = mid
+            else:
+                a_hi = mid
+        K[i] = a_lo
+    x = np.empty(N + 1)
+    x[0] = 0.0
+    for i in range(N):
+        lo, hi = _u_range(i, x[i], cu, cx, a, ds[i], K[i + 1])
+        u = hi if hi >= lo else lo
+        x[i + 1] = min(max(x[i] + 2.0 * ds[i] * u, 0.0), K[i + 1])
+    x[N] = 0.0
+    return x
+
+
+def topp_profile(poly, k0: float, k1: float, limits, n: int, cap=None):
+    """Time-optimal (velocity + acceleration) profile x = (ds/dt)^2 over [k0, k1] on
+    `n` grid intervals, rest to rest; returns (s, x). `cap` (n+1,) optionally bounds
+    x further (the jerk iteration's local slow-downs)."""
+    s = np.linspace(k0, k1, n + 1)
+    d1, d2 = poly(s, 1), poly(s, 2)
+    ds = np.diff(s)
+    with np.errstate(divide="ignore"):
+        xv = np.min((limits.velocity[None, :] / np.abs(d1)) ** 2, axis=1)
+    xv = np.minimum(xv, 1e8)
+    if cap is not None:
+        xv = np.minimum(xv, cap)
+    xv[0] = xv[-1] = 0.0
+    # constraints on interval i: cu u + cx x_i in [-a, a], at both of its ends
+    cu = np.empty((n, 4))
+    cx = np.empty((n, 4))
+    for j in range(2):
+        cu[:, 2 * j] = d1[:-1, j]
+        cx[:, 2 * j] = d2[:-1, j]
+        cu[:, 2 * j + 1] = d1[1:, j] + 2 * ds * d2[1:, j]
+        cx[:, 2 * j + 1] = d2[1:, j]
+    a = np.repeat(limits.acceleration, 2)
+    return s, _topp(ds, xv, cu, cx, a)
+
+
+def _knots(t, sp, k0: int, k1: int, dt: float):
+    """Spline knots: uniform in time within each segment, a knot at every setpoint."""
+    t_sp = np.interp(np.arange(k0, k1 + 1, dtype=float), sp, t)
+    t_sp[0], t_sp[-1] = t[0], t[-1]
+    tt = [t_sp[:1]]
+    for a, b in zip(t_sp[:-1], t_sp[1:]):
+        n = max(2, int(np.ceil((b - a) / dt)))
+        tt.append(np.linspace(a, b, n + 1)[1:])
+    tt = np.concatenate(tt)
+    ss = np.interp(tt, t, sp)
+    ss[np.searchsorted(tt, t_sp)] = np.arange(k0, k1 + 1)     # setpoints exactly
+    return tt, ss, t_sp
+
+
+def _smoothed_times(s, x, window: float, dt: float):
+    """Path parameter at uniform times after FIR smoothing of ds/dt; returns (t, s(t))."""
+    sq = np.sqrt(np.maximum(x, 0.0))
+    tk = np.concatenate([[0.0], np.cumsum(2 * np.diff(s) / np.maximum(sq[:-1] + sq[1:], 1e-300))])
+    n = int(np.ceil(tk[-1] / dt))
+    dt = tk[-1] / n
+    tu = np.linspace(0.0, tk[-1], n + 1)
+    v = np.interp(tu, tk, sq)
+    w1 = max(1, int(round(window / dt)))
+    w2 = max(1, int(round(0.25 * window / dt)))
+    v = np.convolve(np.convolve(v, np.ones(w1) / w1), np.ones(w2) / w2)   # tau, then tau/4
+    t = dt * np.arange(v.size)
+    sp = np.concatenate([[0.0], np.cumsum(0.5 * (v[:-1] + v[1:]) * dt)])
+    sp = s[0] + (s[-1] - s[0]) * sp / sp[-1]
+    return t, sp
+
+
+def _spline_in_time(t, q) -> PiecewisePoly:
+    bc = ([(1, np.zeros(2)), (2, np.zeros(2))], [(1, np.zeros(2)), (2, np.zeros(2))])
+    spl = make_interp_spline(t, q, k=5, bc_type=bc)
+    pps = [PPoly.from_spline(BSpline(spl.t, spl.c[:, ch], spl.k)) for ch in range(q.shape[1])]
+    x = pps[0].x
+    keep = np.diff(x) > 1e-12 * (x[-1] - x[0])
+    c = np.stack([pp.c[:, keep] for pp in pps], axis=-1)
+    return PiecewisePoly.from_ppoly(PPoly(c, np.concatenate([x[:-1][keep], [x[-1]]])))
+
+
+def _check_path_limits(poly, limits, k0, k1, a, b):
+    mx, tmx, mn, tmn = poly.extrema(0)
+    for jj, name in enumerate(("horizontal", "tilt")):
+        lo, hi = limits.position[jj]
+        for val, at, bad, side in ((mn[jj], tmn[jj], mn[jj] < lo - 1e-9, "below its minimum " + f"{lo:.6g}"),
+                                   (mx[jj], tmx[jj], mx[jj] > hi + 1e-9, "above its maximum " + f"{hi:.6g}")):
+            if bad:
+                i = a + int(np.floor(at))
+                raise PlanningError(
+                    f"the path takes the {name} piston to {val:.6g} m, {side} m, between setpoints {i} and "
+                    f"{min(i + 1, b)}: the spline overshoots; insert a setpoint there or move the "
+                    f"neighbouring ones apart")
+
+
+def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True) -> Trajectory:
+    """Minimum-time timing along the task's path; returns a verified Trajectory."""
+    t_start = time.perf_counter()
+    pts = np.array([[sp.x, sp.y] for sp in task.setpoints])
+    kinds = [sp.path for sp in task.setpoints[1:]]
+    polys, sections, setpoint_times = [], [], [0.0]
+    t_offset = 0.0
+    lim = task.limits
+    window = max(MIN_WINDOW, float(np.max(lim.acceleration / lim.jerk)))
+    for a, b in task.sections:
+        m = b - a
+        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
+        _check_path_limits(path.poly, task.limits, 0, m, a, b)
+        stops = [0] + list(path.corners) + [m]
+        sec_t0 = t_offset
+        for k0, k1 in zip(stops[:-1], stops[1:]):
+            n = grid * (k1 - k0)
+            cap = None
+            for _ in range(_JERK_ITERATIONS):
+                s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
+                t, sp = _smoothed_times(s, x, window, SAMPLE_DT)
+                tt, ss, t_sp = _knots(t, sp, int(k0), int(k1), SAMPLE_DT)
+                sub = _spline_in_time(tt, path.poly(ss))
+                # where the jerk exceeds its limit, slow the path down there and plan again
+                tm = 0.5 * (tt[:-1] + tt[1:])
+                r = np.max(np.abs(sub(tm, 3)) / lim.jerk, axis=1)
+                if r.max() <= 1.0 + 1e-3:
+                    break
+                over = r > 1.0
+                factor = np.ones(s.size)
+                sm = np.interp(tm[over], t, sp)
+                half = 0.5 * window
+                for tc, sc, rc in zip(tm[over], sm, r[over]):
+                    lo, hi = np.interp([tc - half, tc + half], t, sp)
+                    m = (s >= lo) & (s <= hi)
+                    factor[m] = np.minimum(factor[m], rc ** (-2.0 / 3.0))
+                base = x if cap is None else np.minimum(x, cap)
+                cap = np.maximum(base * factor, 1e-12)
+            t_sp = t_sp[1:-1]
+            # uniform scaling: the most critical limit exactly active
+            nu, _, _ = critical_factor(utilisation(sub, lim))
+            sub = sub.scaled(nu)
+            polys.append(sub.shifted(t_offset))
+            setpoint_times += list(t_offset + nu * t_sp) + [t_offset + sub.duration]
+            t_offset += sub.duration
+        sections.append((sec_t0, t_offset))
+    breaks = np.concatenate([polys[0].breaks] + [p.breaks[1:] for p in polys[1:]])
+    coeffs_deg = max(p.coeffs.shape[1] for p in polys)
+    coeffs = np.concatenate([np.pad(p.coeffs, ((0, 0), (0, coeffs_deg - p.coeffs.shape[1]), (0, 0)))
+                             for p in polys])
+    full = PiecewisePoly(breaks, coeffs)
+    util = utilisation(full, task.limits)
+    nu, name, axis = critical_factor(util)
+    traj = Trajectory(full, rig, task, "optimal", np.array(setpoint_times), sections,
+                      {"limit": name, "piston": axis, "t": util[name][axis]["t"]}, util,
+                      time.perf_counter() - t_start, {"grid_per_segment": grid, "jerk_window_s": window})
+    if check:
+        check_trajectory(traj)
+    return traj

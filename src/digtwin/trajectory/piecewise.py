@@ -1,0 +1,131 @@
+"""Piecewise polynomials in time with exact extrema.
+
+A :class:`PiecewisePoly` holds, for each piece i on [t_i, t_{i+1}], a polynomial
+in the local variable sigma = (t - t_i) / dt_i in [0, 1] per channel (lowest
+power first). Working in sigma keeps high degrees (the seed's method composes a
+cubic path with a quintic time map: degree 15) well conditioned. Derivatives in
+time are d^r/dsigma^r / dt^r; uniform time scaling multiplies the breaks.
+
+Extrema of |d^r q/dt^r| are exact: per piece, the endpoints and the real roots
+in [0, 1] of the next derivative.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+
+__all__ = ["PiecewisePoly"]
+
+
+class PiecewisePoly:
+    """``breaks`` (m+1,) increasing [s]; ``coeffs`` (m, deg+1, nch) in sigma, lowest power first."""
+
+    def __init__(self, breaks, coeffs):
+        self.breaks = np.asarray(breaks, float)
+        self.coeffs = np.asarray(coeffs, float)
+        if self.coeffs.ndim != 3 or self.coeffs.shape[0] != self.breaks.size - 1:
+            raise ValueError("coeffs must be (pieces, degree + 1, channels) with one piece per interval")
+        if np.any(np.diff(self.breaks) <= 0):
+            raise ValueError("breaks must be strictly increasing")
+
+    @property
+    def duration(self) -> float:
+        return float(self.breaks[-1] - self.breaks[0])
+
+    @property
+    def nch(self) -> int:
+        return self.coeffs.shape[2]
+
+    def scaled(self, factor: float) -> "PiecewisePoly":
+        """The same path traversed `factor` times slower (t -> factor t)."""
+        return PiecewisePoly(self.breaks[0] + factor * (self.breaks - self.breaks[0]), self.coeffs)
+
+    def shifted(self, dt: float) -> "PiecewisePoly":
+        return PiecewisePoly(self.breaks + dt, self.coeffs)
+
+    def _deriv(self, order: int) -> np.ndarray:
+        """Coefficients of d^order/dsigma^order, shape (m, deg+1-order, nch), cached."""
+        cache = self.__dict__.setdefault("_dcache", {})
+        if order not in cache:
+            c = self.coeffs
+            for _ in range(order):
+                if c.shape[1] == 1:
+                    c = np.zeros_like(c)
+                else:
+                    c = c[:, 1:] * np.arange(1, c.shape[1])[None, :, None]
+            cache[order] = c
+        return cache[order]
+
+    def __call__(self, t, order: int = 0):
+        """Values of the `order`-th time derivative at times `t`, shape (len(t), nch)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        i = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.breaks.size - 2)
+        dtp = np.diff(self.breaks)
+        sig = (t - self.breaks[i]) / dtp[i]
+        c = self._deriv(order)[i]                      # (n, k, nch)
+        vals = c[:, -1]
+        for k in range(c.shape[1] - 2, -1, -1):          # Horner in sigma
+            vals = vals * sig[:, None] + c[:, k]
+        return vals / (dtp[i] ** order)[:, None]
+
+    def extrema(self, order: int):
+        """Exact max and min of the `order`-th derivative per channel:
+        ``(max (nch,), t_at_max (nch,), min (nch,), t_at_min (nch,))``.
+
+        Candidates per piece: its ends and the real roots in (0, 1) of the next
+        derivative (eigenvalues of its companion matrix, all pieces at once).
+        """
+        c = self._deriv(order)                           # (m, k, nch)
+        m, k, nch = c.shape
+        dtp = np.diff(self.breaks)
+        cand = [np.zeros((m, nch)), np.ones((m, nch))]
+        if k >= 3:
+            d = c[:, 1:] * np.arange(1, k)[None, :, None]   # derivative, degree k-2
+            deg = k - 2
+            lead = d[:, -1]
+            scale = np.max(np.abs(d), axis=1) + 1e-300
+            tiny = 1e-13 * scale
+            lead = np.where(np.abs(lead) < tiny, np.where(lead < 0, -tiny, tiny), lead)
+            if deg == 1:
+                roots = (-d[:, 0] / lead)[..., None]
+            else:
+                comp = np.zeros((m, nch, deg, deg))
+                comp[:, :, 1:, :-1] = np.eye(deg - 1)
+                comp[:, :, :, -1] = -(np.moveaxis(d[:, :-1], 1, 2) / lead[..., None])
+                roots = np.linalg.eigvals(comp)          # (m, nch, deg)
+            real = np.abs(roots.imag) < 1e-7
+            r = np.where(real, roots.real, -1.0)
+            r = np.where((r > 0) & (r < 1), r, 0.0)     # out-of-range roots: the piece start
+            cand += [r[:, :, q] for q in range(r.shape[2])]
+        sig = np.stack(cand, axis=-1)                    # (m, nch, ncand)
+        vals = np.zeros_like(sig)
+        cc = np.moveaxis(c, 1, 2)                        # (m, nch, k)
+        for q in range(k - 1, -1, -1):
+            vals = vals * sig + cc[:, :, q][..., None]
+        vals = vals / (dtp ** order)[:, None, None]
+        tt = self.breaks[:-1, None, None] + sig * dtp[:, None, None]
+        flat_v = np.moveaxis(vals, 1, 0).reshape(nch, -1)
+        flat_t = np.moveaxis(tt, 1, 0).reshape(nch, -1)
+        imx = np.argmax(flat_v, axis=1)
+        imn = np.argmin(flat_v, axis=1)
+        ar = np.arange(nch)
+        return flat_v[ar, imx], flat_t[ar, imx], flat_v[ar, imn], flat_t[ar, imn]
+
+    def max_abs(self, order: int):
+        """``(max |d^r/dt^r| (nch,), time of it (nch,))``, exact."""
+        mx, tmx, mn, tmn = self.extrema(order)
+        use_min = -mn > mx
+        return np.where(use_min, -mn, mx), np.where(use_min, tmn, tmx)
+
+    @classmethod
+    def from_ppoly(cls, pp):
+        """From a scipy PPoly (c shape (k, m[, nch]), powers of (t - x_i), highest first)."""
+        c = pp.c if pp.c.ndim == 3 else pp.c[:, :, None]
+        x = pp.x
+        dt = np.diff(x)
+        k = c.shape[0]
+        # a_j (t - x_i)^j = a_j dt^j sigma^j
+        low_first = c[::-1]                                # (k, m, nch), power j = index
+        powers = dt[None, :, None] ** np.arange(k)[:, None, None]
+        return cls(x, np.transpose(low_first * powers, (1, 0, 2)))

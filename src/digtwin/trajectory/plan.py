@@ -1,0 +1,39 @@
+"""One entry point for the planners: :func:`plan`."""
+
+from __future__ import annotations
+
+from ..errors import ParameterError
+from .optimal import plan_optimal
+from .thesis import plan_thesis
+
+__all__ = ["plan", "PLANNERS"]
+
+#: planners by name
+PLANNERS = {"thesis": plan_thesis, "optimal": plan_optimal}
+
+
+def plan(rig, task, method: str = "optimal", **kwargs):
+    """Plan a trajectory for `task` on `rig`.
+
+    Parameters
+    ----------
+    rig : Rig
+    task : Task (see :func:`digtwin.load_task`, :func:`digtwin.trajectory.task_from_setpoints`)
+    method : {"optimal", "thesis"}
+        "thesis": the seed's generator (one quintic time map per section);
+        "optimal": minimum time under velocity, acceleration and jerk limits.
+
+    Returns
+    -------
+    Trajectory, verified: every limit holds (exact extrema), setpoints passed.
+
+    Raises
+    ------
+    ParameterError, PlanningError
+    """
+    try:
+        planner = PLANNERS[method]
+    except KeyError:
+        raise ParameterError(f"method = {method!r} is not known: choose one of "
+                             + ", ".join(repr(k) for k in PLANNERS)) from None
+    return planner(rig, task, **kwargs)

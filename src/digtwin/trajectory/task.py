@@ -1,0 +1,266 @@
+"""Tasks: setpoints in Cartesian space and the pistons' limits (seed 5.2.1).
+
+A task is a list of setpoints - each static (zero speed) or dynamic (passed
+without stopping), the first and last static - and, per piston, the position
+limits (geometric constraints) and the velocity, acceleration and jerk limits
+(dynamic constraints). A section runs from one static setpoint to the next.
+
+The file form (TOML, read by :func:`digtwin.load_task`)::
+
+    name = "dig"
+    [limits.horizontal]          # any subset; the rest default from the rig
+    velocity = { value = 0.04, unit = "m/s" }
+    jerk = 2.0                   # bare numbers in SI
+    [[setpoints]]
+    x = 0.75                     # m (or { value = 750, unit = "mm" })
+    y = 0.0
+    kind = "static"              # or "dynamic"
+    path = "spline"              # the segment arriving here: "spline" or "line"
+
+Default limits (reconstructed; the seed's App. G.1.1 values are lost): positions
+within the stroke less the end cushions and a 3 mm margin; velocity 80 % of the
+no-load speed qN/A (margin for the load pressure, sqrt(1 - Pl/Ps) ~ 0.94 at the
+tilt's static load, and for the P controller's headroom); acceleration the
+velocity limit reached in 0.25 s; jerk the acceleration limit reached in 0.1 s,
+three periods of the lowest hydraulic mode (~200 rad/s), so that the ramps do
+not excite it.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .. import units
+from ..errors import ParameterError, UnreachableError
+
+__all__ = ["Setpoint", "Limits", "Task", "default_limits", "task_from_dict", "task_from_setpoints",
+           "VELOCITY_MARGIN", "RISE_TIME", "JERK_RISE_TIME", "POSITION_MARGIN"]
+
+#: fraction of the no-load speed qN/A used as the default velocity limit
+VELOCITY_MARGIN = 0.8
+#: time to reach the velocity limit at the default acceleration limit [s]
+RISE_TIME = 0.25
+#: time to reach the acceleration limit at the default jerk limit [s]: three periods of the
+#: lowest hydraulic mode (about 200 rad/s, 31 ms), so the ramps do not excite it
+JERK_RISE_TIME = 0.1
+#: margin inside the cushions of the default position limits [m]
+POSITION_MARGIN = 0.003
+
+_AXES = ("horizontal", "tilt")
+_LIMIT_UNITS = {"min": "m", "max": "m", "velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3"}
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """A Cartesian setpoint of the end-effector L [m]; ``static`` (zero speed) or dynamic;
+    ``path`` of the segment arriving here: "spline" (joint-space cubic spline, the seed's)
+    or "line" (straight in Cartesian space)."""
+
+    x: float
+    y: float
+    static: bool = False
+    path: str = "spline"
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-piston limits (index 0 horizontal, 1 tilt), SI: ``position`` (2, 2) rows
+    (min, max) [m]; ``velocity`` [m/s], ``acceleration`` [m/s^2], ``jerk`` [m/s^3]."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+    def replace(self, **kwargs) -> "Limits":
+        """A copy with some fields replaced (arrays)."""
+        d = {"position": self.position, "velocity": self.velocity, "acceleration": self.acceleration,
+             "jerk": self.jerk}
+        d.update({k: np.asarray(v, float) for k, v in kwargs.items()})
+        return Limits(**d)
+
+    def as_dict(self) -> dict:
+        """Nested dict, SI, for JSON."""
+        return {a: {"min": float(self.position[k, 0]), "max": float(self.position[k, 1]),
+                    "velocity": float(self.velocity[k]), "acceleration": float(self.acceleration[k]),
+                    "jerk": float(self.jerk[k])} for k, a in enumerate(_AXES)}
+
+
+@dataclass(frozen=True)
+class Task:
+    """Setpoints and limits, validated against a rig (see :func:`task_from_dict`).
+
+    ``pistons`` (n, 2): the setpoints in joint space by backward kinematics [m].
+    """
+
+    name: str
+    setpoints: tuple
+    limits: Limits
+    pistons: np.ndarray = field(repr=False)
+    end_time: float | None = None
+
+    @property
+    def sections(self) -> list[tuple[int, int]]:
+        """(first, last) setpoint index of each section (static to static)."""
+        idx = [i for i, sp in enumerate(self.setpoints) if sp.static]
+        return list(zip(idx[:-1], idx[1:]))
+
+
+def default_limits(rig) -> Limits:
+    """The default limits derived from the rig (see the module docstring)."""
+    pos = np.empty((2, 2))
+    vel = np.empty(2)
+    for k, a in enumerate(_AXES):
+        act = rig.actuator(a)
+        c = act.cylinder.cushion_length + POSITION_MARGIN
+        pos[k] = (c, act.cylinder.stroke - c)
+        vel[k] = VELOCITY_MARGIN * act.max_speed
+    acc = vel / RISE_TIME
+    return Limits(pos, vel, acc, acc / JERK_RISE_TIME)
+
+
+def _number(value, si: str, where: str) -> float:
+    unit = None
+    if isinstance(value, Mapping):
+        extra = set(value) - {"value", "unit"}
+        if extra or "value" not in value:
+            raise ParameterError(f"task {where} must be a number or {{ value = ..., unit = \"...\" }}")
+        unit = value.get("unit")
+        value = value["value"]
+    if isinstance(value, str):
+        try:
+            value, unit2 = units.parse_quantity(value)
+        except ValueError as exc:
+            raise ParameterError(f"task {where} = {value!r} is not a number: {exc}") from None
+        unit = unit2 or unit
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"task {where} = {value!r} has the wrong type: must be a number in {si}")
+    unit = unit or si
+    if unit not in units.UNITS or not units.compatible(unit, si):
+        raise ParameterError(f"task {where}: unit {unit!r} does not convert to {si}")
+    return float(units.to_si(float(value), unit))
+
+
+def _unknown(key: str, allowed, where: str):
+    near = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.5)
+    hint = f"; did you mean {near[0]!r}?" if near else f"; allowed: {', '.join(allowed)}"
+    return ParameterError(f"unknown task key {where}{key!r}{hint}")
+
+
+def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str = "task",
+                        end_time: float | None = None) -> Task:
+    """Build and validate a task from ``[(x, y, "static"|"dynamic"[, "spline"|"line"]), ...]``
+    or Setpoint objects."""
+    sps = []
+    for i, sp in enumerate(setpoints):
+        if isinstance(sp, Setpoint):
+            sps.append(sp)
+            continue
+        if len(sp) < 3:
+            raise ParameterError(f"setpoint {i} must be (x, y, kind[, path])")
+        kind = sp[2]
+        if kind not in ("static", "dynamic"):
+            raise ParameterError(f"setpoint {i} kind = {kind!r} must be 'static' or 'dynamic'")
+        sps.append(Setpoint(float(sp[0]), float(sp[1]), kind == "static",
+                            sp[3] if len(sp) > 3 else "spline"))
+    return _validate(rig, tuple(sps), limits or default_limits(rig), name, end_time)
+
+
+def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
+    """Build and validate a task from the parsed TOML tree (see the module docstring)."""
+    tree = dict(tree)
+    allowed = ("name", "description", "setpoints", "limits", "end_time")
+    for key in tree:
+        if key not in allowed:
+            raise _unknown(key, allowed, "")
+    lim = default_limits(rig)
+    fields = {"position": lim.position.copy(), "velocity": lim.velocity.copy(),
+              "acceleration": lim.acceleration.copy(), "jerk": lim.jerk.copy()}
+    limits_tree = tree.get("limits", {})
+    if not isinstance(limits_tree, Mapping):
+        raise ParameterError("task [limits] must be a table with [limits.horizontal] and [limits.tilt]")
+    for axis, entries in limits_tree.items():
+        if axis not in _AXES:
+            raise _unknown(axis, _AXES, "limits.")
+        if not isinstance(entries, Mapping):
+            raise ParameterError(f"task [limits.{axis}] must be a table")
+        k = _AXES.index(axis)
+        for key, val in entries.items():
+            if key not in _LIMIT_UNITS:
+                raise _unknown(key, tuple(_LIMIT_UNITS), f"limits.{axis}.")
+            v = _number(val, _LIMIT_UNITS[key], f"limits.{axis}.{key}")
+            if key == "min":
+                fields["position"][k, 0] = v
+            elif key == "max":
+                fields["position"][k, 1] = v
+            else:
+                fields[key][k] = v
+    raw = tree.get("setpoints")
+    if not isinstance(raw, list):
+        raise ParameterError("task needs a list of [[setpoints]] with x, y and kind")
+    sps = []
+    for i, sp in enumerate(raw):
+        if not isinstance(sp, Mapping):
+            raise ParameterError(f"setpoint {i} must be a table with x, y, kind")
+        for key in sp:
+            if key not in ("x", "y", "kind", "path"):
+                raise _unknown(key, ("x", "y", "kind", "path"), f"setpoints[{i}].")
+        for key in ("x", "y", "kind"):
+            if key not in sp:
+                raise ParameterError(f"setpoint {i} lacks {key!r}")
+        kind = sp["kind"]
+        if kind not in ("static", "dynamic"):
+            raise ParameterError(f"setpoint {i} kind = {kind!r} must be 'static' or 'dynamic'")
+        sps.append(Setpoint(_number(sp["x"], "m", f"setpoints[{i}].x"),
+                            _number(sp["y"], "m", f"setpoints[{i}].y"), kind == "static",
+                            sp.get("path", "spline")))
+    end_time = tree.get("end_time")
+    if end_time is not None:
+        end_time = _number(end_time, "s", "end_time")
+    return _validate(rig, tuple(sps), Limits(**fields), str(tree.get("name", where)), end_time)
+
+
+def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
+    from ..kinematics import backward
+    if len(sps) < 2:
+        raise ParameterError(f"task has {len(sps)} setpoint(s): at least 2 are needed")
+    if not sps[0].static or not sps[-1].static:
+        which = 0 if not sps[0].static else len(sps) - 1
+        raise ParameterError(f"setpoint {which} is dynamic: the first and last setpoints must be static")
+    for k, a in enumerate(_AXES):
+        for name_, arr in (("velocity", lim.velocity), ("acceleration", lim.acceleration), ("jerk", lim.jerk)):
+            v = float(arr[k])
+            if not (np.isfinite(v) and v > 0):
+                raise ParameterError(f"limit {a}.{name_} = {v!r} must be a finite number > 0")
+        lo, hi = (float(v) for v in lim.position[k])
+        stroke = rig.actuator(a).cylinder.stroke
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi <= stroke):
+            raise ParameterError(f"limit {a}.min/max = ({lo!r}, {hi!r}) m must satisfy 0 <= min < max <= "
+                                 f"{stroke:g} m (the stroke)")
+    pistons = np.empty((len(sps), 2))
+    for i, sp in enumerate(sps):
+        if sp.path not in ("spline", "line"):
+            raise ParameterError(f"setpoint {i} path = {sp.path!r} must be 'spline' or 'line'")
+        if not (np.isfinite(sp.x) and np.isfinite(sp.y)):
+            raise ParameterError(f"setpoint {i} (x={sp.x}, y={sp.y}) m is not finite")
+        try:
+            pistons[i] = backward(rig, sp.x, sp.y)
+        except UnreachableError as exc:
+            raise UnreachableError(f"setpoint {i} (x={sp.x:.6g}, y={sp.y:.6g}) m is outside the workspace: "
+                                   f"{str(exc).split(': ', 1)[-1]}") from None
+        for k, a in enumerate(_AXES):
+            lo, hi = lim.position[k]
+            if not lo - 1e-12 <= pistons[i, k] <= hi + 1e-12:
+                raise UnreachableError(
+                    f"setpoint {i} (x={sp.x:.6g}, y={sp.y:.6g}) m needs {a} piston "
+                    f"{pistons[i, k]:.6g} m, outside its limits [{lo:.6g}, {hi:.6g}] m")
+        if i > 0 and np.hypot(sp.x - sps[i - 1].x, sp.y - sps[i - 1].y) < 1e-6:
+            raise ParameterError(f"setpoints {i - 1} and {i} are identical (x={sp.x:.6g}, y={sp.y:.6g}) m: "
+                                 "remove one")
+    if end_time is not None and not (np.isfinite(end_time) and end_time > 0):
+        raise ParameterError(f"task end_time = {end_time!r} s must be > 0")
+    return Task(name, sps, lim, pistons, end_time)

@@ -1,0 +1,153 @@
+"""The planned trajectory and its verification (seed 5.3, 5.4).
+
+A :class:`Trajectory` is a piecewise polynomial in time for the two pistons
+(exact derivatives to any order) plus what the planner knows about it: the
+section and setpoint times, the active constraint, the utilisation of every
+limit. :func:`check_trajectory` verifies it exactly - the extrema of the
+polynomial pieces, not samples - and raises PlanningError naming the limit,
+where, and what to try.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import PlanningError
+from .piecewise import PiecewisePoly
+
+__all__ = ["Trajectory", "check_trajectory", "utilisation", "ORDERS"]
+
+#: derivative order of each dynamic limit
+ORDERS = {"velocity": 1, "acceleration": 2, "jerk": 3}
+_AXES = ("horizontal", "tilt")
+
+
+def utilisation(poly: PiecewisePoly, limits) -> dict:
+    """Exact max |derivative| / limit per limit and piston, with where it occurs."""
+    out = {}
+    for name, order in ORDERS.items():
+        lim = getattr(limits, name)
+        mx, tm = poly.max_abs(order)
+        out[name] = {a: {"max": float(mx[k]), "limit": float(lim[k]), "utilisation": float(mx[k] / lim[k]),
+                         "t": float(tm[k])} for k, a in enumerate(_AXES)}
+    return out
+
+
+def critical_factor(util: dict) -> tuple[float, str, str]:
+    """The end-time factor (5.14)-(5.15): max over limits of utilisation^(1/order), with
+    the limit and piston that set it."""
+    best = (-1.0, "", "")
+    for name, order in ORDERS.items():
+        for a, d in util[name].items():
+            f = d["utilisation"] ** (1.0 / order)
+            if f > best[0]:
+                best = (f, name, a)
+    return best
+
+
+@dataclass
+class Trajectory:
+    """A verified piston trajectory (SI).
+
+    ``poly``: the pistons (xp, xm) as a PiecewisePoly in time; ``setpoint_times``;
+    ``section_times`` (start, end) per section; ``active``: the active constraint
+    (limit, piston, t); ``utilisation``: see :func:`utilisation`; ``method``;
+    ``compute_time_s``.
+    """
+
+    poly: PiecewisePoly
+    rig: object = field(repr=False)
+    task: object = field(repr=False)
+    method: str = ""
+    setpoint_times: np.ndarray = None
+    section_times: list = None
+    active: dict = None
+    utilisation: dict = None
+    compute_time_s: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        """Total time [s]."""
+        return self.poly.duration
+
+    def at_time(self, t, order: int = 0):
+        """Piston positions (order 0) or derivatives at times `t`, shape (len(t), 2)."""
+        return self.poly(t, order)
+
+    def sample(self, rate: float = 1000.0) -> dict:
+        """Samples at `rate` [Hz]: t, xp, xm, vp, vm, ap, am, jp, jm [SI], and L (x, y)."""
+        from ..kinematics import forward
+        n = int(np.floor(self.duration * rate + 1e-9)) + 1
+        t = self.poly.breaks[0] + np.arange(n) / rate
+        if t[-1] < self.poly.breaks[-1] - 1e-12:
+            t = np.append(t, self.poly.breaks[-1])
+        out = {"t": t}
+        for order, (a, b) in enumerate((("xp", "xm"), ("vp", "vm"), ("ap", "am"), ("jp", "jm"))):
+            v = self.poly(t, order)
+            out[a], out[b] = v[:, 0], v[:, 1]
+        lo = np.zeros(2)
+        hi = np.array([self.rig.horizontal.cylinder.stroke, self.rig.tilt.cylinder.stroke])
+        x, y = forward(self.rig, np.clip(out["xp"], lo[0], hi[0]), np.clip(out["xm"], lo[1], hi[1]))
+        out["x"], out["y"] = x, y
+        return out
+
+    def summary(self) -> dict:
+        """Duration, per-section durations, active constraint, utilisation, compute time."""
+        return {"method": self.method, "duration_s": self.duration,
+                "section_durations_s": [float(b - a) for a, b in self.section_times],
+                "setpoint_times_s": [float(v) for v in self.setpoint_times],
+                "active_constraint": self.active, "utilisation": self.utilisation,
+                "compute_time_s": self.compute_time_s, **self.info}
+
+
+def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
+    """Verify a trajectory exactly; raise PlanningError on the first broken limit.
+
+    Checks: max |v|, |a|, |j| of every piece against the limits (relative `tol`);
+    piston positions within their limits over the whole path; setpoints passed
+    within 1e-6 m; zero velocity and acceleration at static setpoints.
+    """
+    task, lim = traj.task, traj.task.limits
+    util = utilisation(traj.poly, lim)
+    for name in ORDERS:
+        for k, a in enumerate(_AXES):
+            d = util[name][a]
+            if d["utilisation"] > 1 + tol:
+                raise PlanningError(
+                    f"{traj.method} trajectory exceeds the {a} {name} limit: {d['max']:.6g} > "
+                    f"{d['limit']:.6g} ({100 * (d['utilisation'] - 1):.3g} % over) at t = {d['t']:.4f} s"
+                    f"{_near(traj, d['t'])}; lower the speed or add a setpoint there")
+    mx, tmx, mn, tmn = traj.poly.extrema(0)
+    for k, a in enumerate(_AXES):
+        lo, hi = lim.position[k]
+        for val, t, bound, side in ((mn[k], tmn[k], lo, "below its minimum"), (mx[k], tmx[k], hi, "above its maximum")):
+            if (side.startswith("below") and val < lo - 1e-9) or (side.startswith("above") and val > hi + 1e-9):
+                raise PlanningError(
+                    f"{traj.method} path takes the {a} piston to {val:.6g} m, {side} {bound:.6g} m, at "
+                    f"t = {t:.4f} s{_near(traj, t)}: the spline overshoots between close setpoints; "
+                    f"insert a setpoint there or move the neighbouring ones apart")
+    q = traj.poly(traj.setpoint_times)
+    err = np.max(np.abs(q - task.pistons), axis=1)
+    i = int(np.argmax(err))
+    if err[i] > 1e-6:
+        raise PlanningError(f"{traj.method} trajectory misses setpoint {i} by {err[i]:.3g} m (limit 1e-6 m)")
+    static = [i for i, sp in enumerate(task.setpoints) if sp.static]
+    ts = traj.setpoint_times[static]
+    for order, name in ((1, "velocity"), (2, "acceleration")):
+        v = np.abs(traj.poly(ts, order))
+        scale = getattr(lim, name)
+        bad = np.max(v / scale, axis=1)
+        j = int(np.argmax(bad))
+        if bad[j] > 1e-6:
+            raise PlanningError(f"{traj.method} trajectory has {name} {np.max(v[j]):.3g} at static "
+                                f"setpoint {static[j]}: it must be zero")
+
+
+def _near(traj, t) -> str:
+    st = np.asarray(traj.setpoint_times)
+    i = int(np.searchsorted(st, t, side="right")) - 1
+    i = min(max(i, 0), len(st) - 2)
+    return f", between setpoints {i} and {i + 1}"

@@ -1,0 +1,247 @@
+"""The trajectory generator: exact polynomial checks, the seed's method, the optimal
+planner against TOPP-RA, straight lines, bad input."""
+
+import json
+from importlib import resources
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import digtwin
+from digtwin.errors import ParameterError, PlanningError, UnreachableError
+from digtwin.trajectory import PiecewisePoly, plan, task_from_setpoints
+from digtwin.trajectory.thesis import time_map
+
+DIG = str(resources.files("digtwin").joinpath("data/dig_task.toml"))
+
+
+@pytest.fixture(scope="module")
+def dig(rig):
+    return digtwin.load_task(DIG, rig)
+
+
+def dense_max(traj, order, rate=20000.0):
+    t = np.linspace(traj.poly.breaks[0], traj.poly.breaks[-1], int(traj.duration * rate) + 1)
+    return np.max(np.abs(traj.at_time(t, order)), axis=0)
+
+
+def test_piecewise_extrema_are_exact():
+    rng = np.random.default_rng(0)
+    pp = PiecewisePoly(np.cumsum(np.r_[0, rng.uniform(0.2, 1.0, 6)]), rng.normal(size=(6, 8, 2)))
+    # dense samples inside every piece, up to (not across) its right end: pieces need
+    # not join continuously here
+    sig = np.linspace(0.0, 1.0 - 1e-12, 50001)
+    t = np.concatenate([a + sig * (b - a) for a, b in zip(pp.breaks[:-1], pp.breaks[1:])])
+    for order in range(4):
+        mx, tmx, mn, tmn = pp.extrema(order)
+        v = pp(t, order)
+        np.testing.assert_allclose(mx, v.max(axis=0), rtol=1e-7)
+        np.testing.assert_allclose(mn, v.min(axis=0), rtol=1e-7)
+        assert np.all(mx >= v.max(axis=0) - 1e-12 * np.abs(v).max())
+    # uniform time scaling: derivatives scale as 1/lambda^order
+    s = pp.scaled(2.0)
+    for order in range(4):
+        np.testing.assert_allclose(s.max_abs(order)[0], pp.max_abs(order)[0] / 2.0 ** order, rtol=1e-12)
+
+
+def test_time_map_boundary_conditions():
+    k = time_map(4)
+    d1 = np.polynomial.polynomial.polyder(k)
+    d2 = np.polynomial.polynomial.polyder(d1)
+    for tau, val in ((0.0, 0.0), (1.0, 4.0)):
+        assert np.polynomial.polynomial.polyval(tau, k) == pytest.approx(val)
+        assert np.polynomial.polynomial.polyval(tau, d1) == pytest.approx(0.0, abs=1e-12)
+        assert np.polynomial.polynomial.polyval(tau, d2) == pytest.approx(0.0, abs=1e-12)
+    tau = np.linspace(0, 1, 1001)
+    assert np.all(np.diff(np.polynomial.polynomial.polyval(tau, k)) > 0)
+
+
+def test_thesis_method(rig, dig):
+    tr = plan(rig, dig, method="thesis")
+    # the most critical utilisation ends at 1 (5.12)-(5.15)
+    crit = max(max(d["utilisation"] ** (1 / o) for d in tr.utilisation[n].values())
+               for n, o in (("velocity", 1), ("acceleration", 2), ("jerk", 3)))
+    assert crit == pytest.approx(1.0, abs=1e-6)
+    for hist in tr.info["iterations"]:
+        assert abs(hist[-1]["factor"] - 1) < 1e-6
+    # setpoints passed, static ends at rest
+    np.testing.assert_allclose(tr.at_time(tr.setpoint_times), dig.pistons, atol=1e-9)
+    static = [i for i, sp in enumerate(dig.setpoints) if sp.static]
+    for order in (1, 2):
+        assert np.max(np.abs(tr.at_time(tr.setpoint_times[static], order))) < 1e-9
+    # an independent dense check of the limits
+    for name, order in (("velocity", 1), ("acceleration", 2), ("jerk", 3)):
+        assert np.all(dense_max(tr, order) <= getattr(dig.limits, name) * (1 + 1e-6))
+
+
+def test_thesis_time_scaling_is_exact(rig, dig):
+    """Halving the (active) velocity limit doubles every velocity-limited section."""
+    tr = plan(rig, dig, method="thesis")
+    slow = task_from_setpoints(rig, dig.setpoints, dig.limits.replace(velocity=dig.limits.velocity / 2,
+                                                                      acceleration=dig.limits.acceleration * 10,
+                                                                      jerk=dig.limits.jerk * 100))
+    fast = task_from_setpoints(rig, dig.setpoints, dig.limits.replace(acceleration=dig.limits.acceleration * 10,
+                                                                      jerk=dig.limits.jerk * 100))
+    ts, tf = plan(rig, slow, method="thesis"), plan(rig, fast, method="thesis")
+    assert ts.duration == pytest.approx(2 * tf.duration, rel=1e-9)
+    assert tf.active["limit"] == "velocity"
+
+
+def _random_task(rig, data, jerk_scale=1.0):
+    from digtwin.trajectory.task import default_limits
+    lim = default_limits(rig)
+    n = data.draw(st.integers(3, 9), label="n")
+    pts = []
+    for i in range(n):
+        u = data.draw(st.floats(0.1, 0.9), label=f"u{i}")
+        v = data.draw(st.floats(0.1, 0.9), label=f"v{i}")
+        xp = lim.position[0, 0] + u * (lim.position[0, 1] - lim.position[0, 0])
+        xm = lim.position[1, 0] + v * (lim.position[1, 1] - lim.position[1, 0])
+        pts.append(digtwin.forward(rig, xp, xm))
+    kinds = ["static"] + [data.draw(st.sampled_from(["static", "dynamic"]), label=f"k{i}")
+                          for i in range(1, n - 1)] + ["static"]
+    dists = [np.hypot(pts[i][0] - pts[i - 1][0], pts[i][1] - pts[i - 1][1]) for i in range(1, n)]
+    assume(min(dists) > 0.03)
+    limits = lim.replace(jerk=lim.jerk * jerk_scale)
+    return task_from_setpoints(rig, [(x, y, k) for (x, y), k in zip(pts, kinds)], limits)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.data())
+def test_optimal_planner_on_random_tasks(rig, data):
+    task = _random_task(rig, data)
+    try:
+        th = plan(rig, task, method="thesis")
+    except PlanningError as exc:
+        assume("overshoots" not in str(exc))     # not a valid task: its spline leaves the limits
+        raise
+    op = plan(rig, task, method="optimal")
+    for name, order in (("velocity", 1), ("acceleration", 2), ("jerk", 3)):
+        assert np.all(dense_max(op, order, 5000.0) <= getattr(task.limits, name) * (1 + 1e-6)), name
+    np.testing.assert_allclose(op.at_time(op.setpoint_times), task.pistons, atol=1e-6)
+    assert op.duration <= th.duration * (1 + 1e-9)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.data())
+def test_optimal_planner_matches_toppra_without_jerk(rig, data):
+    from digtwin.bench import toppra_duration
+    task = _random_task(rig, data, jerk_scale=1e4)
+    try:
+        op = plan(rig, task, method="optimal")
+    except PlanningError as exc:
+        assume("overshoots" not in str(exc))
+        raise
+    d_tp, _ = toppra_duration(rig, task)
+    assert op.duration <= d_tp * 1.02
+
+
+def test_dig_task_optimal_beats_the_thesis_by_40_percent(rig, dig):
+    th = plan(rig, dig, method="thesis")
+    op = plan(rig, dig, method="optimal")
+    assert op.duration <= 0.6 * th.duration
+
+
+def test_straight_lines_in_cartesian_space(rig):
+    task = task_from_setpoints(rig, [(0.80, -0.10, "static"), (0.95, -0.22, "dynamic", "line"),
+                                     (1.05, -0.05, "static", "line")])
+    tr = plan(rig, task, method="optimal")
+    s = tr.sample(500.0)
+    P = np.column_stack([s["x"], s["y"]])
+    for a, b, (t0, t1) in ((0, 1, (0, tr.setpoint_times[1])), (1, 2, (tr.setpoint_times[1], tr.duration))):
+        A = np.array([task.setpoints[a].x, task.setpoints[a].y])
+        B = np.array([task.setpoints[b].x, task.setpoints[b].y])
+        m = (s["t"] >= t0) & (s["t"] <= t1)
+        d = B - A
+        r = P[m] - A
+        dist = np.abs(d[0] * r[:, 1] - d[1] * r[:, 0]) / np.linalg.norm(d)
+        assert dist.max() < 1e-6
+    with pytest.raises(ParameterError, match="spline"):
+        plan(rig, task, method="thesis")
+
+
+def test_planned_trajectory_runs_in_closed_loop(rig, dig):
+    tr = plan(rig, dig, method="optimal")
+    res = digtwin.simulate(rig, tr)
+    assert res.t[-1] == pytest.approx(tr.duration, abs=2e-3)
+    assert res.summary()["horizontal"]["max_error_mm"] < 60
+
+
+@pytest.mark.parametrize("setpoints, err, words", [
+    ([(0.75, 0.0, "static"), (2.0, 0.0, "static")], UnreachableError, ["setpoint 1", "x=2"]),
+    ([(0.75, 0.0, "static")], ParameterError, ["at least 2"]),
+    ([(0.75, 0.0, "static"), (0.75, 0.0, "static")], ParameterError, ["identical", "0 and 1"]),
+    ([(0.75, 0.0, "dynamic"), (0.9, -0.1, "static")], ParameterError, ["setpoint 0", "static"]),
+    ([(0.75, 0.0, "static"), (0.9, -0.1, "dynamic")], ParameterError, ["setpoint 1", "static"]),
+    ([(0.75, 0.0, "static"), (0.9, -0.1, "fast")], ParameterError, ["kind"]),
+])
+def test_bad_tasks(rig, setpoints, err, words):
+    with pytest.raises(err) as info:
+        task_from_setpoints(rig, setpoints)
+    msg = str(info.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+@pytest.mark.parametrize("field, value", [("velocity", 0.0), ("jerk", -1.0), ("acceleration", np.nan)])
+def test_bad_limits(rig, field, value):
+    from digtwin.trajectory.task import default_limits
+    lim = default_limits(rig)
+    arr = getattr(lim, field).copy()
+    arr[1] = value
+    with pytest.raises(ParameterError, match=f"tilt.{field}"):
+        task_from_setpoints(rig, [(0.75, 0.0, "static"), (0.9, -0.1, "static")], lim.replace(**{field: arr}))
+
+
+@pytest.mark.parametrize("text, words", [
+    ('[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n[[setpoints]]\nx = 0.9\ny = -0.1\nkind = "static"\nspeed = 2\n',
+     ["unknown task key", "speed"]),
+    ('nme = "x"\n', ["unknown task key", "name"]),
+    ('[limits.horizontal]\nvelocty = 0.1\n', ["velocity"]),
+    ('[limits.boom]\nvelocity = 0.1\n', ["boom"]),
+    ('[limits.tilt]\njerk = "fast"\n', ["jerk", "not a number"]),
+    ('[[setpoints]]\nx = 0.75\nkind = "static"\n', ["lacks 'y'"]),
+    ('x = [', ["not valid TOML"]),
+])
+def test_bad_task_files(rig, tmp_path, text, words):
+    f = tmp_path / "task.toml"
+    f.write_text(text)
+    with pytest.raises(ParameterError) as info:
+        digtwin.load_task(f, rig)
+    for w in words:
+        assert w in str(info.value), (w, str(info.value))
+
+
+def test_task_file_units_and_limits(rig, tmp_path):
+    f = tmp_path / "task.toml"
+    f.write_text('[limits.horizontal]\nvelocity = { value = 30, unit = "mm/s" }\n'
+                 '[[setpoints]]\nx = { value = 750, unit = "mm" }\ny = 0\nkind = "static"\n'
+                 '[[setpoints]]\nx = 0.9\ny = -0.1\nkind = "static"\n')
+    task = digtwin.load_task(f, rig)
+    assert task.limits.velocity[0] == pytest.approx(0.03)
+    assert task.setpoints[0].x == pytest.approx(0.75)
+
+
+def test_plan_cli_outputs(tmp_path, capsys):
+    from digtwin.cli import main
+    from scipy.io import loadmat
+    assert main(["plan", "--out", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["duration_s"] > 0 and "utilisation" in out and out["compute_time_s"] > 0
+    ref = loadmat(tmp_path / "trajectory.mat")["ref"]
+    assert ref.shape[1] == 3 and ref[-1, 0] == pytest.approx(out["duration_s"], abs=1e-3)
+    j = json.loads((tmp_path / "trajectory.json").read_text())
+    np.testing.assert_allclose(j["samples"]["xp"], ref[:, 1])
+    assert (tmp_path / "profiles.png").exists() and (tmp_path / "path.png").exists()
+
+
+def test_plan_cli_bad_task(tmp_path, capsys):
+    from digtwin.cli import main
+    f = tmp_path / "t.toml"
+    f.write_text('[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n[[setpoints]]\nx = 3\ny = 0\nkind = "static"\n')
+    assert main(["plan", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "setpoint 1" in err
