@@ -15,7 +15,7 @@ $(STAMP): requirements.txt requirements-dev.txt pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/digtwin demo --out out/demo
+	$(BIN)/digtwin dig --out out/demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -424,6 +424,56 @@ def _cmd_plan(args):
     _emit(args, summary, text)
 
 
+def _cmd_dig(args):
+    from .io import export_series, export_trajectory, write_json, write_text
+    from .plots import figure_dig_path, figure_plan_profiles, figure_simulation, figure_soil, save_figure
+    from .report import dig_report_html
+    from .simulate import SERIES_UNITS
+    from .tasks import run_dig
+    rig = _rig(args)
+    task = _task(args, rig)
+    soil = None
+    if args.soil != "none":
+        from .plant.soil import Soil
+        soil = Soil.default()
+    bar, update = _progress_bar("dig")
+    try:
+        res = run_dig(rig, task, planner=args.planner, controller=args.controller,
+                      formulation=args.formulation, soil=soil, progress=update)
+    finally:
+        bar.close()
+    out = Path(args.out)
+    files = export_trajectory(res.trajectory, out)
+    names, data = res.simulation.table()
+    files += export_series(out, "simulation", names, data, SERIES_UNITS)
+    figs = [(save_figure(figure_dig_path(rig, res.trajectory, res.simulation,
+                                         ground=None if soil is None else soil.ground), out / "path")[0],
+             "End-effector path over the workspace: generated (dashed) and executed (seed figures 6.1/6.3)."),
+            (save_figure(figure_simulation(res.simulation), out / "pistons")[0],
+             "Piston positions against their references, tracking errors, chamber pressures and "
+             "hydraulic forces (seed figures 6.2/6.4)."),
+            (save_figure(figure_plan_profiles(res.trajectory), out / "profiles")[0],
+             "Planned piston position, velocity, acceleration and jerk with their limits (seed 5.5/5.6).")]
+    if soil is not None:
+        figs.append((save_figure(figure_soil(res.simulation), out / "soil")[0],
+                     "Soil force on the bucket and the load in it."))
+    files += [f for f, _ in figs]
+    files.append(write_text(out / "report.html", dig_report_html(res.summary, figs)))
+    files.append(write_json(out / "summary.json", res.summary))
+    s = res.summary
+    tr = s["tracking"]
+    text = (f"dig cycle ({s['planner']} planner, {s['controller']['name']} controller, {s['formulation']} model"
+            f"{', soil' if soil is not None else ''}): {s['cycle_time_s']:.2f} s\n"
+            f"  max |error|: horizontal {tr['horizontal']['max_error_mm']:.2f} mm "
+            f"({tr['horizontal']['max_error_pct_stroke']:.2f} % of stroke), tilt {tr['tilt']['max_error_mm']:.2f} mm "
+            f"({tr['tilt']['max_error_pct_stroke']:.2f} %); seed (P control): model 36 mm / 10 mm, rig 18 mm / 14 mm\n"
+            f"  end-effector: {s['max_end_effector_tracking_error_mm']:.2f} mm max; energy from the supply "
+            f"{s['energy_supply_J']:.0f} J; bucket fill {s['bucket_fill_kg']:.2f} kg\n"
+            f"  report: {out / 'report.html'}")
+    s = dict(s, files=[str(f) for f in files])
+    _emit(args, s, text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     p = _Parser(prog="digtwin", description="Digital twin and motion planner for electro-hydraulic "
@@ -493,6 +543,17 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", help="folder for trajectory.csv/.json/.mat, plan.json and figures")
     _rig_options(pl)
     pl.set_defaults(func=_cmd_plan)
+
+    dg = sub.add_parser("dig", help="the autonomous dig cycle end to end: plan, simulate, report")
+    dg.add_argument("--out", default="out/dig", help="output folder")
+    dg.add_argument("--task", help="task TOML file (default: the shipped dig task)")
+    dg.add_argument("--planner", choices=("optimal", "thesis"), default="optimal")
+    dg.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward")
+    dg.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber")
+    dg.add_argument("--soil", choices=("none", "fee"), default="none",
+                    help="soil-tool interaction: none, or the Fundamental Earthmoving Equation")
+    _rig_options(dg)
+    dg.set_defaults(func=_cmd_dig)
 
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
     bench.add_argument("name", choices=("sim", "plan", "all"))

@@ -29,7 +29,16 @@ C_KP = 0          # P gain [V/V]           slots 0, 1
 C_SENSOR = 2      # sensor gain [V/m]      slots 2, 3
 C_AMP = 4         # amplifier gain [A/V]   slots 4, 5
 C_IRATED = 6      # rated current [A]      slots 6, 7
-NC = 32
+C_LEAD = 8        # preview of the v, a references [s]  slots 8, 9
+C_AREA = 10       # piston area [m^2]      slots 10, 11
+C_K = 12          # valve land coefficient [m^3/s/sqrt(Pa)]  slots 12, 13
+C_CIP = 14        # leakage [m^3/(s Pa)]   slots 14, 15
+C_MASS = 16       # dynamic mass [kg]      slots 16, 17
+C_BF = 18         # friction slope while moving [N s/m]  slots 18, 19
+C_V01 = 20        # dead volumes, stroke   slots 20..25 (V01, V02, S per axis)
+C_PS = 26         # supply, return pressure, bulk modulus: 26, 27, 28
+C_KPL = 29        # load-pressure feedback gain [A/Pa] 29, 30; its offsets Pl0 [Pa] 31, 32
+NC = 40
 
 
 class Controller:
@@ -99,8 +108,92 @@ class PController(Controller):
         return d
 
 
+class FeedforwardController(PController):
+    """P feedback plus model-based feedforward (the seed's recommendation, ch. 7).
+
+    Per axis, the planned velocity (previewed by the servovalve's lag 2 zeta / wn)
+    is inverted through the valve flow law with the measured load pressure Pl,
+
+    .. math:: x_v = \frac{A v_{ref} + C_{ip} P_l + q_c}{K \sqrt{(P_s - P_r - \mathrm{sgn}(v_{ref}) P_l)/2}}
+
+    where q_c = (Ve / E) dPl/dt is the flow that builds the pressure the planned
+    acceleration and friction need, Pl = (M a_ref + B_f v_ref)/A with the dynamic
+    mass M and the friction slope B_f. The P part (the seed's chain) removes what
+    the model misses. Default P gains: the rig's.
+
+    Parameters
+    ----------
+    kp_horizontal, kp_tilt, sample_time : see PController
+    model : Rig, optional
+        the rig the feedforward believes in (default: the simulated one); give an
+        identified or nominal rig to study model mismatch.
+    """
+
+    name = "feedforward"
+    code = 1
+
+    def __init__(self, kp_horizontal=None, kp_tilt=None, sample_time=None, model=None):
+        super().__init__(kp_horizontal, kp_tilt, sample_time)
+        self.model = model
+
+    def parameters(self, rig):
+        from .plant.params import port_coefficient
+        from .statics import dynamic_masses
+        C = super().parameters(rig)
+        rig = self.model if self.model is not None else rig
+        stroke_h, stroke_t = rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke
+        masses = dynamic_masses(rig, stroke_h / 2, stroke_t / 2)
+        for k, act in enumerate((rig.horizontal, rig.tilt)):
+            v = act.valve
+            C[C_LEAD + k] = 2.0 * v.damping / v.natural_frequency
+            C[C_AREA + k] = act.cylinder.area
+            C[C_K + k] = port_coefficient(v)
+            C[C_CIP + k] = act.cylinder.leakage
+            C[C_MASS + k] = masses[k]
+            C[C_BF + k] = act.friction.viscous
+            C[C_V01 + 3 * k] = act.cylinder.dead_volume_1
+            C[C_V01 + 3 * k + 1] = act.cylinder.dead_volume_2
+            C[C_V01 + 3 * k + 2] = act.cylinder.stroke
+        C[C_PS] = rig.supply.pressure
+        C[C_PS + 1] = rig.supply.return_pressure
+        C[C_PS + 2] = rig.supply.bulk_modulus
+        return C
+
+
+class PressureFeedbackController(PController):
+    """P feedback minus load-pressure feedback: u = kp e - kpl (Pl - Pl0), with Pl0 the
+    static load pressure at the rig's start pose. The pressure feedback acts like a leak across the
+    piston: it damps the hydraulic resonance at the price of stiffness (a classic
+    fluid-power remedy for poorly damped cylinders).
+
+    Parameters
+    ----------
+    kpl_horizontal, kpl_tilt : float
+        pressure gains [A/Pa]; default 2e-9 and 4e-9 (0.2 and 0.4 mA per bar).
+    """
+
+    name = "pressure-feedback"
+    code = 2
+
+    def __init__(self, kp_horizontal=None, kp_tilt=None, sample_time=None,
+                 kpl_horizontal: float = 2e-9, kpl_tilt: float = 4e-9):
+        super().__init__(kp_horizontal, kp_tilt, sample_time)
+        self.kpl = (float(kpl_horizontal), float(kpl_tilt))
+
+    def parameters(self, rig):
+        from .kinematics import start_pose
+        from .statics import static_forces
+        C = super().parameters(rig)
+        C[C_KPL], C[C_KPL + 1] = self.kpl
+        fh, ft = static_forces(rig, *start_pose(rig))
+        C[C_KPL + 2] = fh / rig.horizontal.cylinder.area
+        C[C_KPL + 3] = ft / rig.tilt.cylinder.area
+        return C
+
+
 #: controllers by name
-CONTROLLERS = {"p": PController}
+CONTROLLERS = {"p": PController, "feedforward": FeedforwardController,
+               "pressure-feedback": PressureFeedbackController}
 
 
 def make_controller(name: str, **kwargs) -> Controller:
@@ -114,13 +207,36 @@ def make_controller(name: str, **kwargs) -> Controller:
 
 
 @njit(cache=True, inline="always")
+def _feedforward(k, C, x, pl, v, a, a_now):
+    """Feedforward current [A] of axis k (see FeedforwardController)."""
+    A = C[C_AREA + k]
+    lead = max(C[C_LEAD + k], 1e-6)
+    V1 = C[C_V01 + 3 * k] + A * x
+    V2 = C[C_V01 + 3 * k + 1] + A * (C[C_V01 + 3 * k + 2] - x)
+    Ve = V1 * V2 / (V1 + V2)
+    dpl = (C[C_MASS + k] * (a - a_now) / lead + C[C_BF + k] * a_now) / A
+    q = A * v + C[C_CIP + k] * pl + Ve / C[C_PS + 2] * dpl
+    sgn = 1.0 if q >= 0.0 else -1.0
+    drop = 0.5 * (C[C_PS] - C[C_PS + 1] - sgn * pl)
+    if drop < 1e5:
+        drop = 1e5
+    return q / (C[C_K + k] * np.sqrt(drop)) * C[C_IRATED + k]
+
+
+@njit(cache=True, inline="always")
 def control_law(code, C, t, xp, xm, vp, vm, p1h, p2h, p1t, p2t, ref, out):
-    """Valve currents [A] into ``out[0:2]`` for law `code` (see CONTROLLERS)."""
+    """Valve currents [A] into ``out[0:2]`` for law `code` (see CONTROLLERS).
+
+    ``ref``: xp, xm, vp, vm, ap, am, wh, wt at t, then vp, vm, ap, am previewed by
+    the per-axis lead ``C[C_LEAD + k]``.
+    """
     ex = ref[0] - xp
     em = ref[1] - xm
-    if code == 0:
-        out[0] = C[C_AMP] * C[C_KP] * C[C_SENSOR] * ex
-        out[1] = C[C_AMP + 1] * C[C_KP + 1] * C[C_SENSOR + 1] * em
-    else:
-        out[0] = 0.0
-        out[1] = 0.0
+    out[0] = C[C_AMP] * C[C_KP] * C[C_SENSOR] * ex
+    out[1] = C[C_AMP + 1] * C[C_KP + 1] * C[C_SENSOR + 1] * em
+    if code == 1:
+        out[0] += _feedforward(0, C, xp, p1h - p2h, ref[8], ref[10], ref[4])
+        out[1] += _feedforward(1, C, xm, p1t - p2t, ref[9], ref[11], ref[5])
+    elif code == 2:
+        out[0] -= C[C_KPL] * (p1h - p2h - C[C_KPL + 2])
+        out[1] -= C[C_KPL + 1] * (p1t - p2t - C[C_KPL + 3])

@@ -212,3 +212,45 @@ def figure_plan_profiles(traj):
     fig.suptitle(f"task {traj.task.name}, {traj.method} planner: {traj.duration:.2f} s", fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def figure_dig_path(rig, traj, sim, ws=None, ground=None):
+    """Generated against executed end-effector path over the workspace (seed 6.1/6.3)."""
+    from .workspace import workspace
+    plt = _plt()
+    ws = workspace(rig) if ws is None else ws
+    s = traj.sample(200.0)
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    b = ws.boundary
+    ax.fill(b[:, 0], b[:, 1], color="tab:green", alpha=0.12, label="workspace")
+    if ground is not None:
+        ax.axhline(ground, color="saddlebrown", lw=1.2, ls="-", label="ground")
+        ax.fill_between([b[:, 0].min() - 0.05, b[:, 0].max() + 0.05], ground, b[:, 1].min() - 0.05,
+                        color="saddlebrown", alpha=0.12)
+    ax.plot(s["x"], s["y"], color="0.4", lw=2.0, ls="--", label="generated")
+    ax.plot(sim.x_L, sim.y_L, color="tab:blue", lw=1.0, label="executed")
+    for i, sp in enumerate(traj.task.setpoints):
+        ax.plot(sp.x, sp.y, "s" if sp.static else "o", color="tab:red" if sp.static else "tab:orange", ms=5)
+        ax.annotate(f"({i})", (sp.x, sp.y), xytext=(4, 4), textcoords="offset points", fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title("end-effector path: generated and executed", fontsize=9)
+    return fig
+
+
+def figure_soil(sim):
+    """Soil force on the bucket and the load in it over time."""
+    plt = _plt()
+    s = sim.series
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.0, 4.5), sharex=True)
+    a1.plot(s["t"], s["soil_fx"], label="horizontal")
+    a1.plot(s["t"], s["soil_fy"], label="vertical")
+    a1.set_ylabel("soil force on L [N]")
+    a1.legend(fontsize=7)
+    a2.plot(s["t"], s["load_mass"], color="saddlebrown")
+    a2.set_ylabel("bucket load [kg]")
+    a2.set_xlabel("t [s]")
+    fig.tight_layout()
+    return fig

@@ -24,7 +24,7 @@ import time
 import numpy as np
 from numba import njit
 
-from .control import Controller, PController, control_law
+from .control import C_LEAD, Controller, PController, control_law
 from .errors import ParameterError, SimulationError
 from .kinematics import configuration
 from .plant.model import NOUT, input_step, mechanism, plant_outputs, plant_rhs
@@ -58,6 +58,20 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
     w = idx - i
     for k in range(8):
         rowbuf[k] = ref[i, k] * (1.0 - w) + ref[i + 1, k] * w
+    # preview of the velocity and acceleration references, `lead` seconds ahead per axis
+    for k in range(2):
+        lead = C[C_LEAD + k]
+        idx = (t + lead - r0) / rdt
+        if idx < 0.0:
+            idx = 0.0
+        if idx > n - 1.0:
+            idx = n - 1.0
+        i = int(idx)
+        if i > n - 2:
+            i = n - 2
+        w = idx - i
+        rowbuf[8 + k] = ref[i, 2 + k] * (1.0 - w) + ref[i + 1, 2 + k] * w
+        rowbuf[10 + k] = ref[i, 4 + k] * (1.0 - w) + ref[i + 1, 4 + k] * w
     from_mech = _pistons(y, P)
     control_law(code, C, t, from_mech[0], from_mech[1], from_mech[2], from_mech[3],
                 y[S_P1H], y[S_P2H], y[S_P1T], y[S_P2T], rowbuf, cur)
@@ -113,7 +127,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
     k4 = np.empty(ns)
     yt = np.empty(ns)
     cur = np.zeros(2)
-    rowbuf = np.zeros(8)
+    rowbuf = np.zeros(12)
     h = h0
     nfev = 0
     nsteps = 0
@@ -253,7 +267,7 @@ def _outputs(Y, P, form):
 @njit(cache=True)
 def _rhs_eval(t, y, P, form, C, code, ref, r0, rdt, cont, cur):
     dy = np.empty(y.shape[0])
-    rowbuf = np.zeros(8)
+    rowbuf = np.zeros(12)
     _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, dy)
     return dy
 
@@ -262,7 +276,7 @@ def _rhs_eval(t, y, P, form, C, code, ref, r0, rdt, cont, cur):
 def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
     """The kernel's record row at (t, y): currents, references, pistons."""
     cur = np.zeros(2)
-    rowbuf = np.zeros(8)
+    rowbuf = np.zeros(12)
     _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
     xp, xm, vp, vm = _pistons(y, P)
     return np.array([cur[0], cur[1], rowbuf[0], rowbuf[1], xp, xm])

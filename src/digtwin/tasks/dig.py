@@ -1,0 +1,103 @@
+"""The autonomous dig task (seed chapter 6): plan the cycle, run it in closed loop,
+compare generated and executed, tabulate the errors as tables 6.1/6.2."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from ..control import Controller, make_controller
+from ..units import BAR, MM
+
+__all__ = ["run_dig", "DigResult", "default_dig_task", "SEED_RESULTS"]
+
+#: the seed's tables 6.1 / 6.2: max |e| of the dig task with P control (mm, % as printed)
+SEED_RESULTS = {
+    "hydraulic motion system (rig)": {"horizontal": (18.0, 6.0), "tilt": (14.0, 9.0)},
+    "numeric model": {"horizontal": (36.0, 17.0), "tilt": (10.0, 6.0)},
+}
+
+
+def default_dig_task(rig):
+    """The shipped dig task (``data/dig_task.toml``) validated against `rig`."""
+    import tomllib
+    from ..trajectory.task import task_from_dict
+    text = resources.files("digtwin").joinpath("data/dig_task.toml").read_text()
+    return task_from_dict(rig, tomllib.loads(text), "dig")
+
+
+@dataclass
+class DigResult:
+    """The planned trajectory, the simulation and the summary of a dig cycle."""
+
+    trajectory: object
+    simulation: object
+    summary: dict
+
+
+def _path_error(traj, sim):
+    """Max distance [m] of the executed end-effector from the planned one at the same
+    time, and from the planned path (closest point)."""
+    s = traj.sample(1000.0)
+    n = min(s["t"].size, sim.t.size)
+    ex, ey = sim.x_L[:n], sim.y_L[:n]
+    tracking = float(np.max(np.hypot(ex - s["x"][:n], ey - s["y"][:n])))
+    P = np.column_stack([s["x"], s["y"]])
+    dev = 0.0
+    for i in range(0, n, 5):
+        d = np.min(np.hypot(P[:, 0] - ex[i], P[:, 1] - ey[i]))
+        dev = max(dev, float(d))
+    return tracking, dev
+
+
+def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Controller = "feedforward",
+            formulation: str = "two-chamber", soil=None, progress=None) -> DigResult:
+    """Plan and run the dig cycle; returns a :class:`DigResult`.
+
+    Parameters
+    ----------
+    rig : Rig
+    task : Task, optional
+        default the shipped dig task.
+    planner : {"optimal", "thesis"}
+    controller : name ("p", "feedforward", "pressure-feedback") or Controller
+    formulation : {"two-chamber", "thesis"}
+    soil : Soil, optional
+        soil-tool interaction (None: digging in air).
+    progress : callable, optional
+        ``progress(fraction)``.
+    """
+    from ..simulate import simulate
+    from ..trajectory import plan
+    task = default_dig_task(rig) if task is None else task
+    ctl = make_controller(controller) if isinstance(controller, str) else controller
+    traj = plan(rig, task, method=planner)
+    if progress is not None:
+        progress(0.05)
+    kwargs = {} if soil is None else {"soil": soil}
+    sim = simulate(rig, traj, ctl, formulation=formulation,
+                   progress=None if progress is None else (lambda f: progress(0.05 + 0.9 * f)), **kwargs)
+    s = sim.summary()
+    tracking, deviation = _path_error(traj, sim)
+    summary = {
+        "task": task.name, "planner": planner, "controller": ctl.describe(rig), "formulation": formulation,
+        "soil": None if soil is None else soil.describe(),
+        "cycle_time_s": traj.duration,
+        "section_durations_s": traj.summary()["section_durations_s"],
+        "active_constraint": traj.active,
+        "utilisation": {k: {a: d["utilisation"] for a, d in v.items()} for k, v in traj.utilisation.items()},
+        "tracking": {a: s[a] for a in ("horizontal", "tilt")},
+        "max_end_effector_tracking_error_mm": tracking / MM,
+        "max_end_effector_path_deviation_mm": deviation / MM,
+        "peak_pressure_bar": s["peak_pressure_bar"], "min_pressure_bar": s["min_pressure_bar"],
+        "energy_supply_J": s["energy_supply_J"], "work_hydraulic_J": s["work_hydraulic_J"],
+        "friction_loss_J": s["friction_loss_J"],
+        "bucket_fill_kg": float(sim.series.get("load_mass", np.zeros(1))[-1]) if "load_mass" in sim.series else 0.0,
+        "simulation_wall_s": sim.stats["wall_s"], "planning_s": traj.compute_time_s,
+        "seed_tables_6_1_6_2": SEED_RESULTS,
+    }
+    if progress is not None:
+        progress(1.0)
+    return DigResult(traj, sim, summary)
