@@ -182,7 +182,7 @@ def test_compiled_kernel_against_plain_python(rig, tmp_path):
         "P = np.array(d['P']); out = []\n"
         "for form in (0, 1):\n"
         "    for y, u in zip(d['y'], d['u']):\n"
-        "        dy = np.empty(16); plant_rhs(0.0, np.array(y), u[0], u[1], P, form, 10.0, -5.0, dy)\n"
+        "        dy = np.empty(17); plant_rhs(0.0, np.array(y), u[0], u[1], P, form, 10.0, -5.0, dy)\n"
         "        out.append(dy.tolist())\n"
         "print(json.dumps(out))\n")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")

@@ -109,7 +109,7 @@ class PController(Controller):
 
 
 class FeedforwardController(PController):
-    """P feedback plus model-based feedforward (the seed's recommendation, ch. 7).
+    r"""P feedback plus model-based feedforward (the seed's recommendation, ch. 7).
 
     Per axis, the planned velocity (previewed by the servovalve's lag 2 zeta / wn)
     is inverted through the valve flow law with the measured load pressure Pl,

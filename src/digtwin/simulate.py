@@ -28,9 +28,9 @@ from .control import C_LEAD, Controller, PController, control_law
 from .errors import ParameterError, SimulationError
 from .kinematics import configuration
 from .plant.model import NOUT, input_step, mechanism, plant_outputs, plant_rhs
-from .plant.params import (FORMULATIONS, NDYN, NSTATE, S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H,
-                           S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH, S_XVT,
-                           pack, state_scale)
+from .plant.params import (FORMULATIONS, NDYN, NSTATE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
+                           S_P2H, S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH,
+                           S_XVT, pack, state_scale)
 from .reference import Reference, as_reference
 from .statics import static_forces
 from .units import BAR, MM
@@ -293,6 +293,7 @@ def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
     y = np.zeros(NSTATE)
     y[S_X1] = x1
     y[S_PSI] = psi
+    y[S_LOAD] = rig.masses.load_mass if load_mass is None else float(load_mass)
     mid = 0.5 * (rig.supply.pressure + rig.supply.return_pressure)
     for f, act, i1 in ((fh, rig.horizontal, S_P1H), (ft, rig.tilt, S_P1T)):
         dp = f / act.cylinder.area
@@ -323,6 +324,7 @@ SERIES_UNITS = {
     "stop_h": "N", "stop_t": "N", "flow_supply_h": "m^3/s", "flow_supply_t": "m^3/s",
     "x_L": "m", "y_L": "m", "phi": "rad", "psi": "rad",
     "work_hydraulic": "J", "work_friction": "J", "work_stops": "J", "energy_supply": "J",
+    "soil_fx": "N", "soil_fy": "N", "load_mass": "kg",
 }
 
 
@@ -350,7 +352,8 @@ class SimulationResult:
                         "p1_h": states[:, S_P1H], "p2_h": states[:, S_P2H],
                         "p1_t": states[:, S_P1T], "p2_t": states[:, S_P2T],
                         "work_hydraulic": states[:, S_WHYD], "work_friction": states[:, S_WFRIC],
-                        "work_stops": states[:, S_WSTOP], "energy_supply": states[:, S_WSUP]}
+                        "work_stops": states[:, S_WSTOP], "energy_supply": states[:, S_WSUP],
+                        "load_mass": states[:, S_LOAD]}
         self._complete = False
 
     @property
@@ -365,7 +368,8 @@ class SimulationResult:
                 "force_hyd_h": O[:, 6], "force_hyd_t": O[:, 7], "friction_h": O[:, 8],
                 "friction_t": O[:, 9], "stop_h": O[:, 10], "stop_t": O[:, 11],
                 "flow_supply_h": O[:, 12], "flow_supply_t": O[:, 13], "x_L": O[:, 4],
-                "y_L": O[:, 5], "phi": O[:, 14], "psi": O[:, 15]})
+                "y_L": O[:, 5], "phi": O[:, 14], "psi": O[:, 15], "soil_fx": O[:, 16],
+                "soil_fy": O[:, 17]})
             self._complete = True
         return self._series
 
@@ -419,7 +423,7 @@ class SimulationResult:
 def simulate(rig, reference, controller: Controller | None = None, *, integrator: str = "compiled",
              formulation: str = "two-chamber", t_end: float | None = None, rtol: float | None = None,
              output_rate: float = 1000.0, initial=None, method: str | None = None,
-             max_steps: int | None = None, progress=None) -> SimulationResult:
+             max_steps: int | None = None, soil=None, progress=None) -> SimulationResult:
     """Run the closed loop.
 
     Parameters
@@ -447,6 +451,8 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     method : str, optional
         compiled: "heun-euler" (default, 2(1), rtol 1e-4) or "bogacki-shampine" (3(2),
         rtol 1e-6); scipy: any solve_ivp method (default "Radau").
+    soil : digtwin.plant.soil.Soil, optional
+        soil-tool interaction at the end-effector (FEE) with a growing bucket load.
     max_steps : int, optional
         step budget of the compiled integrator; default 1000 per sample interval.
         Exceeding it (a problem too stiff for an explicit method) is an error.
@@ -495,7 +501,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     else:
         xp0, xm0 = initial
     y0 = initial_state(rig, xp0, xm0, formulation)
-    P = pack(rig)
+    P = pack(rig, soil=None if soil is None else soil.validate())
     C = controller.parameters(rig)
     code = controller.code
     cont = Ts == 0
@@ -548,7 +554,8 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         _fail(out_t[bad], out_y[bad - 1], "non-finite state")
     settings = {"integrator": integrator, "method": name, "formulation": formulation, "rtol": rtol,
                 "sample_time_s": Ts, "output_rate_Hz": output_rate, "t_end_s": t_end,
-                "controller": controller.describe(rig)}
+                "controller": controller.describe(rig),
+                "soil": None if soil is None else soil.describe()}
     return _assemble(rig, ref, out_t, out_y, out_i, P, form, settings, stats)
 
 

@@ -51,7 +51,9 @@ import math
 
 from numba import njit
 
-from .params import (A_AREA, A_CIP, A_CSTOP, A_CV, A_DPLIN, A_EPS, A_FC, A_FS, A_K, A_KSTOP,
+from .params import (G_JBB, G_LX, G_LY, G_MB, G_SOIL_CAP, G_SOIL_CV, G_SOIL_KC, G_SOIL_KG,
+                     G_SOIL_ON, G_SOIL_RB, G_SOIL_S, G_SOIL_SH, G_SOIL_V0, G_THESIS_J, G_YG,
+                     G_ZBX, G_ZBY, S_LOAD, A_AREA, A_CIP, A_CSTOP, A_CV, A_DPLIN, A_EPS, A_FC, A_FS, A_K, A_KSTOP,
                      A_QN, A_STROKE, A_V01, A_V02, A_VS, A_WN, A_ZETA, G_CALPHA, G_D, G_E,
                      G_GRAV, G_JB, G_L, G_L3, G_M1, G_M2, G_PCAV, G_PKNEE, G_PR, G_PS,
                      G_SALPHA, G_X1MAX, G_X20, G_ZX, G_ZY, OFF_H, OFF_T, S_DPSI, S_DX1, S_P1H,
@@ -163,6 +165,34 @@ def end_stop_force(x, v, P, off):
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
+def body_with_load(mL, P):
+    """(m1, Zx, Zy, J_B) of beam + a load mL [kg] at the load point (3.1)."""
+    mb = P[G_MB]
+    m1 = mb + mL
+    zx = (mb * P[G_ZBX] + mL * P[G_LX]) / m1
+    zy = (mb * P[G_ZBY] + mL * P[G_LY]) / m1
+    if P[G_THESIS_J] > 0.5:
+        JB = 2.0 * m1 * (zx * zx + zy * zy)
+    else:
+        JB = P[G_JBB] + mL * (P[G_LX] * P[G_LX] + P[G_LY] * P[G_LY])
+    return m1, zx, zy, JB
+
+
+@njit(cache=True, fastmath=_FM, inline="always")
+def soil_force(yL, vxL, mL, P):
+    """Soil force on L (fx, fy) [N] and the load rate [kg/s] (see plant.soil)."""
+    pen = P[G_YG] - yL
+    if pen <= 0.0:
+        return 0.0, 0.0, 0.0
+    s = P[G_SOIL_S]
+    d = pen * pen / (2.0 * s) if pen < s else pen - 0.5 * s
+    F = P[G_SOIL_KG] * d * d + P[G_SOIL_KC] * d
+    sg = math.tanh(vxL / P[G_SOIL_V0])
+    rate = P[G_SOIL_RB] * d * abs(vxL) * max(0.0, 1.0 - mL / P[G_SOIL_CAP])
+    return -F * P[G_SOIL_SH] * sg, F * P[G_SOIL_CV] * abs(sg), rate
+
+
+@njit(cache=True, fastmath=_FM, inline="always")
 def mechanism(x1, psi, dx1, dpsi, P):
     """Piston positions and velocities and the joint Jacobian entries at (q, dq).
 
@@ -227,7 +257,7 @@ def plant_rhs(t, y, uh, ut, P, form, fx, fy, dy):
     ----------
     t : float
         time [s] (the plant is time-invariant; kept for the fixed argument order).
-    y : ndarray (16,)
+    y : ndarray (17,)
         state, see :mod:`digtwin.plant.params`.
     uh, ut : float
         normalised current commands of the horizontal and tilt valves [-1, 1].
@@ -237,7 +267,7 @@ def plant_rhs(t, y, uh, ut, P, form, fx, fy, dy):
         0 two-chamber, 1 thesis.
     fx, fy : float
         external force on the end-effector L (soil, contact) [N].
-    dy : ndarray (16,)
+    dy : ndarray (17,)
         output.
     """
     x1 = y[S_X1]
@@ -251,14 +281,23 @@ def plant_rhs(t, y, uh, ut, P, form, fx, fy, dy):
     Ft = fht - fft + fst
     # generalised forces Q = J^T F, plus the external force at L: dL/dq^T f
     l = P[G_L]
+    if P[G_SOIL_ON] > 0.5:
+        m1, zx, zy, M22 = body_with_load(y[S_LOAD], P)
+        vxL = -dx1 + l * c * dpsi
+        sfx, sfy, rate = soil_force(l * c, vxL, y[S_LOAD], P)
+        fx += sfx
+        fy += sfy
+        dy[S_LOAD] = rate
+    else:
+        m1 = P[G_M1]
+        zx = P[G_ZX]
+        zy = P[G_ZY]
+        M22 = P[G_JB]
+        dy[S_LOAD] = 0.0
     Q1 = -Fh + j21 * Ft - fx
     Q2 = j22 * Ft + l * (c * fx - s * fy)
-    m1 = P[G_M1]
-    zx = P[G_ZX]
-    zy = P[G_ZY]
     M11 = m1 + P[G_M2]
     M12 = -m1 * (zx * c + zy * s)
-    M22 = P[G_JB]
     h1 = m1 * (zx * s - zy * c) * dpsi * dpsi
     G2 = m1 * P[G_GRAV] * (zy * c - zx * s)
     r1 = Q1 - h1
@@ -290,7 +329,7 @@ def input_step(duh, dut, P, dy):
 
 
 #: number of columns of :func:`plant_outputs`
-NOUT = 16
+NOUT = 18
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
@@ -329,3 +368,10 @@ def plant_outputs(y, P, form, out):
         out[12 + k] = qs
     out[14] = math.atan2(sphi, cphi)
     out[15] = psi
+    if P[G_SOIL_ON] > 0.5:
+        fx, fy, rate = soil_force(out[5], -y[S_DX1] + l * c * y[S_DPSI], y[S_LOAD], P)
+        out[16] = fx
+        out[17] = fy
+    else:
+        out[16] = 0.0
+        out[17] = 0.0

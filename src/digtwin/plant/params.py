@@ -27,7 +27,12 @@ __all__ = ["pack", "pack_body", "NP", "NA", "OFF_H", "OFF_T", "NSTATE", "NDYN", 
 G_M1, G_M2, G_ZX, G_ZY, G_JB, G_GRAV = 0, 1, 2, 3, 4, 5
 G_L, G_L3, G_SALPHA, G_CALPHA, G_D, G_X1MAX, G_X20 = 6, 7, 8, 9, 10, 11, 12
 G_PS, G_PR, G_E, G_PCAV, G_PKNEE = 13, 14, 15, 16, 17
-NG = 20
+# beam and load separately, for a load that changes (m1, Z, J_B above are for the initial load)
+G_MB, G_ZBX, G_ZBY, G_JBB, G_LX, G_LY, G_THESIS_J = 18, 19, 20, 21, 22, 23, 24
+# soil (G_SOIL_ON = 0: none)
+G_SOIL_ON, G_YG, G_SOIL_KG, G_SOIL_KC, G_SOIL_SH, G_SOIL_CV = 25, 26, 27, 28, 29, 30
+G_SOIL_S, G_SOIL_V0, G_SOIL_RB, G_SOIL_CAP = 31, 32, 33, 34
+NG = 40
 
 # actuator block
 A_AREA, A_STROKE, A_V01, A_V02, A_CIP = 0, 1, 2, 3, 4
@@ -46,8 +51,9 @@ S_X1, S_PSI, S_DX1, S_DPSI = 0, 1, 2, 3
 S_XVH, S_VVH, S_XVT, S_VVT = 4, 5, 6, 7
 S_P1H, S_P2H, S_P1T, S_P2T = 8, 9, 10, 11
 S_WHYD, S_WFRIC, S_WSTOP, S_WSUP = 12, 13, 14, 15
-NDYN = 12      # states that are dynamics (error-controlled); the rest are quadratures
-NSTATE = 16
+S_LOAD = 16    # load mass in the bucket [kg]
+NDYN = 12      # states that are dynamics (error-controlled); the rest are integrals
+NSTATE = 17
 
 #: hydraulic formulations, by name -> kernel code
 FORMULATIONS = {"two-chamber": 0, "thesis": 1}
@@ -69,10 +75,32 @@ def pack_body(P: np.ndarray, rig, load_mass: float | None = None) -> None:
     P[G_JB] = b.inertia_pivot
 
 
-def pack(rig, load_mass: float | None = None) -> np.ndarray:
-    """The rig as a float64 array of length ``NP`` (SI)."""
+def pack(rig, load_mass: float | None = None, soil=None) -> np.ndarray:
+    """The rig (and optionally a :class:`~digtwin.plant.soil.Soil`) as a float64 array
+    of length ``NP`` (SI)."""
     P = np.zeros(NP)
     pack_body(P, rig, load_mass)
+    m = rig.masses
+    P[G_MB] = m.beam_mass
+    P[G_ZBX] = m.beam_cog_x
+    P[G_ZBY] = m.beam_cog_y
+    P[G_JBB] = m.beam_inertia + m.beam_mass * (m.beam_cog_x ** 2 + m.beam_cog_y ** 2)
+    P[G_LX] = m.load_x
+    P[G_LY] = m.load_y
+    P[G_THESIS_J] = 1.0 if m.inertia_convention == "thesis" else 0.0
+    if soil is not None:
+        ng, nc, _ = soil.factors()
+        a = soil.rake_angle + soil.tool_friction_angle
+        P[G_SOIL_ON] = 1.0
+        P[G_YG] = soil.ground
+        P[G_SOIL_KG] = soil.width * soil.density * rig.environment.gravity * ng
+        P[G_SOIL_KC] = soil.width * soil.cohesion * nc
+        P[G_SOIL_SH] = np.sin(a)
+        P[G_SOIL_CV] = np.cos(a)
+        P[G_SOIL_S] = soil.depth_smoothing
+        P[G_SOIL_V0] = soil.velocity_smoothing
+        P[G_SOIL_RB] = soil.density * soil.width
+        P[G_SOIL_CAP] = soil.capacity
     l, l1, l3, alpha, d, x1max, x20 = mechanism_constants(rig)
     P[G_GRAV] = rig.environment.gravity
     P[G_L] = l
@@ -116,4 +144,4 @@ def state_scale(rig) -> np.ndarray:
     wn_h = rig.horizontal.valve.natural_frequency
     wn_t = rig.tilt.valve.natural_frequency
     return np.array([0.1, 0.1, 0.1, 0.1, 1.0, wn_h, 1.0, wn_t, ps, ps, ps, ps,
-                     1e3, 1e3, 1e3, 1e3])
+                     1e3, 1e3, 1e3, 1e3, 1.0])
