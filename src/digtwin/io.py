@@ -162,19 +162,9 @@ def load_task(path: str | Path, rig=None):
 
     Raises ParameterError (unreadable file, bad TOML, unknown key, bad value) or
     UnreachableError (a setpoint outside the workspace)."""
-    import tomllib
-    from .errors import ParameterError
-    from .rig import load_rig
+    from .rig import _read_toml, load_rig
     from .trajectory.task import task_from_dict
-    try:
-        with open(path, "rb") as fh:
-            tree = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(f"task file {str(path)!r} does not exist") from None
-    except OSError as exc:
-        raise ParameterError(f"task file {str(path)!r} cannot be read: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"task file {str(path)!r} is not valid TOML: {exc}") from None
+    tree = _read_toml(path, "task file")
     return task_from_dict(rig if rig is not None else load_rig(), tree, Path(path).stem)
 
 

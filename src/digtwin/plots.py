@@ -152,19 +152,11 @@ def figure_bode(models, linearisation=None, w=None, title=""):
     return fig
 
 
-def figure_plan_path(rig, traj, ws=None):
-    """The planned end-effector path over the workspace with the setpoints (seed 5.4)."""
-    from .kinematics import forward_pose, start_pose
-    from .workspace import workspace
-    plt = _plt()
-    ws = workspace(rig) if ws is None else ws
-    s = traj.sample(200.0)
-    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+def _workspace_and_setpoints(ax, ws, task):
     b = ws.boundary
     ax.fill(b[:, 0], b[:, 1], color="tab:green", alpha=0.12, label="workspace")
     ax.plot(b[:, 0], b[:, 1], color="tab:green", lw=0.8)
-    ax.plot(s["x"], s["y"], color="tab:blue", lw=1.5, label=f"path ({traj.method}, {traj.duration:.2f} s)")
-    for i, sp in enumerate(traj.task.setpoints):
+    for i, sp in enumerate(task.setpoints):
         ax.plot(sp.x, sp.y, "s" if sp.static else "o", color="tab:red" if sp.static else "tab:orange",
                 ms=6, zorder=5)
         ax.annotate(f"({i})", (sp.x, sp.y), xytext=(4, 4), textcoords="offset points", fontsize=8)
@@ -173,6 +165,18 @@ def figure_plan_path(rig, traj, ws=None):
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
+
+
+def figure_plan_path(rig, traj, ws=None):
+    """The planned end-effector path over the workspace with the setpoints (seed 5.4)."""
+    from .kinematics import forward_pose, start_pose
+    from .workspace import workspace
+    plt = _plt()
+    ws = workspace(rig) if ws is None else ws
+    s = traj.sample(200.0)
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    _workspace_and_setpoints(ax, ws, traj.task)
+    ax.plot(s["x"], s["y"], color="tab:blue", lw=1.5, label=f"path ({traj.method}, {traj.duration:.2f} s)")
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(f"task {traj.task.name}: end-effector path", fontsize=9)
     return fig
@@ -221,20 +225,14 @@ def figure_dig_path(rig, traj, sim, ws=None, ground=None):
     ws = workspace(rig) if ws is None else ws
     s = traj.sample(200.0)
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    _workspace_and_setpoints(ax, ws, traj.task)
     b = ws.boundary
-    ax.fill(b[:, 0], b[:, 1], color="tab:green", alpha=0.12, label="workspace")
     if ground is not None:
         ax.axhline(ground, color="saddlebrown", lw=1.2, ls="-", label="ground")
         ax.fill_between([b[:, 0].min() - 0.05, b[:, 0].max() + 0.05], ground, b[:, 1].min() - 0.05,
                         color="saddlebrown", alpha=0.12)
     ax.plot(s["x"], s["y"], color="0.4", lw=2.0, ls="--", label="generated")
     ax.plot(sim.x_L, sim.y_L, color="tab:blue", lw=1.0, label="executed")
-    for i, sp in enumerate(traj.task.setpoints):
-        ax.plot(sp.x, sp.y, "s" if sp.static else "o", color="tab:red" if sp.static else "tab:orange", ms=5)
-        ax.annotate(f"({i})", (sp.x, sp.y), xytext=(4, 4), textcoords="offset points", fontsize=8)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title("end-effector path: generated and executed", fontsize=9)
     return fig

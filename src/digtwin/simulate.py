@@ -44,9 +44,8 @@ INTEGRATORS = ("compiled", "scipy")
 
 # ---------------------------------------------------------------- kernels
 @njit(cache=True, inline="always")
-def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
-    """Valve currents at (t, y): measured pistons, interpolated reference, law."""
-    n = ref.shape[0]
+def _ref_at(t, r0, rdt, n):
+    """Row index and weight of time t in a uniform table of n rows (held at the ends)."""
     idx = (t - r0) / rdt
     if idx < 0.0:
         idx = 0.0
@@ -55,21 +54,18 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
     i = int(idx)
     if i > n - 2:
         i = n - 2
-    w = idx - i
+    return i, idx - i
+
+
+@njit(cache=True, inline="always")
+def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
+    """Valve currents at (t, y): measured pistons, interpolated reference, law."""
+    i, w = _ref_at(t, r0, rdt, ref.shape[0])
     for k in range(8):
         rowbuf[k] = ref[i, k] * (1.0 - w) + ref[i + 1, k] * w
     # preview of the velocity and acceleration references, `lead` seconds ahead per axis
     for k in range(2):
-        lead = C[C_LEAD + k]
-        idx = (t + lead - r0) / rdt
-        if idx < 0.0:
-            idx = 0.0
-        if idx > n - 1.0:
-            idx = n - 1.0
-        i = int(idx)
-        if i > n - 2:
-            i = n - 2
-        w = idx - i
+        i, w = _ref_at(t + C[C_LEAD + k], r0, rdt, ref.shape[0])
         rowbuf[8 + k] = ref[i, 2 + k] * (1.0 - w) + ref[i + 1, 2 + k] * w
         rowbuf[10 + k] = ref[i, 4 + k] * (1.0 - w) + ref[i + 1, 4 + k] * w
     from_mech = _pistons(y, P)
