@@ -131,3 +131,19 @@ def test_dig_bad_input_writes_nothing(tmp_path, capsys, argv, words):
     for w in words:
         assert w in err
     assert not out.exists()
+
+
+def test_task_file_soil(rig, tmp_path):
+    from digtwin.errors import ParameterError
+    task = default_dig_task(rig)
+    assert task.soil is not None and task.soil.cohesion == pytest.approx(5000.0)
+    assert task.soil.friction_angle == pytest.approx(np.radians(30.0))
+    f = tmp_path / "t.toml"
+    f.write_text('[soil]\nground = -0.1\ncohesoin = 3\n[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n'
+                 '[[setpoints]]\nx = 0.9\ny = -0.1\nkind = "static"\n')
+    with pytest.raises(ParameterError, match="cohesion"):
+        digtwin.load_task(f, rig)
+    f.write_text('[soil]\nground = -0.1\nfriction_angle = 75\n[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n'
+                 '[[setpoints]]\nx = 0.9\ny = -0.1\nkind = "static"\n')
+    with pytest.raises(ParameterError, match="friction_angle"):
+        digtwin.load_task(f, rig)

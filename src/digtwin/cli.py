@@ -435,7 +435,7 @@ def _cmd_dig(args):
     soil = None
     if args.soil != "none":
         from .plant.soil import Soil
-        soil = Soil.default()
+        soil = task.soil if task.soil is not None else Soil.default()
     bar, update = _progress_bar("dig")
     try:
         res = run_dig(rig, task, planner=args.planner, controller=args.controller,
@@ -551,7 +551,8 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward")
     dg.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber")
     dg.add_argument("--soil", choices=("none", "fee"), default="none",
-                    help="soil-tool interaction: none, or the Fundamental Earthmoving Equation")
+                    help="soil-tool interaction: none, or the Fundamental Earthmoving Equation with "
+                         "the task's [soil] (default soil if the task has none)")
     _rig_options(dg)
     dg.set_defaults(func=_cmd_dig)
 

@@ -88,7 +88,16 @@ class PiecewisePoly:
             tiny = 1e-13 * scale
             lead = np.where(np.abs(lead) < tiny, np.where(lead < 0, -tiny, tiny), lead)
             if deg == 1:
-                roots = (-d[:, 0] / lead)[..., None]
+                roots = (-d[:, 0] / lead)[..., None].astype(complex)
+            elif deg == 2:
+                # quadratic formula, in the stable form
+                b, c0 = d[:, 1], d[:, 0]
+                disc = (b * b - 4 * lead * c0).astype(complex)
+                sq = np.sqrt(disc)
+                qq = -0.5 * (b + np.where(b >= 0, 1, -1) * sq)
+                r1 = qq / lead
+                r2 = np.where(np.abs(qq) > 0, c0 / np.where(np.abs(qq) > 0, qq, 1), 0)
+                roots = np.stack([r1, r2], axis=-1)
             else:
                 comp = np.zeros((m, nch, deg, deg))
                 comp[:, :, 1:, :-1] = np.eye(deg - 1)

@@ -16,6 +16,12 @@ The file form (TOML, read by :func:`digtwin.load_task`)::
     y = 0.0
     kind = "static"              # or "dynamic"
     path = "spline"              # the segment arriving here: "spline" or "line"
+    [soil]                       # optional: the ground and the soil (digtwin.plant.soil)
+    ground = -0.20               # m
+    density = 1600               # kg/m^3
+    cohesion = { value = 5, unit = "kPa" }
+    friction_angle = 30          # bare angles in degrees
+    width = 0.10                 # m, the bucket
 
 Default limits (reconstructed; the seed's App. G.1.1 values are lost): positions
 within the stroke less the end cushions and a 3 mm margin; velocity 80 % of the
@@ -102,6 +108,7 @@ class Task:
     limits: Limits
     pistons: np.ndarray = field(repr=False)
     end_time: float | None = None
+    soil: object = None
 
     @property
     def sections(self) -> list[tuple[int, int]]:
@@ -173,7 +180,7 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
 def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     """Build and validate a task from the parsed TOML tree (see the module docstring)."""
     tree = dict(tree)
-    allowed = ("name", "description", "setpoints", "limits", "end_time")
+    allowed = ("name", "description", "setpoints", "limits", "end_time", "soil")
     for key in tree:
         if key not in allowed:
             raise _unknown(key, allowed, "")
@@ -221,7 +228,30 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     end_time = tree.get("end_time")
     if end_time is not None:
         end_time = _number(end_time, "s", "end_time")
-    return _validate(rig, tuple(sps), Limits(**fields), str(tree.get("name", where)), end_time)
+    soil = _soil(tree["soil"]) if "soil" in tree else None
+    task = _validate(rig, tuple(sps), Limits(**fields), str(tree.get("name", where)), end_time)
+    return Task(task.name, task.setpoints, task.limits, task.pistons, task.end_time, soil)
+
+
+#: task-file keys of [soil] -> (Soil field, SI unit)
+_SOIL_KEYS = {"ground": ("ground", "m"), "density": ("density", "kg/m^3"), "cohesion": ("cohesion", "Pa"),
+              "friction_angle": ("friction_angle", "rad"), "tool_friction_angle": ("tool_friction_angle", "rad"),
+              "rake_angle": ("rake_angle", "rad"), "width": ("width", "m"), "capacity": ("capacity", "kg")}
+
+
+def _soil(tree):
+    from ..plant.soil import Soil
+    if not isinstance(tree, Mapping):
+        raise ParameterError("task [soil] must be a table")
+    kwargs = {}
+    for key, val in tree.items():
+        if key not in _SOIL_KEYS:
+            raise _unknown(key, tuple(_SOIL_KEYS), "soil.")
+        name, si = _SOIL_KEYS[key]
+        if si == "rad" and not isinstance(val, Mapping) and not isinstance(val, str):
+            val = {"value": val, "unit": "deg"}           # bare angles in degrees
+        kwargs[name] = _number(val, si, f"soil.{key}")
+    return Soil(**kwargs).validate()
 
 
 def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:

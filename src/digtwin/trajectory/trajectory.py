@@ -111,7 +111,7 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
     within 1e-6 m; zero velocity and acceleration at static setpoints.
     """
     task, lim = traj.task, traj.task.limits
-    util = utilisation(traj.poly, lim)
+    util = traj.utilisation if traj.utilisation is not None else utilisation(traj.poly, lim)
     for name in ORDERS:
         for k, a in enumerate(_AXES):
             d = util[name][a]
