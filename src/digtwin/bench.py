@@ -16,7 +16,7 @@ import tempfile
 import time
 import tracemalloc
 
-__all__ = ["bench_sim", "bench_plan", "toppra_duration", "BENCHMARKS"]
+__all__ = ["bench_sim", "bench_plan", "bench_identify", "toppra_duration", "BENCHMARKS"]
 
 _FIRST_RUN = """
 import time, sys
@@ -181,5 +181,29 @@ def bench_plan(*, repeats: int = 7, progress=None) -> dict:
     }
 
 
+def bench_identify(*, repeats: int = 5, progress=None) -> dict:
+    """Benchmark identification: FRF estimation and fit of a 60 s record at 1 kHz, and a
+    full virtual FRF experiment including its simulations; the simulated seconds of the
+    experiment per wall second as the baseline ratio."""
+    import digtwin
+    from .identify import frf_experiment, identify_frf
+    rig = digtwin.load_rig()
+    data = frf_experiment(rig, "tilt", snr_db=20, seed=0)      # warm-up (compilation)
+    identify_frf(rig, data, "tilt")
+    est, exp = [], []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        data = frf_experiment(rig, "tilt", snr_db=20, seed=i)
+        exp.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        identify_frf(rig, data, "tilt")
+        est.append(time.perf_counter() - t0)
+    e, x = statistics.median(est), statistics.median(exp)
+    return {"benchmark": "identify", "record_s": 60.0, "rate_Hz": 1000.0,
+            "estimate_and_fit_s_median": e, "experiment_s_median": x,
+            "experiment_realtime_factor": 2 * 60.0 / x,     # two closed-loop runs of 60 s
+            "targets": {"estimate_and_fit_s_max": 0.5, "experiment_s_max": 5.0}}
+
+
 #: benchmarks by name
-BENCHMARKS = {"sim": bench_sim, "plan": bench_plan}
+BENCHMARKS = {"sim": bench_sim, "plan": bench_plan, "identify": bench_identify}

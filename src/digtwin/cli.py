@@ -385,7 +385,114 @@ def _cmd_bench(args):
                       f"{r['toppra']['compute_s_median'] * 1e3:.1f} ms (optimal / TOPP-RA "
                       f"{r['compute_ratio_optimal_over_toppra']:.1f})",
                       f"  wrote {r['file']}"]
+        if name == "identify":
+            lines += ["identify: closed-loop FRF of the tilt actuator, 60 s at 1 kHz, 20 dB",
+                      f"  estimate + fit: {r['estimate_and_fit_s_median'] * 1e3:.1f} ms; the virtual experiment "
+                      f"(two 60 s closed-loop runs): {r['experiment_s_median']:.2f} s "
+                      f"({r['experiment_realtime_factor']:.0f}x real time)",
+                      f"  wrote {r['file']}"]
     _emit(args, results, "\n".join(lines))
+
+
+def _cmd_identify(args):
+    import tomllib
+    from . import identify as idf
+    from .io import read_csv_columns, write_csv, write_json, write_toml
+    from .plots import figure_frf, figure_friction, save_figure
+    rig = _rig(args)
+    if bool(args.simulate) == bool(args.from_csv):
+        raise _UsageError("give either --simulate or --from-csv FILE")
+    kind, act = args.experiment, args.actuator
+    cols = idf.COLUMNS[kind]
+    out = Path(args.out) if args.out else None
+    files = []
+    if args.simulate:
+        run = {"frf": idf.frf_experiment, "friction": idf.velocity_runs, "flow": idf.full_opening_run}[kind]
+        snr = None if args.snr is None or args.snr <= 0 else args.snr
+        data = run(rig, act, snr_db=snr, seed=args.seed)
+        if out is not None:
+            files.append(write_csv(out / f"{kind}_{act}.csv", list(cols), np.column_stack([data[c] for c in cols]), cols))
+    else:
+        data = read_csv_columns(args.from_csv)
+        data.pop("_units")
+        missing = [c for c in cols if c not in data and c != "x_other"]
+        if missing:
+            raise _UsageError(f"{args.from_csv!r} lacks the column {missing[0]!r}; an {kind} record has "
+                              + ", ".join(f"{c} [{u}]" for c, u in cols.items()))
+    overrides = {}
+    if kind == "frf":
+        res = idf.identify_frf(rig, data, act)
+        fit = res["fit"]
+        result = {"fit": fit.as_dict(), "bulk_modulus_Pa": res["bulk_modulus_Pa"],
+                  "bulk_modulus_ci_Pa": res["bulk_modulus_ci_Pa"], "friction_slope_N_s_m": res["friction_slope_N_s_m"],
+                  "dynamic_mass_kg": res["dynamic_mass_kg"], "warnings": res["warnings"]}
+        text = (f"{act} FRF: w0 = {fit.w0_:.2f} rad/s [{fit.w0_ci_[0]:.2f}, {fit.w0_ci_[1]:.2f}], "
+                f"beta = {fit.beta_:.4f} [{fit.beta_ci_[0]:.4f}, {fit.beta_ci_[1]:.4f}], c3 = {fit.c3_:.4g} m/s, "
+                f"c4 = {fit.c4_:.4g} s^2, c5 = {fit.c5_:.4g} s (95 %)\n  bulk modulus "
+                f"{res['bulk_modulus_Pa'] / 1e9:.4f} GPa [{res['bulk_modulus_ci_Pa'][0] / 1e9:.4f}, "
+                f"{res['bulk_modulus_ci_Pa'][1] / 1e9:.4f}]")
+        overrides["supply.bulk_modulus"] = {"value": res["bulk_modulus_Pa"] / 1e9, "unit": "GPa",
+                                            "source": f"identified: closed-loop FRF of the {act} actuator, (4.6)"}
+        if out is not None:
+            from .linear import transfer_model
+            from .identify.frf import _model
+            tm = transfer_model(rig, act)
+            a = rig.actuator(act)
+
+            class _Physical:
+                def frequency_response(self, w):
+                    from .kinematics import start_pose
+                    m = transfer_model(rig, act, *start_pose(rig))
+                    return _model(np.log([m.c3 / a.valve.rated_current, m.w0, m.beta]), w,
+                                  a.valve.natural_frequency, a.valve.damping, rig.controller.sample_time)
+            del tm
+            files += save_figure(figure_frf(res["frf"], fit, _Physical(), title=f"{act} actuator, closed-loop FRF"),
+                                 out / f"frf_{act}")
+    elif kind == "friction":
+        result = idf.identify_friction(rig, data, act)
+        text = (f"{act} friction: Fc = {result['coulomb_N']:.2f} N [{result['coulomb_ci_N'][0]:.2f}, "
+                f"{result['coulomb_ci_N'][1]:.2f}], Cv = {result['viscous_N_s_m']:.1f} N s/m "
+                f"[{result['viscous_ci_N_s_m'][0]:.1f}, {result['viscous_ci_N_s_m'][1]:.1f}] (95 %)")
+        ad = result.get("anderson_darling")
+        if ad:
+            text += f"; Anderson-Darling p = {ad['p_value']:.3f} ({'normal' if ad['normal'] else 'not normal'})"
+        overrides[f"{act}.friction.coulomb"] = {"value": result["coulomb_N"], "unit": "N",
+                                                "source": "identified: constant-velocity runs (4.8)"}
+        overrides[f"{act}.friction.viscous"] = {"value": result["viscous_N_s_m"], "unit": "N*s/m",
+                                                "source": "identified: constant-velocity runs (4.13)"}
+        if out is not None:
+            files += save_figure(figure_friction(result, title=f"{act} actuator friction"), out / f"friction_{act}")
+    else:
+        result = idf.identify_flow(rig, data, act)
+        q = result["nominal_flow_m3_s"]
+        text = (f"{act} flow gain: qN = {units.from_si(q, 'l/min'):.3f} l/min "
+                f"[{units.from_si(result['nominal_flow_ci_m3_s'][0], 'l/min'):.3f}, "
+                f"{units.from_si(result['nominal_flow_ci_m3_s'][1], 'l/min'):.3f}] (95 %), max speed "
+                f"{result['max_velocity_m_s'] * 1e3:.1f} mm/s at {units.from_si(result['load_pressure_Pa'], 'bar'):.2f} bar")
+        overrides[f"{act}.valve.nominal_flow"] = {"value": units.from_si(q, "l/min"), "unit": "l/min",
+                                                  "source": "identified: maximum velocity at full opening (4.2)"}
+    if args.write_rig:
+        path = Path(args.write_rig)
+        tree = {}
+        if path.exists():
+            with open(path, "rb") as fh:
+                tree = tomllib.load(fh)
+        for key, val in overrides.items():
+            node = tree
+            *parts, leaf = key.split(".")
+            for p in parts:
+                node = node.setdefault(p, {})
+            node[leaf] = val
+        from .rig import load_rig
+        files.append(write_toml(path, tree))
+        load_rig(path)                      # the written file must load
+        text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
+    if out is not None:
+        files.append(write_json(out / f"identify_{kind}_{act}.json", result))
+    if files:
+        text += "\nwrote " + ", ".join(str(f) for f in files)
+    result["files"] = [str(f) for f in files]
+    _emit(args, result, text)
 
 
 def _task(args, rig):
@@ -556,8 +663,20 @@ def build_parser() -> argparse.ArgumentParser:
     _rig_options(dg)
     dg.set_defaults(func=_cmd_dig)
 
+    ide = sub.add_parser("identify", help="identification: closed-loop FRF and fit, friction, flow gain")
+    ide.add_argument("experiment", choices=("frf", "friction", "flow"))
+    ide.add_argument("--actuator", choices=("horizontal", "tilt"), required=True)
+    ide.add_argument("--simulate", action="store_true", help="run the virtual experiment on the model")
+    ide.add_argument("--from-csv", metavar="FILE", help="a measured record (columns: see the docs)")
+    ide.add_argument("--snr", type=float, default=20.0, help="simulated sensor noise, dB (0: none)")
+    ide.add_argument("--seed", type=int, default=0, help="seed of the simulated noise")
+    ide.add_argument("--out", help="folder for the record, the results and the figures")
+    ide.add_argument("--write-rig", metavar="FILE", help="write the estimates into a rig TOML override file")
+    _rig_options(ide)
+    ide.set_defaults(func=_cmd_identify)
+
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
-    bench.add_argument("name", choices=("sim", "plan", "all"))
+    bench.add_argument("name", choices=("sim", "plan", "identify", "all"))
     bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
     bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")

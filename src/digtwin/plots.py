@@ -252,3 +252,52 @@ def figure_soil(sim):
     a2.set_xlabel("t [s]")
     fig.tight_layout()
     return fig
+
+
+def figure_frf(frf, fit=None, physical=None, title=""):
+    """Bode magnitude and phase of a measured FRF with its 95 % band, the fitted and the
+    physical transfer functions, and the coherence."""
+    plt = _plt()
+    fig, (am, ap, ac) = plt.subplots(3, 1, figsize=(6.5, 7.5), sharex=True,
+                                     gridspec_kw={"height_ratios": [3, 2, 1]})
+    w, H = frf.w, frf.H
+    good = np.isfinite(H) & (frf.coherence > 0)
+    band = 1.96 * np.nan_to_num(frf.rel_std, nan=0.0, posinf=0.0)
+    am.fill_between(w[good], (np.abs(H) * np.exp(-band))[good], (np.abs(H) * np.exp(band))[good],
+                    color="tab:blue", alpha=0.2, label="95 % band")
+    am.loglog(w[good], np.abs(H[good]), ".", ms=3, color="tab:blue", label="measured (G_wy / G_wu)")
+    ap.semilogx(w[good], np.degrees(np.angle(H[good])), ".", ms=3, color="tab:blue")
+    for model, style, label in ((fit, "-", "fitted (2.26)"), (physical, "--", "physical")):
+        if model is None:
+            continue
+        Hm = model.frequency_response(w[good])
+        am.loglog(w[good], np.abs(Hm), style, color="k", lw=1.2, label=label)
+        ap.semilogx(w[good], np.degrees(np.angle(Hm)), style, color="k", lw=1.2)
+    ac.semilogx(w, frf.coherence, color="tab:green")
+    ac.axhline(0.9, color="tab:red", ls=":", lw=0.8)
+    am.set_ylabel("|x / i| [m/A]")
+    ap.set_ylabel("phase [deg]")
+    ac.set_ylabel("coherence")
+    ac.set_xlabel("angular frequency [rad/s]")
+    ac.set_ylim(0, 1.05)
+    am.legend(fontsize=7)
+    am.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def figure_friction(result, title=""):
+    """Friction force against velocity with the fitted Coulomb + viscous law."""
+    plt = _plt()
+    v = np.asarray(result["points"]["v"])
+    f = np.asarray(result["points"]["force"])
+    fig, ax = plt.subplots(figsize=(5.5, 4.0))
+    ax.plot(v * 1e3, f, "o", label="measured (half the force difference of the two directions)")
+    vv = np.linspace(0, v.max() * 1.1, 100)
+    ax.plot(vv * 1e3, result["coulomb_N"] + result["viscous_N_s_m"] * vv, "k-",
+            label=f"Fc = {result['coulomb_N']:.1f} N, Cv = {result['viscous_N_s_m']:.0f} N s/m")
+    ax.set_xlabel("piston speed [mm/s]")
+    ax.set_ylabel("friction force [N]")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return fig

@@ -1,0 +1,62 @@
+"""Identification (seed chapter 4, App. D): closed-loop FRF and transfer-function fit,
+bulk modulus, friction and flow gain, with confidence intervals; and virtual
+experiments on the model that produce the same data a rig does.
+
+Numerical core: estimators take arrays; files are read and written in digtwin.io
+and the CLI.
+"""
+
+from .estimators import estimate_flow_gain, estimate_friction
+from .experiments import COLUMNS, frf_experiment, full_opening_run, velocity_runs
+from .frf import FRF, TransferFunctionFit, bulk_modulus, estimate_frf, naive_frf
+
+__all__ = ["estimate_frf", "naive_frf", "TransferFunctionFit", "bulk_modulus", "FRF", "estimate_friction",
+           "estimate_flow_gain", "frf_experiment", "velocity_runs", "full_opening_run", "COLUMNS",
+           "identify_frf", "identify_friction", "identify_flow"]
+
+
+def identify_frf(rig, data: dict, actuator: str, pose=None) -> dict:
+    """FRF estimate, fit and bulk modulus from an FRF record (columns t, w, u, y)."""
+    from ..kinematics import start_pose
+    from ..statics import dynamic_masses
+    act = rig.actuator(actuator)
+    frf = estimate_frf(data["t"], data["w"], data["u"], data["y"])
+    fit = TransferFunctionFit(act.valve.natural_frequency, act.valve.damping, rig.controller.sample_time,
+                              act.valve.rated_current).fit(frf)
+    xp, xm = start_pose(rig) if pose is None else pose
+    k = 0 if actuator == "horizontal" else 1
+    M = dynamic_masses(rig, xp, xm)[k]
+    x = (xp, xm)[k]
+    c = act.cylinder
+    E, E_ci, B = bulk_modulus(fit, mass=M, area=c.area, V1=c.dead_volume_1 + c.area * x,
+                              V2=c.dead_volume_2 + c.area * (c.stroke - x), leakage=c.leakage)
+    return {"frf": frf, "fit": fit, "bulk_modulus_Pa": E, "bulk_modulus_ci_Pa": list(E_ci),
+            "friction_slope_N_s_m": B, "dynamic_mass_kg": float(M), "warnings": list(frf.warnings)}
+
+
+def identify_friction(rig, data: dict, actuator: str) -> dict:
+    """Coulomb and viscous friction from a friction record (t, x, x_other, v_ref, dp),
+    the gravity load of the measured pose from the rig's statics."""
+    import numpy as np
+    from ..statics import static_forces
+    act = rig.actuator(actuator)
+    k = 0 if actuator == "horizontal" else 1
+    static = None
+    if "x_other" in data:
+        x, xo = np.asarray(data["x"]), np.asarray(data["x_other"])
+        xp, xm = (x, xo) if k == 0 else (xo, x)
+        lo = np.zeros(2)
+        hi = np.array([rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke])
+        static = static_forces(rig, np.clip(xp, lo[0], hi[0]), np.clip(xm, lo[1], hi[1]))[k]
+    return estimate_friction(data["t"], data["x"], data["v_ref"], data["dp"], area=act.cylinder.area,
+                             smoothing=act.friction.smoothing, static_force=static)
+
+
+def identify_flow(rig, data: dict, actuator: str, window=None) -> dict:
+    """The valve's nominal flow from a full-opening record (t, x, dp)."""
+    act = rig.actuator(actuator)
+    window = window or data.get("meta", {}).get("window_s")
+    return estimate_flow_gain(data["t"], data["x"], data["dp"], area=act.cylinder.area,
+                              supply=rig.supply.pressure, return_pressure=rig.supply.return_pressure,
+                              leakage=act.cylinder.leakage, rated_drop=act.valve.rated_pressure_drop,
+                              window=window)

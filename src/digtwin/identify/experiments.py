@@ -1,0 +1,180 @@
+"""Virtual experiments on the simulated rig, producing data the way the rig does:
+sampled at the controller rate, with sensor noise at a chosen signal-to-noise
+ratio and seed. Each returns a dict of columns (SI) plus ``meta``; the CLI
+writes them as CSV (columns documented in ``COLUMNS``).
+
+Sensor noise is white, its standard deviation the signal's (the measured
+quantity's fluctuation about its mean in a noise-free run; for the FRF, in the
+identification band above 5 rad/s) times 10^(-SNR/20). The position noise
+enters the loop: the controller sees the noisy position.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import PController
+from ..kinematics import start_pose
+from ..reference import Reference
+
+__all__ = ["frf_experiment", "velocity_runs", "full_opening_run", "COLUMNS"]
+
+#: CSV columns of each experiment, with units
+COLUMNS = {
+    "frf": {"t": "s", "w": "A", "u": "A", "y": "m", "e": "m"},
+    "friction": {"t": "s", "x": "m", "x_other": "m", "v_ref": "m/s", "dp": "Pa"},
+    "flow": {"t": "s", "x": "m", "dp": "Pa"},
+}
+
+
+def _axis(actuator):
+    return 0 if actuator == "horizontal" else 1
+
+
+def _noise_std(signal_, snr_db):
+    if snr_db is None:
+        return 0.0
+    return float(np.std(signal_ - np.mean(signal_)) * 10 ** (-snr_db / 20))
+
+
+def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: float = 1e-4,
+                   snr_db: float | None = 20.0, seed: int = 0, pose=None) -> dict:
+    """Closed-loop noise injection at an operating point (the seed's 4.2.1).
+
+    The rig holds `pose` (default the start pose, where the actuators do not couple)
+    under its P controllers; white noise of `amplitude` x the rated current is added
+    to the chosen valve's current. Columns: t, w (injected), u (plant input), y
+    (measured position, with noise), e (reference minus measured position).
+    """
+    from ..simulate import simulate
+    k = _axis(actuator)
+    act = rig.actuator(actuator)
+    xp0, xm0 = start_pose(rig) if pose is None else pose
+    rng = np.random.default_rng(seed)
+    ref = Reference.step(rig, xp0=xp0, xm0=xm0, duration=duration)
+    n = ref.t.size
+    w = rng.normal(0.0, amplitude * act.valve.rated_current, n)
+    inj = {"wh": w} if k == 0 else {"wt": w}
+    opts = dict(method="bogacki-shampine", rtol=1e-8)
+    clean = simulate(rig, ref.with_injection(**inj), **opts)
+    x_clean = clean.xp if k == 0 else clean.xm
+    # the SNR counts the signal in the identification band (above 5 rad/s): below it the
+    # closed loop's slow wander of the position would set the noise level
+    from scipy import signal as _sig
+    sos = _sig.butter(2, 5.0 / (np.pi / rig.controller.sample_time), btype="high", output="sos")
+    sd = _noise_std(_sig.sosfiltfilt(sos, x_clean), snr_db)
+    noise = rng.normal(0.0, sd, n) if sd > 0 else np.zeros(n)
+    # the controller sees x + noise: the same as a reference of r - noise
+    table = ref.table.copy()
+    table[:, k] -= noise
+    noisy_ref = Reference(ref.t0, ref.dt, np.clip(table, 0, None)).with_injection(**inj)
+    r = simulate(rig, noisy_ref, **opts)
+    x = r.xp if k == 0 else r.xm
+    y = x + noise
+    u = r.current_h if k == 0 else r.current_t
+    e = (xp0 if k == 0 else xm0) - y
+    return {"t": r.t, "w": w[:r.t.size], "u": u, "y": y, "e": e,
+            "meta": {"experiment": "frf", "actuator": actuator, "pose_m": [xp0, xm0], "snr_db": snr_db,
+                     "seed": seed, "amplitude_rated": amplitude, "sample_time_s": rig.controller.sample_time}}
+
+
+def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = None,
+                  repeats: int = 4, snr_db: float | None = 40.0, seed: int = 0) -> dict:
+    """Constant-velocity runs in both directions over the same stretch (seed 4.3.2):
+    for each speed and repeat, out and back at constant speed under P control.
+    Columns: t, x (measured position), x_other (the other piston), v_ref, dp
+    (measured pressure difference p1 - p2)."""
+    from ..simulate import simulate
+    k = _axis(actuator)
+    act = rig.actuator(actuator)
+    xp0, xm0 = start_pose(rig)
+    centre = [xp0, xm0]
+    c = act.cylinder
+    lo = c.cushion_length + 0.03
+    hi = c.stroke - c.cushion_length - 0.03
+    if k == 0:
+        lo, hi = max(lo, 0.05), min(hi, 0.30)
+    travel = (hi - lo) if travel is None else float(travel)
+    if speeds is None:                            # 10 % to 70 % of the no-load speed
+        speeds = tuple(act.max_speed * f for f in (0.1, 0.2, 0.35, 0.5, 0.7))
+    rng = np.random.default_rng(seed)
+    ts, xs, xos, vs, dps = [], [], [], [], []
+    t_off = 0.0
+    for v in speeds:
+        for _ in range(repeats):
+            T = travel / v
+            ramp = 0.5
+            times = np.arange(0.0, 2 * (T + 2 * ramp) + 1.0, 1e-3)
+            # out: lo -> hi at v, back: hi -> lo at -v, smooth starts
+            seg = 2 * ramp + T
+            out = times < seg
+            pos, vel = _smooth_move(np.where(out, times, times - seg), np.where(out, lo, hi),
+                                    np.where(out, hi, lo), T, ramp)
+            other = np.full_like(times, centre[1 - k])
+            xp, xm = (pos, other) if k == 0 else (other, pos)
+            vp, vm = (vel, np.zeros_like(vel)) if k == 0 else (np.zeros_like(vel), vel)
+            ref = Reference.from_arrays(rig, times, xp, xm, vp, vm, dt=1e-3)
+            r = simulate(rig, ref, initial=(xp[0], xm[0]))
+            x = r.xp if k == 0 else r.xm
+            dp = (r.p1_h - r.p2_h) if k == 0 else (r.p1_t - r.p2_t)
+            sdx = _noise_std(x, snr_db)
+            sdp = _noise_std(dp, snr_db)
+            ts.append(r.t + t_off)
+            xs.append(x + rng.normal(0, sdx, x.size))
+            xo = r.xm if k == 0 else r.xp
+            xos.append(xo + rng.normal(0, sdx, xo.size))
+            vs.append(ref.at(r.t)[:, 2 + k])
+            dps.append(dp + rng.normal(0, sdp, dp.size))
+            t_off = ts[-1][-1] + 1e-3
+    return {"t": np.concatenate(ts), "x": np.concatenate(xs), "x_other": np.concatenate(xos),
+            "v_ref": np.concatenate(vs),
+            "dp": np.concatenate(dps),
+            "meta": {"experiment": "friction", "actuator": actuator, "speeds_m_s": list(speeds),
+                     "repeats": repeats, "stretch_m": [lo, hi], "snr_db": snr_db, "seed": seed}}
+
+
+def _smooth_move(t, a, b, T, ramp):
+    """Position and velocity of moves a -> b (arrays): a half-cosine ramp up, constant
+    speed for T, a ramp down."""
+    t = np.asarray(t, float)
+    v = (b - a) / (T + ramp)
+    s0 = v * ramp / 2
+    up = t < ramp
+    mid = (t >= ramp) & (t < ramp + T)
+    tt = np.clip(t - ramp - T, 0.0, ramp)
+    pos = np.where(up, a + v * (t - ramp / np.pi * np.sin(np.pi * t / ramp)) / 2,
+                   np.where(mid, a + s0 + v * (t - ramp),
+                            a + s0 + v * T + v * (tt + ramp / np.pi * np.sin(np.pi * tt / ramp)) / 2))
+    vel = np.where(up, v * (1 - np.cos(np.pi * t / ramp)) / 2,
+                   np.where(mid, v, v * (1 + np.cos(np.pi * tt / ramp)) / 2))
+    return pos, vel
+
+
+def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: int = 0) -> dict:
+    """Full valve current from rest (the seed's 4.2.2 maximum-velocity test), over the
+    stroke less 20 mm at each end. Columns: t, x (measured position), dp (measured
+    p1 - p2); ``meta["window_s"]`` is the steady stretch for the estimator."""
+    from ..simulate import simulate
+    k = _axis(actuator)
+    act = rig.actuator(actuator)
+    xp0, xm0 = start_pose(rig)
+    start = [xp0, xm0]
+    start[k] = act.cylinder.cushion_length + 0.02
+    travel = act.cylinder.stroke - 2 * (act.cylinder.cushion_length + 0.02)
+    t_travel = travel / act.max_speed
+    duration = 0.1 + t_travel
+    ref = Reference.step(rig, xp0=start[0], xm0=start[1], duration=duration)
+    w = np.where(ref.t > 0.1, act.valve.rated_current, 0.0)
+    gains = (0.0, None) if k == 0 else (None, 0.0)
+    ctl = PController(kp_horizontal=gains[0], kp_tilt=gains[1])
+    r = simulate(rig, ref.with_injection(**({"wh": w} if k == 0 else {"wt": w})), ctl)
+    x = r.xp if k == 0 else r.xm
+    dp = (r.p1_h - r.p2_h) if k == 0 else (r.p1_t - r.p2_t)
+    rng = np.random.default_rng(seed)
+    window = (0.1 + 0.25 * t_travel, 0.1 + 0.9 * t_travel)
+    m = (r.t > window[0]) & (r.t < window[1])
+    sdx = _noise_std(x[m], snr_db) if snr_db is not None else 0.0
+    sdp = _noise_std(dp[m], snr_db) if snr_db is not None else 0.0
+    return {"t": r.t, "x": x + rng.normal(0, sdx, x.size), "dp": dp + rng.normal(0, sdp, dp.size),
+            "meta": {"experiment": "flow", "actuator": actuator, "snr_db": snr_db, "seed": seed,
+                     "t_open_s": 0.1, "window_s": list(window)}}

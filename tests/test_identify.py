@@ -1,0 +1,139 @@
+"""Identification on the simulated rig: accuracy against the model's own values,
+honest error bars, the closed-loop bias, bad data."""
+
+import numpy as np
+import pytest
+
+import digtwin
+from digtwin.errors import ParameterError
+from digtwin.identify import (estimate_frf, frf_experiment, full_opening_run, identify_flow, identify_frf,
+                              identify_friction, naive_frf, velocity_runs)
+from digtwin.linear import linearise
+
+TOL = {20: {"w0": 0.01, "beta": 0.10, "flow": 0.03, "E": 0.05, "friction": 0.05},
+       40: {"w0": 0.002, "beta": 0.02, "flow": 0.01, "E": 0.02, "friction": 0.02}}
+
+
+def _truth(rig, actuator):
+    return linearise(rig, *digtwin.start_pose(rig)).mode(actuator)
+
+
+def _check_all(rig, actuator, snr, seed, scale=1.0):
+    tol = {k: v * scale for k, v in TOL[snr].items()}
+    act = rig.actuator(actuator)
+    mode = _truth(rig, actuator)
+    r = identify_frf(rig, frf_experiment(rig, actuator, snr_db=snr, seed=seed), actuator)
+    assert r["fit"].w0_ == pytest.approx(mode["w0"], rel=tol["w0"])
+    assert r["fit"].beta_ == pytest.approx(mode["damping"], rel=tol["beta"])
+    assert r["bulk_modulus_Pa"] == pytest.approx(rig.supply.bulk_modulus, rel=tol["E"])
+    fr = identify_friction(rig, velocity_runs(rig, actuator, snr_db=snr, seed=seed), actuator)
+    assert fr["coulomb_N"] == pytest.approx(act.friction.coulomb, rel=tol["friction"])
+    assert fr["viscous_N_s_m"] == pytest.approx(act.friction.viscous, rel=tol["friction"])
+    fl = identify_flow(rig, full_opening_run(rig, actuator, snr_db=snr, seed=seed), actuator)
+    assert fl["nominal_flow_m3_s"] == pytest.approx(act.valve.nominal_flow, rel=tol["flow"])
+
+
+@pytest.mark.parametrize("snr", [20, 40])
+@pytest.mark.parametrize("actuator", ["horizontal", "tilt"])
+def test_estimates_recover_the_models_values(rig, actuator, snr):
+    _check_all(rig, actuator, snr, seed=11)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_estimates_follow_perturbed_rigs(seed):
+    """Bulk modulus, masses, friction and valve flows varied by up to +-30 %: nothing is
+    tuned to the default rig."""
+    rng = np.random.default_rng(seed)
+    f = lambda: float(rng.uniform(0.7, 1.3))  # noqa: E731
+    base = digtwin.load_rig()
+    rig = digtwin.load_rig(overrides={
+        "supply.bulk_modulus": f() * 1e4, "masses.beam_mass": f() * base.masses.beam_mass,
+        "masses.sledge_mass": f() * 26, "horizontal.friction.coulomb": f() * 46.0,
+        "horizontal.friction.viscous": f() * 749.0, "tilt.friction.coulomb": f() * 16.2,
+        "tilt.friction.viscous": f() * 945.0, "horizontal.valve.nominal_flow": f() * 3.8,
+        "tilt.valve.nominal_flow": f() * 19.0})
+    _check_all(rig, "horizontal" if seed % 2 else "tilt", 40, seed)
+
+
+def test_error_bars_are_honest(rig):
+    """Over repeated noisy experiments (20 dB) the true w0 lies inside the 95 % interval
+    in about 95 % of the runs (measured here: 29 or 30 of 30)."""
+    hits, n = 0, 0
+    for actuator in ("horizontal", "tilt"):
+        w0 = _truth(rig, actuator)["w0"]
+        for seed in range(15):
+            fit = identify_frf(rig, frf_experiment(rig, actuator, snr_db=20, seed=500 + seed), actuator)["fit"]
+            hits += fit.w0_ci_[0] <= w0 <= fit.w0_ci_[1]
+            n += 1
+    assert 0.85 <= hits / n <= 1.0
+
+
+def test_naive_estimate_is_biased_in_closed_loop_and_the_joint_one_is_not():
+    """Sensor noise re-enters the plant input through the controller, so the open-loop
+    estimate G_uy/G_uu is biased (towards -1/C); G_wy/G_wu is not. A stiff loop and
+    noisy sensors (0 dB) show it, against the noise-free fit."""
+    rig = digtwin.load_rig(overrides={"controller.kp_tilt": 40})
+    clean = identify_frf(rig, frf_experiment(rig, "tilt", snr_db=None, seed=4), "tilt")["fit"]
+    d = frf_experiment(rig, "tilt", snr_db=0, seed=4)
+    frf = estimate_frf(d["t"], d["w"], d["u"], d["y"])
+    w, Hn = naive_frf(d["t"], d["u"], d["y"])
+    band = (frf.w > 5) & (frf.w < 50)
+    true = clean.frequency_response(frf.w[band])
+    joint_err = np.median(np.abs(np.log(np.abs(frf.H[band] / true))))
+    naive_err = np.median(np.abs(np.log(np.abs(Hn[band] / true))))
+    assert joint_err < 0.03
+    assert naive_err > 3 * joint_err
+
+
+def _record(n=20000, fs=1000.0):
+    rng = np.random.default_rng(0)
+    t = np.arange(n) / fs
+    w = rng.normal(size=n)
+    return t, w, w + 0.1 * rng.normal(size=n), np.cumsum(w) * 1e-6
+
+
+@pytest.mark.parametrize("mutate, words", [
+    (lambda t, w, u, y: (t[:40], w[:40], u[:40], y[:40]), ["at least 64"]),
+    (lambda t, w, u, y: (t[:3000], w[:3000], u[:3000], y[:3000]), ["at least 5 s"]),
+    (lambda t, w, u, y: (t, np.where(np.arange(t.size) == 7, np.nan, w), u, y), ["not finite", "row 7"]),
+    (lambda t, w, u, y: (np.where(np.arange(t.size) == 9, t[8], t), w, u, y), ["not increasing"]),
+    (lambda t, w, u, y: (t * (1 + 1e-3 * (np.arange(t.size) > 100)), w, u, y), ["not uniform"]),
+    (lambda t, w, u, y: (t, w, u[:-1], y), ["column u"]),
+])
+def test_bad_records_are_refused(mutate, words):
+    with pytest.raises(ParameterError) as info:
+        estimate_frf(*mutate(*_record()))
+    for wd in words:
+        assert wd in str(info.value)
+
+
+def test_incoherent_record_warns_and_refuses_to_fit(rig):
+    from digtwin.identify import TransferFunctionFit
+    rng = np.random.default_rng(1)
+    t = np.arange(20000) / 1000.0
+    frf = estimate_frf(t, rng.normal(size=t.size), rng.normal(size=t.size), rng.normal(size=t.size))
+    assert any("coherence" in w for w in frf.warnings)
+    with pytest.raises(ParameterError, match="coherence"):
+        TransferFunctionFit(565.0, 1.0, 1e-3, 0.045).fit(frf)
+
+
+def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
+    import json
+    from digtwin.cli import main
+    rigfile = tmp_path / "identified.toml"
+    for exp in ("frf", "friction", "flow"):
+        assert main(["identify", exp, "--actuator", "tilt", "--simulate", "--snr", "40", "--out",
+                     str(tmp_path), "--write-rig", str(rigfile), "--json"]) == 0
+        capsys.readouterr()
+    rig = digtwin.load_rig(rigfile)
+    assert rig.sources["tilt.valve.nominal_flow"].startswith("identified")
+    assert rig.supply.bulk_modulus == pytest.approx(1e9, rel=0.02)
+    # the written record reads back through --from-csv
+    assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "flow_tilt.csv"),
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["nominal_flow_m3_s"] == pytest.approx(19e-3 / 60, rel=0.01)
+    assert main(["dig", "--rig", str(rigfile), "--out", str(tmp_path / "dig")]) == 0
+    capsys.readouterr()
+    assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "frf_tilt.csv")]) == 2
+    assert "lacks the column" in capsys.readouterr().err
