@@ -95,8 +95,10 @@ class PiecewisePoly:
                 disc = (b * b - 4 * lead * c0).astype(complex)
                 sq = np.sqrt(disc)
                 qq = -0.5 * (b + np.where(b >= 0, 1, -1) * sq)
-                r1 = qq / lead
-                r2 = np.where(np.abs(qq) > 0, c0 / np.where(np.abs(qq) > 0, qq, 1), 0)
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    r1 = qq / lead          # a near-zero lead: a root far outside [0, 1]
+                    r2 = np.where(np.abs(qq) > 0, c0 / np.where(np.abs(qq) > 0, qq, 1), 0)
+                r1 = np.nan_to_num(r1, nan=-1.0, posinf=-1.0, neginf=-1.0)
                 roots = np.stack([r1, r2], axis=-1)
             else:
                 comp = np.zeros((m, nch, deg, deg))
