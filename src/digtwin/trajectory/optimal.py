@@ -51,8 +51,10 @@ __all__ = ["plan_optimal", "topp_profile", "GRID_PER_SEGMENT", "SAMPLE_DT"]
 GRID_PER_SEGMENT = 100
 #: passes of the jerk iteration (local slow-downs where the jerk exceeds its limit)
 _JERK_ITERATIONS = 6
-#: time step of the smoothed profile and of the spline knots [s]
-SAMPLE_DT = 0.005
+#: spacing of the spline knots in time [s] (the smoothed profile is sampled five times finer)
+SAMPLE_DT = 0.0075
+#: span at each section end with five times denser knots [s]
+_END_REFINE = 0.1
 #: shortest smoothing window [s] (keeps the quintic spline from ringing at acceleration steps)
 MIN_WINDOW = 0.02
 
@@ -138,16 +140,23 @@ def topp_profile(poly, k0: float, k1: float, limits, n: int, cap=None):
 
 
 def _knots(t, sp, k0: int, k1: int, dt: float):
-    """Spline knots: uniform in time within each segment, a knot at every setpoint."""
+    """Spline knots from the smoothed profile (sampled finer than `dt`): about `dt`
+    apart, every sample over the first and last `_END_REFINE` s of the section, where
+    the jerk rises from zero (a coarse end piece would overshoot it), and a knot moved
+    onto every setpoint."""
     t_sp = np.interp(np.arange(k0, k1 + 1, dtype=float), sp, t)
     t_sp[0], t_sp[-1] = t[0], t[-1]
-    tt = [t_sp[:1]]
-    for a, b in zip(t_sp[:-1], t_sp[1:]):
-        n = max(2, int(np.ceil((b - a) / dt)))
-        tt.append(np.linspace(a, b, n + 1)[1:])
-    tt = np.concatenate(tt)
-    ss = np.interp(tt, t, sp)
-    ss[np.searchsorted(tt, t_sp)] = np.arange(k0, k1 + 1)     # setpoints exactly
+    step = max(1, int(round(dt / (t[1] - t[0]))))
+    keep = np.zeros(t.size, bool)
+    keep[::step] = True
+    end = min(_END_REFINE, 0.25 * (t[-1] - t[0]))
+    keep |= (t <= t[0] + end) | (t >= t[-1] - end)
+    keep[-1] = True
+    tt, ss = t[keep].copy(), sp[keep].copy()
+    for kk, tv in zip(range(k0 + 1, k1), t_sp[1:-1]):           # setpoints exactly
+        i = int(np.argmin(np.abs(tt - tv)))
+        tt[i], ss[i] = tv, kk
+    ss[0], ss[-1] = k0, k1
     return tt, ss, t_sp
 
 
@@ -212,7 +221,7 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
             cap = None
             for _ in range(_JERK_ITERATIONS):
                 s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
-                t, sp = _smoothed_times(s, x, window, SAMPLE_DT)
+                t, sp = _smoothed_times(s, x, window, SAMPLE_DT / 5)
                 tt, ss, t_sp = _knots(t, sp, int(k0), int(k1), SAMPLE_DT)
                 sub = _spline_in_time(tt, path.poly(ss))
                 # where the jerk exceeds its limit, slow the path down there and plan again
