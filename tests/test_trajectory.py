@@ -40,6 +40,11 @@ def test_piecewise_extrema_are_exact():
         np.testing.assert_allclose(mx, v.max(axis=0), rtol=1e-7)
         np.testing.assert_allclose(mn, v.min(axis=0), rtol=1e-7)
         assert np.all(mx >= v.max(axis=0) - 1e-12 * np.abs(v).max())
+    # the Bernstein enclosure contains the exact range of every piece
+    for order in range(4):
+        lo, hi = pp.bounds(order)
+        mx, _, mn, _ = pp.extrema(order)
+        assert np.all(lo.min(axis=0) <= mn + 1e-12) and np.all(hi.max(axis=0) >= mx - 1e-12)
     # uniform time scaling: derivatives scale as 1/lambda^order
     s = pp.scaled(2.0)
     for order in range(4):

@@ -38,7 +38,7 @@ import time
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import BSpline, PPoly, make_interp_spline
+from scipy.interpolate import PPoly, make_interp_spline
 
 from ..errors import PlanningError
 from .path import section_path
@@ -177,14 +177,28 @@ def _smoothed_times(s, x, window: float, dt: float):
     return t, sp
 
 
+def _scaled_utilisation(u: dict, nu: float, t_offset: float) -> dict:
+    """A sub-trajectory's utilisation after the time scaling t -> nu t, shifted by t_offset:
+    derivatives of order r scale by nu^-r (exact)."""
+    from .trajectory import ORDERS
+    out = {}
+    for name, order in ORDERS.items():
+        out[name] = {a: {"max": d["max"] / nu ** order, "limit": d["limit"],
+                         "utilisation": d["utilisation"] / nu ** order, "t": t_offset + nu * d["t"]}
+                     for a, d in u[name].items()}
+    return out
+
+
 def _spline_in_time(t, q) -> PiecewisePoly:
     bc = ([(1, np.zeros(2)), (2, np.zeros(2))], [(1, np.zeros(2)), (2, np.zeros(2))])
     spl = make_interp_spline(t, q, k=5, bc_type=bc)
-    pps = [PPoly.from_spline(BSpline(spl.t, spl.c[:, ch], spl.k)) for ch in range(q.shape[1])]
-    x = pps[0].x
-    keep = np.diff(x) > 1e-12 * (x[-1] - x[0])
-    c = np.stack([pp.c[:, keep] for pp in pps], axis=-1)
-    return PiecewisePoly.from_ppoly(PPoly(c, np.concatenate([x[:-1][keep], [x[-1]]])))
+    # the Taylor coefficients at each knot, f^(j)(t_i) / j!, are the pieces (PPoly form)
+    c = np.empty((6, t.size - 1, q.shape[1]))
+    fact = 1.0
+    for j in range(6):
+        fact *= max(j, 1)
+        c[5 - j] = spl(t[:-1], nu=j) / fact
+    return PiecewisePoly.from_ppoly(PPoly(c, t))
 
 
 def _check_path_limits(poly, limits, k0, k1, a, b):
@@ -206,7 +220,7 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
     t_start = time.perf_counter()
     pts = np.array([[sp.x, sp.y] for sp in task.setpoints])
     kinds = [sp.path for sp in task.setpoints[1:]]
-    polys, sections, setpoint_times = [], [], [0.0]
+    polys, sections, setpoint_times, utils = [], [], [0.0], []
     t_offset = 0.0
     lim = task.limits
     window = max(MIN_WINDOW, float(np.max(lim.acceleration / lim.jerk)))
@@ -231,18 +245,19 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
                     break
                 over = r > 1.0
                 factor = np.ones(s.size)
-                sm = np.interp(tm[over], t, sp)
                 half = 0.5 * window
-                for tc, sc, rc in zip(tm[over], sm, r[over]):
+                for tc, rc in zip(tm[over], r[over]):
                     lo, hi = np.interp([tc - half, tc + half], t, sp)
-                    m = (s >= lo) & (s <= hi)
-                    factor[m] = np.minimum(factor[m], rc ** (-2.0 / 3.0))
+                    near = (s >= lo) & (s <= hi)
+                    factor[near] = np.minimum(factor[near], rc ** (-2.0 / 3.0))
                 base = x if cap is None else np.minimum(x, cap)
                 cap = np.maximum(base * factor, 1e-12)
             t_sp = t_sp[1:-1]
             # uniform scaling: the most critical limit exactly active
-            nu, _, _ = critical_factor(utilisation(sub, lim))
+            u = utilisation(sub, lim)
+            nu, _, _ = critical_factor(u)
             sub = sub.scaled(nu)
+            utils.append(_scaled_utilisation(u, nu, t_offset))
             polys.append(sub.shifted(t_offset))
             setpoint_times += list(t_offset + nu * t_sp) + [t_offset + sub.duration]
             t_offset += sub.duration
@@ -252,7 +267,8 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
     coeffs = np.concatenate([np.pad(p.coeffs, ((0, 0), (0, coeffs_deg - p.coeffs.shape[1]), (0, 0)))
                              for p in polys])
     full = PiecewisePoly(breaks, coeffs)
-    util = utilisation(full, task.limits)
+    util = {name: {a: max((u[name][a] for u in utils), key=lambda d: d["utilisation"])
+                   for a in utils[0][name]} for name in utils[0]}
     nu, name, axis = critical_factor(util)
     traj = Trajectory(full, rig, task, "optimal", np.array(setpoint_times), sections,
                       {"limit": name, "piston": axis, "t": util[name][axis]["t"]}, util,

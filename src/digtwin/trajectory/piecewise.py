@@ -123,6 +123,22 @@ class PiecewisePoly:
         ar = np.arange(nch)
         return flat_v[ar, imx], flat_t[ar, imx], flat_v[ar, imn], flat_t[ar, imn]
 
+    def bounds(self, order: int = 0):
+        """Guaranteed enclosure of the `order`-th derivative on every piece, from the
+        Bernstein coefficients (a polynomial lies in the convex hull of them):
+        ``(lower (m, nch), upper (m, nch))``. Cheap; use :meth:`extrema` for exact values."""
+        from math import comb
+        c = self._deriv(order)                           # (m, k, nch), power basis in sigma
+        k = c.shape[1]
+        n = k - 1
+        # b_i = sum_{j <= i} C(i, j) / C(n, j) a_j
+        T = np.zeros((k, k))
+        for i in range(k):
+            for j in range(i + 1):
+                T[i, j] = comb(i, j) / comb(n, j) if n > 0 else 1.0
+        b = np.einsum("ij,mjc->mic", T, c) / (np.diff(self.breaks) ** order)[:, None, None]
+        return b.min(axis=1), b.max(axis=1)
+
     def max_abs(self, order: int):
         """``(max |d^r/dt^r| (nch,), time of it (nch,))``, exact."""
         mx, tmx, mn, tmn = self.extrema(order)

@@ -120,15 +120,19 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
                     f"{traj.method} trajectory exceeds the {a} {name} limit: {d['max']:.6g} > "
                     f"{d['limit']:.6g} ({100 * (d['utilisation'] - 1):.3g} % over) at t = {d['t']:.4f} s"
                     f"{_near(traj, d['t'])}; lower the speed or add a setpoint there")
-    mx, tmx, mn, tmn = traj.poly.extrema(0)
-    for k, a in enumerate(_AXES):
-        lo, hi = lim.position[k]
-        for val, t, bound, side in ((mn[k], tmn[k], lo, "below its minimum"), (mx[k], tmx[k], hi, "above its maximum")):
-            if (side.startswith("below") and val < lo - 1e-9) or (side.startswith("above") and val > hi + 1e-9):
-                raise PlanningError(
-                    f"{traj.method} path takes the {a} piston to {val:.6g} m, {side} {bound:.6g} m, at "
-                    f"t = {t:.4f} s{_near(traj, t)}: the spline overshoots between close setpoints; "
-                    f"insert a setpoint there or move the neighbouring ones apart")
+    # positions: the Bernstein enclosure proves most pieces inside; exact extrema only if not
+    blo, bhi = traj.poly.bounds(0)
+    if np.any(blo < lim.position[:, 0] - 1e-9) or np.any(bhi > lim.position[:, 1] + 1e-9):
+        mx, tmx, mn, tmn = traj.poly.extrema(0)
+        for k, a in enumerate(_AXES):
+            lo, hi = lim.position[k]
+            for val, t, bound, side in ((mn[k], tmn[k], lo, "below its minimum"),
+                                        (mx[k], tmx[k], hi, "above its maximum")):
+                if (side.startswith("below") and val < lo - 1e-9) or (side.startswith("above") and val > hi + 1e-9):
+                    raise PlanningError(
+                        f"{traj.method} path takes the {a} piston to {val:.6g} m, {side} {bound:.6g} m, at "
+                        f"t = {t:.4f} s{_near(traj, t)}: the spline overshoots between close setpoints; "
+                        f"insert a setpoint there or move the neighbouring ones apart")
     q = traj.poly(traj.setpoint_times)
     err = np.max(np.abs(q - task.pistons), axis=1)
     i = int(np.argmax(err))
