@@ -204,12 +204,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                 else:
                     h *= min(5.0, 0.9 * err ** expo)
                 if nsteps + nrej > max_steps:
-                    info[0] = 3
-                    info[1] = t
-                    info[2] += nfev
-                    info[3] += nsteps
-                    info[4] += nrej
-                    info[5] = h
+                    _finish(info, 3, t, nfev, nsteps, nrej, h)
                     return rec
             else:
                 nrej += 1
@@ -217,12 +212,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                     have_k1 = True       # k1 = f(t, y) is still valid
                 h *= max(0.1, 0.9 * err ** expo)
                 if h < 1e-12 or nsteps + nrej > max_steps:
-                    info[0] = 3 if h >= 1e-12 else (1 if finite else 2)
-                    info[1] = t
-                    info[2] += nfev
-                    info[3] += nsteps
-                    info[4] += nrej
-                    info[5] = h
+                    _finish(info, 3 if h >= 1e-12 else (1 if finite else 2), t, nfev, nsteps, nrej, h)
                     return rec
         # the controller samples at t_end: its command holds over the next interval
         u0h = cur[0] / C[6]
@@ -243,12 +233,19 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
             out_i[rec, 4] = xp
             out_i[rec, 5] = xm
             rec += 1
-    info[0] = 0
+    _finish(info, 0, t, nfev, nsteps, nrej, h)
+    return rec
+
+
+@njit(cache=True, inline="always")
+def _finish(info, status, t, nfev, nsteps, nrej, h):
+    """Report a kernel call: status, time reached, counters (accumulated), last step."""
+    info[0] = status
+    info[1] = t
     info[2] += nfev
     info[3] += nsteps
     info[4] += nrej
     info[5] = h
-    return rec
 
 
 @njit(cache=True)
