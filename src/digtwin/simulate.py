@@ -65,6 +65,10 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
         rowbuf[k] = ref[i, k] * (1.0 - w) + ref[i + 1, k] * w
     # preview of the velocity and acceleration references, `lead` seconds ahead per axis
     for k in range(2):
+        if C[C_LEAD + k] == 0.0:
+            rowbuf[8 + k] = rowbuf[2 + k]
+            rowbuf[10 + k] = rowbuf[4 + k]
+            continue
         i, w = _ref_at(t + C[C_LEAD + k], r0, rdt, ref.shape[0])
         rowbuf[8 + k] = ref[i, 2 + k] * (1.0 - w) + ref[i + 1, 2 + k] * w
         rowbuf[10 + k] = ref[i, 4 + k] * (1.0 - w) + ref[i + 1, 4 + k] * w

@@ -105,7 +105,8 @@ def port_flows(xv, p1, p2, ps, pr, K, dp0):
 
 @njit(cache=True, fastmath=_FM, inline="always")
 def _choke(rate, p, pcav, pknee):
-    if rate < 0.0:
+    # beyond 40 knees the factor 1 - exp(-40) is 1 to machine precision: skip the exponential
+    if rate < 0.0 and p - pcav < 40.0 * pknee:
         return rate * max(0.0, -math.expm1(-(p - pcav) / pknee))
     return rate
 
