@@ -27,7 +27,7 @@ from numba import njit
 from .control import C_LEAD, Controller, PController, control_law
 from .errors import ParameterError, SimulationError
 from .kinematics import configuration
-from .plant.model import NOUT, input_step, mechanism, plant_outputs, plant_rhs
+from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs
 from .plant.params import (FORMULATIONS, NDYN, NSTATE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
                            S_P2H, S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH,
                            S_XVT, pack, state_scale)
@@ -91,7 +91,7 @@ def _pistons(y, P):
     return xp, xm, vp, vm
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, dy):
     if cont:
         _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
@@ -106,7 +106,7 @@ _B1, _B2, _B3 = 2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0
 _E1, _E2, _E3, _E4 = 2.0 / 9.0 - 7.0 / 24.0, 1.0 / 3.0 - 1.0 / 4.0, 4.0 / 9.0 - 1.0 / 3.0, -1.0 / 8.0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont, method,
                rtol, atol, h0, max_steps, out_t, out_y, out_i, rec0, info):
     """Integrate `n_int` intervals of length T from (t0, y) in place with an embedded
@@ -522,7 +522,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         info = np.zeros(6)
         y = y0.copy()
         h = min(T, 1e-4)
-        chunk = max(rec_every, int(round(2.0 / T)) // rec_every * rec_every)
+        chunk = max(rec_every, int(round(8.0 / T)) // rec_every * rec_every)   # 8 s per call
         done = 0
         rec = 1
         budget = 1000 * n_int if max_steps is None else int(max_steps)
