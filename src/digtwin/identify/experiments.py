@@ -66,8 +66,8 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
     noise = rng.normal(0.0, sd, n) if sd > 0 else np.zeros(n)
     # the controller sees x + noise: the same as a reference of r - noise
     table = ref.table.copy()
-    table[:, k] -= noise
-    noisy_ref = Reference(ref.t0, ref.dt, np.clip(table, 0, None)).with_injection(**inj)
+    table[:, k] = np.clip(table[:, k] - noise, 0.0, act.cylinder.stroke)
+    noisy_ref = Reference(ref.t0, ref.dt, table).with_injection(**inj)
     r = simulate(rig, noisy_ref, **opts)
     x = r.xp if k == 0 else r.xm
     y = x + noise
