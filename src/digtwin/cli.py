@@ -378,7 +378,7 @@ def _cmd_bench(args):
                       f"  thesis {r['thesis']['duration_s']:.2f} s, optimal {r['optimal']['duration_s']:.2f} s "
                       f"({100 * r['optimal_shorter_than_thesis']:.1f} % shorter)",
                       f"  TOPP-RA (velocity + acceleration only) {r['toppra']['duration_s']:.2f} s; optimal is "
-                      f"{100 * r['optimal_longer_than_toppra']:.1f} % longer while holding the jerk limit, "
+                      f"{100 * r['optimal_longer_than_toppra']:.2f} % longer while holding the jerk limit, "
                       f"{100 * r['optimal_nojerk_longer_than_toppra']:.1f} % with a jerk limit that cannot bind",
                       f"  compute: optimal {r['optimal']['compute_s_median'] * 1e3:.1f} ms, thesis "
                       f"{r['thesis']['compute_s_median'] * 1e3:.1f} ms, TOPP-RA "

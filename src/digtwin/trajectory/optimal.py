@@ -168,7 +168,7 @@ def _smoothed_times(s, x, window: float, dt: float):
     dt = tk[-1] / n
     tu = np.linspace(0.0, tk[-1], n + 1)
     v = np.interp(tu, tk, sq)
-    w1 = max(1, int(round(window / dt)))
+    w1 = max(1, int(round(1.02 * window / dt)))   # 2 % margin: the spline's overshoot of the ramp
     w2 = max(1, int(round(0.25 * window / dt)))
     v = np.convolve(np.convolve(v, np.ones(w1) / w1), np.ones(w2) / w2)   # tau, then tau/4
     t = dt * np.arange(v.size)
