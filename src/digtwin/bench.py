@@ -115,9 +115,14 @@ def toppra_duration(rig, task, grid: int = 100):
     import logging
 
     import numpy as np
-    import toppra
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
+    try:
+        import toppra
+        import toppra.algorithm as algo
+        import toppra.constraint as constraint
+    except ImportError:
+        from .errors import ParameterError
+        raise ParameterError("the planner benchmark compares with TOPP-RA: install it with "
+                             "pip install toppra==0.6.10 (requirements-dev.txt has it)") from None
 
     from .trajectory.path import section_path
     logging.getLogger("toppra").setLevel(logging.ERROR)
