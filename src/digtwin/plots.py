@@ -156,10 +156,14 @@ def _workspace_and_setpoints(ax, ws, task):
     b = ws.boundary
     ax.fill(b[:, 0], b[:, 1], color="tab:green", alpha=0.12, label="workspace")
     ax.plot(b[:, 0], b[:, 1], color="tab:green", lw=0.8)
+    labels = {}
     for i, sp in enumerate(task.setpoints):
         ax.plot(sp.x, sp.y, "s" if sp.static else "o", color="tab:red" if sp.static else "tab:orange",
                 ms=6, zorder=5)
-        ax.annotate(f"({i})", (sp.x, sp.y), xytext=(4, 4), textcoords="offset points", fontsize=8)
+        key = (round(sp.x, 6), round(sp.y, 6))
+        labels.setdefault(key, []).append(f"({i})")
+    for (x, y), names in labels.items():         # coincident setpoints share one label
+        ax.annotate("=".join(names), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=8)
     ax.plot([], [], "s", color="tab:red", label="static setpoint")
     ax.plot([], [], "o", color="tab:orange", label="dynamic setpoint")
     ax.set_aspect("equal")
