@@ -112,8 +112,9 @@ def test_cavitation_chokes_falling_pressure_only(rig, P):
     assert r_fall < 0 and abs(r_fall) < 1e-3 * abs(r_fall_far)
     r_rise, _ = chamber_rates(0.0, 0.0, 0.1, -0.01, pcav + 1.0, 30e5, P, OFF_T)
     r_rise_far, _ = chamber_rates(0.0, 0.0, 0.1, -0.01, 20e5, 30e5, P, OFF_T)
-    assert r_rise > 0 and r_rise == pytest.approx(r_rise_far * (0.1 * 13.5e-4 + 2.052e-5) /
-                                                   (0.1 * 13.5e-4 + 2.052e-5), rel=1e-12)
+    # a rising pressure is not choked: near cavitation it rises as fast as far from it
+    # (the tilt has no leakage, so the rate does not depend on the pressure)
+    assert r_rise > 0 and r_rise == pytest.approx(r_rise_far, rel=1e-12)
 
 
 def test_mechanics_against_a_direct_lagrangian(rig):

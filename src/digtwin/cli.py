@@ -434,20 +434,8 @@ def _cmd_identify(args):
         overrides["supply.bulk_modulus"] = {"value": res["bulk_modulus_Pa"] / 1e9, "unit": "GPa",
                                             "source": f"identified: closed-loop FRF of the {act} actuator, (4.6)"}
         if out is not None:
-            from .linear import transfer_model
-            from .identify.frf import _model
-            tm = transfer_model(rig, act)
-            a = rig.actuator(act)
-
-            class _Physical:
-                def frequency_response(self, w):
-                    from .kinematics import start_pose
-                    m = transfer_model(rig, act, *start_pose(rig))
-                    return _model(np.log([m.c3 / a.valve.rated_current, m.w0, m.beta]), w,
-                                  a.valve.natural_frequency, a.valve.damping, rig.controller.sample_time)
-            del tm
-            files += save_figure(figure_frf(res["frf"], fit, _Physical(), title=f"{act} actuator, closed-loop FRF"),
-                                 out / f"frf_{act}")
+            files += save_figure(figure_frf(res["frf"], fit, idf.physical_response(rig, act),
+                                            title=f"{act} actuator, closed-loop FRF"), out / f"frf_{act}")
     elif kind == "friction":
         result = idf.identify_friction(rig, data, act)
         text = (f"{act} friction: Fc = {result['coulomb_N']:.2f} N [{result['coulomb_ci_N'][0]:.2f}, "

@@ -12,7 +12,32 @@ from .frf import FRF, TransferFunctionFit, bulk_modulus, estimate_frf, naive_frf
 
 __all__ = ["estimate_frf", "naive_frf", "TransferFunctionFit", "bulk_modulus", "FRF", "estimate_friction",
            "estimate_flow_gain", "frf_experiment", "velocity_runs", "full_opening_run", "COLUMNS",
-           "identify_frf", "identify_friction", "identify_flow"]
+           "identify_frf", "identify_friction", "identify_flow", "physical_response"]
+
+
+class _PhysicalResponse:
+    """What the FRF should measure by the physical parameters: (2.26) at the operating
+    point, times the valve and the hold, in the fit's units (m per A)."""
+
+    def __init__(self, rig, actuator, pose):
+        from ..linear import transfer_model
+        self.tm = transfer_model(rig, actuator, *pose)
+        self.valve = rig.actuator(actuator).valve
+        self.sample_time = rig.controller.sample_time
+
+    def frequency_response(self, w):
+        from .frf import _model
+        import numpy as np
+        tm, v = self.tm, self.valve
+        return _model(np.log([tm.c3 / v.rated_current, tm.w0, tm.beta]), np.asarray(w, float),
+                      v.natural_frequency, v.damping, self.sample_time)
+
+
+def physical_response(rig, actuator: str, pose=None):
+    """The physical model's FRF at `pose` (default the start pose) in the fitted form:
+    ``.frequency_response(w)`` [m/A], to plot against a measured FRF."""
+    from ..kinematics import start_pose
+    return _PhysicalResponse(rig, actuator, start_pose(rig) if pose is None else pose)
 
 
 def identify_frf(rig, data: dict, actuator: str, pose=None) -> dict:

@@ -44,11 +44,8 @@ def _path_error(traj, sim):
     n = min(s["t"].size, sim.t.size)
     ex, ey = sim.x_L[:n], sim.y_L[:n]
     tracking = float(np.max(np.hypot(ex - s["x"][:n], ey - s["y"][:n])))
-    P = np.column_stack([s["x"], s["y"]])
-    dev = 0.0
-    for i in range(0, n, 5):
-        d = np.min(np.hypot(P[:, 0] - ex[i], P[:, 1] - ey[i]))
-        dev = max(dev, float(d))
+    from scipy.spatial import cKDTree
+    dev = float(np.max(cKDTree(np.column_stack([s["x"], s["y"]])).query(np.column_stack([ex, ey]))[0]))
     return tracking, dev
 
 
@@ -94,7 +91,7 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
         "peak_pressure_bar": s["peak_pressure_bar"], "min_pressure_bar": s["min_pressure_bar"],
         "energy_supply_J": s["energy_supply_J"], "work_hydraulic_J": s["work_hydraulic_J"],
         "friction_loss_J": s["friction_loss_J"],
-        "bucket_fill_kg": float(sim.series.get("load_mass", np.zeros(1))[-1]) if "load_mass" in sim.series else 0.0,
+        "bucket_fill_kg": float(sim.load_mass[-1] - sim.load_mass[0]),
         "simulation_wall_s": sim.stats["wall_s"], "planning_s": traj.compute_time_s,
         "seed_tables_6_1_6_2": SEED_RESULTS,
     }

@@ -43,7 +43,7 @@ from scipy.interpolate import PPoly, make_interp_spline
 from ..errors import PlanningError
 from .path import section_path
 from .piecewise import PiecewisePoly
-from .trajectory import Trajectory, check_trajectory, critical_factor, utilisation
+from .trajectory import Trajectory, check_trajectory, critical_factor, position_violation, utilisation
 
 __all__ = ["plan_optimal", "topp_profile", "GRID_PER_SEGMENT", "SAMPLE_DT"]
 
@@ -201,18 +201,17 @@ def _spline_in_time(t, q) -> PiecewisePoly:
     return PiecewisePoly.from_ppoly(PPoly(c, t))
 
 
-def _check_path_limits(poly, limits, k0, k1, a, b):
-    mx, tmx, mn, tmn = poly.extrema(0)
-    for jj, name in enumerate(("horizontal", "tilt")):
-        lo, hi = limits.position[jj]
-        for val, at, bad, side in ((mn[jj], tmn[jj], mn[jj] < lo - 1e-9, "below its minimum " + f"{lo:.6g}"),
-                                   (mx[jj], tmx[jj], mx[jj] > hi + 1e-9, "above its maximum " + f"{hi:.6g}")):
-            if bad:
-                i = a + int(np.floor(at))
-                raise PlanningError(
-                    f"the path takes the {name} piston to {val:.6g} m, {side} m, between setpoints {i} and "
-                    f"{min(i + 1, b)}: the spline overshoots; insert a setpoint there or move the "
-                    f"neighbouring ones apart")
+def _check_path_limits(poly, limits, a, b):
+    """The section's path (in k) must stay within the position limits: the seed's known
+    failure is spline overshoot between close setpoints."""
+    bad = position_violation(poly, limits)
+    if bad is not None:
+        name, val, at, bound, side = bad
+        i = a + int(np.floor(at))
+        raise PlanningError(
+            f"the path takes the {name} piston to {val:.6g} m, {side} {bound:.6g} m, between setpoints {i} "
+            f"and {min(i + 1, b)}: the spline overshoots; insert a setpoint there or move the "
+            f"neighbouring ones apart")
 
 
 def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True) -> Trajectory:
@@ -227,7 +226,7 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
     for a, b in task.sections:
         m = b - a
         path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
-        _check_path_limits(path.poly, task.limits, 0, m, a, b)
+        _check_path_limits(path.poly, task.limits, a, b)
         stops = [0] + list(path.corners) + [m]
         sec_t0 = t_offset
         for k0, k1 in zip(stops[:-1], stops[1:]):

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import PlanningError
 from .piecewise import PiecewisePoly
 
-__all__ = ["Trajectory", "check_trajectory", "utilisation", "ORDERS"]
+__all__ = ["Trajectory", "check_trajectory", "position_violation", "utilisation", "ORDERS"]
 
 #: derivative order of each dynamic limit
 ORDERS = {"velocity": 1, "acceleration": 2, "jerk": 3}
@@ -103,6 +103,25 @@ class Trajectory:
                 "compute_time_s": self.compute_time_s, **self.info}
 
 
+def position_violation(poly: PiecewisePoly, limits, tol: float = 1e-9):
+    """The first piston position outside its limits anywhere on `poly`, as
+    ``(piston, value, where, bound, "below its minimum" | "above its maximum")``, or None.
+
+    The Bernstein enclosure proves most pieces inside cheaply; exact extrema only if not.
+    """
+    blo, bhi = poly.bounds(0)
+    if not (np.any(blo < limits.position[:, 0] - tol) or np.any(bhi > limits.position[:, 1] + tol)):
+        return None
+    mx, tmx, mn, tmn = poly.extrema(0)
+    for k, a in enumerate(_AXES):
+        lo, hi = limits.position[k]
+        if mn[k] < lo - tol:
+            return a, float(mn[k]), float(tmn[k]), float(lo), "below its minimum"
+        if mx[k] > hi + tol:
+            return a, float(mx[k]), float(tmx[k]), float(hi), "above its maximum"
+    return None
+
+
 def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
     """Verify a trajectory exactly; raise PlanningError on the first broken limit.
 
@@ -120,19 +139,13 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
                     f"{traj.method} trajectory exceeds the {a} {name} limit: {d['max']:.6g} > "
                     f"{d['limit']:.6g} ({100 * (d['utilisation'] - 1):.3g} % over) at t = {d['t']:.4f} s"
                     f"{_near(traj, d['t'])}; lower the speed or add a setpoint there")
-    # positions: the Bernstein enclosure proves most pieces inside; exact extrema only if not
-    blo, bhi = traj.poly.bounds(0)
-    if np.any(blo < lim.position[:, 0] - 1e-9) or np.any(bhi > lim.position[:, 1] + 1e-9):
-        mx, tmx, mn, tmn = traj.poly.extrema(0)
-        for k, a in enumerate(_AXES):
-            lo, hi = lim.position[k]
-            for val, t, bound, side in ((mn[k], tmn[k], lo, "below its minimum"),
-                                        (mx[k], tmx[k], hi, "above its maximum")):
-                if (side.startswith("below") and val < lo - 1e-9) or (side.startswith("above") and val > hi + 1e-9):
-                    raise PlanningError(
-                        f"{traj.method} path takes the {a} piston to {val:.6g} m, {side} {bound:.6g} m, at "
-                        f"t = {t:.4f} s{_near(traj, t)}: the spline overshoots between close setpoints; "
-                        f"insert a setpoint there or move the neighbouring ones apart")
+    bad = position_violation(traj.poly, lim)
+    if bad is not None:
+        a, val, t, bound, side = bad
+        raise PlanningError(
+            f"{traj.method} path takes the {a} piston to {val:.6g} m, {side} {bound:.6g} m, at "
+            f"t = {t:.4f} s{_near(traj, t)}: the spline overshoots between close setpoints; "
+            f"insert a setpoint there or move the neighbouring ones apart")
     q = traj.poly(traj.setpoint_times)
     err = np.max(np.abs(q - task.pistons), axis=1)
     i = int(np.argmax(err))
