@@ -6,7 +6,8 @@ import pytest
 
 import digtwin
 from digtwin.errors import ParameterError
-from digtwin.identify import (estimate_frf, frf_experiment, full_opening_run, identify_flow, identify_frf,
+from digtwin.identify import (breakaway_runs, estimate_breakaway, estimate_frf, frf_experiment,
+                              full_opening_run, identify_breakaway, identify_flow, identify_frf,
                               identify_friction, naive_frf, velocity_runs)
 from digtwin.linear import linearise
 
@@ -31,6 +32,10 @@ def _check_all(rig, actuator, snr, seed, scale=1.0):
     assert fr["viscous_N_s_m"] == pytest.approx(act.friction.viscous, rel=tol["friction"])
     fl = identify_flow(rig, full_opening_run(rig, actuator, snr_db=snr, seed=seed), actuator)
     assert fl["nominal_flow_m3_s"] == pytest.approx(act.valve.nominal_flow, rel=tol["flow"])
+    br = identify_breakaway(rig, breakaway_runs(rig, actuator, snr_db=snr, seed=seed), actuator)
+    assert br["coulomb_N"] == pytest.approx(act.friction.coulomb, rel=tol["friction"])
+    assert br["coulomb_ci_N"][0] < br["coulomb_N"] < br["coulomb_ci_N"][1]
+    assert br["anderson_darling"] is not None and not br["warnings"]
 
 
 @pytest.mark.parametrize("snr", [20, 40])
@@ -121,13 +126,15 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
     import json
     from digtwin.cli import main
     rigfile = tmp_path / "identified.toml"
-    for exp in ("frf", "friction", "flow"):
+    for exp in ("frf", "friction", "flow", "breakaway"):
         assert main(["identify", exp, "--actuator", "tilt", "--simulate", "--snr", "40", "--out",
                      str(tmp_path), "--write-rig", str(rigfile), "--json"]) == 0
         capsys.readouterr()
     rig = digtwin.load_rig(rigfile)
     assert rig.sources["tilt.valve.nominal_flow"].startswith("identified")
     assert rig.supply.bulk_modulus == pytest.approx(1e9, rel=0.02)
+    assert rig.sources["tilt.friction.coulomb"] == "identified: slow-ramp breakaway tests (4.8)"
+    assert rig.tilt.friction.coulomb == pytest.approx(16.2, rel=0.02)
     # the written record reads back through --from-csv
     assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "flow_tilt.csv"),
                  "--json"]) == 0
@@ -137,3 +144,44 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
     capsys.readouterr()
     assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "frf_tilt.csv")]) == 2
     assert "lacks the column" in capsys.readouterr().err
+
+
+def _ramps(n_pairs=3, fs=1000.0):
+    """A synthetic breakaway record: stick, then sliding at F = +-Fc + k v (Fc = 10 N,
+    A = 1e-3 m^2), the speed rising exponentially in each ramp."""
+    t_one = np.arange(0.0, 4.0, 1 / fs)
+    t, x, i, dp = [], [], [], []
+    pos, t0 = 0.0, 0.0
+    for k in range(2 * n_pairs):
+        s = 1.0 if k % 2 == 0 else -1.0
+        v = np.where(t_one > 2.0, 5e-3 * np.expm1((t_one - 2.0) / 0.5) / np.expm1(4.0), 0.0)
+        f = np.where(t_one > 2.0, 10.0 + 500.0 * v, 10.0 * t_one / 2.0)
+        t.append(t0 + t_one)
+        x.append(pos + s * np.cumsum(v) / fs)
+        i.append(np.concatenate([s * np.full(t_one.size - 200, 1e-3), np.zeros(200)]))
+        dp.append(s * f / 1e-3)
+        pos, t0 = x[-1][-1], t0 + 4.0
+    return tuple(np.concatenate(a) for a in (t, x, i, dp))
+
+
+def test_breakaway_estimator_on_a_synthetic_record():
+    """An analytic record (sliding force Fc + k v): the estimator's extrapolation to rest
+    returns Fc exactly, whatever the speed the motion is seen at."""
+    t, x, i, dp = _ramps()
+    r = estimate_breakaway(t, x, i, dp, area=1e-3)
+    assert r["coulomb_N"] == pytest.approx(10.0, rel=2e-3)
+    assert len(r["pairs"]) == 3
+    assert any("fewer than 8" in w for w in r["warnings"])
+
+
+@pytest.mark.parametrize("mutate, words", [
+    (lambda t, x, i, dp: (t, x, np.abs(i), dp), ["usable ramp pairs", "out and back"]),
+    (lambda t, x, i, dp: (t, np.zeros_like(x), i, dp), ["usable ramp pairs"]),
+    (lambda t, x, i, dp: (t, x, i, np.where(np.arange(t.size) == 5, np.nan, dp)), ["column dp", "row 5"]),
+    (lambda t, x, i, dp: (t, x, i[:-1], dp), ["column i"]),
+])
+def test_bad_breakaway_records_are_refused(mutate, words):
+    with pytest.raises(ParameterError) as info:
+        estimate_breakaway(*mutate(*_ramps()), area=1e-3)
+    for wd in words:
+        assert wd in str(info.value)

@@ -162,8 +162,15 @@ def test_external_force_at_L_enters_by_virtual_work(rig):
                                np.linalg.solve(M, Q), rtol=1e-9)
 
 
-def test_compiled_kernel_against_plain_python(rig, tmp_path):
-    """The same plant functions run by CPython (NUMBA_DISABLE_JIT=1) and compiled."""
+@pytest.mark.parametrize("law", ["smooth", "lugre"])
+def test_compiled_kernel_against_plain_python(rig, tmp_path, law):
+    """The same plant functions run by CPython (NUMBA_DISABLE_JIT=1) and compiled: the
+    default plant, and its LuGre variant (19 states, bristles deflected at random)."""
+    from digtwin.plant import model
+    if law == "lugre":
+        rig = rig.with_overrides({"horizontal.friction.law": "lugre", "tilt.friction.law": "lugre"})
+    name = "plant_rhs" if law == "smooth" else "plant_rhs_lugre"
+    rhs = getattr(model, name)
     rng = np.random.default_rng(4)
     P = pack(rig)
     states = []
@@ -171,6 +178,7 @@ def test_compiled_kernel_against_plain_python(rig, tmp_path):
         y = initial_state(rig, rng.uniform(0.01, 0.39), rng.uniform(0.01, 0.27))
         y[2:8] = rng.normal(0, 0.05, 6)
         y[8:12] += rng.normal(0, 5e5, 4)
+        y[NSTATE:] = rng.normal(0, 5e-5, y.size - NSTATE)
         states.append(y)
     inputs = rng.uniform(-1, 1, (20, 2))
     data = tmp_path / "in.json"
@@ -178,12 +186,12 @@ def test_compiled_kernel_against_plain_python(rig, tmp_path):
                                 "u": inputs.tolist()}))
     script = (
         "import json, sys, numpy as np\n"
-        "from digtwin.plant.model import plant_rhs\n"
+        f"from digtwin.plant.model import {name} as rhs\n"
         "d = json.load(open(sys.argv[1]))\n"
         "P = np.array(d['P']); out = []\n"
         "for form in (0, 1):\n"
         "    for y, u in zip(d['y'], d['u']):\n"
-        "        dy = np.empty(17); plant_rhs(0.0, np.array(y), u[0], u[1], P, form, 10.0, -5.0, dy)\n"
+        "        dy = np.empty(len(y)); rhs(0.0, np.array(y), u[0], u[1], P, form, 10.0, -5.0, dy)\n"
         "        out.append(dy.tolist())\n"
         "print(json.dumps(out))\n")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
@@ -193,8 +201,8 @@ def test_compiled_kernel_against_plain_python(rig, tmp_path):
     compiled = []
     for form in (0, 1):
         for y, u in zip(states, inputs):
-            dy = np.empty(NSTATE)
-            plant_rhs(0.0, y, u[0], u[1], P, form, 10.0, -5.0, dy)
+            dy = np.empty(y.size)
+            rhs(0.0, y, u[0], u[1], P, form, 10.0, -5.0, dy)
             compiled.append(dy)
     compiled = np.array(compiled)
     scale = np.abs(plain).max(axis=0) + 1e-300

@@ -189,13 +189,15 @@ def bench_plan(*, repeats: int = 7, progress=None) -> dict:
 def bench_identify(*, repeats: int = 5, progress=None) -> dict:
     """Benchmark identification: FRF estimation and fit of a 60 s record at 1 kHz, and a
     full virtual FRF experiment including its simulations; the simulated seconds of the
-    experiment per wall second as the baseline ratio."""
+    experiment per wall second as the baseline ratio. Also the breakaway tests (16 slow
+    ramps of the tilt actuator, LuGre plant) and their estimator."""
     import digtwin
-    from .identify import frf_experiment, identify_frf
+    from .identify import breakaway_runs, frf_experiment, identify_breakaway, identify_frf
     rig = digtwin.load_rig()
     data = frf_experiment(rig, "tilt", snr_db=20, seed=0)      # warm-up (compilation)
     identify_frf(rig, data, "tilt")
-    est, exp = [], []
+    identify_breakaway(rig, breakaway_runs(rig, "tilt", snr_db=20, seed=0), "tilt")
+    est, exp, bexp, best = [], [], [], []
     for i in range(repeats):
         t0 = time.perf_counter()
         data = frf_experiment(rig, "tilt", snr_db=20, seed=i)
@@ -203,10 +205,21 @@ def bench_identify(*, repeats: int = 5, progress=None) -> dict:
         t0 = time.perf_counter()
         identify_frf(rig, data, "tilt")
         est.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        data = breakaway_runs(rig, "tilt", snr_db=20, seed=i)
+        bexp.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        identify_breakaway(rig, data, "tilt")
+        best.append(time.perf_counter() - t0)
     e, x = statistics.median(est), statistics.median(exp)
+    bx = statistics.median(bexp)
+    b_seconds = float(data["t"][-1] - data["t"][0])
     return {"benchmark": "identify", "record_s": 60.0, "rate_Hz": 1000.0,
             "estimate_and_fit_s_median": e, "experiment_s_median": x,
             "experiment_realtime_factor": 2 * 60.0 / x,     # two closed-loop runs of 60 s
+            "breakaway": {"record_s": b_seconds, "experiment_s_median": bx,
+                          "experiment_realtime_factor": b_seconds / bx,
+                          "estimate_s_median": statistics.median(best)},
             "targets": {"estimate_and_fit_s_max": 0.5, "experiment_s_max": 5.0}}
 
 

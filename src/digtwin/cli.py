@@ -390,15 +390,28 @@ def _cmd_bench(args):
                       f"  estimate + fit: {r['estimate_and_fit_s_median'] * 1e3:.1f} ms; the virtual experiment "
                       f"(two 60 s closed-loop runs): {r['experiment_s_median']:.2f} s "
                       f"({r['experiment_realtime_factor']:.0f}x real time)",
+                      f"  breakaway tests (16 ramps, {r['breakaway']['record_s']:.0f} s, LuGre plant): "
+                      f"{r['breakaway']['experiment_s_median']:.2f} s "
+                      f"({r['breakaway']['experiment_realtime_factor']:.0f}x real time); estimate "
+                      f"{r['breakaway']['estimate_s_median'] * 1e3:.1f} ms",
                       f"  wrote {r['file']}"]
     _emit(args, results, "\n".join(lines))
+
+
+def _ad_text(ad) -> str:
+    """The Anderson-Darling result for a summary line (SciPy interpolates its p-value in
+    tables from 1 % to 15 %, so it reads 'p >= 0.15' above them)."""
+    if not ad:
+        return ""
+    p = "p >= 0.15" if ad["p_value"] >= 0.15 else f"p = {ad['p_value']:.3f}"
+    return f"; Anderson-Darling {p} ({'normal' if ad['normal'] else 'not normal'})"
 
 
 def _cmd_identify(args):
     import tomllib
     from . import identify as idf
     from .io import read_csv_columns, write_csv, write_json, write_toml
-    from .plots import figure_frf, figure_friction, save_figure
+    from .plots import figure_breakaway, figure_frf, figure_friction, save_figure
     rig = _rig(args)
     if bool(args.simulate) == bool(args.from_csv):
         raise _UsageError("give either --simulate or --from-csv FILE")
@@ -407,7 +420,8 @@ def _cmd_identify(args):
     out = Path(args.out) if args.out else None
     files = []
     if args.simulate:
-        run = {"frf": idf.frf_experiment, "friction": idf.velocity_runs, "flow": idf.full_opening_run}[kind]
+        run = {"frf": idf.frf_experiment, "friction": idf.velocity_runs, "flow": idf.full_opening_run,
+               "breakaway": idf.breakaway_runs}[kind]
         snr = None if args.snr is None or args.snr <= 0 else args.snr
         data = run(rig, act, snr_db=snr, seed=args.seed)
         if out is not None:
@@ -441,15 +455,25 @@ def _cmd_identify(args):
         text = (f"{act} friction: Fc = {result['coulomb_N']:.2f} N [{result['coulomb_ci_N'][0]:.2f}, "
                 f"{result['coulomb_ci_N'][1]:.2f}], Cv = {result['viscous_N_s_m']:.1f} N s/m "
                 f"[{result['viscous_ci_N_s_m'][0]:.1f}, {result['viscous_ci_N_s_m'][1]:.1f}] (95 %)")
-        ad = result.get("anderson_darling")
-        if ad:
-            text += f"; Anderson-Darling p = {ad['p_value']:.3f} ({'normal' if ad['normal'] else 'not normal'})"
+        text += _ad_text(result.get("anderson_darling"))
         overrides[f"{act}.friction.coulomb"] = {"value": result["coulomb_N"], "unit": "N",
                                                 "source": "identified: constant-velocity runs (4.8)"}
         overrides[f"{act}.friction.viscous"] = {"value": result["viscous_N_s_m"], "unit": "N*s/m",
                                                 "source": "identified: constant-velocity runs (4.13)"}
         if out is not None:
             files += save_figure(figure_friction(result, title=f"{act} actuator friction"), out / f"friction_{act}")
+    elif kind == "breakaway":
+        result = idf.identify_breakaway(rig, data, act)
+        text = (f"{act} breakaway: Fc = {result['coulomb_N']:.2f} N [{result['coulomb_ci_N'][0]:.2f}, "
+                f"{result['coulomb_ci_N'][1]:.2f}] (95 %) from {len(result['pairs'])} ramp pairs")
+        text += _ad_text(result.get("anderson_darling"))
+        for w in result["warnings"]:
+            text += f"\n  warning: {w}"
+        overrides[f"{act}.friction.coulomb"] = {"value": result["coulomb_N"], "unit": "N",
+                                                "source": "identified: slow-ramp breakaway tests (4.8)"}
+        if out is not None:
+            files += save_figure(figure_breakaway(data, result, rig.actuator(act).cylinder.area,
+                                                  title=f"{act} actuator, breakaway tests"), out / f"breakaway_{act}")
     else:
         result = idf.identify_flow(rig, data, act)
         q = result["nominal_flow_m3_s"]
@@ -651,8 +675,9 @@ def build_parser() -> argparse.ArgumentParser:
     _rig_options(dg)
     dg.set_defaults(func=_cmd_dig)
 
-    ide = sub.add_parser("identify", help="identification: closed-loop FRF and fit, friction, flow gain")
-    ide.add_argument("experiment", choices=("frf", "friction", "flow"))
+    ide = sub.add_parser("identify", help="identification: closed-loop FRF and fit, friction (constant "
+                         "speed or breakaway), flow gain")
+    ide.add_argument("experiment", choices=("frf", "friction", "breakaway", "flow"))
     ide.add_argument("--actuator", choices=("horizontal", "tilt"), required=True)
     ide.add_argument("--simulate", action="store_true", help="run the virtual experiment on the model")
     ide.add_argument("--from-csv", metavar="FILE", help="a measured record (columns: see the docs)")

@@ -213,6 +213,10 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
     form = _formulation(formulation)
     if formulation != "two-chamber":
         raise ParameterError("linearise supports formulation = 'two-chamber'")
+    for a in ("horizontal", "tilt"):
+        if rig.actuator(a).friction.law != "smooth":
+            raise ParameterError(f"linearise supports {a}.friction.law = 'smooth' (at rest the LuGre "
+                                 "bristles stick: there is no single linear model)")
     xp = rig.horizontal.cylinder.stroke / 2 if xp is None else float(xp)
     xm = rig.tilt.cylinder.stroke / 2 if xm is None else float(xm)
     y0 = initial_state(rig, xp, xm, formulation, load_mass)

@@ -305,3 +305,44 @@ def figure_friction(result, title=""):
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
     return fig
+
+
+def figure_breakaway(data, result, area, title=""):
+    """Breakaway tests: the measured piston force (A dp) with each ramp's breakaway
+    force, the piston travel, and the Coulomb friction of each ramp pair with the mean
+    and its 95 % interval."""
+    plt = _plt()
+    t = np.asarray(data["t"])
+    f = area * np.asarray(data["dp"])
+    x = np.asarray(data["x"])
+    fig, axd = plt.subplot_mosaic([["f", "p"], ["x", "p"]], figsize=(9.0, 4.6),
+                                  gridspec_kw={"width_ratios": [2.2, 1], "height_ratios": [1.6, 1]})
+    ax, xa, bx = axd["f"], axd["x"], axd["p"]
+    ax.plot(t, f, lw=0.5, color="0.55", label="A dp (measured)")
+    first = True
+    for p in result["pairs"]:
+        for tt, fb in zip(p["t_slide_s"], p["breakaway_N"]):
+            ax.plot([tt - 1.5, tt + 1.5], [fb, fb], "C3-", lw=1.5,
+                    label="breakaway force (sliding extrapolated to rest)" if first else None)
+            first = False
+    ax.set_ylabel("piston force [N]")
+    ax.legend(fontsize=7, loc="lower left")
+    ax.tick_params(labelbottom=False)
+    xa.sharex(ax)
+    xa.plot(t, (x - x[0]) * 1e3, "C0-", lw=0.5)
+    xa.set_xlabel("time [s]")
+    xa.set_ylabel("travel [mm]")
+    vals = [p["coulomb_N"] for p in result["pairs"]]
+    k = np.arange(1, len(vals) + 1)
+    lo, hi = result["coulomb_ci_N"]
+    bx.axhspan(lo, hi, color="C3", alpha=0.2, label="95 % interval of the mean")
+    bx.axhline(result["coulomb_N"], color="C3", lw=1, label=f"Fc = {result['coulomb_N']:.2f} N")
+    bx.plot(k, vals, "ko", ms=4, label="ramp pairs")
+    span = max(max(vals) - min(vals), hi - lo)
+    bx.set_ylim(min(min(vals), lo) - 0.4 * span, max(max(vals), hi) + 0.9 * span)
+    bx.set_xlabel("ramp pair")
+    bx.set_ylabel("Coulomb friction [N]")
+    bx.legend(fontsize=7, loc="upper center")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -131,13 +131,22 @@ class Valve:
 
 @dataclass(frozen=True)
 class Friction:
-    """Piston friction Ff = Cv v + sign(v) Fc (4.7), sign smoothed as (2/pi) atan(eps v) (C.1)."""
+    """Piston friction Ff = Cv v + sign(v) Fc (4.7), sign smoothed as (2/pi) atan(eps v) (C.1),
+    or (``law = "lugre"``) the LuGre model with the same steady-state curve:
+    F = sigma0 z + sigma1 dz/dt + Cv v, dz/dt = v - sigma0 |v| z / g(v),
+    g(v) = Fc + Fs exp(-(v/vs)^2)."""
 
     coulomb: float = _p("N", "N", 0.0, 1e6, "Coulomb friction Fc")
     viscous: float = _p("N*s/m", "N*s/m", 0.0, 1e8, "viscous friction coefficient Cv")
     smoothing: float = _p("s/m", "s/m", 0.0, 1e8, "eps of the smooth sign (C.1)", lo_open=True)
     stribeck_force: float = _p("N", "N", 0.0, 1e6, "static friction in excess of Coulomb (0 = no Stribeck effect)")
     stribeck_velocity: float = _p("m/s", "mm/s", 0.0, 10.0, "Stribeck velocity: the excess decays as exp(-(v/vs)^2)", lo_open=True)
+    law: str = _choice(("smooth", "lugre"),
+                       "'smooth': the static law (C.1), which creeps under any force; 'lugre': the "
+                       "LuGre bristle model with the same steady-state curve, which sticks until breakaway")
+    bristle_stiffness: float = _p("N/m", "N/m", 0.0, 1e12, "LuGre sigma0: presliding stiffness of the bristles",
+                                  lo_open=True)
+    bristle_damping: float = _p("N*s/m", "N*s/m", 0.0, 1e9, "LuGre sigma1: damping of the bristles' deflection rate")
 
 
 @dataclass(frozen=True)
@@ -420,6 +429,10 @@ def _check_consistency(rig: Rig) -> None:
         if 2 * cyl.cushion_length >= cyl.stroke:
             raise ParameterError(f"rig parameter {a}.cylinder.cushion_length = {cyl.cushion_length:g} m "
                                  f"must be less than half of {a}.cylinder.stroke = {cyl.stroke:g} m")
+        fr = rig.actuator(a).friction
+        if fr.law == "lugre" and fr.coulomb <= 0.0:
+            raise ParameterError(f"rig parameter {a}.friction.coulomb = {fr.coulomb:g} N must be above 0 N "
+                                 f"with {a}.friction.law = 'lugre' (the bristles' steady deflection is Fc / sigma0)")
     from .kinematics import start_pose  # geometry check needs the kinematics
     start_pose(rig)
 

@@ -27,10 +27,11 @@ from numba import njit
 from .control import C_LEAD, Controller, PController, control_law
 from .errors import ParameterError, SimulationError
 from .kinematics import configuration
-from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs
-from .plant.params import (FORMULATIONS, NDYN, NSTATE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
+from ._jit import variant
+from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs, plant_rhs_lugre
+from .plant.params import (FORMULATIONS, NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
                            S_P2H, S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH,
-                           S_XVT, pack, state_scale)
+                           S_XVT, pack, state_count, state_scale, uses_lugre)
 from .reference import Reference, as_reference
 from .statics import static_forces
 from .units import BAR, MM
@@ -40,6 +41,9 @@ __all__ = ["simulate", "SimulationResult", "initial_state", "INTEGRATORS", "METH
 
 #: integrators by name
 INTEGRATORS = ("compiled", "scipy")
+
+#: length of the state the default kernels integrate (the LuGre variants rebind it)
+_NS = NSTATE
 
 
 # ---------------------------------------------------------------- kernels
@@ -120,7 +124,8 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
     info: [status, t_fail, nfev, nsteps, nreject, h_last]; status 0 ok,
     1 step size underflow, 2 non-finite state, 3 more than `max_steps` steps.
     """
-    ns = NSTATE
+    ns = _NS               # a compile-time constant: 17, or 19 with the LuGre bristle states
+    nerr = NDYN + ns - NSTATE   # the bristle states are error-controlled too
     k1 = np.empty(ns)
     k2 = np.empty(ns)
     k3 = np.empty(ns)
@@ -169,6 +174,9 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                 for j in range(NDYN):
                     r = 0.5 * h * (k2[j] - k1[j]) / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
                     err += r * r
+                for j in range(NSTATE, ns):
+                    r = 0.5 * h * (k2[j] - k1[j]) / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
+                    err += r * r
             else:
                 # Bogacki-Shampine 3(2), first same as last
                 for j in range(ns):
@@ -186,11 +194,15 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                     e = h * (_E1 * k1[j] + _E2 * k2[j] + _E3 * k3[j] + _E4 * k4[j])
                     r = e / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
                     err += r * r
+                for j in range(NSTATE, ns):
+                    e = h * (_E1 * k1[j] + _E2 * k2[j] + _E3 * k3[j] + _E4 * k4[j])
+                    r = e / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
+                    err += r * r
             finite = True
             for j in range(ns):
                 if not math.isfinite(yt[j]):
                     finite = False
-            err = math.sqrt(err / NDYN)
+            err = math.sqrt(err / nerr)
             if not finite or not math.isfinite(err):
                 err = 1e10
             if err <= 1.0:
@@ -269,6 +281,14 @@ def _rhs_eval(t, y, P, form, C, code, ref, r0, rdt, cont, cur):
     return dy
 
 
+# The kernels of a plant with LuGre friction (19 states): the same code with the plant
+# rebound (digtwin._jit.variant); compiled on first use, cached apart.
+_f_lugre = variant(_f, "_f_lugre", plant_rhs=plant_rhs_lugre)
+_integrate_lugre = variant(_integrate, "_integrate_lugre", plant_rhs=plant_rhs_lugre, _f=_f_lugre,
+                           _NS=NSTATE_LUGRE)
+_rhs_eval_lugre = variant(_rhs_eval, "_rhs_eval_lugre", _f=_f_lugre)
+
+
 @njit(cache=True)
 def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
     """The kernel's record row at (t, y): currents, references, pistons."""
@@ -283,11 +303,12 @@ def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
 def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
                   load_mass: float | None = None) -> np.ndarray:
     """A consistent initial state: at rest at (xp, xm), spools closed, and chamber
-    pressures that hold the pose statically, symmetric about (Ps + Pr)/2."""
+    pressures that hold the pose statically, symmetric about (Ps + Pr)/2 (and, with
+    LuGre friction, relaxed bristles: the pressures alone hold the pose)."""
     form = _formulation(formulation)
     x1, psi = configuration(rig, xp, xm)
     fh, ft = static_forces(rig, xp, xm, load_mass)
-    y = np.zeros(NSTATE)
+    y = np.zeros(state_count(rig))
     y[S_X1] = x1
     y[S_PSI] = psi
     y[S_LOAD] = rig.masses.load_mass if load_mass is None else float(load_mass)
@@ -503,9 +524,10 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     code = controller.code
     cont = Ts == 0
     scale = state_scale(rig)
+    lugre = uses_lugre(rig)
     n_rec = n_int // rec_every + 1
     out_t = np.empty(n_rec)
-    out_y = np.empty((n_rec, NSTATE))
+    out_y = np.empty((n_rec, y0.size))
     out_i = np.empty((n_rec, 6))
     out_t[0] = t0
     out_y[0] = y0
@@ -520,6 +542,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         rtol = rtol_default if rtol is None else float(rtol)
         atol = rtol * scale
         info = np.zeros(6)
+        kernel = _integrate_lugre if lugre else _integrate
         y = y0.copy()
         h = min(T, 1e-4)
         chunk = max(rec_every, int(round(8.0 / T)) // rec_every * rec_every)   # 8 s per call
@@ -528,7 +551,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         budget = 1000 * n_int if max_steps is None else int(max_steps)
         while done < n_int:
             n = min(chunk, n_int - done)
-            rec = _integrate(y, t0 + done * T, n, T, rec_every, P, form, C, code, ref.table,
+            rec = kernel(y, t0 + done * T, n, T, rec_every, P, form, C, code, ref.table,
                              ref.t0, ref.dt, cont, mcode, rtol, atol, h,
                              budget - int(info[3] + info[4]), out_t, out_y, out_i, rec, info)
             if info[0] != 0:
@@ -542,8 +565,9 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         stats = {"nfev": int(info[2]), "nsteps": int(info[3]), "nreject": int(info[4])}
     else:
         rtol = 1e-9 if rtol is None else float(rtol)
-        stats = _run_scipy(y0, t0, n_int, T, rec_every, P, form, C, code, ref, cont, rtol,
-                           rtol * scale, method or "Radau", out_t, out_y, out_i, progress)
+        stats = _run_scipy(_rhs_eval_lugre if lugre else _rhs_eval, y0, t0, n_int, T, rec_every, P,
+                           form, C, code, ref, cont, rtol, rtol * scale, method or "Radau", out_t,
+                           out_y, out_i, progress)
         name = method or "Radau"
     stats["wall_s"] = time.perf_counter() - wall
     if not np.all(np.isfinite(out_y)):
@@ -564,14 +588,14 @@ def _fail(t, y, what):
         f"{y[S_P2T] / BAR:.4g}) bar")
 
 
-def _run_scipy(y0, t0, n_int, T, rec_every, P, form, C, code, ref, cont, rtol, atol, method,
+def _run_scipy(rhs_eval, y0, t0, n_int, T, rec_every, P, form, C, code, ref, cont, rtol, atol, method,
                out_t, out_y, out_i, progress):
     from scipy.integrate import solve_ivp
     cur = np.zeros(2)
     stats = {"nfev": 0, "nsteps": 0, "nreject": 0}
 
     def fun(t, y):
-        return _rhs_eval(t, y, P, form, C, code, ref.table, ref.t0, ref.dt, cont, cur)
+        return rhs_eval(t, y, P, form, C, code, ref.table, ref.t0, ref.dt, cont, cur)
 
     y = y0.copy()
     if cont:

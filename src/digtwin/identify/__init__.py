@@ -6,13 +6,14 @@ Numerical core: estimators take arrays; files are read and written in digtwin.io
 and the CLI.
 """
 
-from .estimators import estimate_flow_gain, estimate_friction
-from .experiments import COLUMNS, frf_experiment, full_opening_run, velocity_runs
+from .estimators import estimate_breakaway, estimate_flow_gain, estimate_friction
+from .experiments import COLUMNS, breakaway_runs, frf_experiment, full_opening_run, velocity_runs
 from .frf import FRF, TransferFunctionFit, bulk_modulus, estimate_frf, naive_frf
 
 __all__ = ["estimate_frf", "naive_frf", "TransferFunctionFit", "bulk_modulus", "FRF", "estimate_friction",
-           "estimate_flow_gain", "frf_experiment", "velocity_runs", "full_opening_run", "COLUMNS",
-           "identify_frf", "identify_friction", "identify_flow", "physical_response"]
+           "estimate_flow_gain", "estimate_breakaway", "frf_experiment", "velocity_runs", "full_opening_run",
+           "breakaway_runs", "COLUMNS", "identify_frf", "identify_friction", "identify_flow",
+           "identify_breakaway", "physical_response"]
 
 
 class _PhysicalResponse:
@@ -59,22 +60,35 @@ def identify_frf(rig, data: dict, actuator: str, pose=None) -> dict:
             "friction_slope_N_s_m": B, "dynamic_mass_kg": float(M), "warnings": list(frf.warnings)}
 
 
+def _static_load(rig, data: dict, k: int):
+    """The gravity load [N] on actuator k at each measured pose (columns x, x_other), or
+    None without the other actuator's position."""
+    import numpy as np
+    from ..statics import static_forces
+    if "x_other" not in data:
+        return None
+    x, xo = np.asarray(data["x"]), np.asarray(data["x_other"])
+    xp, xm = (x, xo) if k == 0 else (xo, x)
+    return static_forces(rig, np.clip(xp, 0.0, rig.horizontal.cylinder.stroke),
+                         np.clip(xm, 0.0, rig.tilt.cylinder.stroke))[k]
+
+
 def identify_friction(rig, data: dict, actuator: str) -> dict:
     """Coulomb and viscous friction from a friction record (t, x, x_other, v_ref, dp),
     the gravity load of the measured pose from the rig's statics."""
-    import numpy as np
-    from ..statics import static_forces
     act = rig.actuator(actuator)
-    k = 0 if actuator == "horizontal" else 1
-    static = None
-    if "x_other" in data:
-        x, xo = np.asarray(data["x"]), np.asarray(data["x_other"])
-        xp, xm = (x, xo) if k == 0 else (xo, x)
-        lo = np.zeros(2)
-        hi = np.array([rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke])
-        static = static_forces(rig, np.clip(xp, lo[0], hi[0]), np.clip(xm, lo[1], hi[1]))[k]
+    static = _static_load(rig, data, 0 if actuator == "horizontal" else 1)
     return estimate_friction(data["t"], data["x"], data["v_ref"], data["dp"], area=act.cylinder.area,
                              smoothing=act.friction.smoothing, static_force=static)
+
+
+def identify_breakaway(rig, data: dict, actuator: str) -> dict:
+    """Coulomb friction from a breakaway record (t, x, x_other, i, dp), the gravity load
+    of the measured pose from the rig's statics."""
+    act = rig.actuator(actuator)
+    static = _static_load(rig, data, 0 if actuator == "horizontal" else 1)
+    return estimate_breakaway(data["t"], data["x"], data["i"], data["dp"], area=act.cylinder.area,
+                              static_force=static)
 
 
 def identify_flow(rig, data: dict, actuator: str, window=None) -> dict:

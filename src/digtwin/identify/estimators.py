@@ -9,7 +9,7 @@ from scipy import stats
 from ..errors import ParameterError
 from .frf import _check_record
 
-__all__ = ["estimate_friction", "estimate_flow_gain"]
+__all__ = ["estimate_friction", "estimate_flow_gain", "estimate_breakaway"]
 
 
 def _windows(v_ref, t, settle: float = 0.3):
@@ -103,14 +103,21 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
            "viscous_ci_N_s_m": [float(coef[1] - tq * se[1]), float(coef[1] + tq * se[1])],
            "runs": len(y), "speeds_m_s": sorted(set(float(r[1]) for r in rows)),
            "points": {"v": X[:, 1].tolist(), "force": y.tolist()}}
-    if len(y) >= 8:
-        ad = stats.anderson(resid / np.sqrt(s2 + 1e-300), dist="norm", method="interpolate")
-        out["anderson_darling"] = {"statistic": float(ad.statistic), "p_value": float(ad.pvalue),
-                                   "normal": bool(ad.pvalue > 0.05)}
-    else:
-        out["anderson_darling"] = None
-        out["warnings"] = ["fewer than 8 runs: no normality test"]
+    out["anderson_darling"], warn = _normality(resid / np.sqrt(s2 + 1e-300), "runs")
+    if warn:
+        out["warnings"] = [warn]
     return out
+
+
+def _normality(samples, what: str):
+    """The Anderson-Darling normality test (App. D.2) of `samples`, or None and a warning
+    when there are fewer than 8."""
+    samples = np.asarray(samples, float)
+    if samples.size < 8:
+        return None, f"fewer than 8 {what}: no normality test"
+    ad = stats.anderson(samples, dist="norm", method="interpolate")
+    return {"statistic": float(ad.statistic), "p_value": float(ad.pvalue),
+            "normal": bool(ad.pvalue > 0.05)}, None
 
 
 def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure: float = 0.0,
@@ -146,3 +153,95 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
     dq = area * tq * sv / root * scale
     return {"nominal_flow_m3_s": float(q), "nominal_flow_ci_m3_s": [float(q - dq), float(q + dq)],
             "max_velocity_m_s": float(v), "load_pressure_Pa": pl}
+
+
+def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, window: float = 0.2,
+                       band=(0.2, 0.8)) -> dict:
+    """Coulomb friction from slow-ramp breakaway tests (4.8): Fc = A Pc.
+
+    Each ramp is a stretch of nonzero valve command `i_cmd`; ramps alternate in sign.
+    The pressure builds up while the piston sticks; when A dp overcomes the friction
+    the piston breaks away and slides, and then A dp = F_b + k v, F_b the force at
+    which it broke away (friction plus the gravity load) and k v the viscous and
+    inertial part that grows with the speed. Per ramp, A dp is regressed on the
+    velocity over the sliding samples, between `band` fractions of the ramp's peak
+    speed (the velocity a Savitzky-Golay derivative of the position over `window`
+    seconds), and the intercept is the breakaway force: the pressure "when the piston
+    starts to move", free of the speed it has when the motion is seen. A pair of
+    ramps, out and back, gives Fc = (F_b+ - F_b-) / 2, in which the gravity load and
+    any pressure-sensor offset cancel. `static_force` [N] per sample (the statics of
+    the measured pose) is subtracted first, for the small change of the load between
+    the two breakaway positions.
+
+    Returns Fc with its 95 % t-interval over the pairs, the per-pair values (with the
+    breakaway forces and the time each ramp's sliding band starts), the Anderson-Darling
+    test of them (8 pairs or more) and warnings.
+    """
+    from scipy.signal import savgol_filter
+    fs = _check_record(t, {"x": x, "i": i_cmd, "dp": dp}, min_duration=1.0)
+    t, x, i_cmd, dp = (np.asarray(a, float) for a in (t, x, i_cmd, dp))
+    lo_f, hi_f = band
+    if not 0.0 < lo_f < hi_f <= 1.0:
+        raise ParameterError(f"band = {band!r} must be two fractions 0 < lo < hi <= 1 of the peak speed")
+    force = area * dp
+    if static_force is not None:
+        force = force - np.asarray(static_force, float)
+    n_win = max(5, int(round(window * fs)) | 1)
+    if n_win >= x.size:
+        raise ParameterError(f"window = {window:g} s is longer than the record ({x.size / fs:.3g} s)")
+    v = savgol_filter(x, n_win, 2, deriv=1, delta=1.0 / fs)
+    on = i_cmd != 0.0
+    edges = np.flatnonzero(np.diff(on.astype(int)))
+    starts = list(edges[~on[edges]] + 1) + ([0] if on[0] else [])
+    ramps = []
+    warnings = []
+    half = n_win // 2
+    for a in sorted(starts):
+        b = a + int(np.argmin(on[a:])) if not on[a:].all() else x.size
+        sgn = float(np.sign(np.mean(i_cmd[a:b])))
+        sl = slice(a, max(a, b - half))              # the derivative's window stays in the ramp
+        vs = sgn * v[sl]
+        if vs.size == 0:
+            continue
+        peak = float(np.max(vs))
+        m = (vs > lo_f * peak) & (vs < hi_f * peak)
+        if m.sum() < 20 or peak <= 0:
+            warnings.append(f"ramp at t = {t[a]:.3g} s: the piston did not slide measurably (skipped)")
+            continue
+        fit = stats.linregress(v[sl][m], force[sl][m])
+        ramps.append((sgn, float(fit.intercept), float(t[a + int(np.argmax(m))]), peak))
+    # pairs of consecutive ramps of opposite sign
+    values, pairs = [], []
+    i = 0
+    while i + 1 < len(ramps):
+        (s1, f1, t1, _), (s2, f2, t2, _) = ramps[i], ramps[i + 1]
+        if s1 * s2 < 0:
+            fc = 0.5 * (f1 - f2) * s1
+            values.append(fc)
+            pairs.append({"t_slide_s": [t1, t2], "breakaway_N": [f1, f2], "coulomb_N": fc,
+                          "offset_N": 0.5 * (f1 + f2)})
+            i += 2
+        else:
+            i += 1
+    if len(values) < 2:
+        raise ParameterError(f"breakaway record has {len(values)} usable ramp pairs (out and back): "
+                             "at least 2 are needed")
+    vals = np.array(values)
+    n = vals.size
+    mean = float(np.mean(vals))
+    se = float(np.std(vals, ddof=1) / np.sqrt(n))
+    tq = stats.t.ppf(0.975, n - 1)
+    # the noise floor of the derivative, against the band's lower edge
+    rest = ~on
+    if rest.any():
+        floor = 1.4826 * float(np.median(np.abs(v[rest] - np.median(v[rest]))))
+        low = min(r[3] for r in ramps) * lo_f
+        if low < 3 * floor:
+            warnings.append(f"the velocity noise ({floor * 1e3:.3g} mm/s) is close to the band's lower edge "
+                            f"({low * 1e3:.3g} mm/s): use a longer window or faster ramps")
+    ad, warn = _normality(vals, "pairs")
+    if warn:
+        warnings.append(warn)
+    return {"coulomb_N": mean, "coulomb_ci_N": [mean - tq * se, mean + tq * se],
+            "coulomb_sd_N": float(np.std(vals, ddof=1)), "pairs": pairs, "anderson_darling": ad,
+            "warnings": warnings}

@@ -17,13 +17,14 @@ from ..control import PController
 from ..kinematics import start_pose
 from ..reference import Reference
 
-__all__ = ["frf_experiment", "velocity_runs", "full_opening_run", "COLUMNS"]
+__all__ = ["frf_experiment", "velocity_runs", "full_opening_run", "breakaway_runs", "COLUMNS"]
 
 #: CSV columns of each experiment, with units
 COLUMNS = {
     "frf": {"t": "s", "w": "A", "u": "A", "y": "m", "e": "m"},
     "friction": {"t": "s", "x": "m", "x_other": "m", "v_ref": "m/s", "dp": "Pa"},
     "flow": {"t": "s", "x": "m", "dp": "Pa"},
+    "breakaway": {"t": "s", "x": "m", "x_other": "m", "i": "A", "dp": "Pa"},
 }
 
 
@@ -178,3 +179,67 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     return {"t": r.t, "x": x + rng.normal(0, sdx, x.size), "dp": dp + rng.normal(0, sdp, dp.size),
             "meta": {"experiment": "flow", "actuator": actuator, "snr_db": snr_db, "seed": seed,
                      "t_open_s": 0.1, "window_s": list(window)}}
+
+
+def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None = 40.0, seed: int = 0,
+                   final_speed: float = 5e-3, tau: float = 0.5, ramp_time: float = 6.0,
+                   pause: float = 1.0) -> dict:
+    """Slow-ramp breakaway tests (the seed's 4.3.2, App. D.1): the valve current of the
+    tested actuator, in open loop, rises slowly from nothing until the piston breaks
+    away and speeds up to about `final_speed`, then drops to zero; the next ramp goes
+    the other way. `pairs` out-and-back pairs at the start pose (4.17), the other
+    actuator holding it under P control. There the horizontal actuator carries no
+    gravity load: with a load and the valve closed, its internal leakage would let the
+    piston sink instead of stick.
+
+    The ramps are exponential, i(t) = i1 exp((t - T) / tau) over T = `ramp_time`: a
+    pressure build-up slow against the hydraulics at first, a sliding phase that
+    reaches measurable speeds at the end. i1 gives `final_speed` with the rig's nominal
+    flow, load and leakage.
+
+    The smooth friction law (C.1) never sticks (any force makes the piston creep), so
+    it cannot break away: the experiment runs the rig with the LuGre law of the same
+    Coulomb, viscous and Stribeck values (``meta["friction_law"]``), whose steady
+    sliding force is the same. Columns: t, x (measured position), x_other, i (the
+    valve current command), dp (measured p1 - p2).
+    """
+    from ..simulate import simulate
+    from ..statics import static_forces
+    if pairs < 1:
+        from ..errors import ParameterError
+        raise ParameterError(f"pairs = {pairs} must be at least 1")
+    k = _axis(actuator)
+    if rig.actuator(actuator).friction.law == "smooth":
+        rig = rig.with_overrides({f"{actuator}.friction.law": "lugre"}, source="breakaway test: LuGre law")
+    act = rig.actuator(actuator)
+    pose = list(start_pose(rig))
+    c, v = act.cylinder, act.valve
+    f_load = abs(static_forces(rig, pose[0], pose[1])[k]) + act.friction.coulomb + act.friction.stribeck_force
+    span = rig.supply.pressure - rig.supply.return_pressure
+    pl = min(f_load / c.area, 0.9 * span)
+    q_noload = v.nominal_flow * np.sqrt(span / v.rated_pressure_drop)
+    i1 = v.rated_current * (c.area * final_speed + c.leakage * pl) / (q_noload * np.sqrt(1.0 - pl / span))
+    i1 = min(i1, v.rated_current)
+    dt = 1e-3
+    tr = np.arange(0.0, ramp_time, dt)
+    ramp = i1 * np.exp((tr - ramp_time) / tau)
+    rest = np.zeros(int(round(pause / dt)))
+    one = np.concatenate([rest, ramp, rest])
+    i_cmd = np.concatenate([s * one for _ in range(pairs) for s in (1.0, -1.0)] + [rest])
+    t = np.arange(i_cmd.size) * dt
+    ref = Reference.step(rig, xp0=pose[0], xm0=pose[1], duration=t[-1], dt=dt)
+    i_cmd = i_cmd[:ref.t.size]
+    gains = (0.0, None) if k == 0 else (None, 0.0)
+    r = simulate(rig, ref.with_injection(**({"wh": i_cmd} if k == 0 else {"wt": i_cmd})),
+                 PController(kp_horizontal=gains[0], kp_tilt=gains[1]))
+    x = r.xp if k == 0 else r.xm
+    xo = r.xm if k == 0 else r.xp
+    dp = (r.p1_h - r.p2_h) if k == 0 else (r.p1_t - r.p2_t)
+    rng = np.random.default_rng(seed)
+    sdx = _noise_std(x, snr_db)
+    sdp = _noise_std(dp, snr_db)
+    return {"t": r.t, "x": x + rng.normal(0, sdx, x.size), "x_other": xo + rng.normal(0, sdx, xo.size),
+            "i": i_cmd[:r.t.size], "dp": dp + rng.normal(0, sdp, dp.size),
+            "meta": {"experiment": "breakaway", "actuator": actuator, "pairs": pairs, "snr_db": snr_db,
+                     "seed": seed, "friction_law": act.friction.law, "final_current_A": float(i1),
+                     "tau_s": tau, "ramp_time_s": ramp_time, "pose_m": pose}}

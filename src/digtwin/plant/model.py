@@ -39,6 +39,13 @@ Thesis formulation (2.10), (2.19): one load pressure per actuator,
 with Vt = V01 + V02 + A S (2.18) and the sign smoothed as in (C.1).
 
 Friction (4.7), (C.1): Ff = Cv v + Fc (2/pi) atan(eps v) + Fs exp(-(v/vs)^2) (2/pi) atan(eps v).
+Or LuGre (Canudas de Wit et al. 1995), a bristle deflection z per actuator:
+
+.. math:: F_f = \sigma_0 z + \sigma_1 \dot z + C_v v,\quad
+          \dot z = v - \sigma_0 |v| z / g(v),\quad g(v) = F_c + F_s e^{-(v/v_s)^2}
+
+whose steady sliding force g(v) sgn(v) + Cv v is the law above with eps -> infinity;
+below g the piston sticks (presliding deflection only), so it breaks away.
 
 End stops: Hunt-Crossley contact beyond 0 and S, F = k d (1 + c dd/dt), never pulling.
 
@@ -51,20 +58,25 @@ import math
 
 from numba import njit
 
+from .._jit import variant
+
 from .params import (G_JBB, G_LX, G_LY, G_MB, G_SOIL_CAP, G_SOIL_CV, G_SOIL_KC, G_SOIL_KG,
                      G_SOIL_ON, G_SOIL_RB, G_SOIL_S, G_SOIL_SH, G_SOIL_V0, G_THESIS_J, G_YG,
                      G_ZBX, G_ZBY, S_LOAD, A_AREA, A_CIP, A_CSTOP, A_CV, A_DPLIN, A_EPS, A_FC, A_FS, A_K, A_KSTOP,
-                     A_QN, A_STROKE, A_V01, A_V02, A_VS, A_WN, A_ZETA, G_CALPHA, G_D, G_E,
+                     A_QN, A_STROKE, A_LUGRE, A_SIG0, A_SIG1, A_V01, A_V02, A_VS, A_WN, A_ZETA, G_CALPHA, G_D, G_E,
                      G_GRAV, G_JB, G_L, G_L3, G_M1, G_M2, G_PCAV, G_PKNEE, G_PR, G_PS,
                      G_SALPHA, G_X1MAX, G_X20, G_ZX, G_ZY, OFF_H, OFF_T, S_DPSI, S_DX1, S_P1H,
                      S_P1T, S_P2H, S_P2T, S_PSI, S_VVH, S_VVT, S_WFRIC, S_WHYD, S_WSTOP,
-                     S_WSUP, S_X1, S_XVH, S_XVT)
+                     S_WSUP, S_X1, S_XVH, S_XVT, S_ZH, S_ZT)
 
 __all__ = ["orifice", "spool_opening", "spool_accel", "port_flows", "chamber_rates",
-           "thesis_load_flow", "friction_force", "end_stop_force", "mechanism",
-           "plant_rhs", "plant_outputs", "input_step", "NOUT"]
+           "thesis_load_flow", "friction_force", "lugre_friction", "end_stop_force", "mechanism",
+           "plant_rhs", "plant_rhs_lugre", "plant_outputs", "input_step", "NOUT"]
 
 _TWO_PI = 2.0 / math.pi
+#: whether the plant carries the LuGre bristle states; a compile-time constant, True only
+#: in the LuGre variants at the end of this module
+_LUGRE = False
 #: fast-math flags of the kernels: everything but the no-NaN / no-Inf assumptions,
 #: so that non-finite states are still detected
 _FM = {"contract", "arcp", "nsz", "afn", "reassoc"}
@@ -151,6 +163,19 @@ def friction_force(v, P, off):
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
+def lugre_friction(v, z, P, off):
+    """LuGre friction force [N] and bristle deflection rate dz/dt [m/s] at (v, z)."""
+    g = P[off + A_FC]
+    fs = P[off + A_FS]
+    if fs > 0.0:
+        r = v / P[off + A_VS]
+        g += fs * math.exp(-r * r)
+    s0 = P[off + A_SIG0]
+    dz = v - s0 * abs(v) * z / g
+    return s0 * z + P[off + A_SIG1] * dz + P[off + A_CV] * v, dz
+
+
+@njit(cache=True, fastmath=_FM, inline="always")
 def end_stop_force(x, v, P, off):
     """End-stop force on the piston [N], positive extending; zero inside the stroke."""
     k = P[off + A_KSTOP]
@@ -219,10 +244,11 @@ def mechanism(x1, psi, dx1, dpsi, P):
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
-def _actuator(y, u, P, off, ixv, ip1, x, v, form, dy):
+def _actuator(y, u, P, off, ixv, ip1, iz, x, v, form, dy):
     """Valve, chambers and forces of one actuator; writes spool and pressure rates.
 
-    Returns ``(f_hydraulic, f_friction, f_stop, q_supply)``.
+    Returns ``(f_hydraulic, f_friction, f_stop, q_supply, dz/dt)``, the last the LuGre
+    bristle rate (0 with the smooth law).
     """
     xv = y[ixv]
     vv = y[ixv + 1]
@@ -245,9 +271,13 @@ def _actuator(y, u, P, off, ixv, ip1, x, v, form, dy):
         dy[ip1 + 1] = 0.0
         fh = A * pl
         qs = abs(ql)
+    dz = 0.0
     ff = friction_force(v, P, off)
+    if _LUGRE:                   # a compile-time constant: no trace in the default plant
+        if P[off + A_LUGRE] > 0.5:
+            ff, dz = lugre_friction(v, y[iz], P, off)
     fst = end_stop_force(x, v, P, off)
-    return fh, ff, fst, qs
+    return fh, ff, fst, qs, dz
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
@@ -258,8 +288,8 @@ def plant_rhs(t, y, uh, ut, P, form, fx, fy, dy):
     ----------
     t : float
         time [s] (the plant is time-invariant; kept for the fixed argument order).
-    y : ndarray (17,)
-        state, see :mod:`digtwin.plant.params`.
+    y : ndarray (17,) or (19,)
+        state, see :mod:`digtwin.plant.params` (19 with LuGre friction).
     uh, ut : float
         normalised current commands of the horizontal and tilt valves [-1, 1].
     P : ndarray
@@ -268,7 +298,7 @@ def plant_rhs(t, y, uh, ut, P, form, fx, fy, dy):
         0 two-chamber, 1 thesis.
     fx, fy : float
         external force on the end-effector L (soil, contact) [N].
-    dy : ndarray (17,)
+    dy : ndarray, like y
         output.
     """
     x1 = y[S_X1]
@@ -276,8 +306,8 @@ def plant_rhs(t, y, uh, ut, P, form, fx, fy, dy):
     dx1 = y[S_DX1]
     dpsi = y[S_DPSI]
     xp, xm, vp, vm, j21, j22, sphi, cphi, s, c = mechanism(x1, psi, dx1, dpsi, P)
-    fhh, ffh, fsh, qsh = _actuator(y, uh, P, OFF_H, S_XVH, S_P1H, xp, vp, form, dy)
-    fht, fft, fst, qst = _actuator(y, ut, P, OFF_T, S_XVT, S_P1T, xm, vm, form, dy)
+    fhh, ffh, fsh, qsh, dzh = _actuator(y, uh, P, OFF_H, S_XVH, S_P1H, S_ZH, xp, vp, form, dy)
+    fht, fft, fst, qst, dzt = _actuator(y, ut, P, OFF_T, S_XVT, S_P1T, S_ZT, xm, vm, form, dy)
     Fh = fhh - ffh + fsh
     Ft = fht - fft + fst
     # generalised forces Q = J^T F, plus the external force at L: dL/dq^T f
@@ -313,6 +343,9 @@ def plant_rhs(t, y, uh, ut, P, form, fx, fy, dy):
     dy[S_WFRIC] = ffh * vp + fft * vm
     dy[S_WSTOP] = fsh * vp + fst * vm
     dy[S_WSUP] = (P[G_PS] - P[G_PR]) * (qsh + qst)
+    if _LUGRE:
+        dy[S_ZH] = dzh
+        dy[S_ZT] = dzt
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
@@ -364,7 +397,10 @@ def plant_outputs(y, P, form, out):
         else:
             qs = abs(thesis_load_flow(y[ixv], y[ip1], P, off))
             out[6 + k] = A * y[ip1]
-        out[8 + k] = friction_force(v, P, off)
+        if P[off + A_LUGRE] > 0.5:
+            out[8 + k] = lugre_friction(v, y[S_ZH if k == 0 else S_ZT], P, off)[0]
+        else:
+            out[8 + k] = friction_force(v, P, off)
         out[10 + k] = end_stop_force(x, v, P, off)
         out[12 + k] = qs
     out[14] = math.atan2(sphi, cphi)
@@ -376,3 +412,9 @@ def plant_outputs(y, P, form, out):
     else:
         out[16] = 0.0
         out[17] = 0.0
+
+
+# The plant with LuGre friction: plant_rhs compiled with the LuGre friction law and
+# the two bristle states (see digtwin._jit). The default plant_rhs has neither.
+_actuator_lugre = variant(_actuator, "_actuator_lugre", _LUGRE=True)
+plant_rhs_lugre = variant(plant_rhs, "plant_rhs_lugre", _actuator=_actuator_lugre, _LUGRE=True)

@@ -10,7 +10,10 @@ at ``OFF_H`` (horizontal) or ``OFF_T`` (tilt), indexed ``P[off + A_*]``.
 State vector ``y`` (``S_*``): mechanism coordinates and velocities, spool
 positions and velocities, chamber pressures, and four work integrals. In the
 ``thesis`` formulation the first pressure slot of each actuator holds the load
-pressure Pl and the second is unused.
+pressure Pl and the second is unused. A rig with LuGre friction on either
+actuator has two more states, the bristle deflections ``S_ZH``, ``S_ZT``; the
+kernels size their work arrays by the state they are given, so the default
+17-state plant pays nothing for them.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ import numpy as np
 from ..kinematics import mechanism_constants
 from .mechanics import body
 
-__all__ = ["pack", "pack_body", "NP", "NA", "OFF_H", "OFF_T", "NSTATE", "NDYN", "state_scale",
-           "FORMULATIONS", "port_coefficient"]
+__all__ = ["pack", "pack_body", "NP", "NA", "OFF_H", "OFF_T", "NSTATE", "NSTATE_LUGRE", "NDYN",
+           "state_scale", "state_count", "uses_lugre", "FORMULATIONS", "port_coefficient"]
 
 # general block
 G_M1, G_M2, G_ZX, G_ZY, G_JB, G_GRAV = 0, 1, 2, 3, 4, 5
@@ -40,6 +43,7 @@ A_K, A_QN, A_DPLIN = 5, 6, 7
 A_WN, A_ZETA = 8, 9
 A_FC, A_CV, A_EPS, A_FS, A_VS = 10, 11, 12, 13, 14
 A_KSTOP, A_CSTOP = 15, 16
+A_LUGRE, A_SIG0, A_SIG1 = 17, 18, 19      # LuGre friction: flag (1 = on), sigma0, sigma1
 NA = 20
 
 OFF_H = NG
@@ -53,7 +57,10 @@ S_P1H, S_P2H, S_P1T, S_P2T = 8, 9, 10, 11
 S_WHYD, S_WFRIC, S_WSTOP, S_WSUP = 12, 13, 14, 15
 S_LOAD = 16    # load mass in the bucket [kg]
 NDYN = 12      # states that are dynamics (error-controlled); the rest are integrals
-NSTATE = 17
+NSTATE = 17    # the state without LuGre friction
+# LuGre bristle deflections [m], appended (and error-controlled) only when a rig uses them
+S_ZH, S_ZT = 17, 18
+NSTATE_LUGRE = 19
 
 #: hydraulic formulations, by name -> kernel code
 FORMULATIONS = {"two-chamber": 0, "thesis": 1}
@@ -133,9 +140,22 @@ def pack(rig, load_mass: float | None = None, soil=None) -> np.ndarray:
         P[off + A_EPS] = f.smoothing
         P[off + A_FS] = f.stribeck_force
         P[off + A_VS] = f.stribeck_velocity
+        P[off + A_LUGRE] = 1.0 if f.law == "lugre" else 0.0
+        P[off + A_SIG0] = f.bristle_stiffness
+        P[off + A_SIG1] = f.bristle_damping
         P[off + A_KSTOP] = c.end_stop_stiffness
         P[off + A_CSTOP] = c.end_stop_damping
     return P
+
+
+def uses_lugre(rig) -> bool:
+    """Whether either actuator has LuGre friction (and the state its two bristle states)."""
+    return rig.horizontal.friction.law == "lugre" or rig.tilt.friction.law == "lugre"
+
+
+def state_count(rig) -> int:
+    """Length of the state vector for this rig: 17, or 19 with LuGre friction."""
+    return NSTATE_LUGRE if uses_lugre(rig) else NSTATE
 
 
 def state_scale(rig) -> np.ndarray:
@@ -143,5 +163,7 @@ def state_scale(rig) -> np.ndarray:
     ps = rig.supply.pressure
     wn_h = rig.horizontal.valve.natural_frequency
     wn_t = rig.tilt.valve.natural_frequency
-    return np.array([0.1, 0.1, 0.1, 0.1, 1.0, wn_h, 1.0, wn_t, ps, ps, ps, ps,
-                     1e3, 1e3, 1e3, 1e3, 1.0])
+    scale = [0.1, 0.1, 0.1, 0.1, 1.0, wn_h, 1.0, wn_t, ps, ps, ps, ps, 1e3, 1e3, 1e3, 1e3, 1.0]
+    if uses_lugre(rig):       # the steady bristle deflection Fc / sigma0
+        scale += [max(a.friction.coulomb, 1e-3) / a.friction.bristle_stiffness for a in (rig.horizontal, rig.tilt)]
+    return np.array(scale)
