@@ -186,6 +186,14 @@ def bench_plan(*, repeats: int = 7, progress=None) -> dict:
     }
 
 
+def _timed(times: list, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)``, its wall time appended to `times`."""
+    t0 = time.perf_counter()
+    out = fn(*args, **kwargs)
+    times.append(time.perf_counter() - t0)
+    return out
+
+
 def bench_identify(*, repeats: int = 5, progress=None) -> dict:
     """Benchmark identification: FRF estimation and fit of a 60 s record at 1 kHz, and a
     full virtual FRF experiment including its simulations; the simulated seconds of the
@@ -199,18 +207,10 @@ def bench_identify(*, repeats: int = 5, progress=None) -> dict:
     identify_breakaway(rig, breakaway_runs(rig, "tilt", snr_db=20, seed=0), "tilt")
     est, exp, bexp, best = [], [], [], []
     for i in range(repeats):
-        t0 = time.perf_counter()
-        data = frf_experiment(rig, "tilt", snr_db=20, seed=i)
-        exp.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        identify_frf(rig, data, "tilt")
-        est.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        data = breakaway_runs(rig, "tilt", snr_db=20, seed=i)
-        bexp.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        identify_breakaway(rig, data, "tilt")
-        best.append(time.perf_counter() - t0)
+        data = _timed(exp, frf_experiment, rig, "tilt", snr_db=20, seed=i)
+        _timed(est, identify_frf, rig, data, "tilt")
+        data = _timed(bexp, breakaway_runs, rig, "tilt", snr_db=20, seed=i)
+        _timed(best, identify_breakaway, rig, data, "tilt")
     e, x = statistics.median(est), statistics.median(exp)
     bx = statistics.median(bexp)
     b_seconds = float(data["t"][-1] - data["t"][0])
