@@ -73,6 +73,19 @@ def test_error_bars_are_honest(rig):
     assert 0.85 <= hits / n <= 1.0
 
 
+def test_breakaway_error_bars_are_honest(rig):
+    """Over repeated noisy breakaway experiments (20 dB) the true Fc lies inside the 95 %
+    interval in about 95 % of the runs (measured: 96 of 100 over more seeds)."""
+    hits, n = 0, 0
+    for actuator in ("horizontal", "tilt"):
+        fc = rig.actuator(actuator).friction.coulomb
+        for seed in range(15):
+            r = identify_breakaway(rig, breakaway_runs(rig, actuator, snr_db=20, seed=700 + seed), actuator)
+            hits += r["coulomb_ci_N"][0] <= fc <= r["coulomb_ci_N"][1]
+            n += 1
+    assert 0.85 <= hits / n <= 1.0
+
+
 def test_naive_estimate_is_biased_in_closed_loop_and_the_joint_one_is_not():
     """Sensor noise re-enters the plant input through the controller, so the open-loop
     estimate G_uy/G_uu is biased (towards -1/C); G_wy/G_wu is not. A stiff loop and
@@ -140,6 +153,9 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["nominal_flow_m3_s"] == pytest.approx(19e-3 / 60, rel=0.01)
+    assert main(["identify", "breakaway", "--actuator", "tilt", "--from-csv",
+                 str(tmp_path / "breakaway_tilt.csv"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["coulomb_N"] == pytest.approx(16.2, rel=0.02)
     assert main(["dig", "--rig", str(rigfile), "--out", str(tmp_path / "dig")]) == 0
     capsys.readouterr()
     assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "frf_tilt.csv")]) == 2
@@ -148,7 +164,8 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
 
 def _ramps(n_pairs=3, fs=1000.0):
     """A synthetic breakaway record: stick, then sliding at F = +-Fc + k v (Fc = 10 N,
-    A = 1e-3 m^2), the speed rising exponentially in each ramp."""
+    A = 1e-3 m^2), the speed rising exponentially in each ramp and following the valve
+    command."""
     t_one = np.arange(0.0, 4.0, 1 / fs)
     t, x, i, dp = [], [], [], []
     pos, t0 = 0.0, 0.0
@@ -158,7 +175,9 @@ def _ramps(n_pairs=3, fs=1000.0):
         f = np.where(t_one > 2.0, 10.0 + 500.0 * v, 10.0 * t_one / 2.0)
         t.append(t0 + t_one)
         x.append(pos + s * np.cumsum(v) / fs)
-        i.append(np.concatenate([s * np.full(t_one.size - 200, 1e-3), np.zeros(200)]))
+        # the command the speed follows (affine: a leakage offset), nonzero over the ramp
+        cmd = s * (2e-5 + 1e-3 * v / 5e-3)
+        i.append(np.where(np.arange(t_one.size) < t_one.size - 200, cmd, 0.0))
         dp.append(s * f / 1e-3)
         pos, t0 = x[-1][-1], t0 + 4.0
     return tuple(np.concatenate(a) for a in (t, x, i, dp))

@@ -84,11 +84,18 @@ def identify_friction(rig, data: dict, actuator: str) -> dict:
 
 def identify_breakaway(rig, data: dict, actuator: str) -> dict:
     """Coulomb friction from a breakaway record (t, x, x_other, i, dp), the gravity load
-    of the measured pose from the rig's statics."""
+    of the measured pose from the rig's statics, the dynamic mass at the median pose."""
+    import numpy as np
+    from ..kinematics import start_pose
+    from ..statics import dynamic_masses
     act = rig.actuator(actuator)
-    static = _static_load(rig, data, 0 if actuator == "horizontal" else 1)
+    k = 0 if actuator == "horizontal" else 1
+    static = _static_load(rig, data, k)
+    x, xo = float(np.median(data["x"])), float(np.median(data.get("x_other", [start_pose(rig)[1 - k]])))
+    pose = (x, xo) if k == 0 else (xo, x)
+    mass = float(dynamic_masses(rig, *pose)[k])
     return estimate_breakaway(data["t"], data["x"], data["i"], data["dp"], area=act.cylinder.area,
-                              static_force=static)
+                              static_force=static, mass=mass)
 
 
 def identify_flow(rig, data: dict, actuator: str, window=None) -> dict:

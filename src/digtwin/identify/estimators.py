@@ -155,8 +155,8 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
             "max_velocity_m_s": float(v), "load_pressure_Pa": pl}
 
 
-def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, window: float = 0.2,
-                       band=(0.2, 0.8)) -> dict:
+def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass: float | None = None,
+                       window: float = 0.2, band=(0.4, 0.9)) -> dict:
     """Coulomb friction from slow-ramp breakaway tests (4.8): Fc = A Pc.
 
     Each ramp is a stretch of nonzero valve command `i_cmd`; ramps alternate in sign.
@@ -164,14 +164,21 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, windo
     the piston breaks away and slides, and then A dp = F_b + k v, F_b the force at
     which it broke away (friction plus the gravity load) and k v the viscous and
     inertial part that grows with the speed. Per ramp, A dp is regressed on the
-    velocity over the sliding samples, between `band` fractions of the ramp's peak
-    speed (the velocity a Savitzky-Golay derivative of the position over `window`
-    seconds), and the intercept is the breakaway force: the pressure "when the piston
-    starts to move", free of the speed it has when the motion is seen. A pair of
+    velocity over the sliding stretch, from when the speed passes the lower `band`
+    fraction of the ramp's peak speed to when it last stays below the upper (the
+    velocity a Savitzky-Golay derivative of the position over `window` seconds,
+    fitted as an affine function of the valve command over the stretch), and the
+    intercept is the breakaway force: the pressure "when the piston starts to move",
+    free of the speed it has when the motion is seen. A pair of
     ramps, out and back, gives Fc = (F_b+ - F_b-) / 2, in which the gravity load and
     any pressure-sensor offset cancel. `static_force` [N] per sample (the statics of
     the measured pose) is subtracted first, for the small change of the load between
-    the two breakaway positions.
+    the two breakaway positions; with the dynamic `mass` [kg] the inertia force M a
+    too (a from the same fit), so that the intercept does not depend on how the
+    speed grows (with leakage the speed is not proportional to the command, and
+    without this the intercept would carry M a at v = 0). The band starts at 40 % of the peak speed: below it the piston has
+    not slid far enough since breaking away for the bristles (LuGre) or the seals to
+    reach their sliding state.
 
     Returns Fc with its 95 % t-interval over the pairs, the per-pair values (with the
     breakaway forces and the time each ramp's sliding band starts), the Anderson-Darling
@@ -204,12 +211,34 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, windo
         if vs.size == 0:
             continue
         peak = float(np.max(vs))
-        m = (vs > lo_f * peak) & (vs < hi_f * peak)
-        if m.sum() < 20 or peak <= 0:
+        above = np.flatnonzero(vs > lo_f * peak)
+        i0 = int(above[0]) if above.size else vs.size
+        below = np.flatnonzero(vs[i0:] < hi_f * peak)
+        i1 = i0 + int(below[-1]) + 1 if below.size else i0
+        if i1 - i0 < 20 or peak <= 0:
             warnings.append(f"ramp at t = {t[a]:.3g} s: the piston did not slide measurably (skipped)")
             continue
-        fit = stats.linregress(v[sl][m], force[sl][m])
-        ramps.append((sgn, float(fit.intercept), float(t[a + int(np.argmax(m))]), peak))
+        # The speed regressed on is affine in the (noise-free) valve command over the
+        # stretch, v = alpha + beta i (sliding, the valve meters a flow proportional to
+        # its opening, less the leakage), alpha and beta fitted to the position itself,
+        # x = x0 + alpha t + beta int(i dt), whose noise is white: regressing on a noisy
+        # derivative would bias the intercept (errors in the variable). The acceleration
+        # is beta di/dt.
+        # alpha and beta come from the whole sliding stretch (from a fifth of the peak
+        # speed to the end of the ramp), which carries far more travel than the band
+        j0 = int(np.flatnonzero(vs > 0.5 * lo_f * peak)[0])
+        ia = i_cmd[a:b][j0:]
+        ta = t[a:b][j0:] - t[a:b][j0]
+        cum = np.concatenate([[0.0], np.cumsum(0.5 * (ia[1:] + ia[:-1]) * np.diff(ta))])
+        X = np.column_stack([np.ones_like(ta), ta, cum])
+        _, alpha, beta = np.linalg.lstsq(X, x[a:b][j0:], rcond=None)[0]
+        iw = i_cmd[sl][i0:i1]
+        v_hat = alpha + beta * iw
+        f_w = force[sl][i0:i1]
+        if mass:                                     # the inertia force of the speeding up
+            f_w = f_w - mass * beta * np.gradient(iw, t[sl][i0:i1])
+        fit = stats.linregress(v_hat, f_w)
+        ramps.append((sgn, float(fit.intercept), float(t[a + i0]), peak))
     # pairs of consecutive ramps of opposite sign
     values, pairs = [], []
     i = 0
