@@ -250,3 +250,33 @@ def test_plan_cli_bad_task(tmp_path, capsys):
     assert main(["plan", str(f)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "setpoint 1" in err
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.data())
+def test_task_file_round_trip(rig, data):
+    """task_to_dict writes what task_from_dict reads back to the same task (setpoints,
+    kinds, paths, limits, end time), through TOML text."""
+    import tomllib
+    import tomli_w
+    from digtwin.trajectory import Task, task_from_dict, task_to_dict
+    task = _random_task(rig, data)
+    paths = [data.draw(st.sampled_from(["spline", "line"]), label=f"p{i}") for i in range(len(task.setpoints))]
+    sps = [type(sp)(sp.x, sp.y, sp.static, p) for sp, p in zip(task.setpoints, paths)]
+    end = data.draw(st.one_of(st.none(), st.floats(1.0, 100.0)), label="end")
+    task = Task(task.name, tuple(sps), task.limits.replace(velocity=task.limits.velocity * 0.7),
+                task.pistons, end)
+    back = task_from_dict(rig, tomllib.loads(tomli_w.dumps(task_to_dict(task))))
+    assert back.setpoints == task.setpoints and back.end_time == task.end_time
+    for f in ("position", "velocity", "acceleration", "jerk"):
+        np.testing.assert_array_equal(getattr(back.limits, f), getattr(task.limits, f))
+
+
+def test_task_file_round_trip_keeps_the_soil(rig):
+    import tomllib
+    import tomli_w
+    from digtwin.tasks.dig import default_dig_task
+    from digtwin.trajectory import task_from_dict, task_to_dict
+    task = default_dig_task(rig)
+    back = task_from_dict(rig, tomllib.loads(tomli_w.dumps(task_to_dict(task))))
+    assert back.soil == task.soil and back.setpoints == task.setpoints

@@ -543,6 +543,13 @@ def _cmd_plan(args):
     _emit(args, summary, text)
 
 
+def _cmd_gui(args):
+    from .gui import run_gui
+    rig = _rig(args)
+    run_gui(rig, _task(args, rig), method=args.method, out_dir=args.out)
+    _emit(args, {"closed": True}, "digtwin gui: closed")
+
+
 def _cmd_dig(args):
     from .io import export_series, export_trajectory, write_json, write_text
     from .plots import figure_dig_path, figure_plan_profiles, figure_simulation, figure_soil, save_figure
@@ -662,6 +669,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", help="folder for trajectory.csv/.json/.mat, plan.json and figures")
     _rig_options(pl)
     pl.set_defaults(func=_cmd_plan)
+
+    gu = sub.add_parser("gui", help="the trajectory toolbox in a window: edit setpoints, plan, simulate, save")
+    gu.add_argument("task", nargs="?", help="task TOML file to start from (default: the shipped dig task)")
+    gu.add_argument("--method", choices=("thesis", "optimal"), default="optimal")
+    gu.add_argument("--out", default="out/gui", help="folder the Save button writes to")
+    _rig_options(gu)
+    gu.set_defaults(func=_cmd_gui)
 
     dg = sub.add_parser("dig", help="the autonomous dig cycle end to end: plan, simulate, report")
     dg.add_argument("--out", default="out/dig", help="output folder")

@@ -12,9 +12,21 @@ from .units import MM
 __all__ = ["figure_workspace", "save_figure"]
 
 
+#: set by :func:`keep_backend` (the GUI): figures then use the interactive backend chosen
+_KEEP_BACKEND = False
+
+
+def keep_backend() -> None:
+    """Stop :func:`_plt` from switching to Agg: switching backends closes every open
+    window, the GUI's too."""
+    global _KEEP_BACKEND
+    _KEEP_BACKEND = True
+
+
 def _plt():
     import matplotlib
-    if matplotlib.get_backend().lower() not in ("agg", "svg", "pdf") and not matplotlib.is_interactive():
+    if (not _KEEP_BACKEND and matplotlib.get_backend().lower() not in ("agg", "svg", "pdf")
+            and not matplotlib.is_interactive()):
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 200, "font.size": 9,
@@ -152,16 +164,18 @@ def figure_bode(models, linearisation=None, w=None, title=""):
     return fig
 
 
-def _workspace_and_setpoints(ax, ws, task):
+def draw_workspace_and_setpoints(ax, ws, setpoints, *, ms=6):
+    """The workspace `ws` shaded and the setpoints numbered (static squares, dynamic
+    circles; "(i) L" where a straight-line segment arrives) into `ax`."""
     b = ws.boundary
     ax.fill(b[:, 0], b[:, 1], color="tab:green", alpha=0.12, label="workspace")
     ax.plot(b[:, 0], b[:, 1], color="tab:green", lw=0.8)
     labels = {}
-    for i, sp in enumerate(task.setpoints):
+    for i, sp in enumerate(setpoints):
         ax.plot(sp.x, sp.y, "s" if sp.static else "o", color="tab:red" if sp.static else "tab:orange",
-                ms=6, zorder=5)
+                ms=ms, zorder=5)
         key = (round(sp.x, 6), round(sp.y, 6))
-        labels.setdefault(key, []).append(f"({i})")
+        labels.setdefault(key, []).append(f"({i}){' L' if sp.path == 'line' else ''}")
     for (x, y), names in labels.items():         # coincident setpoints share one label
         ax.annotate("=".join(names), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=8)
     ax.plot([], [], "s", color="tab:red", label="static setpoint")
@@ -179,7 +193,7 @@ def figure_plan_path(rig, traj, ws=None):
     ws = workspace(rig) if ws is None else ws
     s = traj.sample(200.0)
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
-    _workspace_and_setpoints(ax, ws, traj.task)
+    draw_workspace_and_setpoints(ax, ws, traj.task.setpoints)
     ax.plot(s["x"], s["y"], color="tab:blue", lw=1.5, label=f"path ({traj.method}, {traj.duration:.2f} s)")
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(f"task {traj.task.name}: end-effector path", fontsize=9)
@@ -190,9 +204,18 @@ def figure_plan_profiles(traj):
     """Piston position, velocity, acceleration and jerk with their limits, the active
     constraint marked (seed 5.5-5.6)."""
     plt = _plt()
+    fig, axes = plt.subplots(4, 2, figsize=(9.0, 8.5), sharex=True)
+    draw_plan_profiles(axes, traj)
+    fig.suptitle(f"task {traj.task.name}, {traj.method} planner: {traj.duration:.2f} s", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def draw_plan_profiles(axes, traj):
+    """Draw the profiles of :func:`figure_plan_profiles` into a 4 x 2 array of axes
+    (rows position, velocity, acceleration, jerk; columns horizontal, tilt)."""
     s = traj.sample(1000.0)
     lim = traj.task.limits
-    fig, axes = plt.subplots(4, 2, figsize=(9.0, 8.5), sharex=True)
     rows = (("x", "position [mm]", lim.position, 1e3), ("v", "velocity [mm/s]", lim.velocity, 1e3),
             ("a", "acceleration [mm/s$^2$]", lim.acceleration, 1e3), ("j", "jerk [mm/s$^3$]", lim.jerk, 1e3))
     keys = {"x": ("xp", "xm"), "v": ("vp", "vm"), "a": ("ap", "am"), "j": ("jp", "jm")}
@@ -217,9 +240,6 @@ def figure_plan_profiles(traj):
                 ax.axvline(ts, color="0.8", lw=0.6, zorder=0)
             ax.set_ylabel(label, fontsize=8)
         axes[-1, c].set_xlabel("t [s]")
-    fig.suptitle(f"task {traj.task.name}, {traj.method} planner: {traj.duration:.2f} s", fontsize=10)
-    fig.tight_layout()
-    return fig
 
 
 def figure_dig_path(rig, traj, sim, ws=None, ground=None):
@@ -229,7 +249,7 @@ def figure_dig_path(rig, traj, sim, ws=None, ground=None):
     ws = workspace(rig) if ws is None else ws
     s = traj.sample(200.0)
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
-    _workspace_and_setpoints(ax, ws, traj.task)
+    draw_workspace_and_setpoints(ax, ws, traj.task.setpoints)
     b = ws.boundary
     if ground is not None:
         ax.axhline(ground, color="saddlebrown", lw=1.2, ls="-", label="ground")

@@ -201,17 +201,21 @@ def _spline_in_time(t, q) -> PiecewisePoly:
     return PiecewisePoly.from_ppoly(PPoly(c, t))
 
 
-def _check_path_limits(poly, limits, a, b):
+def _check_path_limits(poly, limits, a, b, setpoints):
     """The section's path (in k) must stay within the position limits: the seed's known
-    failure is spline overshoot between close setpoints."""
+    failure is spline overshoot between close setpoints; a straight line may also leave
+    the workspace."""
     bad = position_violation(poly, limits)
     if bad is not None:
         name, val, at, bound, side = bad
         i = a + int(np.floor(at))
+        j = min(i + 1, b)
+        why = ("the straight line leaves the workspace; insert a setpoint there or make the segment a "
+               "spline") if setpoints[j].path == "line" else ("the spline overshoots; insert a setpoint "
+                                                               "there or move the neighbouring ones apart")
         raise PlanningError(
             f"the path takes the {name} piston to {val:.6g} m, {side} {bound:.6g} m, between setpoints {i} "
-            f"and {min(i + 1, b)}: the spline overshoots; insert a setpoint there or move the "
-            f"neighbouring ones apart")
+            f"and {j}: {why}")
 
 
 def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True) -> Trajectory:
@@ -226,7 +230,7 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
     for a, b in task.sections:
         m = b - a
         path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
-        _check_path_limits(path.poly, task.limits, a, b)
+        _check_path_limits(path.poly, task.limits, a, b, task.setpoints)
         stops = [0] + list(path.corners) + [m]
         sec_t0 = t_offset
         for k0, k1 in zip(stops[:-1], stops[1:]):

@@ -43,7 +43,7 @@ import numpy as np
 from .. import units
 from ..errors import ParameterError, UnreachableError
 
-__all__ = ["Setpoint", "Limits", "Task", "default_limits", "task_from_dict", "task_from_setpoints",
+__all__ = ["Setpoint", "Limits", "Task", "default_limits", "task_from_dict", "task_from_setpoints", "task_to_dict",
            "VELOCITY_MARGIN", "RISE_TIME", "JERK_RISE_TIME", "POSITION_MARGIN"]
 
 #: fraction of the no-load speed qN/A used as the default velocity limit
@@ -231,6 +231,28 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     soil = _soil(tree["soil"]) if "soil" in tree else None
     task = _validate(rig, tuple(sps), Limits(**fields), str(tree.get("name", where)), end_time)
     return Task(task.name, task.setpoints, task.limits, task.pistons, task.end_time, soil)
+
+
+def task_to_dict(task: Task) -> dict:
+    """The task as a TOML tree that :func:`task_from_dict` reads back to the same task
+    (every number with its unit)."""
+    tree: dict[str, Any] = {"name": task.name}
+    if task.end_time is not None:
+        tree["end_time"] = {"value": float(task.end_time), "unit": "s"}
+    lim = task.limits
+    tree["limits"] = {a: {"min": {"value": float(lim.position[k, 0]), "unit": "m"},
+                          "max": {"value": float(lim.position[k, 1]), "unit": "m"},
+                          "velocity": {"value": float(lim.velocity[k]), "unit": "m/s"},
+                          "acceleration": {"value": float(lim.acceleration[k]), "unit": "m/s^2"},
+                          "jerk": {"value": float(lim.jerk[k]), "unit": "m/s^3"}}
+                      for k, a in enumerate(_AXES)}
+    if task.soil is not None:
+        tree["soil"] = {key: {"value": float(getattr(task.soil, name)), "unit": si}
+                        for key, (name, si) in _SOIL_KEYS.items()}
+    tree["setpoints"] = [{"x": {"value": float(sp.x), "unit": "m"}, "y": {"value": float(sp.y), "unit": "m"},
+                          "kind": "static" if sp.static else "dynamic", "path": sp.path}
+                         for sp in task.setpoints]
+    return tree
 
 
 #: task-file keys of [soil] -> (Soil field, SI unit)

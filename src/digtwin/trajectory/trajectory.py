@@ -144,8 +144,8 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
         a, val, t, bound, side = bad
         raise PlanningError(
             f"{traj.method} path takes the {a} piston to {val:.6g} m, {side} {bound:.6g} m, at "
-            f"t = {t:.4f} s{_near(traj, t)}: the spline overshoots between close setpoints; "
-            f"insert a setpoint there or move the neighbouring ones apart")
+            f"t = {t:.4f} s{_near(traj, t)}: the spline overshoots between close setpoints, or a straight "
+            f"line leaves the workspace; insert a setpoint there or move the neighbouring ones apart")
     q = traj.poly(traj.setpoint_times)
     err = np.max(np.abs(q - task.pistons), axis=1)
     i = int(np.argmax(err))
