@@ -87,6 +87,7 @@ def _event(gui, name, x, y, button=1, key=None):
 def test_window_edits_by_mouse_and_keys(rig, tmp_path):
     gui = ToolboxGUI(ToolboxSession(rig), tmp_path / "gui")
     gui.fig.canvas.draw()
+    assert "l" not in matplotlib.rcParams["keymap.yscale"]        # our key, not the log scale's
     s = gui.s
     n = len(s.setpoints)
     _event(gui, "button_press_event", 0.95, -0.15)              # add

@@ -214,12 +214,16 @@ class ToolboxGUI:
     Built on any backend; :func:`run_gui` shows it."""
 
     PICK_TOL = 0.02    # m: how near a click must be to grab a setpoint
+    KEYS = ("k", "l", "L", "u")
 
     def __init__(self, session: ToolboxSession, out_dir="out/gui"):
         import matplotlib.pyplot as plt
         from matplotlib.widgets import Button, RadioButtons
         self.s = session
         self.out_dir = Path(out_dir)
+        # matplotlib's default keys k, l and L switch an axis to a log scale: here they edit
+        for name in [k for k in plt.rcParams if k.startswith("keymap.")]:
+            plt.rcParams[name] = [key for key in plt.rcParams[name] if key not in self.KEYS]
         self.fig = plt.figure(figsize=(15.0, 8.5))
         gs = self.fig.add_gridspec(4, 3, width_ratios=(1.7, 1, 1), left=0.05, right=0.98, top=0.93,
                                    bottom=0.16, wspace=0.35, hspace=0.45)
@@ -288,6 +292,8 @@ class ToolboxGUI:
     def _on_press(self, ev):
         if ev.inaxes is not self.ax or ev.xdata is None:
             return
+        if getattr(getattr(self.fig.canvas, "toolbar", None), "mode", ""):
+            return                  # the toolbar is panning or zooming
         i = self.s.nearest(ev.xdata, ev.ydata, self.PICK_TOL)
         if ev.button == 3:
             if i is not None:

@@ -59,7 +59,6 @@ import math
 from numba import njit
 
 from .._jit import variant
-
 from .params import (G_JBB, G_LX, G_LY, G_MB, G_SOIL_CAP, G_SOIL_CV, G_SOIL_KC, G_SOIL_KG,
                      G_SOIL_ON, G_SOIL_RB, G_SOIL_S, G_SOIL_SH, G_SOIL_V0, G_THESIS_J, G_YG,
                      G_ZBX, G_ZBY, S_LOAD, A_AREA, A_CIP, A_CSTOP, A_CV, A_DPLIN, A_EPS, A_FC, A_FS, A_K, A_KSTOP,
