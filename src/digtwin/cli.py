@@ -543,6 +543,60 @@ def _cmd_plan(args):
     _emit(args, summary, text)
 
 
+def _cmd_robustness(args):
+    import tomllib
+    from .io import write_csv, write_json
+    from .plots import figure_robustness, save_figure
+    from .tasks.robustness import parse_spreads, run_robustness
+    rig = _rig(args)
+    task = _task(args, rig)
+    spreads = None
+    if args.spread:
+        try:
+            with open(args.spread, "rb") as fh:
+                spreads = parse_spreads(tomllib.load(fh))
+        except OSError as exc:
+            raise _UsageError(f"uncertainty file {args.spread!r} cannot be read: {exc.strerror}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise _UsageError(f"uncertainty file {args.spread!r} is not valid TOML: {exc}") from None
+    soil = None
+    if args.soil != "none":
+        from .plant.soil import Soil
+        soil = task.soil if task.soil is not None else Soil.default()
+    bar, update = _progress_bar("robustness")
+    try:
+        res = run_robustness(rig, task, spreads=spreads, runs=args.runs, seed=args.seed, planner=args.planner,
+                             controller=args.controller, soil=soil, progress=update)
+    finally:
+        bar.close()
+    s = res.summary
+    files = []
+    if args.out:
+        out = Path(args.out)
+        cols, data = res.table()
+        files.append(write_csv(out / "runs.csv", cols, data, {c: ("m" if c.startswith(("max", "rms")) else "-")
+                                                              for c in cols}))
+        files += save_figure(figure_robustness(res), out / "robustness")
+        files.append(write_json(out / "robustness.json", s))
+        s["files"] = [str(f) for f in files]
+    lines = [f"robustness of task {s['task']} ({s['planner']} planner, {s['controller']['name']} controller "
+             f"designed on the nominal rig), {s['runs']} rigs, seed {s['seed']}:"]
+    for a in ("horizontal", "tilt"):
+        m = s["max_error"][a]
+        lines.append(f"  {a}: max |error| nominal {s['nominal'][a]['max_error_mm']:.2f} mm; over the rigs median "
+                     f"{m['median_mm']:.2f} mm, 95 % {m['p95_mm']:.2f} mm, worst {m['max_mm']:.2f} mm")
+    lines.append("  what drives it (share of the max error's spread each parameter explains, "
+                 "horizontal / tilt):")
+    for e in s["sensitivity"][:4]:
+        idx = [e[a]["index"] for a in ("horizontal", "tilt")]
+        lines.append(f"    {e['parameter']:36s} " + " / ".join("  -  " if r is None else f"{r:.2f}" for r in idx))
+    if s["failures"]:
+        lines.append(f"  {len(s['failures'])} runs failed numerically (see robustness.json)")
+    if files:
+        lines.append("wrote " + ", ".join(str(f) for f in files))
+    _emit(args, s, "\n".join(lines))
+
+
 def _cmd_gui(args):
     from .gui import run_gui
     rig = _rig(args)
@@ -669,6 +723,20 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", help="folder for trajectory.csv/.json/.mat, plan.json and figures")
     _rig_options(pl)
     pl.set_defaults(func=_cmd_plan)
+
+    rb = sub.add_parser("robustness", help="Monte Carlo: the task on rigs drawn from the parameters' "
+                        "uncertainty, the error distribution and what drives it")
+    rb.add_argument("--task", help="task TOML file (default: the shipped dig task)")
+    rb.add_argument("--runs", type=int, default=100, help="number of sampled rigs")
+    rb.add_argument("--seed", type=int, default=0, help="seed of the sampling")
+    rb.add_argument("--spread", metavar="FILE", help="uncertainty TOML ([spread] name = rel_sd); default "
+                    "the shipped one (data/uncertainty.toml)")
+    rb.add_argument("--planner", choices=("optimal", "thesis"), default="optimal")
+    rb.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward")
+    rb.add_argument("--soil", choices=("none", "fee"), default="none")
+    rb.add_argument("--out", help="folder for runs.csv, robustness.json and the figure")
+    _rig_options(rb)
+    rb.set_defaults(func=_cmd_robustness)
 
     gu = sub.add_parser("gui", help="the trajectory toolbox in a window: edit setpoints, plan, simulate, save")
     gu.add_argument("task", nargs="?", help="task TOML file to start from (default: the shipped dig task)")

@@ -22,7 +22,7 @@ from numba import njit
 
 from .errors import ParameterError
 
-__all__ = ["Controller", "PController", "CONTROLLERS", "make_controller", "control_law"]
+__all__ = ["Controller", "PController", "DesignedFor", "CONTROLLERS", "make_controller", "control_law"]
 
 # parameter slots shared by the laws (per axis k = 0 horizontal, 1 tilt)
 C_KP = 0          # P gain [V/V]           slots 0, 1
@@ -189,6 +189,29 @@ class PressureFeedbackController(PController):
         C[C_KPL + 2] = fh / rig.horizontal.cylinder.area
         C[C_KPL + 3] = ft / rig.tilt.cylinder.area
         return C
+
+
+class DesignedFor(Controller):
+    """A controller designed for one rig (nominal or identified) and run on another:
+    its parameters, gains and sample time all come from `design`, whatever plant is
+    simulated. The general form of model mismatch (the feedforward's ``model`` is
+    the special case): the plant may differ, the controller cannot know it."""
+
+    def __init__(self, inner: Controller, design):
+        super().__init__()
+        self.inner = inner
+        self.design = design
+        self.name = inner.name
+        self.code = inner.code
+
+    def sample_time(self, rig) -> float:
+        return self.inner.sample_time(self.design)
+
+    def parameters(self, rig) -> np.ndarray:
+        return self.inner.parameters(self.design)
+
+    def describe(self, rig) -> dict:
+        return {**self.inner.describe(self.design), "designed_for": self.design.name}
 
 
 #: controllers by name

@@ -366,3 +366,40 @@ def figure_breakaway(data, result, area, title=""):
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def figure_robustness(res, top: int = 8):
+    """Monte Carlo robustness: the distribution of each axis's max tracking error over
+    the sampled rigs (the nominal rig's marked), and the parameters that drive it
+    (Spearman rank correlation with each error)."""
+    plt = _plt()
+    s = res.summary
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.0, 4.2), gridspec_kw={"width_ratios": [1, 1.2]})
+    for k, (axis, color) in enumerate((("horizontal", "tab:blue"), ("tilt", "tab:orange"))):
+        e = res.errors[:, k][np.isfinite(res.errors[:, k])] / MM
+        if e.size:
+            bins = np.logspace(np.log10(max(e.min(), 1e-3)), np.log10(e.max() * 1.01 + 1e-9), 25)
+            ax.hist(e, bins=bins, color=color, alpha=0.55, label=f"{axis} (95 %: {np.percentile(e, 95):.2f} mm)")
+        ax.axvline(s["nominal"][axis]["max_error_mm"], color=color, ls="--", lw=1.0)
+    ax.set_xscale("log")
+    ax.set_xlabel("max |tracking error| [mm] (dashed: the nominal rig)")
+    ax.set_ylabel("rigs")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{s['runs']} rigs, {s['controller']['name']} controller designed on the nominal one", fontsize=8)
+    sens = s["sensitivity"][:top][::-1]
+    y = np.arange(len(sens))
+    for k, (axis, color) in enumerate((("horizontal", "tab:blue"), ("tilt", "tab:orange"))):
+        idx = [e[axis]["index"] or 0.0 for e in sens]
+        yy = y + (0.2 if k == 0 else -0.2)
+        bx.barh(yy, idx, height=0.38, color=color, label=axis)
+        for yi, v, e in zip(yy, idx, sens):       # the direction, where the dependence is monotonic
+            rho = e[axis]["rho"]
+            if rho is not None and abs(rho) > 0.3 and v > 0.05:
+                bx.text(v + 0.01, yi, "up" if rho > 0 else "down", va="center", fontsize=6, color=color)
+    bx.set_yticks(y, [e["parameter"] for e in sens], fontsize=7)
+    bx.set_xlim(0, 1)
+    bx.set_xlabel("share of the max error's spread explained (correlation ratio of ranks)")
+    bx.legend(fontsize=7, loc="lower right")
+    bx.set_title("what drives the error", fontsize=8)
+    fig.tight_layout()
+    return fig

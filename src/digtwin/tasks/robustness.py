@@ -1,0 +1,207 @@
+"""Robustness of a planned task to the rig's parameter uncertainty (Monte Carlo).
+
+The trajectory is planned and the controller designed on the nominal rig; each
+run simulates them on a rig whose parameters are drawn from their uncertainty
+(log-normal factors, seeded), so the controller cannot know the plant it drives.
+The result: the distribution of the tracking errors, and which parameters drive
+them (per parameter, the share of the spread of the error's ranks its value
+explains, a correlation ratio over quantile bins less its chance level; it sees a V-shaped dependence too: with
+feedforward the nominal rig is the best one, and a valve off either way costs
+accuracy; and Spearman's rho for the direction), so that one knows what is worth
+identifying better.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from ..errors import ParameterError, SimulationError
+from ..units import MM
+
+__all__ = ["default_spreads", "parse_spreads", "sample_rigs", "run_robustness", "RobustnessResult"]
+
+
+def parse_spreads(tree) -> dict[str, tuple[float, str]]:
+    """``{rig parameter: (rel_sd, source)}`` from the ``[spread]`` table of an
+    uncertainty file: entries ``name = { rel_sd = 0.05, source = "..." }`` or
+    ``name = 0.05``."""
+    from ..rig import field_specs
+    specs = field_specs()
+    table = tree.get("spread", tree)
+    if not isinstance(table, dict) or not table:
+        raise ParameterError("uncertainty file needs a [spread] table of rig parameter = rel_sd entries")
+    out = {}
+    for name, entry in table.items():
+        spec = specs.get(name)
+        if spec is None:
+            import difflib
+            near = difflib.get_close_matches(name, list(specs), n=1, cutoff=0.5)
+            raise ParameterError(f"uncertainty: unknown rig parameter {name!r}"
+                                 + (f"; did you mean {near[0]!r}?" if near else ""))
+        if spec.choices is not None:
+            raise ParameterError(f"uncertainty: {name} is a choice ({spec.allowed()}), not a number to vary")
+        source = ""
+        if isinstance(entry, dict):
+            extra = set(entry) - {"rel_sd", "source"}
+            if extra or "rel_sd" not in entry:
+                raise ParameterError(f"uncertainty: {name} must be a number or {{ rel_sd = ..., source = ... }}")
+            source = str(entry.get("source", ""))
+            entry = entry["rel_sd"]
+        if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not (0.0 <= entry <= 1.0):
+            raise ParameterError(f"uncertainty: {name} rel_sd = {entry!r} must be a number in [0, 1]")
+        out[name] = (float(entry), source)
+    return out
+
+
+def default_spreads() -> dict[str, tuple[float, str]]:
+    """The shipped uncertainty of the default rig (``data/uncertainty.toml``)."""
+    text = resources.files("digtwin").joinpath("data/uncertainty.toml").read_text()
+    return parse_spreads(tomllib.loads(text))
+
+
+def sample_rigs(rig, spreads, runs: int, seed: int = 0):
+    """`runs` rigs with the parameters in `spreads` multiplied by log-normal factors;
+    returns ``(rigs, names, factors)`` with factors (runs, len(names))."""
+    from ..rig import field_specs
+    specs = field_specs()
+    names = list(spreads)
+    sd = np.array([spreads[n][0] for n in names])
+    rng = np.random.default_rng(seed)
+    factors = np.exp(rng.normal(0.0, 1.0, (runs, len(names))) * sd)
+    rigs = []
+    for row in factors:
+        over = {n: {"value": rig.get(n) * f, "unit": specs[n].si, "source": "robustness sample"}
+                for n, f in zip(names, row)}
+        rigs.append(rig.with_overrides(over, source="robustness sample"))
+    return rigs, names, factors
+
+
+@dataclass
+class RobustnessResult:
+    """``summary`` (dict, for JSON), ``names`` of the varied parameters, ``factors``
+    (runs, names), ``errors`` (runs, 2) max |tracking error| [m] per run (NaN where
+    the run failed), ``rms`` (runs, 2) [m], ``trajectory``, ``nominal`` simulation."""
+
+    summary: dict
+    names: list
+    factors: np.ndarray
+    errors: np.ndarray
+    rms: np.ndarray
+    trajectory: object
+    nominal: object
+
+    def table(self):
+        """``(columns, 2-D array)``: run, each parameter's factor, the errors [m]."""
+        cols = ["run"] + [f"factor:{n}" for n in self.names] + ["max_error_p", "max_error_m",
+                                                                 "rms_error_p", "rms_error_m"]
+        data = np.column_stack([np.arange(len(self.factors)), self.factors, self.errors, self.rms])
+        return cols, data
+
+
+def _correlation_ratio(x, y, bins: int = 10) -> float:
+    """The share of var(y) explained by E[y | x], x in quantile bins (at most `bins`,
+    at least 6 runs each), less what bins of an unrelated x explain by chance, (bins -
+    1) / (n - 1) on average: a first-order sensitivity index that sees a V or a knee
+    as well as a slope. 0 (unrelated) to 1."""
+    n = x.size
+    bins = max(2, min(bins, n // 6))
+    edges = np.quantile(x, np.linspace(0, 1, bins + 1)[1:-1])
+    idx = np.searchsorted(edges, x)
+    total = np.var(y)
+    if total == 0:
+        return 0.0
+    counts = np.bincount(idx, minlength=bins)
+    sums = np.bincount(idx, weights=y, minlength=bins)
+    means = np.where(counts > 0, sums / np.maximum(counts, 1), y.mean())
+    eta2 = float(np.sum(counts * (means - y.mean()) ** 2) / (n * total))
+    chance = (bins - 1) / (n - 1)
+    return max(0.0, (eta2 - chance) / (1 - chance))
+
+
+def _sensitivity(rig, spreads, names, factors, errors):
+    """Per varied parameter and axis: the share of the spread of the max error's ranks
+    that the parameter's value explains (a correlation ratio over its quantiles) and
+    Spearman's rho (its direction, when monotonic); sorted, strongest first, with the
+    standard deviation of each axis's log error (how much there is to explain)."""
+    from scipy.stats import rankdata, spearmanr
+    ok = np.all(np.isfinite(errors), axis=1) & np.all(errors > 0, axis=1)
+    spread = {a: float(np.std(np.log(errors[ok, k]))) if ok.sum() > 1 else 0.0
+              for k, a in enumerate(("horizontal", "tilt"))}
+    out = []
+    for j, n in enumerate(names):
+        entry = {"parameter": n, "rel_sd": spreads[n][0], "source": spreads[n][1]}
+        for k, axis in enumerate(("horizontal", "tilt")):
+            x, y = np.log(factors[ok, j]), errors[ok, k]
+            if ok.sum() < 20 or np.ptp(x) == 0 or np.ptp(y) == 0:
+                entry[axis] = {"index": None, "rho": None}
+                continue
+            rho, _ = spearmanr(x, y)
+            # on the errors' ranks: a few runs far out (a valve that saturates) do not
+            # dominate, and a V stays a V (on a log scale it would be a deep notch)
+            entry[axis] = {"index": _correlation_ratio(x, rankdata(y)), "rho": float(rho)}
+        out.append(entry)
+    # strongest first: the share explained, weighted by how much that axis's error varies
+    out.sort(key=lambda e: max((e[a]["index"] or 0.0) * spread[a] for a in ("horizontal", "tilt")),
+             reverse=True)
+    return out, spread
+
+
+def _stats(e):
+    ok = e[np.isfinite(e)]
+    if ok.size == 0:
+        return {"median_mm": None, "p95_mm": None, "max_mm": None}
+    return {"median_mm": float(np.median(ok)) / MM, "p95_mm": float(np.percentile(ok, 95)) / MM,
+            "max_mm": float(np.max(ok)) / MM}
+
+
+def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int = 0,
+                   planner: str = "optimal", controller: str = "feedforward", soil=None,
+                   progress=None) -> RobustnessResult:
+    """Plan `task` and design `controller` on `rig`, then run them on `runs` rigs drawn
+    from `spreads` (default :func:`default_spreads`); see the module docstring."""
+    from ..control import DesignedFor, make_controller
+    from ..simulate import simulate
+    from ..trajectory import plan
+    from .dig import default_dig_task
+    if not isinstance(runs, int) or runs < 2:
+        raise ParameterError(f"runs = {runs!r} must be an integer >= 2")
+    spreads = default_spreads() if spreads is None else spreads
+    task = default_dig_task(rig) if task is None else task
+    traj = plan(rig, task, method=planner)
+    ctl = DesignedFor(make_controller(controller), rig)
+    kwargs = {} if soil is None else {"soil": soil}
+    nominal = simulate(rig, traj, ctl, **kwargs)
+    rigs, names, factors = sample_rigs(rig, spreads, runs, seed)
+    errors = np.full((runs, 2), np.nan)
+    rms = np.full((runs, 2), np.nan)
+    failures = []
+    for i, r in enumerate(rigs):
+        try:
+            sim = simulate(r, traj, ctl, **kwargs)
+        except SimulationError as exc:
+            failures.append({"run": i, "error": str(exc)})
+        else:
+            for k, e in enumerate((sim.error_p, sim.error_m)):
+                errors[i, k] = np.max(np.abs(e))
+                rms[i, k] = np.sqrt(np.mean(e ** 2))
+        if progress is not None:
+            progress((i + 1) / runs)
+    sens, log_spread = _sensitivity(rig, spreads, names, factors, errors)
+    ns = nominal.summary()
+    summary = {
+        "task": task.name, "planner": planner, "controller": ctl.describe(rig), "runs": runs, "seed": seed,
+        "cycle_time_s": traj.duration,
+        "nominal": {a: {"max_error_mm": ns[a]["max_error_mm"]} for a in ("horizontal", "tilt")},
+        "max_error": {a: _stats(errors[:, k]) for k, a in enumerate(("horizontal", "tilt"))},
+        "rms_error": {a: _stats(rms[:, k]) for k, a in enumerate(("horizontal", "tilt"))},
+        "failures": failures,
+        "not_varied": [n for n in names if rig.get(n) == 0.0],
+        "log_error_sd": log_spread,
+        "sensitivity": sens,
+    }
+    return RobustnessResult(summary, names, factors, errors, rms, traj, nominal)

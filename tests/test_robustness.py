@@ -1,0 +1,102 @@
+"""Monte Carlo robustness: the sampling, the sensitivity index, the designed-for
+controller, and bad uncertainty files."""
+
+import numpy as np
+import pytest
+
+import digtwin
+from digtwin.control import DesignedFor, FeedforwardController, PressureFeedbackController
+from digtwin.errors import ParameterError
+from digtwin.tasks.robustness import (_correlation_ratio, default_spreads, parse_spreads, run_robustness,
+                                      sample_rigs)
+
+
+def test_no_spread_reproduces_the_nominal_run(rig):
+    r = run_robustness(rig, spreads={"supply.bulk_modulus": (0.0, "")}, runs=3)
+    nominal = [np.max(np.abs(r.nominal.error_p)), np.max(np.abs(r.nominal.error_m))]
+    np.testing.assert_array_equal(r.errors, np.tile(nominal, (3, 1)))
+
+
+def test_sampling_is_seeded_and_lognormal(rig):
+    sp = {"tilt.valve.nominal_flow": (0.1, ""), "masses.beam_mass": (0.2, "")}
+    a = sample_rigs(rig, sp, 400, seed=5)
+    b = sample_rigs(rig, sp, 400, seed=5)
+    c = sample_rigs(rig, sp, 400, seed=6)
+    np.testing.assert_array_equal(a[2], b[2])
+    assert not np.array_equal(a[2], c[2])
+    logs = np.log(a[2])
+    assert np.std(logs, axis=0) == pytest.approx([0.1, 0.2], rel=0.1)
+    assert abs(np.mean(logs[:, 0])) < 0.02
+    assert a[0][7].tilt.valve.nominal_flow == pytest.approx(rig.tilt.valve.nominal_flow * a[2][7, 0])
+    assert a[0][7].sources["tilt.valve.nominal_flow"] == "robustness sample"
+
+
+def test_sensitivity_index_sees_a_v_shape_that_rank_correlation_misses():
+    from scipy.stats import rankdata, spearmanr
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=500)
+    v = x ** 2 + 0.05 * rng.normal(size=500)
+    assert _correlation_ratio(x, rankdata(v)) > 0.9 and abs(spearmanr(x, v)[0]) < 0.15
+    assert _correlation_ratio(x, rng.normal(size=500)) < 0.05       # chance level removed
+    assert _correlation_ratio(x, rankdata(2 * x + 1)) > 0.95
+
+
+def test_the_error_is_traced_to_the_parameter_that_causes_it(rig):
+    """Only the tilt valve's flow gain and the horizontal Coulomb friction vary: the
+    tilt error is explained by the flow gain, not by the friction; away from the
+    nominal rig (where the feedforward's model is exact) the errors grow."""
+    sp = {"tilt.valve.nominal_flow": (0.08, ""), "horizontal.friction.coulomb": (0.08, "")}
+    r = run_robustness(rig, spreads=sp, runs=60, seed=1)
+    sens = {e["parameter"]: e for e in r.summary["sensitivity"]}
+    assert sens["tilt.valve.nominal_flow"]["tilt"]["index"] > 0.6
+    assert sens["horizontal.friction.coulomb"]["tilt"]["index"] < 0.2
+    assert r.summary["sensitivity"][0]["parameter"] == "tilt.valve.nominal_flow"
+    assert r.summary["max_error"]["tilt"]["median_mm"] > 3 * r.summary["nominal"]["tilt"]["max_error_mm"]
+
+
+def test_designed_for_fixes_the_controller_to_its_design_rig(rig):
+    other = rig.with_overrides({"tilt.valve.nominal_flow": 25.0, "supply.bulk_modulus": "0.8 GPa",
+                                "controller.kp_tilt": 3.0})
+    for inner in (FeedforwardController(), PressureFeedbackController()):
+        d = DesignedFor(inner, rig)
+        np.testing.assert_array_equal(d.parameters(other), inner.parameters(rig))
+        assert not np.array_equal(inner.parameters(other), inner.parameters(rig))
+        assert d.code == inner.code and d.describe(other)["designed_for"] == rig.name
+
+
+def test_default_spreads_are_documented_and_valid(rig):
+    sp = default_spreads()
+    assert sp["horizontal.valve.nominal_flow"][0] == 0.09
+    assert all(src for _, src in sp.values())
+    for name in sp:
+        rig.get(name)                               # every name is a rig parameter
+
+
+@pytest.mark.parametrize("tree, words", [
+    ({"spread": {"tilt.valve.nominal_flo": 0.1}}, ["unknown rig parameter", "did you mean"]),
+    ({"spread": {"tilt.friction.law": 0.1}}, ["is a choice"]),
+    ({"spread": {"supply.bulk_modulus": 1.5}}, ["rel_sd = 1.5", "[0, 1]"]),
+    ({"spread": {"supply.bulk_modulus": {"sd": 0.1}}}, ["rel_sd"]),
+    ({"spread": {}}, ["[spread] table"]),
+])
+def test_bad_uncertainty_files(tree, words):
+    with pytest.raises(ParameterError) as info:
+        parse_spreads(tree)
+    for w in words:
+        assert w in str(info.value)
+
+
+def test_robustness_cli(tmp_path, capsys):
+    import json
+    from digtwin.cli import main
+    spread = tmp_path / "u.toml"
+    spread.write_text('[spread]\n"tilt.valve.nominal_flow" = { rel_sd = 0.05, source = "test" }\n')
+    assert main(["robustness", "--runs", "5", "--spread", str(spread), "--out", str(tmp_path / "r"),
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["runs"] == 5 and (tmp_path / "r" / "runs.csv").exists()
+    cols = digtwin.io.read_csv_columns(tmp_path / "r" / "runs.csv")
+    assert cols["factor:tilt.valve.nominal_flow"].size == 5
+    spread.write_text('[spread]\n"tilt.valve.nominal_flo" = 0.05\n')
+    assert main(["robustness", "--runs", "5", "--spread", str(spread)]) == 2
+    assert "did you mean" in capsys.readouterr().err
