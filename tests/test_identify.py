@@ -162,7 +162,7 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
     assert "lacks the column" in capsys.readouterr().err
 
 
-def _ramps(n_pairs=3, fs=1000.0):
+def _ramps(n_pairs=3, fs=1000.0, pause=True):
     """A synthetic breakaway record: stick, then sliding at F = +-Fc + k v (Fc = 10 N,
     A = 1e-3 m^2), the speed rising exponentially in each ramp and following the valve
     command."""
@@ -177,7 +177,7 @@ def _ramps(n_pairs=3, fs=1000.0):
         x.append(pos + s * np.cumsum(v) / fs)
         # the command the speed follows (affine: a leakage offset), nonzero over the ramp
         cmd = s * (2e-5 + 1e-3 * v / 5e-3)
-        i.append(np.where(np.arange(t_one.size) < t_one.size - 200, cmd, 0.0))
+        i.append(np.where(np.arange(t_one.size) < t_one.size - 200, cmd, 0.0) if pause else cmd)
         dp.append(s * f / 1e-3)
         pos, t0 = x[-1][-1], t0 + 4.0
     return tuple(np.concatenate(a) for a in (t, x, i, dp))
@@ -191,6 +191,15 @@ def test_breakaway_estimator_on_a_synthetic_record():
     assert r["coulomb_N"] == pytest.approx(10.0, rel=2e-3)
     assert len(r["pairs"]) == 3
     assert any("fewer than 8" in w for w in r["warnings"])
+
+
+def test_breakaway_ramps_that_reverse_without_a_pause():
+    """The command may reverse straight into the next ramp: the ramps are told apart by
+    its sign, not by pauses at zero."""
+    t, x, i, dp = _ramps(pause=False)
+    assert np.all(i != 0.0)
+    r = estimate_breakaway(t, x, i, dp, area=1e-3)
+    assert r["coulomb_N"] == pytest.approx(10.0, rel=2e-3) and len(r["pairs"]) == 3
 
 
 @pytest.mark.parametrize("mutate, words", [

@@ -159,7 +159,8 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
                        window: float = 0.2, band=(0.4, 0.9)) -> dict:
     """Coulomb friction from slow-ramp breakaway tests (4.8): Fc = A Pc.
 
-    Each ramp is a stretch of nonzero valve command `i_cmd`; ramps alternate in sign.
+    Each ramp is a stretch of valve command `i_cmd` of one sign (zero between ramps, or
+    reversing straight into the next); ramps alternate in sign.
     The pressure builds up while the piston sticks; when A dp overcomes the friction
     the piston breaks away and slides, and then A dp = F_b + k v, F_b the force at
     which it broke away (friction plus the gravity load) and k v the viscous and
@@ -197,15 +198,19 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     if n_win >= x.size:
         raise ParameterError(f"window = {window:g} s is longer than the record ({x.size / fs:.3g} s)")
     v = savgol_filter(x, n_win, 2, deriv=1, delta=1.0 / fs)
-    on = i_cmd != 0.0
-    edges = np.flatnonzero(np.diff(on.astype(int)))
-    starts = list(edges[~on[edges]] + 1) + ([0] if on[0] else [])
+    # a ramp: a run of samples whose command has one sign (pauses at zero between them,
+    # or none: a ramp may reverse straight into the next)
+    sign = np.sign(i_cmd)
+    on = sign != 0
+    cuts = np.flatnonzero(np.diff(sign)) + 1
+    bounds = np.concatenate([[0], cuts, [x.size]])
     ramps = []
     warnings = []
     half = n_win // 2
-    for a in sorted(starts):
-        b = a + int(np.argmin(on[a:])) if not on[a:].all() else x.size
-        sgn = float(np.sign(np.mean(i_cmd[a:b])))
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if sign[a] == 0:
+            continue
+        sgn = float(sign[a])
         sl = slice(a, max(a, b - half))              # the derivative's window stays in the ramp
         vs = sgn * v[sl]
         if vs.size == 0:
