@@ -100,3 +100,20 @@ def test_robustness_cli(tmp_path, capsys):
     spread.write_text('[spread]\n"tilt.valve.nominal_flo" = 0.05\n')
     assert main(["robustness", "--runs", "5", "--spread", str(spread)]) == 2
     assert "did you mean" in capsys.readouterr().err
+
+
+def test_identified_uncertainty_feeds_the_robustness_run(tmp_path, capsys):
+    """identify --write-spread turns each estimate's 95 % interval into a relative
+    standard deviation that robustness reads."""
+    import tomllib
+    from digtwin.cli import main
+    spread = tmp_path / "identified.toml"
+    for exp in ("flow", "breakaway"):
+        assert main(["identify", exp, "--actuator", "tilt", "--simulate", "--snr", "20",
+                     "--write-spread", str(spread), "--json"]) == 0
+        capsys.readouterr()
+    sp = parse_spreads(tomllib.loads(spread.read_text()))
+    assert set(sp) == {"tilt.valve.nominal_flow", "tilt.friction.coulomb"}
+    assert 0 < sp["tilt.valve.nominal_flow"][0] < 0.02 and 0 < sp["tilt.friction.coulomb"][0] < 0.05
+    assert sp["tilt.friction.coulomb"][1].startswith("identified (breakaway, tilt)")
+    assert main(["robustness", "--runs", "4", "--spread", str(spread), "--json"]) == 0

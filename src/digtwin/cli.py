@@ -434,6 +434,7 @@ def _cmd_identify(args):
             raise _UsageError(f"{args.from_csv!r} lacks the column {missing[0]!r}; an {kind} record has "
                               + ", ".join(f"{c} [{u}]" for c, u in cols.items()))
     overrides = {}
+    intervals = {}                  # name -> (estimate, (lo, hi) 95 %), SI
     if kind == "frf":
         res = idf.identify_frf(rig, data, act)
         fit = res["fit"]
@@ -447,6 +448,7 @@ def _cmd_identify(args):
                 f"{res['bulk_modulus_ci_Pa'][1] / 1e9:.4f}]")
         overrides["supply.bulk_modulus"] = {"value": res["bulk_modulus_Pa"] / 1e9, "unit": "GPa",
                                             "source": f"identified: closed-loop FRF of the {act} actuator, (4.6)"}
+        intervals["supply.bulk_modulus"] = (res["bulk_modulus_Pa"], res["bulk_modulus_ci_Pa"])
         if out is not None:
             files += save_figure(figure_frf(res["frf"], fit, idf.physical_response(rig, act),
                                             title=f"{act} actuator, closed-loop FRF"), out / f"frf_{act}")
@@ -460,6 +462,8 @@ def _cmd_identify(args):
                                                 "source": "identified: constant-velocity runs (4.8)"}
         overrides[f"{act}.friction.viscous"] = {"value": result["viscous_N_s_m"], "unit": "N*s/m",
                                                 "source": "identified: constant-velocity runs (4.13)"}
+        intervals[f"{act}.friction.coulomb"] = (result["coulomb_N"], result["coulomb_ci_N"])
+        intervals[f"{act}.friction.viscous"] = (result["viscous_N_s_m"], result["viscous_ci_N_s_m"])
         if out is not None:
             files += save_figure(figure_friction(result, title=f"{act} actuator friction"), out / f"friction_{act}")
     elif kind == "breakaway":
@@ -471,6 +475,7 @@ def _cmd_identify(args):
             text += f"\n  warning: {w}"
         overrides[f"{act}.friction.coulomb"] = {"value": result["coulomb_N"], "unit": "N",
                                                 "source": "identified: slow-ramp breakaway tests (4.8)"}
+        intervals[f"{act}.friction.coulomb"] = (result["coulomb_N"], result["coulomb_ci_N"])
         if out is not None:
             files += save_figure(figure_breakaway(data, result, rig.actuator(act).cylinder.area,
                                                   title=f"{act} actuator, breakaway tests"), out / f"breakaway_{act}")
@@ -483,6 +488,7 @@ def _cmd_identify(args):
                 f"{result['max_velocity_m_s'] * 1e3:.1f} mm/s at {units.from_si(result['load_pressure_Pa'], 'bar'):.2f} bar")
         overrides[f"{act}.valve.nominal_flow"] = {"value": units.from_si(q, "l/min"), "unit": "l/min",
                                                   "source": "identified: maximum velocity at full opening (4.2)"}
+        intervals[f"{act}.valve.nominal_flow"] = (q, result["nominal_flow_ci_m3_s"])
     if args.write_rig:
         path = Path(args.write_rig)
         tree = {}
@@ -499,6 +505,21 @@ def _cmd_identify(args):
         files.append(write_toml(path, tree))
         load_rig(path)                      # the written file must load
         text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
+    if args.write_spread:
+        path = Path(args.write_spread)
+        tree = {}
+        if path.exists():
+            with open(path, "rb") as fh:
+                tree = tomllib.load(fh)
+        spread = tree.setdefault("spread", {})
+        for key, (value, (lo, hi)) in intervals.items():
+            rel = min(1.0, abs(hi - lo) / (2 * 1.959964 * abs(value))) if value else 1.0
+            spread[key] = {"rel_sd": rel, "source": f"identified ({kind}, {act}): 95 % interval "
+                                                    f"[{lo:.6g}, {hi:.6g}] around {value:.6g} (SI)"}
+        from .tasks.robustness import parse_spreads
+        parse_spreads(tree)                 # the written file must load
+        files.append(write_toml(path, tree))
+        text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
     if out is not None:
         files.append(write_json(out / f"identify_{kind}_{act}.json", result))
     if files:
@@ -767,6 +788,8 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("--seed", type=int, default=0, help="seed of the simulated noise")
     ide.add_argument("--out", help="folder for the record, the results and the figures")
     ide.add_argument("--write-rig", metavar="FILE", help="write the estimates into a rig TOML override file")
+    ide.add_argument("--write-spread", metavar="FILE", help="write the estimates' 95 %% intervals as relative "
+                     "standard deviations into an uncertainty file for 'digtwin robustness'")
     _rig_options(ide)
     ide.set_defaults(func=_cmd_identify)
 
