@@ -97,6 +97,10 @@ def test_window_edits_by_mouse_and_keys(rig, tmp_path):
     _event(gui, "motion_notify_event", 0.96, -0.16)
     _event(gui, "button_release_event", 0.96, -0.16)            # ... and drop
     assert (s.setpoints[i].x, s.setpoints[i].y) == pytest.approx((0.96, -0.16), abs=1e-6)
+    depth = len(s._history)
+    _event(gui, "button_press_event", 0.96, -0.16)              # a click on it without a move
+    _event(gui, "button_release_event", 0.96, -0.16)
+    assert len(s._history) == depth                             # is not an edit
     _event(gui, "key_press_event", 0.96, -0.16, key="k")        # dynamic -> static
     assert s.setpoints[i].static
     _event(gui, "key_press_event", 0.96, -0.16, key="l")        # arriving segment: a line
@@ -104,7 +108,7 @@ def test_window_edits_by_mouse_and_keys(rig, tmp_path):
     _event(gui, "button_press_event", 0.96, -0.16, button=3)    # delete
     assert len(s.setpoints) == n
     _event(gui, "button_press_event", 1.10, -0.40)              # outside: refused, in red
-    assert len(s.setpoints) == n and "outside the workspace" in gui.status.get_text()
+    assert len(s.setpoints) == n and "outside the workspace" in gui.status.get_text().replace("\n", " ")
     assert gui.status.get_color() == "tab:red"
     d_opt = s.trajectory.duration
     gui.radio.set_active(1)                                     # the seed's planner: slower

@@ -275,7 +275,8 @@ class ToolboxGUI:
         if s.trajectory is not None:
             draw_plan_profiles(self.prof, s.trajectory)
         failed = s.trajectory is None
-        self.status.set_text(note if note is not None else s.message)
+        import textwrap
+        self.status.set_text(textwrap.fill(note if note is not None else s.message, 190))
         self.status.set_color("tab:red" if (error if error is not None else failed) else "k")
         self.fig.canvas.draw_idle()
 
@@ -320,9 +321,10 @@ class ToolboxGUI:
         if self._drag is None:
             return
         i, self._drag = self._drag, None
-        if ev.inaxes is self.ax and ev.xdata is not None:
+        sp = self.s.setpoints[i]
+        if ev.inaxes is self.ax and ev.xdata is not None and np.hypot(ev.xdata - sp.x, ev.ydata - sp.y) > 1e-4:
             self._act(self.s.move, i, ev.xdata, ev.ydata)
-        else:
+        else:                       # released outside, or a click without a move: nothing to do
             self.redraw()
 
     def _on_key(self, ev):
