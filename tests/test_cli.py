@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from digtwin.cli import main
@@ -169,3 +170,33 @@ def test_linear_json_and_bode(capsys, tmp_path):
     assert d["w0_rad_s"] == pytest.approx(d["linearised_w0_rad_s"], rel=0.05)
     assert d["c4_s2"] == pytest.approx(1 / d["w0_rad_s"] ** 2)
     assert (tmp_path / "bode_tilt.png").exists()
+
+
+def test_records_from_mat_and_parquet(tmp_path, capsys):
+    """What MATLAB users have: a breakaway record as .mat variables, the same as a
+    digtwin struct export and as Parquet, read by --from; a trajectory's .mat export
+    (its [t xp xm] 'ref' matrix) simulated directly."""
+    import json
+    import digtwin
+    from digtwin.cli import main
+    from digtwin.identify import COLUMNS, breakaway_runs
+    from digtwin.io import export_series, write_mat
+    rig = digtwin.load_rig()
+    d = breakaway_runs(rig, "tilt", snr_db=40, seed=3)
+    cols = list(COLUMNS["breakaway"])
+    write_mat(tmp_path / "flat.mat", {c: d[c] for c in cols})
+    export_series(tmp_path, "struct", cols, np.column_stack([d[c] for c in cols]), COLUMNS["breakaway"])
+    results = []
+    for f in ("flat.mat", "struct.mat", "struct.parquet", "struct.csv"):
+        assert main(["identify", "breakaway", "--actuator", "tilt", "--from", str(tmp_path / f), "--json"]) == 0
+        results.append(json.loads(capsys.readouterr().out)["coulomb_N"])
+    assert results == pytest.approx([results[0]] * 4, rel=1e-8)        # CSV: 12 digits
+    assert results[0] == pytest.approx(16.2, rel=0.02)
+    assert main(["plan", "--out", str(tmp_path / "plan")]) == 0
+    capsys.readouterr()
+    assert main(["simulate", str(tmp_path / "plan" / "trajectory.mat"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["summary"]["duration_s"] == pytest.approx(14.43, abs=0.01)
+    write_mat(tmp_path / "bad.mat", {"t": np.arange(5.0), "x": np.arange(4.0)})
+    assert main(["identify", "flow", "--actuator", "tilt", "--from", str(tmp_path / "bad.mat")]) == 2
+    assert "different lengths" in capsys.readouterr().err

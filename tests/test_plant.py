@@ -10,8 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import digtwin
-from digtwin.kinematics import configuration, joint_jacobian
+from digtwin.kinematics import joint_jacobian
 from digtwin.plant import mechanics
 from digtwin.plant.model import (chamber_rates, end_stop_force, friction_force, orifice,
                                  plant_rhs, port_flows, thesis_load_flow)

@@ -83,7 +83,6 @@ def test_thesis_method(rig, dig):
 
 def test_thesis_time_scaling_is_exact(rig, dig):
     """Halving the (active) velocity limit doubles every velocity-limited section."""
-    tr = plan(rig, dig, method="thesis")
     slow = task_from_setpoints(rig, dig.setpoints, dig.limits.replace(velocity=dig.limits.velocity / 2,
                                                                       acceleration=dig.limits.acceleration * 10,
                                                                       jerk=dig.limits.jerk * 100))

@@ -240,13 +240,13 @@ def _progress_bar(desc: str):
 
 
 def _reference_from_args(args, rig):
-    from .io import read_csv_columns
+    from .io import read_columns
     from .kinematics import start_pose
     from .reference import Reference
     if args.reference and args.step:
         raise _UsageError("give either REFERENCE.csv or --step, not both")
     if args.reference:
-        cols = read_csv_columns(args.reference)
+        cols = read_columns(args.reference)
         units_ = cols.pop("_units")
         missing = [c for c in ("t", "xp", "xm") if c not in cols]
         if missing:
@@ -407,10 +407,21 @@ def _ad_text(ad) -> str:
     return f"; Anderson-Darling {p} ({'normal' if ad['normal'] else 'not normal'})"
 
 
-def _cmd_identify(args):
+def _existing_toml(path: Path) -> dict:
+    """The TOML tree of `path` to merge new entries into ({} if there is no such file)."""
     import tomllib
+    if not path.exists():
+        return {}
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise _UsageError(f"{str(path)!r} exists but is not valid TOML ({exc}): not overwritten") from None
+
+
+def _cmd_identify(args):
     from . import identify as idf
-    from .io import read_csv_columns, write_csv, write_json, write_toml
+    from .io import read_columns, write_csv, write_json, write_toml
     from .plots import figure_breakaway, figure_frf, figure_friction, save_figure
     rig = _rig(args)
     if bool(args.simulate) == bool(args.from_csv):
@@ -427,7 +438,7 @@ def _cmd_identify(args):
         if out is not None:
             files.append(write_csv(out / f"{kind}_{act}.csv", list(cols), np.column_stack([data[c] for c in cols]), cols))
     else:
-        data = read_csv_columns(args.from_csv)
+        data = read_columns(args.from_csv)
         data.pop("_units")
         missing = [c for c in cols if c not in data and c != "x_other"]
         if missing:
@@ -491,10 +502,7 @@ def _cmd_identify(args):
         intervals[f"{act}.valve.nominal_flow"] = (q, result["nominal_flow_ci_m3_s"])
     if args.write_rig:
         path = Path(args.write_rig)
-        tree = {}
-        if path.exists():
-            with open(path, "rb") as fh:
-                tree = tomllib.load(fh)
+        tree = _existing_toml(path)
         for key, val in overrides.items():
             node = tree
             *parts, leaf = key.split(".")
@@ -507,10 +515,7 @@ def _cmd_identify(args):
         text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
     if args.write_spread:
         path = Path(args.write_spread)
-        tree = {}
-        if path.exists():
-            with open(path, "rb") as fh:
-                tree = tomllib.load(fh)
+        tree = _existing_toml(path)
         spread = tree.setdefault("spread", {})
         for key, (value, (lo, hi)) in intervals.items():
             rel = min(1.0, abs(hi - lo) / (2 * 1.959964 * abs(value))) if value else 1.0
@@ -715,8 +720,9 @@ def build_parser() -> argparse.ArgumentParser:
     ws.set_defaults(func=_cmd_workspace)
 
     sim = sub.add_parser("simulate", help="closed-loop simulation of a piston reference")
-    sim.add_argument("reference", nargs="?", help="CSV with columns t [s], xp [m], xm [m] "
-                                                  "(optional vp, vm, ap, am; units in [brackets])")
+    sim.add_argument("reference", nargs="?", help="CSV, .mat or Parquet with columns t [s], xp [m], xm [m] "
+                                                  "(optional vp, vm, ap, am; CSV units in [brackets]); "
+                                                  "a .mat 'ref' matrix [t xp xm] works too")
     sim.add_argument("--step", action="store_true", help="a step of the piston references instead")
     sim.add_argument("--start", metavar="XP,XM", help="step: initial pistons [m] (default the start pose)")
     sim.add_argument("--to", metavar="XP,XM", help="step: final pistons [m]")
@@ -783,7 +789,8 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("experiment", choices=("frf", "friction", "breakaway", "flow"))
     ide.add_argument("--actuator", choices=("horizontal", "tilt"), required=True)
     ide.add_argument("--simulate", action="store_true", help="run the virtual experiment on the model")
-    ide.add_argument("--from-csv", metavar="FILE", help="a measured record (columns: see the docs)")
+    ide.add_argument("--from-csv", "--from", dest="from_csv", metavar="FILE",
+                     help="a measured record: CSV, MATLAB .mat or Parquet (columns: see the docs)")
     ide.add_argument("--snr", type=float, default=20.0, help="simulated sensor noise, dB (0: none)")
     ide.add_argument("--seed", type=int, default=0, help="seed of the simulated noise")
     ide.add_argument("--out", help="folder for the record, the results and the figures")

@@ -16,7 +16,7 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 __all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv",
-           "write_mat", "write_parquet", "read_csv_columns", "export_series"]
+           "write_mat", "write_parquet", "read_csv_columns", "read_columns", "export_series"]
 
 
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -141,6 +141,68 @@ def read_csv_columns(path: str | Path) -> dict:
     out = {n: data[:, i] for i, n in enumerate(names)}
     out["_units"] = units
     return out
+
+
+def read_columns(path: str | Path) -> dict:
+    """Read a table of named columns from CSV (see :func:`read_csv_columns`), MATLAB
+    ``.mat`` or Parquet, by the file's suffix: ``{name: array, "_units": {name: unit}}``.
+
+    A ``.mat`` file may hold the columns as variables of equal length (as MATLAB or
+    ControlDesk write them), or as the fields of one struct (as digtwin writes them,
+    with its ``columns`` and ``units``); a ``ref`` matrix ``[t xp xm]`` (digtwin's
+    trajectory export, a Simulink From Workspace block's) gives t, xp, xm. Parquet
+    units come from the column metadata.
+    """
+    from .errors import ParameterError
+    suffix = Path(path).suffix.lower()
+    if suffix == ".mat":
+        from scipy.io import loadmat
+        try:
+            raw = loadmat(path, squeeze_me=True, struct_as_record=False)
+        except (OSError, ValueError, NotImplementedError) as exc:
+            raise ParameterError(f".mat file {str(path)!r} cannot be read: {exc}") from None
+        raw = {k: v for k, v in raw.items() if not k.startswith("__")}
+        structs = [v for v in raw.values() if hasattr(v, "_fieldnames")]
+        if len(structs) == 1 and not any(isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind == "f"
+                                         for v in raw.values()):
+            st = structs[0]
+            raw = {f: getattr(st, f) for f in st._fieldnames}
+        out, units = {}, {}
+        names = raw.get("columns")
+        unit_list = raw.get("units")
+        if names is not None and unit_list is not None:
+            units = {str(n): str(u) for n, u in zip(np.atleast_1d(names), np.atleast_1d(unit_list)) if str(u)}
+        for k, v in raw.items():
+            if isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "fiu" and v.size > 1:
+                out[k] = v.astype(float)
+        ref = raw.get("ref")
+        if isinstance(ref, np.ndarray) and ref.ndim == 2 and ref.shape[1] == 3:
+            for i, n in enumerate(("t", "xp", "xm")):
+                out.setdefault(n, ref[:, i].astype(float))
+        if not out:
+            raise ParameterError(f".mat file {str(path)!r} has no numeric column vectors")
+        sizes = {v.size for v in out.values()}
+        if len(sizes) > 1:
+            raise ParameterError(f".mat file {str(path)!r} has columns of different lengths "
+                                 f"({', '.join(f'{k}: {v.size}' for k, v in out.items())})")
+        out["_units"] = units
+        return out
+    if suffix == ".parquet":
+        import pyarrow.parquet as pq
+        try:
+            table = pq.read_table(path)
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"Parquet file {str(path)!r} cannot be read: {exc}") from None
+        out = {n: table.column(n).to_numpy().astype(float) for n in table.column_names}
+        units = {}
+        for f in table.schema:
+            meta = f.metadata or {}
+            u = meta.get(b"unit", b"").decode()
+            if u:
+                units[f.name] = u
+        out["_units"] = units
+        return out
+    return read_csv_columns(path)
 
 
 def export_series(out_dir: str | Path, stem: str, names, data, units) -> list[Path]:

@@ -187,7 +187,6 @@ def draw_workspace_and_setpoints(ax, ws, setpoints, *, ms=6):
 
 def figure_plan_path(rig, traj, ws=None):
     """The planned end-effector path over the workspace with the setpoints (seed 5.4)."""
-    from .kinematics import forward_pose, start_pose
     from .workspace import workspace
     plt = _plt()
     ws = workspace(rig) if ws is None else ws

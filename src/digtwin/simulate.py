@@ -32,7 +32,7 @@ from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_
 from .plant.params import (FORMULATIONS, NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
                            S_P2H, S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH,
                            S_XVT, pack, state_count, state_scale, uses_lugre)
-from .reference import Reference, as_reference
+from .reference import as_reference
 from .statics import static_forces
 from .units import BAR, MM
 

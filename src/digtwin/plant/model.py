@@ -65,7 +65,7 @@ from .params import (G_JBB, G_LX, G_LY, G_MB, G_SOIL_CAP, G_SOIL_CV, G_SOIL_KC, 
                      A_QN, A_STROKE, A_LUGRE, A_SIG0, A_SIG1, A_V01, A_V02, A_VS, A_WN, A_ZETA, G_CALPHA, G_D, G_E,
                      G_GRAV, G_JB, G_L, G_L3, G_M1, G_M2, G_PCAV, G_PKNEE, G_PR, G_PS,
                      G_SALPHA, G_X1MAX, G_X20, G_ZX, G_ZY, OFF_H, OFF_T, S_DPSI, S_DX1, S_P1H,
-                     S_P1T, S_P2H, S_P2T, S_PSI, S_VVH, S_VVT, S_WFRIC, S_WHYD, S_WSTOP,
+                     S_P1T, S_PSI, S_VVH, S_VVT, S_WFRIC, S_WHYD, S_WSTOP,
                      S_WSUP, S_X1, S_XVH, S_XVT, S_ZH, S_ZT)
 
 __all__ = ["orifice", "spool_opening", "spool_accel", "port_flows", "chamber_rates",

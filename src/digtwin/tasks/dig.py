@@ -9,7 +9,7 @@ from importlib import resources
 import numpy as np
 
 from ..control import Controller, make_controller
-from ..units import BAR, MM
+from ..units import MM
 
 __all__ = ["run_dig", "DigResult", "default_dig_task", "SEED_RESULTS"]
 

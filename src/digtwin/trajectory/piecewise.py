@@ -13,7 +13,6 @@ in [0, 1] of the next derivative.
 from __future__ import annotations
 
 import numpy as np
-from numpy.polynomial import polynomial as npoly
 
 __all__ = ["PiecewisePoly"]
 
