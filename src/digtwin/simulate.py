@@ -570,7 +570,8 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
                            out_y, out_i, progress)
         name = method or "Radau"
     stats["wall_s"] = time.perf_counter() - wall
-    if not np.all(np.isfinite(out_y)):
+    # the compiled kernel refuses every non-finite step itself (status 2); SciPy does not
+    if integrator != "compiled" and not np.all(np.isfinite(out_y)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(out_y), axis=1))[0])
         _fail(out_t[bad], out_y[bad - 1], "non-finite state")
     settings = {"integrator": integrator, "method": name, "formulation": formulation, "rtol": rtol,
