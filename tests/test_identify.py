@@ -213,3 +213,30 @@ def test_bad_breakaway_records_are_refused(mutate, words):
         estimate_breakaway(*mutate(*_ramps()), area=1e-3)
     for wd in words:
         assert wd in str(info.value)
+
+
+def test_identify_all_and_from_its_folder(tmp_path, capsys):
+    """Every experiment on both actuators in one command (the seed's choices: E the mean
+    of the two FRF estimates, Fc from breakaway); the records it writes read back from
+    the folder to the same estimates; every estimate near the model's value."""
+    import json
+    from digtwin.cli import main
+    assert main(["identify", "all", "--simulate", "--snr", "40", "--out", str(tmp_path / "id"),
+                 "--write-rig", str(tmp_path / "rig.toml"), "--json"]) == 0
+    sim = json.loads(capsys.readouterr().out)
+    assert {r["parameter"] for r in sim["estimates"]} == {
+        "supply.bulk_modulus", "horizontal.friction.coulomb", "horizontal.friction.viscous",
+        "horizontal.valve.nominal_flow", "tilt.friction.coulomb", "tilt.friction.viscous",
+        "tilt.valve.nominal_flow"}
+    for r in sim["estimates"]:
+        assert abs(r["error_pct"]) < 2.0, r
+    rig = digtwin.load_rig(tmp_path / "rig.toml")
+    assert rig.sources["tilt.friction.coulomb"] == "identified: slow-ramp breakaway tests (4.8)"
+    assert rig.sources["supply.bulk_modulus"].startswith("identified: mean of the closed-loop FRF")
+    assert main(["identify", "all", "--from", str(tmp_path / "id"), "--json"]) == 0
+    back = json.loads(capsys.readouterr().out)
+    est = {r["parameter"]: r["estimate"] for r in sim["estimates"]}
+    for r in back["estimates"]:
+        assert r["estimate"] == pytest.approx(est[r["parameter"]], rel=1e-5), r["parameter"]   # 10-digit CSV
+    assert main(["identify", "frf", "--simulate"]) == 2
+    assert "needs --actuator" in capsys.readouterr().err

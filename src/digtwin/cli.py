@@ -419,31 +419,38 @@ def _existing_toml(path: Path) -> dict:
         raise _UsageError(f"{str(path)!r} exists but is not valid TOML ({exc}): not overwritten") from None
 
 
-def _cmd_identify(args):
+_IDENTIFY_KINDS = ("frf", "friction", "breakaway", "flow")
+
+
+def _identify_record(args, rig, kind, act, source):
+    """A record: the virtual experiment (source None) or a file's columns, checked."""
     from . import identify as idf
-    from .io import read_columns, write_csv, write_json, write_toml
-    from .plots import figure_breakaway, figure_frf, figure_friction, save_figure
-    rig = _rig(args)
-    if bool(args.simulate) == bool(args.from_csv):
-        raise _UsageError("give either --simulate or --from-csv FILE")
-    kind, act = args.experiment, args.actuator
+    from .io import read_columns
     cols = idf.COLUMNS[kind]
-    out = Path(args.out) if args.out else None
-    files = []
-    if args.simulate:
+    if source is None:
         run = {"frf": idf.frf_experiment, "friction": idf.velocity_runs, "flow": idf.full_opening_run,
                "breakaway": idf.breakaway_runs}[kind]
         snr = None if args.snr is None or args.snr <= 0 else args.snr
-        data = run(rig, act, snr_db=snr, seed=args.seed)
-        if out is not None:
-            files.append(write_csv(out / f"{kind}_{act}.csv", list(cols), np.column_stack([data[c] for c in cols]), cols))
-    else:
-        data = read_columns(args.from_csv)
-        data.pop("_units")
-        missing = [c for c in cols if c not in data and c != "x_other"]
-        if missing:
-            raise _UsageError(f"{args.from_csv!r} lacks the column {missing[0]!r}; an {kind} record has "
-                              + ", ".join(f"{c} [{u}]" for c, u in cols.items()))
+        return run(rig, act, snr_db=snr, seed=args.seed)
+    data = read_columns(source)
+    data.pop("_units")
+    missing = [c for c in cols if c not in data and c != "x_other"]
+    if missing:
+        raise _UsageError(f"{str(source)!r} lacks the column {missing[0]!r}; an {kind} record has "
+                          + ", ".join(f"{c} [{u}]" for c, u in cols.items()))
+    return data
+
+
+def _identify_one(rig, kind, act, data, out):
+    """Estimate from one record; returns (result, text, overrides, intervals, files)."""
+    from . import identify as idf
+    from .io import write_csv
+    from .plots import figure_breakaway, figure_frf, figure_friction, save_figure
+    files = []
+    if out is not None and "meta" in data:          # a virtual experiment: keep its record
+        cols = idf.COLUMNS[kind]
+        files.append(write_csv(out / f"{kind}_{act}.csv", list(cols), np.column_stack([data[c] for c in cols]),
+                               cols))
     overrides = {}
     intervals = {}                  # name -> (estimate, (lo, hi) 95 %), SI
     if kind == "frf":
@@ -500,6 +507,13 @@ def _cmd_identify(args):
         overrides[f"{act}.valve.nominal_flow"] = {"value": units.from_si(q, "l/min"), "unit": "l/min",
                                                   "source": "identified: maximum velocity at full opening (4.2)"}
         intervals[f"{act}.valve.nominal_flow"] = (q, result["nominal_flow_ci_m3_s"])
+    return result, text, overrides, intervals, files
+
+
+def _write_identified(args, overrides, intervals, label):
+    """--write-rig and --write-spread: merge the estimates into the files; (files, text)."""
+    from .io import write_toml
+    files, text = [], ""
     if args.write_rig:
         path = Path(args.write_rig)
         tree = _existing_toml(path)
@@ -519,18 +533,102 @@ def _cmd_identify(args):
         spread = tree.setdefault("spread", {})
         for key, (value, (lo, hi)) in intervals.items():
             rel = min(1.0, abs(hi - lo) / (2 * 1.959964 * abs(value))) if value else 1.0
-            spread[key] = {"rel_sd": rel, "source": f"identified ({kind}, {act}): 95 % interval "
+            spread[key] = {"rel_sd": rel, "source": f"identified ({label}): 95 % interval "
                                                     f"[{lo:.6g}, {hi:.6g}] around {value:.6g} (SI)"}
         from .tasks.robustness import parse_spreads
         parse_spreads(tree)                 # the written file must load
         files.append(write_toml(path, tree))
         text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
+    return files, text
+
+
+def _cmd_identify(args):
+    from .io import write_json
+    rig = _rig(args)
+    if bool(args.simulate) == bool(args.from_csv):
+        raise _UsageError("give either --simulate or --from-csv FILE")
+    out = Path(args.out) if args.out else None
+    if args.experiment == "all":
+        return _identify_all(args, rig, out)
+    kind, act = args.experiment, args.actuator
+    if act is None:
+        raise _UsageError(f"identify {kind} needs --actuator horizontal|tilt")
+    data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
+    result, text, overrides, intervals, files = _identify_one(rig, kind, act, data, out)
+    more, note = _write_identified(args, overrides, intervals, f"{kind}, {act}")
+    files += more
+    text += note
     if out is not None:
         files.append(write_json(out / f"identify_{kind}_{act}.json", result))
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)
     result["files"] = [str(f) for f in files]
     _emit(args, result, text)
+
+
+def _identify_all(args, rig, out):
+    """Every experiment on the actuators (chapter 4 in one go): the seed's choices where
+    two estimates meet, the bulk modulus the mean of the two FRF estimates (4.2.2),
+    Coulomb friction from the breakaway tests (4.8), viscous from constant speed."""
+    from .io import write_json
+    acts = [args.actuator] if args.actuator else ["horizontal", "tilt"]
+    folder = None if args.simulate else Path(args.from_csv)
+    if folder is not None and not folder.is_dir():
+        raise _UsageError(f"identify all --from {str(folder)!r}: give the folder holding "
+                          "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv (as --out writes them)")
+    overrides, intervals, results, files, lines = {}, {}, {}, [], []
+    e_list = []
+    for act in acts:
+        for kind in _IDENTIFY_KINDS:
+            src = None if folder is None else folder / f"{kind}_{act}.csv"
+            if src is not None and not src.exists():
+                lines.append(f"{act} {kind}: no record {src.name}, skipped")
+                continue
+            data = _identify_record(args, rig, kind, act, src)
+            result, text, ov, iv, fl = _identify_one(rig, kind, act, data, out)
+            results[f"{kind}_{act}"] = result
+            files += fl
+            lines.append(text)
+            if kind == "frf":
+                e_list.append(iv["supply.bulk_modulus"])
+                continue
+            overrides.update(ov)            # breakaway (after friction) sets the Coulomb friction
+            intervals.update(iv)
+    if e_list:
+        vals = np.array([v for v, _ in e_list])
+        half = np.array([(hi - lo) / 2 for _, (lo, hi) in e_list])
+        e, he = float(vals.mean()), float(np.sqrt(np.sum(half ** 2)) / len(vals))
+        overrides["supply.bulk_modulus"] = {"value": e / 1e9, "unit": "GPa", "source":
+                                            f"identified: mean of the closed-loop FRF estimates of {', '.join(acts)} (4.6)"}
+        intervals["supply.bulk_modulus"] = (e, (e - he, e + he))
+    table = []
+    for key, (value, (lo, hi)) in intervals.items():
+        row = {"parameter": key, "estimate": value, "ci95": [lo, hi]}
+        if args.simulate:
+            truth = rig.get(key)
+            row["model"] = truth
+            row["error_pct"] = 100 * (value / truth - 1) if truth else None
+        table.append(row)
+    more, note = _write_identified(args, overrides, intervals, "all experiments")
+    files += more
+    summary = {"estimates": table, "results": results}
+    if out is not None:
+        files.append(write_json(out / "identify_all.json", summary))
+    head = "identified (95 % intervals)" + (", against the model's own values:" if args.simulate else ":")
+    rows = [head]
+    from .rig import field_specs
+    specs = field_specs()
+    for r in table:
+        unit = "GPa" if r["parameter"] == "supply.bulk_modulus" else specs[r["parameter"]].edge
+        e, lo, hi = (units.from_si(v, unit) for v in (r["estimate"], *r["ci95"]))
+        extra = (f"   model {units.from_si(r['model'], unit):.5g}, {r['error_pct']:+.2f} %"
+                 if r.get("error_pct") is not None else "")
+        rows.append(f"  {r['parameter']:30s} {e:9.5g} {unit:7s} [{lo:.5g}, {hi:.5g}]{extra}")
+    text = "\n".join(lines + rows) + note
+    if files:
+        text += "\nwrote " + ", ".join(str(f) for f in files)
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, text)
 
 
 def _task(args, rig):
@@ -786,11 +884,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ide = sub.add_parser("identify", help="identification: closed-loop FRF and fit, friction (constant "
                          "speed or breakaway), flow gain")
-    ide.add_argument("experiment", choices=("frf", "friction", "breakaway", "flow"))
-    ide.add_argument("--actuator", choices=("horizontal", "tilt"), required=True)
+    ide.add_argument("experiment", choices=("frf", "friction", "breakaway", "flow", "all"),
+                     help="one experiment, or all of them (both actuators unless --actuator)")
+    ide.add_argument("--actuator", choices=("horizontal", "tilt"))
     ide.add_argument("--simulate", action="store_true", help="run the virtual experiment on the model")
     ide.add_argument("--from-csv", "--from", dest="from_csv", metavar="FILE",
-                     help="a measured record: CSV, MATLAB .mat or Parquet (columns: see the docs)")
+                     help="a measured record: CSV, MATLAB .mat or Parquet (columns: see the docs); for "
+                          "'all' a folder of {experiment}_{actuator}.csv")
     ide.add_argument("--snr", type=float, default=20.0, help="simulated sensor noise, dB (0: none)")
     ide.add_argument("--seed", type=int, default=0, help="seed of the simulated noise")
     ide.add_argument("--out", help="folder for the record, the results and the figures")

@@ -101,7 +101,6 @@ def identify_breakaway(rig, data: dict, actuator: str) -> dict:
 def identify_flow(rig, data: dict, actuator: str, window=None) -> dict:
     """The valve's nominal flow from a full-opening record (t, x, dp)."""
     act = rig.actuator(actuator)
-    window = window or data.get("meta", {}).get("window_s")
     return estimate_flow_gain(data["t"], data["x"], data["dp"], area=act.cylinder.area,
                               supply=rig.supply.pressure, return_pressure=rig.supply.return_pressure,
                               leakage=act.cylinder.leakage, rated_drop=act.valve.rated_pressure_drop,

@@ -15,20 +15,23 @@ __all__ = ["estimate_friction", "estimate_flow_gain", "estimate_breakaway"]
 def _windows(v_ref, t, settle: float = 0.3):
     """Index windows of constant reference speed (after `settle` s), with their speed."""
     v = np.asarray(v_ref)
+    # constant to 1e-7 of the top speed: a record written with 10 digits reads back the same
+    tol = 1e-7 * max(np.max(np.abs(v)), 1e-12)
     dv = np.abs(np.diff(v, prepend=v[0]))
-    const = dv < 1e-9 * max(np.max(np.abs(v)), 1e-12) + 1e-12
-    const &= np.abs(v) > 0
+    const = dv < tol
+    const &= np.abs(v) > tol
     out = []
     i = 0
     n = v.size
+    step = float(np.median(np.diff(t)))
     while i < n:
         if not const[i]:
             i += 1
             continue
         j = i
-        while j < n and const[j] and abs(v[j] - v[i]) < 1e-12:
+        while j < n and const[j] and abs(v[j] - v[i]) < tol:
             j += 1
-        k0 = np.searchsorted(t, t[i] + settle)
+        k0 = i + int(round(settle / step))          # by count: robust to the time column's last digits
         if j - k0 > 50:
             out.append((k0, j, float(v[i])))
         i = j

@@ -154,7 +154,7 @@ def _smooth_move(t, a, b, T, ramp):
 def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: int = 0) -> dict:
     """Full valve current from rest (the seed's 4.2.2 maximum-velocity test), over the
     stroke less 20 mm at each end. Columns: t, x (measured position), dp (measured
-    p1 - p2); ``meta["window_s"]`` is the steady stretch for the estimator."""
+    p1 - p2). The noise is set by the signals' fluctuation over the steady stretch."""
     from ..simulate import simulate
     k = _axis(actuator)
     act = rig.actuator(actuator)
@@ -178,7 +178,7 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     sdp = _noise_std(dp[m], snr_db) if snr_db is not None else 0.0
     return {"t": r.t, "x": x + rng.normal(0, sdx, x.size), "dp": dp + rng.normal(0, sdp, dp.size),
             "meta": {"experiment": "flow", "actuator": actuator, "snr_db": snr_db, "seed": seed,
-                     "t_open_s": 0.1, "window_s": list(window)}}
+                     "t_open_s": 0.1}}
 
 
 def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None = 40.0, seed: int = 0,
