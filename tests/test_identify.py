@@ -230,6 +230,8 @@ def test_identify_all_and_from_its_folder(tmp_path, capsys):
         "tilt.valve.nominal_flow"}
     for r in sim["estimates"]:
         assert abs(r["error_pct"]) < 2.0, r
+    report = (tmp_path / "id" / "report.html").read_text()
+    assert report.count("<tr><td>") == 7 and report.count("<img") == 6     # FRF, friction, breakaway x 2
     rig = digtwin.load_rig(tmp_path / "rig.toml")
     assert rig.sources["tilt.friction.coulomb"] == "identified: slow-ramp breakaway tests (4.8)"
     assert rig.sources["supply.bulk_modulus"].startswith("identified: mean of the closed-loop FRF")

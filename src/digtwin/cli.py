@@ -618,12 +618,21 @@ def _identify_all(args, rig, out):
     rows = [head]
     from .rig import field_specs
     specs = field_specs()
+    shown = []
     for r in table:
         unit = "GPa" if r["parameter"] == "supply.bulk_modulus" else specs[r["parameter"]].edge
         e, lo, hi = (units.from_si(v, unit) for v in (r["estimate"], *r["ci95"]))
         extra = (f"   model {units.from_si(r['model'], unit):.5g}, {r['error_pct']:+.2f} %"
                  if r.get("error_pct") is not None else "")
         rows.append(f"  {r['parameter']:30s} {e:9.5g} {unit:7s} [{lo:.5g}, {hi:.5g}]{extra}")
+        shown.append({"parameter": r["parameter"], "estimate": f"{e:.5g} {unit}", "interval": f"[{lo:.5g}, {hi:.5g}]",
+                      **({"model": f"{units.from_si(r['model'], unit):.5g}", "error": f"{r['error_pct']:+.2f} %"}
+                         if r.get("error_pct") is not None else {})})
+    if out is not None:
+        from .io import write_text
+        from .report import identify_report_html
+        figs = [(Path(f), Path(f).stem.replace("_", ", ")) for f in files if str(f).endswith(".png")]
+        files.append(write_text(out / "report.html", identify_report_html(shown, figs, lines)))
     text = "\n".join(lines + rows) + note
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)

@@ -1,5 +1,6 @@
-"""The self-contained HTML report of a dig run: every figure embedded, this run's
-errors beside the seed's tables 6.1 / 6.2."""
+"""Self-contained HTML reports, every figure embedded: a dig run (this run's errors
+beside the seed's tables 6.1 / 6.2) and an identification (the estimates with their
+intervals)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,18 @@ import base64
 import html
 from pathlib import Path
 
-__all__ = ["dig_report_html"]
+__all__ = ["dig_report_html", "identify_report_html"]
+
+_STYLE = """body { font-family: sans-serif; max-width: 1000px; margin: 2em auto; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; }
+td, th { border: 1px solid #bbb; padding: 4px 8px; text-align: left; }
+tr.this { background: #eef5ff; font-weight: bold; }
+figure { margin: 1.5em 0; } img { max-width: 100%; } figcaption { color: #555; font-size: 90%; }"""
+
+
+def _page(title: str, body: str) -> str:
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+            f"\n<style>\n{_STYLE}\n</style></head><body>\n{body}\n</body></html>\n")
 
 
 def _img(path: Path, caption: str) -> str:
@@ -41,16 +53,7 @@ def dig_report_html(summary: dict, figures: list[tuple[Path, str]]) -> str:
              ("soil", html.escape(str(summary.get("soil") or "none")))]
     fact_rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{v}</td></tr>" for k, v in facts)
     figs = "".join(_img(p, c) for p, c in figures)
-    return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>digtwin dig report</title>
-<style>
-body {{ font-family: sans-serif; max-width: 1000px; margin: 2em auto; color: #222; }}
-table {{ border-collapse: collapse; margin: 1em 0; }}
-td, th {{ border: 1px solid #bbb; padding: 4px 8px; text-align: left; }}
-tr.this {{ background: #eef5ff; font-weight: bold; }}
-figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; }} figcaption {{ color: #555; font-size: 90%; }}
-</style></head><body>
-<h1>Autonomous dig cycle: task {html.escape(summary['task'])}</h1>
+    body = f"""<h1>Autonomous dig cycle: task {html.escape(summary['task'])}</h1>
 <p>Planned by the trajectory generator, executed by the closed-loop numeric model of the
 Kerkhof (2007) rig. Errors are max |reference - piston| (and % of the stroke; the seed's
 percentages are as printed in its tables 6.1 / 6.2).</p>
@@ -58,6 +61,30 @@ percentages are as printed in its tables 6.1 / 6.2).</p>
 <table><tr><th></th><th>max |e| horizontal</th><th>max |e| tilt</th><th>RMS horizontal</th><th>RMS tilt</th></tr>
 {''.join(rows)}</table>
 <h2>This run</h2><table>{fact_rows}</table>
-<h2>Figures</h2>{figs}
-</body></html>
-"""
+<h2>Figures</h2>{figs}"""
+    return _page("digtwin dig report", body)
+
+
+def identify_report_html(rows: list[dict], figures: list[tuple[Path, str]], notes: list[str]) -> str:
+    """HTML text of an identification report. `rows`: parameter, shown estimate and
+    interval (edge units), model value and error (simulated records) as strings;
+    `notes`: the estimators' summary lines."""
+    model = any(r.get("model") for r in rows)
+    head = "<tr><th>parameter</th><th>estimate</th><th>95 % interval</th>" + (
+        "<th>model</th><th>error</th>" if model else "") + "</tr>"
+    body_rows = "".join(
+        f"<tr><td>{html.escape(r['parameter'])}</td><td>{html.escape(r['estimate'])}</td>"
+        f"<td>{html.escape(r['interval'])}</td>"
+        + (f"<td>{html.escape(r.get('model', ''))}</td><td>{html.escape(r.get('error', ''))}</td>" if model else "")
+        + "</tr>" for r in rows)
+    lines = "".join(f"<li>{html.escape(n)}</li>" for n in notes)
+    figs = "".join(_img(p, c) for p, c in figures)
+    body = f"""<h1>Identification of the rig (seed chapter 4)</h1>
+<p>Closed-loop FRF and fit of (2.26) with the bulk modulus (4.6); friction from constant-speed
+runs (4.13) and slow-ramp breakaway tests (4.8); flow gains from the maximum velocity (4.2).
+The bulk modulus is the mean of the FRF estimates, the Coulomb friction the breakaway one, as in
+the seed.</p>
+<table>{head}{body_rows}</table>
+<h2>Per experiment</h2><ul>{lines}</ul>
+<h2>Figures</h2>{figs}"""
+    return _page("digtwin identification report", body)
