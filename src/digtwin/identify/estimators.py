@@ -180,9 +180,9 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     the two breakaway positions; with the dynamic `mass` [kg] the inertia force M a
     too (a from the same fit), so that the intercept does not depend on how the
     speed grows (with leakage the speed is not proportional to the command, and
-    without this the intercept would carry M a at v = 0). The band starts at 40 % of the peak speed: below it the piston has
-    not slid far enough since breaking away for the bristles (LuGre) or the seals to
-    reach their sliding state.
+    without this the intercept would carry M a at v = 0). The band starts at 40 % of
+    the peak speed: below it the piston has not slid far enough since breaking away
+    for the bristles (LuGre) or the seals to reach their sliding state.
 
     Returns Fc with its 95 % t-interval over the pairs, the per-pair values (with the
     breakaway forces and the time each ramp's sliding band starts), the Anderson-Darling
@@ -226,14 +226,13 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
         if i1 - i0 < 20 or peak <= 0:
             warnings.append(f"ramp at t = {t[a]:.3g} s: the piston did not slide measurably (skipped)")
             continue
-        # The speed regressed on is affine in the (noise-free) valve command over the
-        # stretch, v = alpha + beta i (sliding, the valve meters a flow proportional to
-        # its opening, less the leakage), alpha and beta fitted to the position itself,
-        # x = x0 + alpha t + beta int(i dt), whose noise is white: regressing on a noisy
-        # derivative would bias the intercept (errors in the variable). The acceleration
-        # is beta di/dt.
-        # alpha and beta come from the whole sliding stretch (from a fifth of the peak
-        # speed to the end of the ramp), which carries far more travel than the band
+        # The speed regressed on is affine in the (noise-free) valve command, v = alpha +
+        # beta i (sliding, the valve meters a flow proportional to its opening, less the
+        # leakage), alpha and beta fitted to the position itself, x = x0 + alpha t + beta
+        # int(i dt), whose noise is white, over the whole sliding stretch (from half the
+        # band's lower edge to the end of the ramp: far more travel than the band):
+        # regressing on the noisy derivative would bias the intercept (errors in the
+        # variable). The acceleration is beta di/dt.
         j0 = int(np.flatnonzero(vs > 0.5 * lo_f * peak)[0])
         ia = i_cmd[a:b][j0:]
         ta = t[a:b][j0:] - t[a:b][j0]

@@ -29,19 +29,16 @@ def parse_spreads(tree) -> dict[str, tuple[float, str]]:
     """``{rig parameter: (rel_sd, source)}`` from the ``[spread]`` table of an
     uncertainty file: entries ``name = { rel_sd = 0.05, source = "..." }`` or
     ``name = 0.05``."""
-    from ..rig import field_specs
-    specs = field_specs()
+    from ..rig import _spec
     table = tree.get("spread", tree)
     if not isinstance(table, dict) or not table:
         raise ParameterError("uncertainty file needs a [spread] table of rig parameter = rel_sd entries")
     out = {}
     for name, entry in table.items():
-        spec = specs.get(name)
-        if spec is None:
-            import difflib
-            near = difflib.get_close_matches(name, list(specs), n=1, cutoff=0.5)
-            raise ParameterError(f"uncertainty: unknown rig parameter {name!r}"
-                                 + (f"; did you mean {near[0]!r}?" if near else ""))
+        try:
+            spec = _spec(name)
+        except ParameterError as exc:
+            raise ParameterError(f"uncertainty: {exc}") from None
         if spec.choices is not None:
             raise ParameterError(f"uncertainty: {name} is a choice ({spec.allowed()}), not a number to vary")
         source = ""
