@@ -59,7 +59,12 @@ def test_energy_balance_without_losses(rig):
     assert np.max(np.abs(W - dE)) < 0.005 * np.max(np.abs(dE))
 
 
-def test_energy_balance_with_losses(rig):
+@pytest.mark.parametrize("law", ["smooth", "lugre"])
+def test_energy_balance_with_losses(rig, law):
+    """Hydraulic work less friction work plus end-stop work is the change of kinetic +
+    potential energy. With LuGre friction too: its work F v is what the mechanism loses,
+    whether the bristles store it (sigma0 z^2 / 2) or dissipate it."""
+    rig = rig.with_overrides({"horizontal.friction.law": law, "tilt.friction.law": law})
     ref = dig_like(rig, durations=(2.0, 4.0, 1.5, 2.5), dwell=0.0)
     r = simulate(rig, ref, method="bogacki-shampine", rtol=1e-8)
     E = energy(rig, r.states)
