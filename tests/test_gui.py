@@ -113,10 +113,16 @@ def test_window_edits_by_mouse_and_keys(rig, tmp_path):
     d_opt = s.trajectory.duration
     gui.radio.set_active(1)                                     # the seed's planner: slower
     assert s.method == "thesis" and s.trajectory.duration > d_opt
+    d_thesis = s.trajectory.duration
+    gui.slider.set_val(0.7)                                     # headroom: every limit x 0.7
+    assert s.limits.velocity == pytest.approx(0.7 * s._base_limits.velocity)
+    assert s.trajectory.duration > d_thesis
     gui._on_simulate(None)
     assert "max error" in gui.status.get_text() and s.simulation is not None
     gui._on_save(None)
     assert (tmp_path / "gui" / "task.toml").exists() and "saved" in gui.status.get_text()
+    saved = digtwin.load_task(tmp_path / "gui" / "task.toml", rig)
+    assert saved.limits.jerk == pytest.approx(0.7 * s._base_limits.jerk)
     _event(gui, "key_press_event", 0.9, 0.0, key="u")           # undo the delete
     assert len(s.setpoints) == n + 1
 
@@ -128,3 +134,8 @@ def test_gui_without_a_display_is_a_clear_error(monkeypatch, capsys):
     assert main(["gui"]) == 2
     err = capsys.readouterr().err
     assert "needs a display" in err and "Traceback" not in err
+
+
+def test_limit_scale_is_checked(session):
+    with pytest.raises(ParameterError, match="limit scale"):
+        session.set_limit_scale(1.5)

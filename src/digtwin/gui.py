@@ -20,7 +20,8 @@ Two layers:
   ``u``                   undo
   ======================  ==================================================
 
-  Buttons: the planner (optimal / thesis), *Simulate* (the closed loop with the
+  Buttons: the planner (optimal / thesis), a slider that scales the velocity,
+  acceleration and jerk limits (headroom for a weaker rig), *Simulate* (the closed loop with the
   feedforward controller; the executed path is drawn over the planned one),
   *Undo*, *Save* (the task as TOML, the trajectory as CSV / .mat / JSON, the
   figures, into the output folder).
@@ -71,6 +72,8 @@ class ToolboxSession:
         self.end_time = task.end_time
         self.setpoints = list(task.setpoints)
         self.method = method
+        self._base_limits = task.limits
+        self.limit_scale = 1.0
         lo, hi = task.limits.position[:, 0], task.limits.position[:, 1]
         self.workspace = workspace(rig, (lo[0], hi[0], lo[1], hi[1]))
         self.trajectory = None
@@ -107,6 +110,17 @@ class ToolboxSession:
             raise ParameterError(f"method = {method!r} is not known: choose one of "
                                  + ", ".join(repr(k) for k in PLANNERS))
         self.method = method
+        return self.replan()
+
+    def set_limit_scale(self, scale: float) -> bool:
+        """The task's velocity, acceleration and jerk limits times `scale` (0 < scale <= 1:
+        headroom for a rig that is weaker than its data sheet, see ``digtwin robustness``)."""
+        if not (np.isfinite(scale) and 0.0 < scale <= 1.0):
+            raise ParameterError(f"limit scale = {scale!r} must be in (0, 1]")
+        b = self._base_limits
+        self.limit_scale = float(scale)
+        self.limits = b.replace(velocity=b.velocity * scale, acceleration=b.acceleration * scale,
+                                jerk=b.jerk * scale)
         return self.replan()
 
     # ---------------------------------------------------------------- edits
@@ -238,6 +252,10 @@ class ToolboxGUI:
         self.radio = RadioButtons(self.fig.add_axes((0.05, 0.055, 0.08, 0.07)), ("optimal", "thesis"),
                                   active=0 if session.method == "optimal" else 1)
         self.radio.on_clicked(self._on_method)
+        from matplotlib.widgets import Slider
+        self.slider = Slider(self.fig.add_axes((0.50, 0.075, 0.12, 0.025)), "limits x", 0.3, 1.0,
+                             valinit=session.limit_scale, valstep=0.05)
+        self.slider.on_changed(lambda v: self._act(self.s.set_limit_scale, float(v)))
         self.buttons = {}
         for k, (name, cb) in enumerate((("Simulate", self._on_simulate), ("Undo", self._on_undo),
                                         ("Save", self._on_save))):
