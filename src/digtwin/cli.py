@@ -676,6 +676,14 @@ def _cmd_plan(args):
     _emit(args, summary, text)
 
 
+def _task_options(p, task_help: str, out_help: str, out_default):
+    """A task file, the planner and an output folder (plan, gui), and the rig options."""
+    p.add_argument("task", nargs="?", help=task_help)
+    p.add_argument("--method", choices=("thesis", "optimal"), default="optimal")
+    p.add_argument("--out", default=out_default, help=out_help)
+    _rig_options(p)
+
+
 def _cmd_robustness(args):
     import tomllib
     from .io import write_csv, write_json
@@ -852,10 +860,8 @@ def build_parser() -> argparse.ArgumentParser:
     lin.set_defaults(func=_cmd_linear)
 
     pl = sub.add_parser("plan", help="plan a trajectory for a task file (default: the dig task)")
-    pl.add_argument("task", nargs="?", help="task TOML file (default: the shipped dig task)")
-    pl.add_argument("--method", choices=("thesis", "optimal"), default="optimal")
-    pl.add_argument("--out", help="folder for trajectory.csv/.json/.mat, plan.json and figures")
-    _rig_options(pl)
+    _task_options(pl, "task TOML file (default: the shipped dig task)",
+                  "folder for trajectory.csv/.json/.mat, plan.json and figures", None)
     pl.set_defaults(func=_cmd_plan)
 
     rb = sub.add_parser("robustness", help="Monte Carlo: the task on rigs drawn from the parameters' "
@@ -873,10 +879,8 @@ def build_parser() -> argparse.ArgumentParser:
     rb.set_defaults(func=_cmd_robustness)
 
     gu = sub.add_parser("gui", help="the trajectory toolbox in a window: edit setpoints, plan, simulate, save")
-    gu.add_argument("task", nargs="?", help="task TOML file to start from (default: the shipped dig task)")
-    gu.add_argument("--method", choices=("thesis", "optimal"), default="optimal")
-    gu.add_argument("--out", default="out/gui", help="folder the Save button writes to")
-    _rig_options(gu)
+    _task_options(gu, "task TOML file to start from (default: the shipped dig task)",
+                  "folder the Save button writes to", "out/gui")
     gu.set_defaults(func=_cmd_gui)
 
     dg = sub.add_parser("dig", help="the autonomous dig cycle end to end: plan, simulate, report")
