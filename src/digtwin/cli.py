@@ -920,8 +920,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     bench.set_defaults(func=_cmd_bench)
 
-    demo = sub.add_parser("demo", help="the main job (make demo)")
-    demo.add_argument("--out", default="out/demo", help="output folder")
+    demo = sub.add_parser("demo", help="the rig at a glance: its summary and the workspace figure "
+                          "(make demo runs 'digtwin dig')")
+    demo.add_argument("--out", default="out/rig", help="output folder")
     _rig_options(demo)
     demo.set_defaults(func=_cmd_demo)
     return p
