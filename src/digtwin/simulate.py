@@ -63,7 +63,8 @@ def _ref_at(t, r0, rdt, n):
 
 @njit(cache=True, inline="always")
 def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
-    """Valve currents at (t, y): measured pistons, interpolated reference, law."""
+    """Valve currents at (t, y) into `cur`: measured pistons, interpolated reference,
+    law. Returns the piston positions (xp, xm) it measured, for the record."""
     i, w = _ref_at(t, r0, rdt, ref.shape[0])
     for k in range(8):
         rowbuf[k] = ref[i, k] * (1.0 - w) + ref[i + 1, k] * w
@@ -76,9 +77,8 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
         i, w = _ref_at(t + C[C_LEAD + k], r0, rdt, ref.shape[0])
         rowbuf[8 + k] = ref[i, 2 + k] * (1.0 - w) + ref[i + 1, 2 + k] * w
         rowbuf[10 + k] = ref[i, 4 + k] * (1.0 - w) + ref[i + 1, 4 + k] * w
-    from_mech = _pistons(y, P)
-    control_law(code, C, t, from_mech[0], from_mech[1], from_mech[2], from_mech[3],
-                y[S_P1H], y[S_P2H], y[S_P1T], y[S_P2T], rowbuf, cur)
+    xp, xm, vp, vm = _pistons(y, P)
+    control_law(code, C, t, xp, xm, vp, vm, y[S_P1H], y[S_P2H], y[S_P1T], y[S_P2T], rowbuf, cur)
     cur[0] += rowbuf[6]        # injected currents (FRF noise, open-loop commands)
     cur[1] += rowbuf[7]
     for k in range(2):
@@ -87,6 +87,7 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
             cur[k] = lim
         elif cur[k] < -lim:
             cur[k] = -lim
+    return xp, xm
 
 
 @njit(cache=True, inline="always")
@@ -233,7 +234,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
         # the controller samples at t_end: its command holds over the next interval
         u0h = cur[0] / C[6]
         u0t = cur[1] / C[7]
-        _control(t_end, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
+        xp, xm = _control(t_end, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
         if method == 1 and not cont:
             # the plant is affine in u: carry the last stage across the sample
             input_step(cur[0] / C[6] - u0h, cur[1] / C[7] - u0t, P, k1)
@@ -241,7 +242,6 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
             out_t[rec] = t_end
             for j in range(ns):
                 out_y[rec, j] = y[j]
-            xp, xm, vp, vm = _pistons(y, P)
             out_i[rec, 0] = cur[0]
             out_i[rec, 1] = cur[1]
             out_i[rec, 2] = rowbuf[0]
@@ -294,8 +294,7 @@ def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
     """The kernel's record row at (t, y): currents, references, pistons."""
     cur = np.zeros(2)
     rowbuf = np.zeros(12)
-    _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
-    xp, xm, vp, vm = _pistons(y, P)
+    xp, xm = _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
     return np.array([cur[0], cur[1], rowbuf[0], rowbuf[1], xp, xm])
 
 
