@@ -726,9 +726,13 @@ def _cmd_robustness(args):
         m = s["max_error"][a]
         lines.append(f"  {a}: max |error| nominal {s['nominal'][a]['max_error_mm']:.2f} mm; over the rigs median "
                      f"{m['median_mm']:.2f} mm, 95 % {m['p95_mm']:.2f} mm, worst {m['max_mm']:.2f} mm")
-    lines.append("  what drives it (share of the max error's spread each parameter explains, "
-                 "horizontal / tilt):")
-    for e in s["sensitivity"][:4]:
+    known = [e for e in s["sensitivity"] if any(e[a]["index"] is not None for a in ("horizontal", "tilt"))]
+    if not known:
+        lines.append("  what drives it: too few runs to tell (20 or more are needed)")
+    else:
+        lines.append("  what drives it (share of the max error's spread each parameter explains, "
+                     "horizontal / tilt):")
+    for e in known[:4]:
         idx = [e[a]["index"] for a in ("horizontal", "tilt")]
         lines.append(f"    {e['parameter']:36s} " + " / ".join("  -  " if r is None else f"{r:.2f}" for r in idx))
     if s["failures"]:
