@@ -406,7 +406,8 @@ def run_gui(rig, task: Task | None = None, method: str = "optimal", out_dir="out
             errors.append(f"{name}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
     else:
         raise ParameterError("digtwin gui needs a display and an interactive matplotlib backend; none "
-                             "started (" + "; ".join(errors[:2]) + ")")
+                             "started (" + "; ".join(errors[:2]) + "); on a desktop without Tk, "
+                             "'.venv/bin/pip install PyQt6' gives one")
     plots.keep_backend()
     ToolboxGUI(ToolboxSession(rig, task, method), out_dir)
     plt.show()
