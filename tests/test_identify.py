@@ -242,3 +242,12 @@ def test_identify_all_and_from_its_folder(tmp_path, capsys):
         assert r["estimate"] == pytest.approx(est[r["parameter"]], rel=1e-5), r["parameter"]   # 10-digit CSV
     assert main(["identify", "frf", "--simulate"]) == 2
     assert "needs --actuator" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[tilt.valve\nnominal_flow = 19\n")       # not TOML: refused, left as it was
+    assert main(["identify", "flow", "--actuator", "tilt", "--from", str(tmp_path / "id" / "flow_tilt.csv"),
+                 "--write-rig", str(bad)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err and bad.read_text().startswith("[tilt.valve\n")
+    bad.write_text('[tilt.valve]\nnominal_flw = 19\n')        # TOML, not a rig: refused before writing
+    assert main(["identify", "flow", "--actuator", "tilt", "--from", str(tmp_path / "id" / "flow_tilt.csv"),
+                 "--write-rig", str(bad)]) == 2
+    assert "nominal_flw" in capsys.readouterr().err and bad.read_text() == "[tilt.valve]\nnominal_flw = 19\n"

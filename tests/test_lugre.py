@@ -11,7 +11,7 @@ from digtwin.control import PController
 from digtwin.errors import ParameterError
 from digtwin.plant.model import friction_force, lugre_friction
 from digtwin.plant.params import (A_CV, A_EPS, A_FC, A_FS, A_SIG0, A_SIG1, A_VS, NSTATE, NSTATE_LUGRE,
-                                  OFF_T, pack)
+                                  OFF_H, OFF_T, pack)
 from digtwin.reference import Reference
 from digtwin.simulate import initial_state, simulate
 
@@ -105,5 +105,17 @@ def test_lugre_needs_coulomb_friction_and_has_no_linear_model(rig):
     from digtwin.linear import linearise
     with pytest.raises(ParameterError, match="smooth"):
         linearise(rig.with_overrides(LUGRE))
-    P = pack(rig.with_overrides(LUGRE))
-    assert P[OFF_T + A_SIG0] == rig.tilt.friction.bristle_stiffness
+
+
+def test_an_actuator_with_the_smooth_law_leaves_its_bristles_at_rest(rig):
+    """LuGre on the tilt actuator only: the rig carries both bristle states, the
+    horizontal one never moves, and the horizontal piston's friction is still (C.1)."""
+    from digtwin.plant.params import S_ZH, S_ZT
+    lg = rig.with_overrides({"tilt.friction.law": "lugre"})
+    ref = digtwin.reference.dig_like(lg)
+    r = simulate(lg, ref, t_end=ref.t0 + 6.0)
+    assert r.states.shape[1] == NSTATE_LUGRE
+    assert np.all(r.states[:, S_ZH] == 0.0)
+    assert np.max(np.abs(r.states[:, S_ZT])) > 0.5 * rig.tilt.friction.coulomb / rig.tilt.friction.bristle_stiffness
+    P = pack(lg)
+    np.testing.assert_allclose(r.friction_h, [friction_force(v, P, OFF_H) for v in r.vp], rtol=1e-12, atol=1e-12)

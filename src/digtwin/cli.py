@@ -407,16 +407,10 @@ def _ad_text(ad) -> str:
     return f"; Anderson-Darling {p} ({'normal' if ad['normal'] else 'not normal'})"
 
 
-def _existing_toml(path: Path) -> dict:
+def _existing_toml(path: Path, what: str) -> dict:
     """The TOML tree of `path` to merge new entries into ({} if there is no such file)."""
-    import tomllib
-    if not path.exists():
-        return {}
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise _UsageError(f"{str(path)!r} exists but is not valid TOML ({exc}): not overwritten") from None
+    from .rig import _read_toml
+    return _read_toml(path, what) if path.exists() else {}
 
 
 _IDENTIFY_KINDS = ("frf", "friction", "breakaway", "flow")
@@ -441,13 +435,14 @@ def _identify_record(args, rig, kind, act, source):
     return data
 
 
-def _identify_one(rig, kind, act, data, out):
-    """Estimate from one record; returns (result, text, overrides, intervals, files)."""
+def _identify_one(rig, kind, act, data, out, keep_record: bool):
+    """Estimate from one record (written into `out` too when `keep_record`, as for a
+    virtual experiment); returns (result, text, overrides, intervals, files)."""
     from . import identify as idf
     from .io import write_csv
     from .plots import figure_breakaway, figure_frf, figure_friction, save_figure
     files = []
-    if out is not None and "meta" in data:          # a virtual experiment: keep its record
+    if out is not None and keep_record:
         cols = idf.COLUMNS[kind]
         files.append(write_csv(out / f"{kind}_{act}.csv", list(cols), np.column_stack([data[c] for c in cols]),
                                cols))
@@ -516,27 +511,27 @@ def _write_identified(args, overrides, intervals, label):
     files, text = [], ""
     if args.write_rig:
         path = Path(args.write_rig)
-        tree = _existing_toml(path)
+        tree = _existing_toml(path, "rig file")
         for key, val in overrides.items():
             node = tree
             *parts, leaf = key.split(".")
             for p in parts:
                 node = node.setdefault(p, {})
             node[leaf] = val
-        from .rig import load_rig
+        from .rig import _from_tree, default_rig
+        _from_tree(tree, str(path), default_rig())     # it must load: checked before it is written
         files.append(write_toml(path, tree))
-        load_rig(path)                      # the written file must load
         text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
     if args.write_spread:
         path = Path(args.write_spread)
-        tree = _existing_toml(path)
+        tree = _existing_toml(path, "uncertainty file")
         spread = tree.setdefault("spread", {})
         for key, (value, (lo, hi)) in intervals.items():
             rel = min(1.0, abs(hi - lo) / (2 * 1.959964 * abs(value))) if value else 1.0
             spread[key] = {"rel_sd": rel, "source": f"identified ({label}): 95 % interval "
                                                     f"[{lo:.6g}, {hi:.6g}] around {value:.6g} (SI)"}
         from .tasks.robustness import parse_spreads
-        parse_spreads(tree)                 # the written file must load
+        parse_spreads(tree)                 # it must load: checked before it is written
         files.append(write_toml(path, tree))
         text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
     return files, text
@@ -554,7 +549,7 @@ def _cmd_identify(args):
     if act is None:
         raise _UsageError(f"identify {kind} needs --actuator horizontal|tilt")
     data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
-    result, text, overrides, intervals, files = _identify_one(rig, kind, act, data, out)
+    result, text, overrides, intervals, files = _identify_one(rig, kind, act, data, out, args.simulate)
     more, note = _write_identified(args, overrides, intervals, f"{kind}, {act}")
     files += more
     text += note
@@ -585,7 +580,7 @@ def _identify_all(args, rig, out):
                 lines.append(f"{act} {kind}: no record {src.name}, skipped")
                 continue
             data = _identify_record(args, rig, kind, act, src)
-            result, text, ov, iv, fl = _identify_one(rig, kind, act, data, out)
+            result, text, ov, iv, fl = _identify_one(rig, kind, act, data, out, args.simulate)
             results[f"{kind}_{act}"] = result
             files += fl
             lines.append(text)
@@ -676,6 +671,14 @@ def _cmd_plan(args):
     _emit(args, summary, text)
 
 
+def _soil(args, task):
+    """--soil: None, or the task's [soil] (the default soil if the task has none)."""
+    if args.soil == "none":
+        return None
+    from .plant.soil import Soil
+    return task.soil if task.soil is not None else Soil.default()
+
+
 def _task_options(p, task_help: str, out_help: str, out_default):
     """A task file, the planner and an output folder (plan, gui), and the rig options."""
     p.add_argument("task", nargs="?", help=task_help)
@@ -685,25 +688,14 @@ def _task_options(p, task_help: str, out_help: str, out_default):
 
 
 def _cmd_robustness(args):
-    import tomllib
     from .io import write_csv, write_json
     from .plots import figure_robustness, save_figure
+    from .rig import _read_toml
     from .tasks.robustness import parse_spreads, run_robustness
     rig = _rig(args)
     task = _task(args, rig)
-    spreads = None
-    if args.spread:
-        try:
-            with open(args.spread, "rb") as fh:
-                spreads = parse_spreads(tomllib.load(fh))
-        except OSError as exc:
-            raise _UsageError(f"uncertainty file {args.spread!r} cannot be read: {exc.strerror}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise _UsageError(f"uncertainty file {args.spread!r} is not valid TOML: {exc}") from None
-    soil = None
-    if args.soil != "none":
-        from .plant.soil import Soil
-        soil = task.soil if task.soil is not None else Soil.default()
+    spreads = parse_spreads(_read_toml(args.spread, "uncertainty file")) if args.spread else None
+    soil = _soil(args, task)
     bar, update = _progress_bar("robustness")
     try:
         res = run_robustness(rig, task, spreads=spreads, runs=args.runs, seed=args.seed, planner=args.planner,
@@ -723,9 +715,9 @@ def _cmd_robustness(args):
     lines = [f"robustness of task {s['task']} ({s['planner']} planner, {s['controller']['name']} controller "
              f"designed on the nominal rig), {s['runs']} rigs, seed {s['seed']}:"]
     for a in ("horizontal", "tilt"):
-        m = s["max_error"][a]
+        m = {k: ("-" if v is None else f"{v:.2f}") for k, v in s["max_error"][a].items()}
         lines.append(f"  {a}: max |error| nominal {s['nominal'][a]['max_error_mm']:.2f} mm; over the rigs median "
-                     f"{m['median_mm']:.2f} mm, 95 % {m['p95_mm']:.2f} mm, worst {m['max_mm']:.2f} mm")
+                     f"{m['median_mm']} mm, 95 % {m['p95_mm']} mm, worst {m['max_mm']} mm")
     known = [e for e in s["sensitivity"] if any(e[a]["index"] is not None for a in ("horizontal", "tilt"))]
     if not known:
         lines.append("  what drives it: too few runs to tell (20 or more are needed)")
@@ -757,10 +749,7 @@ def _cmd_dig(args):
     from .tasks import run_dig
     rig = _rig(args)
     task = _task(args, rig)
-    soil = None
-    if args.soil != "none":
-        from .plant.soil import Soil
-        soil = task.soil if task.soil is not None else Soil.default()
+    soil = _soil(args, task)
     bar, update = _progress_bar("dig")
     try:
         res = run_dig(rig, task, planner=args.planner, controller=args.controller,

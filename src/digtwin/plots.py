@@ -369,8 +369,9 @@ def figure_breakaway(data, result, area, title=""):
 
 def figure_robustness(res, top: int = 8):
     """Monte Carlo robustness: the distribution of each axis's max tracking error over
-    the sampled rigs (the nominal rig's marked), and the parameters that drive it
-    (Spearman rank correlation with each error)."""
+    the sampled rigs (the nominal rig's marked), and the parameters that drive it (the
+    share of each error's spread they explain; "up"/"down" where Spearman's rho shows
+    a clear direction)."""
     plt = _plt()
     s = res.summary
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.0, 4.2), gridspec_kw={"width_ratios": [1, 1.2]})
