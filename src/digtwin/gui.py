@@ -88,11 +88,12 @@ class ToolboxSession:
         t = task_from_setpoints(self.rig, self.setpoints, self.limits, self.name, self.end_time)
         return Task(t.name, t.setpoints, t.limits, t.pistons, t.end_time, self.soil)
 
-    def replan(self) -> bool:
-        """Plan the current task; False (and the reason in ``message``) if it fails."""
+    def replan(self, task: Task | None = None) -> bool:
+        """Plan the current task (`task`, if the caller has just built it); False (and the
+        reason in ``message``) if it fails."""
         self.simulation = None
         try:
-            traj = plan(self.rig, self.task(), method=self.method)
+            traj = plan(self.rig, self.task() if task is None else task, method=self.method)
         except DigtwinError as exc:
             self.trajectory = None
             self.message = str(exc)
@@ -136,10 +137,14 @@ class ToolboxSession:
                                    "task's piston limits")
 
     def _edit(self, new: list[Setpoint]) -> bool:
-        task_from_setpoints(self.rig, new, self.limits, self.name, self.end_time)   # refuse bad edits
-        self._history.append(self.setpoints)
-        self.setpoints = new
-        return self.replan()
+        old, self.setpoints = self.setpoints, new
+        try:
+            task = self.task()                  # refuses a bad edit
+        except DigtwinError:
+            self.setpoints = old
+            raise
+        self._history.append(old)
+        return self.replan(task)
 
     def insert(self, x: float, y: float) -> int:
         """Add a dynamic setpoint at (x, y) on the segment it is nearest to; its index."""
