@@ -167,8 +167,9 @@ def test_linear_json_and_bode(capsys, tmp_path):
     code, out, err = run(capsys, "linear", "--actuator", "tilt", "--xp", "0.02", "--out", str(tmp_path), "--json")
     assert code == 0, err
     d = json.loads(out)
-    assert d["w0_rad_s"] == pytest.approx(d["linearised_w0_rad_s"], rel=0.05)
-    assert d["c4_s2"] == pytest.approx(1 / d["w0_rad_s"] ** 2)
+    assert d["w0_rad_s"] == pytest.approx(d["linearised_w0_rad_s"], rel=0.01)
+    # c4 s^3 + c5 s^2 + s + c0 = c4 (s + pole) (s^2 + 2 beta w0 s + w0^2)
+    assert d["c4_s2"] * d["pole_rad_s"] * d["w0_rad_s"] ** 2 == pytest.approx(d["c0"], rel=1e-6)
     assert (tmp_path / "bode_tilt.png").exists()
 
 

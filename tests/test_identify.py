@@ -1,5 +1,7 @@
-"""Identification on the simulated rig: accuracy against the model's own values,
-honest error bars, the closed-loop bias, bad data."""
+"""Identification on the simulated rig: accuracy against the model's own values, the
+seed's table 4.1 from the calibrated rig, the closed-loop bias, bad data. Interval
+coverage over many realisations is in test_coverage.py, foreign records in
+test_foreign_records.py."""
 
 import numpy as np
 import pytest
@@ -11,8 +13,11 @@ from digtwin.identify import (breakaway_runs, estimate_breakaway, estimate_frf, 
                               identify_friction, naive_frf, velocity_runs)
 from digtwin.linear import linearise
 
-TOL = {20: {"w0": 0.01, "beta": 0.10, "flow": 0.03, "E": 0.05, "friction": 0.05},
-       40: {"w0": 0.002, "beta": 0.02, "flow": 0.01, "E": 0.02, "friction": 0.02}}
+# stated accuracy (docs/model.md) of the model's own experiments against its values, at the
+# start pose where the actuators decouple; the FRF's damping carries the seals' presliding
+# hysteresis at the 0.1 % excitation (about +1 %)
+TOL = {20: {"w0": 0.005, "beta": 0.03, "flow": 0.01, "E": 0.02, "friction": 0.01, "breakaway": 0.02},
+       40: {"w0": 0.002, "beta": 0.02, "flow": 0.005, "E": 0.005, "friction": 0.005, "breakaway": 0.01}}
 
 
 def _truth(rig, actuator):
@@ -22,8 +27,11 @@ def _truth(rig, actuator):
 def _check_all(rig, actuator, snr, seed, scale=1.0):
     tol = {k: v * scale for k, v in TOL[snr].items()}
     act = rig.actuator(actuator)
-    mode = _truth(rig, actuator)
-    r = identify_frf(rig, frf_experiment(rig, actuator, snr_db=snr, seed=seed), actuator)
+    pose = digtwin.start_pose(rig)
+    r = identify_frf(rig, frf_experiment(rig, actuator, snr_db=snr, seed=seed, pose=pose), actuator)
+    # the model's values where the record was taken (a P loop holds a leaking actuator a
+    # little short of its reference)
+    mode = linearise(rig, *r["pose_m"]).mode(actuator)
     assert r["fit"].w0_ == pytest.approx(mode["w0"], rel=tol["w0"])
     assert r["fit"].beta_ == pytest.approx(mode["damping"], rel=tol["beta"])
     assert r["bulk_modulus_Pa"] == pytest.approx(rig.supply.bulk_modulus, rel=tol["E"])
@@ -33,7 +41,7 @@ def _check_all(rig, actuator, snr, seed, scale=1.0):
     fl = identify_flow(rig, full_opening_run(rig, actuator, snr_db=snr, seed=seed), actuator)
     assert fl["nominal_flow_m3_s"] == pytest.approx(act.valve.nominal_flow, rel=tol["flow"])
     br = identify_breakaway(rig, breakaway_runs(rig, actuator, snr_db=snr, seed=seed), actuator)
-    assert br["coulomb_N"] == pytest.approx(act.friction.coulomb, rel=tol["friction"])
+    assert br["coulomb_N"] == pytest.approx(act.friction.coulomb, rel=tol["breakaway"])
     assert br["coulomb_ci_N"][0] < br["coulomb_N"] < br["coulomb_ci_N"][1]
     assert br["anderson_darling"] is not None and not br["warnings"]
 
@@ -52,47 +60,67 @@ def test_estimates_follow_perturbed_rigs(seed):
     f = lambda: float(rng.uniform(0.7, 1.3))  # noqa: E731
     base = digtwin.load_rig()
     rig = digtwin.load_rig(overrides={
-        "supply.bulk_modulus": f() * 1e4, "masses.beam_mass": f() * base.masses.beam_mass,
+        "supply.bulk_modulus": f() * 8100, "masses.beam_mass": f() * base.masses.beam_mass,
         "masses.sledge_mass": f() * 26, "horizontal.friction.coulomb": f() * 46.0,
         "horizontal.friction.viscous": f() * 749.0, "tilt.friction.coulomb": f() * 16.2,
         "tilt.friction.viscous": f() * 945.0, "horizontal.valve.nominal_flow": f() * 3.8,
-        "tilt.valve.nominal_flow": f() * 19.0})
-    _check_all(rig, "horizontal" if seed % 2 else "tilt", 40, seed)
+        "tilt.valve.nominal_flow": f() * 19.0, "tilt.cylinder.leakage": f() * 3.55e-11})
+    _check_all(rig, "horizontal" if seed % 2 else "tilt", 40, seed, scale=1.5)
 
 
-def test_error_bars_are_honest(rig):
-    """Over repeated noisy experiments (20 dB) the true w0 lies inside the 95 % interval
-    in about 95 % of the runs (measured: 30 of these 30, 69 of 70 over more seeds)."""
-    hits, n = 0, 0
-    for actuator in ("horizontal", "tilt"):
-        w0 = _truth(rig, actuator)["w0"]
-        for seed in range(15):
-            fit = identify_frf(rig, frf_experiment(rig, actuator, snr_db=20, seed=500 + seed), actuator)["fit"]
-            hits += fit.w0_ci_[0] <= w0 <= fit.w0_ci_[1]
-            n += 1
-    assert 0.85 <= hits / n <= 1.0
+def test_the_frf_run_as_the_seed_ran_it_gives_table_4_1(rig):
+    """Seed 4.2.1 / table 4.1: at the centre position the fitted w0 = 250 and 316 rad/s,
+    beta = 0.15 (App. A's c5) and 0.63, the tilt the better damped. The calibrated rig's
+    virtual experiment (the default one: centre, 0.1 % excitation, 40 dB) within 5 % in w0
+    and 20 % in beta; the tilt's c4, c5 as table 4.1's 1.0e-5 s^2 and 4.0e-3 s."""
+    fits = {a: identify_frf(rig, frf_experiment(rig, a), a)["fit"] for a in ("horizontal", "tilt")}
+    assert fits["horizontal"].w0_ == pytest.approx(250.0, rel=0.05)
+    assert fits["tilt"].w0_ == pytest.approx(316.0, rel=0.05)
+    assert fits["horizontal"].beta_ == pytest.approx(0.15, rel=0.20)
+    assert fits["tilt"].beta_ == pytest.approx(0.63, rel=0.20)
+    assert fits["tilt"].beta_ > 3 * fits["horizontal"].beta_
+    assert fits["tilt"].c4_ == pytest.approx(1.0e-5, rel=0.1)
+    assert fits["tilt"].c5_ == pytest.approx(4.0e-3, rel=0.2)
 
 
-def test_breakaway_error_bars_are_honest(rig):
-    """Over repeated noisy breakaway experiments (20 dB) the true Fc lies inside the 95 %
-    interval in about 95 % of the runs (measured: 96 of 100 over more seeds)."""
-    hits, n = 0, 0
-    for actuator in ("horizontal", "tilt"):
-        fc = rig.actuator(actuator).friction.coulomb
-        for seed in range(15):
-            r = identify_breakaway(rig, breakaway_runs(rig, actuator, snr_db=20, seed=700 + seed), actuator)
-            hits += r["coulomb_ci_N"][0] <= fc <= r["coulomb_ci_N"][1]
-            n += 1
-    assert 0.85 <= hits / n <= 1.0
+def test_seed_style_flow_estimates_match_the_seeds_measured_deviations(rig):
+    """Seed 4.2.2: qN = vmax A measured 5.7 % above the manufacturer's (horizontal) and
+    12.4 % below (tilt). The model keeps the manufacturer's qN; its full-opening runs read
+    the seed's way (no correction for load or leakage) deviate the same way: the load
+    pressure and leakage, not the valves."""
+    dev = {}
+    for a in ("horizontal", "tilt"):
+        r = identify_flow(rig, full_opening_run(rig, a, snr_db=None), a)
+        dev[a] = abs(r["max_velocity_m_s"]) * rig.actuator(a).cylinder.area / rig.actuator(a).valve.nominal_flow - 1
+        assert r["nominal_flow_m3_s"] == pytest.approx(rig.actuator(a).valve.nominal_flow, rel=1e-3)
+    assert dev["horizontal"] == pytest.approx(0.057, abs=0.01)
+    assert -0.22 < dev["tilt"] < -0.10
+
+
+def test_small_excitation_sees_the_linear_models_presliding_seals(rig):
+    """At rest the seals are in presliding: at small excitation the FRF sees the
+    linearisation's spring and damping (w0 within 0.3 %; the damping within 6 %: the
+    LuGre bristles are hysteretic, the more so the larger the motion), not the smooth
+    law's slope at rest, which would damp the horizontal actuator five times as much."""
+    pose = digtwin.start_pose(rig)
+    mode = _truth(rig, "horizontal")
+    smooth = linearise(rig, *pose, friction="law").mode("horizontal")
+    f = identify_frf(rig, frf_experiment(rig, "horizontal", snr_db=None, pose=pose, amplitude=3e-4),
+                     "horizontal")["fit"]
+    assert f.w0_ == pytest.approx(mode["w0"], rel=3e-3)
+    assert f.beta_ == pytest.approx(mode["damping"], rel=0.06)
+    assert smooth["damping"] > 4 * mode["damping"]
 
 
 def test_naive_estimate_is_biased_in_closed_loop_and_the_joint_one_is_not():
     """Sensor noise re-enters the plant input through the controller, so the open-loop
     estimate G_uy/G_uu is biased (towards -1/C); G_wy/G_wu is not. A stiff loop and
-    noisy sensors (0 dB) show it, against the noise-free fit."""
-    rig = digtwin.load_rig(overrides={"controller.kp_tilt": 40})
-    clean = identify_frf(rig, frf_experiment(rig, "tilt", snr_db=None, seed=4), "tilt")["fit"]
-    d = frf_experiment(rig, "tilt", snr_db=0, seed=4)
+    noisy sensors (-6 dB: noise twice the signal) show it, against the noise-free fit
+    (a tilt actuator without Coulomb friction: a linear plant)."""
+    rig = digtwin.load_rig(overrides={"controller.kp_tilt": 40, "tilt.friction.coulomb": 0})
+    pose = digtwin.start_pose(rig)
+    clean = identify_frf(rig, frf_experiment(rig, "tilt", snr_db=None, seed=4, pose=pose), "tilt")["fit"]
+    d = frf_experiment(rig, "tilt", snr_db=-6, seed=4, pose=pose)
     frf = estimate_frf(d["t"], d["w"], d["u"], d["y"])
     w, Hn = naive_frf(d["t"], d["u"], d["y"])
     band = (frf.w > 5) & (frf.w < 50)
@@ -145,7 +173,9 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
         capsys.readouterr()
     rig = digtwin.load_rig(rigfile)
     assert rig.sources["tilt.valve.nominal_flow"].startswith("identified")
-    assert rig.supply.bulk_modulus == pytest.approx(1e9, rel=0.02)
+    # at the seed's centre pose (the default) the actuators couple and the heavily damped
+    # tilt's one-mode fit is approximate (and says so): within 15 %
+    assert rig.supply.bulk_modulus == pytest.approx(0.81e9, rel=0.15)
     assert rig.sources["tilt.friction.coulomb"] == "identified: slow-ramp breakaway tests (4.8)"
     assert rig.tilt.friction.coulomb == pytest.approx(16.2, rel=0.02)
     # the written record reads back through --from-csv
@@ -167,8 +197,9 @@ def _ramps(n_pairs=3, fs=1000.0, pause=True):
     A = 1e-3 m^2), the speed rising exponentially in each ramp and following the valve
     command."""
     t_one = np.arange(0.0, 4.0, 1 / fs)
-    t, x, i, dp = [], [], [], []
-    pos, t0 = 0.0, 0.0
+    n0 = int(0.5 * fs)                  # the record starts at rest
+    t, x, i, dp = [np.arange(n0) / fs], [np.zeros(n0)], [np.zeros(n0)], [np.zeros(n0)]
+    pos, t0 = 0.0, n0 / fs
     for k in range(2 * n_pairs):
         s = 1.0 if k % 2 == 0 else -1.0
         v = np.where(t_one > 2.0, 5e-3 * np.expm1((t_one - 2.0) / 0.5) / np.expm1(4.0), 0.0)
@@ -197,7 +228,7 @@ def test_breakaway_ramps_that_reverse_without_a_pause():
     """The command may reverse straight into the next ramp: the ramps are told apart by
     its sign, not by pauses at zero."""
     t, x, i, dp = _ramps(pause=False)
-    assert np.all(i != 0.0)
+    assert np.all(i[500:] != 0.0)
     r = estimate_breakaway(t, x, i, dp, area=1e-3)
     assert r["coulomb_N"] == pytest.approx(10.0, rel=2e-3) and len(r["pairs"]) == 3
 

@@ -52,6 +52,7 @@ def test_lugre_sticks_where_the_smooth_law_creeps(rig):
     moves only by its presliding displacement, z_ss ln(1 / (1 - 0.9)) with z_ss = Fc /
     sigma0 (from dz/dx = 1 - z / z_ss at rest-to-slide), while the smooth law (C.1)
     lets it creep, at a speed tan(0.9 pi / 2) / eps, ten times as far."""
+    rig = rig.with_overrides({"tilt.cylinder.leakage": 0.0})   # a leak would let it sink
     fc = rig.tilt.friction.coulomb
     moved = {}
     for law in ("smooth", "lugre"):
@@ -97,14 +98,26 @@ def test_lugre_and_smooth_laws_agree_in_sliding(rig):
     np.testing.assert_array_equal(a.states, c.states)
 
 
-def test_lugre_needs_coulomb_friction_and_has_no_linear_model(rig):
+def test_lugre_needs_coulomb_friction_and_linearises_in_presliding(rig):
+    """At rest with relaxed bristles LuGre is a spring sigma0 and a damper sigma1 + Cv: a
+    LuGre rig's linearisation is the smooth rig's in presliding, and its stiffness
+    raises the hydraulic natural frequency as w0^2 = (E A^2 (1/V1 + 1/V2) + sigma0) / M
+    (no leakage: the horizontal actuator with its leak removed)."""
     with pytest.raises(ParameterError, match="tilt.friction.coulomb"):
         digtwin.load_rig(overrides={"tilt.friction.law": "lugre", "tilt.friction.coulomb": 0.0})
     with pytest.raises(ParameterError, match="friction.law"):
         digtwin.load_rig(overrides={"tilt.friction.law": "karnopp"})
     from digtwin.linear import linearise
-    with pytest.raises(ParameterError, match="smooth"):
-        linearise(rig.with_overrides(LUGRE))
+    from digtwin.statics import dynamic_masses, hydraulic_stiffness
+    pose = digtwin.start_pose(rig)
+    a = linearise(rig.with_overrides(LUGRE), *pose, friction="law")
+    b = linearise(rig, *pose)
+    np.testing.assert_allclose(a.A, b.A, rtol=1e-6, atol=1e-6 * np.max(np.abs(b.A)))
+    r = rig.with_overrides({"horizontal.cylinder.leakage": 0.0, "horizontal.friction.viscous": 0.0,
+                            "horizontal.friction.bristle_damping": 0.0})
+    w0 = linearise(r, *pose).mode("horizontal")["w0"]
+    k = hydraulic_stiffness(r, "horizontal", pose[0]) + r.horizontal.friction.bristle_stiffness
+    assert w0 == pytest.approx(np.sqrt(k / dynamic_masses(r, *pose)[0]), rel=1e-3)
 
 
 def test_an_actuator_with_the_smooth_law_leaves_its_bristles_at_rest(rig):

@@ -104,7 +104,8 @@ def test_end_stops_push_back_and_never_pull(rig, P):
     assert end_stop_force(S + 1e-4, -0.1, P, OFF_T) <= 0.0
 
 
-def test_cavitation_chokes_falling_pressure_only(rig, P):
+def test_cavitation_chokes_falling_pressure_only(rig):
+    P = pack(rig.with_overrides({"tilt.cylinder.leakage": 0.0}))
     pcav = rig.supply.cavitation_pressure
     r_fall, _ = chamber_rates(0.0, 0.0, 0.1, 0.01, pcav + 1.0, 30e5, P, OFF_T)      # expanding chamber 1
     r_fall_far, _ = chamber_rates(0.0, 0.0, 0.1, 0.01, 20e5, 30e5, P, OFF_T)
@@ -112,7 +113,7 @@ def test_cavitation_chokes_falling_pressure_only(rig, P):
     r_rise, _ = chamber_rates(0.0, 0.0, 0.1, -0.01, pcav + 1.0, 30e5, P, OFF_T)
     r_rise_far, _ = chamber_rates(0.0, 0.0, 0.1, -0.01, 20e5, 30e5, P, OFF_T)
     # a rising pressure is not choked: near cavitation it rises as fast as far from it
-    # (the tilt has no leakage, so the rate does not depend on the pressure)
+    # (without leakage the rate does not depend on the pressure)
     assert r_rise > 0 and r_rise == pytest.approx(r_rise_far, rel=1e-12)
 
 

@@ -18,7 +18,7 @@ def test_seed_values_are_loaded_in_si(rig):
     assert rig.horizontal.cylinder.stroke == 0.4
     assert rig.tilt.cylinder.stroke == 0.284
     assert rig.supply.pressure == pytest.approx(70e5)
-    assert rig.supply.bulk_modulus == pytest.approx(1e9)
+    assert rig.horizontal.cylinder.leakage == pytest.approx(1e-11)
     assert rig.horizontal.valve.nominal_flow == pytest.approx(3.8e-3 / 60)
     assert rig.tilt.valve.nominal_flow == pytest.approx(19e-3 / 60)
     assert rig.horizontal.valve.natural_frequency == 942.0
@@ -35,7 +35,7 @@ def test_seed_values_are_loaded_in_si(rig):
 def test_every_parameter_has_a_unit_and_a_provenance(rig):
     for row in rig.table():
         assert row["source"], row["name"]
-        assert row["source"].startswith(("seed", "reconstructed")), row["name"]
+        assert row["source"].startswith(("seed", "reconstructed", "calibrated")), row["name"]
         spec = field_specs()[row["name"]]
         assert spec.choices is not None or spec.edge, row["name"]
         if row["source"].startswith("reconstructed"):

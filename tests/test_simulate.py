@@ -32,6 +32,10 @@ def energy(rig, states):
 
 
 def test_static_hold_at_the_start_pose(rig):
+    """The pressures hold the static forces; the leaking tilt actuator settles where its
+    P controller keeps the valve open just enough to feed the leak: below the reference
+    by xv_hold i_rated / (kp K_sensor K_amp) (2.7 mm)."""
+    from digtwin.linear import holding_spools
     xp0, xm0 = digtwin.start_pose(rig)
     ref = Reference.step(rig, xp0=xp0, xm0=xm0, duration=5.0)
     r = simulate(rig, ref)
@@ -40,7 +44,12 @@ def test_static_hold_at_the_start_pose(rig):
     assert np.max(np.abs(dp_t - ft)) < 0.01 * abs(ft)
     dp_h = (r.p1_h - r.p2_h) * rig.horizontal.cylinder.area
     assert np.max(np.abs(dp_h - fh)) < 0.01 * abs(ft)        # fh = 0 here: 1 % of the load scale
-    assert np.max(np.abs(r.xp - xp0)) < 1e-4 and np.max(np.abs(r.xm - xm0)) < 1e-4
+    assert np.max(np.abs(r.xp - xp0)) < 1e-4
+    t, c = rig.tilt, rig.controller
+    offset = holding_spools(rig, xp0, xm0)[1] * t.valve.rated_current / (
+        c.kp_tilt * t.sensor.position_gain * t.valve.amplifier_gain)
+    assert offset > 1e-3
+    assert xm0 - r.xm[-1] == pytest.approx(offset, rel=0.01)
 
 
 def test_energy_balance_without_losses(rig):
@@ -102,15 +111,25 @@ def test_both_compiled_methods_agree(rig):
     assert np.max(np.abs(a.xp - b.xp)) < 1e-6 and np.max(np.abs(a.xm - b.xm)) < 1e-6
 
 
-@pytest.mark.parametrize("actuator, pose", [("horizontal", (0.2, 0.142)), ("tilt", (0.02, 0.142))])
-def test_small_signal_response_agrees_with_the_linear_model(rig, actuator, pose):
-    """Numerical linearisation of the nonlinear plant at mid-stroke of `actuator` against
-    (2.26) from the physical parameters."""
-    lin = linearise(rig, *pose)
+@pytest.mark.parametrize("friction", ["presliding", "law"])
+@pytest.mark.parametrize("actuator", ["horizontal", "tilt"])
+def test_small_signal_response_agrees_with_the_linear_model(rig, actuator, friction):
+    """Numerical linearisation of the nonlinear plant at the start pose (where the
+    actuators decouple) against (2.26) from the physical parameters: at rest with the
+    seals in presliding (a spring with damping; a slow real pole with the leakage), and
+    with the smooth law's own slope at rest."""
+    pose = digtwin.start_pose(rig)
+    lin = linearise(rig, *pose, friction=friction)
     mode = lin.mode(actuator)
-    tm = transfer_model(rig, actuator, *pose)
-    assert mode["w0"] == pytest.approx(tm.w0, rel=0.05)
-    assert mode["damping"] == pytest.approx(tm.beta, rel=0.05)
+    r = rig if friction == "presliding" else rig.with_overrides(
+        {f"{actuator}.friction.bristle_stiffness": 1e-6, f"{actuator}.friction.bristle_damping":
+         (2 / np.pi) * rig.actuator(actuator).friction.smoothing * rig.actuator(actuator).friction.coulomb})
+    tm = transfer_model(r, actuator, *pose)
+    assert mode["w0"] == pytest.approx(tm.w0, rel=2e-3)
+    assert mode["damping"] == pytest.approx(tm.beta, rel=5e-3)
+    if friction == "presliding" and rig.actuator(actuator).cylinder.leakage > 0:
+        slow = np.sort(-np.linalg.eigvals(lin.A).real)
+        assert np.min(np.abs(slow - tm.pole)) < 1e-3 * tm.pole
 
 
 def test_linearisation_frequency_response_matches_the_transfer_function(rig):
@@ -125,9 +144,13 @@ def test_linearisation_frequency_response_matches_the_transfer_function(rig):
 
 def test_small_step_response_has_the_linear_models_frequency(rig):
     """A small spool step through the injection point: the pressure oscillation of the
-    nonlinear simulation rings at the linear model's damped frequency."""
+    nonlinear simulation rings at the linear model's damped frequency (sliding at the
+    step's speed; the tilt without its leak, which would damp the ringing away)."""
+    rig = rig.with_overrides({"tilt.cylinder.leakage": 0.0})
     xp, xm = digtwin.start_pose(rig)
-    tm = transfer_model(rig, "tilt", xp, xm, side="+")
+    v = 0.02 * rig.tilt.max_speed * np.sqrt(1 - digtwin.static_forces(rig, xp, xm)[1] /
+                                            rig.tilt.cylinder.area / rig.supply.pressure)
+    tm = transfer_model(rig, "tilt", xp, xm, side="+", spool=0.02, velocity=v)
     ref = Reference.step(rig, xp0=xp, xm0=xm, duration=0.3)
     wt = np.where(ref.t > 0.05, 0.02 * rig.tilt.valve.rated_current, 0.0)
     ctl = PController(kp_horizontal=10, kp_tilt=0.0, sample_time=0.0)
@@ -169,7 +192,8 @@ def test_thesis_formulation_reproduces_the_seeds_dig_errors(rig):
     r = simulate(rig, fast_dig(rig), formulation="thesis")
     s = r.summary()
     assert 18 <= s["horizontal"]["max_error_mm"] <= 72
-    assert 5 <= s["tilt"]["max_error_mm"] <= 20
+    # the calibrated tilt leak adds its holding offset (2.7 mm) in one direction
+    assert 5 <= s["tilt"]["max_error_mm"] <= 25
 
 
 @settings(max_examples=12)

@@ -51,8 +51,10 @@ def test_thesis_dynamic_masses_reproduce_app_a(rig):
 
 
 def test_thesis_natural_frequency_against_the_fitted_tf(rig):
-    # (2.30) with App. A's Mp against c4 = 1.6e-5 of table 4.1 / App. A: 1/sqrt(c4) = 250 rad/s
-    w0 = thesis_natural_frequency(rig, "horizontal", 185.4)
+    # (2.30) with App. A's E = 1e9 Pa and Mp against c4 = 1.6e-5 of table 4.1 / App. A:
+    # 1/sqrt(c4) = 250 rad/s (the seed's own model is consistent with its fit; the
+    # calibrated rig reaches it with the dead volumes and the physical mass otherwise)
+    w0 = thesis_natural_frequency(rig.with_overrides({"supply.bulk_modulus": "1 GPa"}), "horizontal", 185.4)
     assert w0 == pytest.approx(1 / np.sqrt(1.6e-5), rel=0.05)
 
 
@@ -122,6 +124,6 @@ def test_natural_frequency_from_stiffness(rig):
     k = hydraulic_stiffness(rig, "horizontal", 0.2)
     V1 = cyl.dead_volume_1 + cyl.area * 0.2
     V2 = cyl.dead_volume_2 + cyl.area * 0.2
-    assert k == pytest.approx(1e9 * cyl.area ** 2 * (1 / V1 + 1 / V2))
+    assert k == pytest.approx(rig.supply.bulk_modulus * cyl.area ** 2 * (1 / V1 + 1 / V2))
     Mp, Mm = digtwin.dynamic_masses(rig, 0.2, 0.142)
     assert digtwin.natural_frequency(rig, "horizontal", 0.2, 0.142) == pytest.approx(np.sqrt(k / Mp))

@@ -240,27 +240,14 @@ def _progress_bar(desc: str):
 
 
 def _reference_from_args(args, rig):
-    from .io import read_columns
     from .kinematics import start_pose
     from .reference import Reference
     if args.reference and args.step:
         raise _UsageError("give either REFERENCE.csv or --step, not both")
     if args.reference:
-        cols = read_columns(args.reference)
-        units_ = cols.pop("_units")
-        missing = [c for c in ("t", "xp", "xm") if c not in cols]
-        if missing:
-            raise _UsageError(f"reference {args.reference!r} lacks the column {missing[0]!r}; "
-                              "needed: t [s], xp [m], xm [m] (optional vp, vm, ap, am)")
+        from .io import read_record
         si = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2", "am": "m/s^2"}
-        conv = {}
-        for name, col in cols.items():
-            if name not in si:
-                continue
-            unit = units_.get(name, si[name])
-            if unit not in units.UNITS or not units.compatible(unit, si[name]):
-                raise _UsageError(f"reference column {name} has unit {unit!r}; use {si[name]}")
-            conv[name] = units.to_si(col, unit)
+        conv = read_record(args.reference, si, required=("t", "xp", "xm"), what="reference")
         return Reference.from_arrays(rig, conv["t"], conv["xp"], conv["xm"], conv.get("vp"),
                                      conv.get("vm"), conv.get("ap"), conv.get("am"))
     if not args.step:
@@ -325,14 +312,17 @@ def _cmd_linear(args):
     lin = linearise(rig, xp, xm)
     mode = lin.mode(args.actuator)
     data = {"actuator": args.actuator, "xp_m": xp, "xm_m": xm,
-            "c3_m_per_s": tm.c3, "c4_s2": tm.c4, "c5_s": tm.c5, "c6_Pa_s": tm.c6,
-            "w0_rad_s": tm.w0, "beta": tm.beta, "kq_m3_s": tm.kq, "kc_m3_s_Pa": tm.kc,
+            "c3_m_per_s": tm.c3, "c4_s2": tm.c4, "c5_s": tm.c5, "c0": tm.c0, "c6_Pa_s": tm.c6,
+            "w0_rad_s": tm.w0, "beta": tm.beta, "pole_rad_s": tm.pole, "regime": tm.regime,
+            "seal_stiffness_N_m": tm.K, "kq_m3_s": tm.kq, "kc_m3_s_Pa": tm.kc,
             "friction_slope_N_s_m": tm.B, "dynamic_mass_kg": tm.M, "effective_volume_m3": tm.Ve,
             "linearised_w0_rad_s": mode["w0"], "linearised_damping": mode["damping"]}
     text = (f"{args.actuator} actuator at xp = {xp / units.MM:.1f} mm, xm = {xm / units.MM:.1f} mm:\n"
-            f"  x/xv = c3 / (s (c4 s^2 + c5 s + 1)): c3 = {tm.c3:.4g} m/s, c4 = {tm.c4:.4g} s^2, "
-            f"c5 = {tm.c5:.4g} s\n  Pl/xv: c6 = {tm.c6:.4g} Pa s\n"
-            f"  w0 = {tm.w0:.1f} rad/s, beta = {tm.beta:.3f} (dynamic mass {tm.M:.1f} kg)\n"
+            f"  x/xv = c3 / (c4 s^3 + c5 s^2 + s + c0): c3 = {tm.c3:.4g} m/s, c4 = {tm.c4:.4g} s^2, "
+            f"c5 = {tm.c5:.4g} s, c0 = {tm.c0:.4g} ((2.26) with the seals in presliding; c0 = 0 sliding)\n"
+            f"  Pl/xv: c6 = {tm.c6:.4g} Pa s\n"
+            f"  w0 = {tm.w0:.1f} rad/s, beta = {tm.beta:.3f}, slow pole {tm.pole:.2f} rad/s "
+            f"(dynamic mass {tm.M:.1f} kg, seal stiffness {tm.K:.3g} N/m)\n"
             f"  numerical linearisation of the nonlinear model: w0 = {mode['w0']:.1f} rad/s, "
             f"damping {mode['damping']:.3f}")
     if args.out:
@@ -413,200 +403,200 @@ def _existing_toml(path: Path, what: str) -> dict:
     return _read_toml(path, what) if path.exists() else {}
 
 
-_IDENTIFY_KINDS = ("frf", "friction", "breakaway", "flow")
-
-
 def _identify_record(args, rig, kind, act, source):
-    """A record: the virtual experiment (source None) or a file's columns, checked."""
-    from . import identify as idf
-    from .io import read_columns
-    cols = idf.COLUMNS[kind]
+    """A record: the virtual experiment (source None) or a file's columns in SI."""
+    from .identify import COLUMNS
+    from .identify.workflow import OPTIONAL_COLUMNS, run_experiment
+    from .io import read_record
     if source is None:
-        run = {"frf": idf.frf_experiment, "friction": idf.velocity_runs, "flow": idf.full_opening_run,
-               "breakaway": idf.breakaway_runs}[kind]
-        snr = None if args.snr is None or args.snr <= 0 else args.snr
-        return run(rig, act, snr_db=snr, seed=args.seed)
-    data = read_columns(source)
-    data.pop("_units")
-    missing = [c for c in cols if c not in data and c != "x_other"]
-    if missing:
-        raise _UsageError(f"{str(source)!r} lacks the column {missing[0]!r}; an {kind} record has "
-                          + ", ".join(f"{c} [{u}]" for c, u in cols.items()))
-    return data
+        return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed)
+    need = [c for c in COLUMNS[kind] if c not in OPTIONAL_COLUMNS[kind]]
+    return read_record(source, COLUMNS[kind], required=need, what=f"{kind} record")
 
 
-def _identify_one(rig, kind, act, data, out, keep_record: bool):
-    """Estimate from one record (written into `out` too when `keep_record`, as for a
-    virtual experiment); returns (result, text, overrides, intervals, files)."""
-    from . import identify as idf
-    from .io import write_csv
-    from .plots import figure_breakaway, figure_frf, figure_friction, save_figure
-    files = []
-    if out is not None and keep_record:
-        cols = idf.COLUMNS[kind]
-        files.append(write_csv(out / f"{kind}_{act}.csv", list(cols), np.column_stack([data[c] for c in cols]),
-                               cols))
-    overrides = {}
-    intervals = {}                  # name -> (estimate, (lo, hi) 95 %), SI
-    if kind == "frf":
-        res = idf.identify_frf(rig, data, act)
+def _frf_options(args, kind):
+    """--delay, --fit-valve, --hold, --at for an FRF record (refused for the others)."""
+    given = [o for o, v in (("--delay", args.delay), ("--fit-valve", args.fit_valve), ("--hold", args.hold),
+                            ("--at", args.at)) if v not in (None, False)]
+    if kind != "frf":
+        if given:
+            raise _UsageError(f"{given[0]} applies to the FRF, not to a {kind} record")
+        return {}
+    delay = None
+    if args.delay is not None:
+        delay = "estimate" if args.delay.strip() == "estimate" else float(_quantity(args.delay, "s", "delay"))
+        if delay != "estimate" and delay < 0:
+            raise _UsageError(f"--delay = {args.delay!r} must be a time >= 0 s or 'estimate'")
+    hold = None
+    if args.hold is not None:
+        hold = float(_quantity(args.hold, "s", "hold"))
+        if not hold > 0:
+            raise _UsageError(f"--hold = {args.hold!r} must be a time > 0 s")
+    at = None if args.at is None else _pair(args.at, "at")
+    return {"delay": delay, "fit_valve": bool(args.fit_valve), "hold": hold, "at": at}
+
+
+def _estimate_text(r) -> str:
+    """The summary lines of one experiment's result."""
+    res, act = r.result, r.actuator
+    if r.kind == "frf":
         fit = res["fit"]
-        result = {"fit": fit.as_dict(), "bulk_modulus_Pa": res["bulk_modulus_Pa"],
-                  "bulk_modulus_ci_Pa": res["bulk_modulus_ci_Pa"], "friction_slope_N_s_m": res["friction_slope_N_s_m"],
-                  "dynamic_mass_kg": res["dynamic_mass_kg"], "warnings": res["warnings"]}
         text = (f"{act} FRF: w0 = {fit.w0_:.2f} rad/s [{fit.w0_ci_[0]:.2f}, {fit.w0_ci_[1]:.2f}], "
                 f"beta = {fit.beta_:.4f} [{fit.beta_ci_[0]:.4f}, {fit.beta_ci_[1]:.4f}], c3 = {fit.c3_:.4g} m/s, "
-                f"c4 = {fit.c4_:.4g} s^2, c5 = {fit.c5_:.4g} s (95 %)\n  bulk modulus "
-                f"{res['bulk_modulus_Pa'] / 1e9:.4f} GPa [{res['bulk_modulus_ci_Pa'][0] / 1e9:.4f}, "
-                f"{res['bulk_modulus_ci_Pa'][1] / 1e9:.4f}]")
-        overrides["supply.bulk_modulus"] = {"value": res["bulk_modulus_Pa"] / 1e9, "unit": "GPa",
-                                            "source": f"identified: closed-loop FRF of the {act} actuator, (4.6)"}
-        intervals["supply.bulk_modulus"] = (res["bulk_modulus_Pa"], res["bulk_modulus_ci_Pa"])
-        if out is not None:
-            files += save_figure(figure_frf(res["frf"], fit, idf.physical_response(rig, act),
-                                            title=f"{act} actuator, closed-loop FRF"), out / f"frf_{act}")
-    elif kind == "friction":
-        result = idf.identify_friction(rig, data, act)
-        text = (f"{act} friction: Fc = {result['coulomb_N']:.2f} N [{result['coulomb_ci_N'][0]:.2f}, "
-                f"{result['coulomb_ci_N'][1]:.2f}], Cv = {result['viscous_N_s_m']:.1f} N s/m "
-                f"[{result['viscous_ci_N_s_m'][0]:.1f}, {result['viscous_ci_N_s_m'][1]:.1f}] (95 %)")
-        text += _ad_text(result.get("anderson_darling"))
-        overrides[f"{act}.friction.coulomb"] = {"value": result["coulomb_N"], "unit": "N",
-                                                "source": "identified: constant-velocity runs (4.8)"}
-        overrides[f"{act}.friction.viscous"] = {"value": result["viscous_N_s_m"], "unit": "N*s/m",
-                                                "source": "identified: constant-velocity runs (4.13)"}
-        intervals[f"{act}.friction.coulomb"] = (result["coulomb_N"], result["coulomb_ci_N"])
-        intervals[f"{act}.friction.viscous"] = (result["viscous_N_s_m"], result["viscous_ci_N_s_m"])
-        if out is not None:
-            files += save_figure(figure_friction(result, title=f"{act} actuator friction"), out / f"friction_{act}")
-    elif kind == "breakaway":
-        result = idf.identify_breakaway(rig, data, act)
-        text = (f"{act} breakaway: Fc = {result['coulomb_N']:.2f} N [{result['coulomb_ci_N'][0]:.2f}, "
-                f"{result['coulomb_ci_N'][1]:.2f}] (95 %) from {len(result['pairs'])} ramp pairs")
-        text += _ad_text(result.get("anderson_darling"))
-        for w in result["warnings"]:
-            text += f"\n  warning: {w}"
-        overrides[f"{act}.friction.coulomb"] = {"value": result["coulomb_N"], "unit": "N",
-                                                "source": "identified: slow-ramp breakaway tests (4.8)"}
-        intervals[f"{act}.friction.coulomb"] = (result["coulomb_N"], result["coulomb_ci_N"])
-        if out is not None:
-            files += save_figure(figure_breakaway(data, result, rig.actuator(act).cylinder.area,
-                                                  title=f"{act} actuator, breakaway tests"), out / f"breakaway_{act}")
+                f"c4 = {fit.c4_:.4g} s^2, c5 = {fit.c5_:.4g} s (95 %)")
+        if fit.delay_ > 0 or fit.delay_ci_ is not None:
+            text += f"; delay {fit.delay_ * 1e3:.2f} ms"
+        if fit.fit_valve:
+            text += f"; valve wn {fit.valve_wn_:.0f} rad/s"
+        text += (f"\n  bulk modulus {res['bulk_modulus_Pa'] / 1e9:.4f} GPa [{res['bulk_modulus_ci_Pa'][0] / 1e9:.4f}, "
+                 f"{res['bulk_modulus_ci_Pa'][1] / 1e9:.4f}] at xp = {res['pose_m'][0] * 1e3:.0f} mm, "
+                 f"xm = {res['pose_m'][1] * 1e3:.0f} mm; chi2_red {fit.chi2_red_:.2f}")
+        if r.model:
+            text += (f"\n  the model's own: w0 = {r.model['w0_rad_s']:.2f} rad/s, beta = {r.model['beta']:.4f}, "
+                     f"E = {r.model['bulk_modulus_Pa'] / 1e9:.4f} GPa")
+    elif r.kind == "friction":
+        text = (f"{act} friction: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
+                f"{res['coulomb_ci_N'][1]:.2f}], Cv = {res['viscous_N_s_m']:.1f} N s/m "
+                f"[{res['viscous_ci_N_s_m'][0]:.1f}, {res['viscous_ci_N_s_m'][1]:.1f}] (95 %)")
+        text += _ad_text(res.get("anderson_darling"))
+    elif r.kind == "breakaway":
+        text = (f"{act} breakaway: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
+                f"{res['coulomb_ci_N'][1]:.2f}] (95 %) from {len(res['pairs'])} ramp pairs")
+        text += _ad_text(res.get("anderson_darling"))
     else:
-        result = idf.identify_flow(rig, data, act)
-        q = result["nominal_flow_m3_s"]
+        q = res["nominal_flow_m3_s"]
         text = (f"{act} flow gain: qN = {units.from_si(q, 'l/min'):.3f} l/min "
-                f"[{units.from_si(result['nominal_flow_ci_m3_s'][0], 'l/min'):.3f}, "
-                f"{units.from_si(result['nominal_flow_ci_m3_s'][1], 'l/min'):.3f}] (95 %), max speed "
-                f"{result['max_velocity_m_s'] * 1e3:.1f} mm/s at {units.from_si(result['load_pressure_Pa'], 'bar'):.2f} bar")
-        overrides[f"{act}.valve.nominal_flow"] = {"value": units.from_si(q, "l/min"), "unit": "l/min",
-                                                  "source": "identified: maximum velocity at full opening (4.2)"}
-        intervals[f"{act}.valve.nominal_flow"] = (q, result["nominal_flow_ci_m3_s"])
-    return result, text, overrides, intervals, files
+                f"[{units.from_si(res['nominal_flow_ci_m3_s'][0], 'l/min'):.3f}, "
+                f"{units.from_si(res['nominal_flow_ci_m3_s'][1], 'l/min'):.3f}] (95 %), max speed "
+                f"{res['max_velocity_m_s'] * 1e3:.1f} mm/s at {units.from_si(res['load_pressure_Pa'], 'bar'):.2f} bar")
+    if r.kind != "frf" and r.model:
+        text += "\n  the model's own: " + ", ".join(f"{e.parameter.split('.')[-1]} {e.model:.6g}"
+                                                  for e in r.estimates)
+    for w in r.warnings:
+        text += f"\n  warning: {w}"
+    return text
 
 
-def _write_identified(args, overrides, intervals, label):
+def _identify_figures(rig, r, out: Path) -> list:
+    from . import identify as idf
+    from .plots import figure_breakaway, figure_frf, figure_friction, save_figure
+    act = r.actuator
+    if r.kind == "frf":
+        return save_figure(figure_frf(r.result["frf"], r.result["fit"],
+                                      idf.physical_response(rig, act, tuple(r.result["pose_m"]),
+                                                            hold=r.result["hold_s"]),
+                                      title=f"{act} actuator, closed-loop FRF"), out / f"frf_{act}")
+    if r.kind == "friction":
+        return save_figure(figure_friction(r.result, title=f"{act} actuator friction"), out / f"friction_{act}")
+    if r.kind == "breakaway":
+        return save_figure(figure_breakaway(r.record, r.result, rig.actuator(act).cylinder.area,
+                                            title=f"{act} actuator, breakaway tests"), out / f"breakaway_{act}")
+    return []
+
+
+def _write_record(out: Path, kind: str, act: str, data: dict) -> Path:
+    from .identify import COLUMNS
+    from .io import write_csv
+    cols = [c for c in COLUMNS[kind] if c in data]
+    return write_csv(out / f"{kind}_{act}.csv", cols, np.column_stack([data[c] for c in cols]),
+                     COLUMNS[kind])
+
+
+def _write_identified(args, overrides, spreads):
     """--write-rig and --write-spread: merge the estimates into the files; (files, text)."""
     from .io import write_toml
+    from .rig import merge_overrides
     files, text = [], ""
     if args.write_rig:
         path = Path(args.write_rig)
-        tree = _existing_toml(path, "rig file")
-        for key, val in overrides.items():
-            node = tree
-            *parts, leaf = key.split(".")
-            for p in parts:
-                node = node.setdefault(p, {})
-            node[leaf] = val
-        from .rig import _from_tree, default_rig
-        _from_tree(tree, str(path), default_rig())     # it must load: checked before it is written
+        tree = merge_overrides(_existing_toml(path, "rig file"), overrides, where=str(path))
         files.append(write_toml(path, tree))
         text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
     if args.write_spread:
+        from .tasks.robustness import parse_spreads
         path = Path(args.write_spread)
         tree = _existing_toml(path, "uncertainty file")
-        spread = tree.setdefault("spread", {})
-        for key, (value, (lo, hi)) in intervals.items():
-            rel = min(1.0, abs(hi - lo) / (2 * 1.959964 * abs(value))) if value else 1.0
-            spread[key] = {"rel_sd": rel, "source": f"identified ({label}): 95 % interval "
-                                                    f"[{lo:.6g}, {hi:.6g}] around {value:.6g} (SI)"}
-        from .tasks.robustness import parse_spreads
+        tree.setdefault("spread", {}).update(spreads)
         parse_spreads(tree)                 # it must load: checked before it is written
         files.append(write_toml(path, tree))
         text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
     return files, text
 
 
-def _cmd_identify(args):
-    from .io import write_json
-    rig = _rig(args)
+def _check_identify_args(args):
     if bool(args.simulate) == bool(args.from_csv):
         raise _UsageError("give either --simulate or --from-csv FILE")
+    if args.snr is not None:
+        if not args.simulate:
+            raise _UsageError("--snr sets the simulated sensor noise: it goes with --simulate")
+        if not (np.isfinite(args.snr) and args.snr > 0):
+            raise _UsageError(f"--snr = {args.snr!r} dB must be > 0 (the signal-to-noise ratio of the "
+                              "simulated sensors; leave it out for the experiment's default)")
+
+
+def _cmd_identify(args):
+    from .identify.workflow import identify_record
+    from .io import write_json
+    rig = _rig(args)
+    _check_identify_args(args)
     out = Path(args.out) if args.out else None
     if args.experiment == "all":
         return _identify_all(args, rig, out)
     kind, act = args.experiment, args.actuator
     if act is None:
         raise _UsageError(f"identify {kind} needs --actuator horizontal|tilt")
+    opts = _frf_options(args, kind)
     data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
-    result, text, overrides, intervals, files = _identify_one(rig, kind, act, data, out, args.simulate)
-    more, note = _write_identified(args, overrides, intervals, f"{kind}, {act}")
+    r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)
+    text = _estimate_text(r)
+    files = []
+    if out is not None:
+        if args.simulate:
+            files.append(_write_record(out, kind, act, data))
+        files += _identify_figures(rig, r, out)
+    more, note = _write_identified(args, r.to_overrides(), r.spread_entries())
     files += more
     text += note
+    summary = r.summary()
     if out is not None:
-        files.append(write_json(out / f"identify_{kind}_{act}.json", result))
+        files.append(write_json(out / f"identify_{kind}_{act}.json", summary))
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)
-    result["files"] = [str(f) for f in files]
-    _emit(args, result, text)
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, text)
 
 
 def _identify_all(args, rig, out):
-    """Every experiment on the actuators (chapter 4 in one go): the seed's choices where
-    two estimates meet, the bulk modulus the mean of the two FRF estimates (4.2.2),
-    Coulomb friction from the breakaway tests (4.8), viscous from constant speed."""
+    """Every experiment on the actuators (chapter 4 in one go), see
+    :func:`digtwin.identify.workflow.identify_all`."""
+    from .identify.workflow import KINDS, identify_all
     from .io import write_json
+    for o, v in (("--delay", args.delay), ("--fit-valve", args.fit_valve), ("--hold", args.hold), ("--at", args.at)):
+        if v not in (None, False):
+            raise _UsageError(f"{o} applies to one FRF record: use 'identify frf'")
     acts = [args.actuator] if args.actuator else ["horizontal", "tilt"]
     folder = None if args.simulate else Path(args.from_csv)
     if folder is not None and not folder.is_dir():
         raise _UsageError(f"identify all --from {str(folder)!r}: give the folder holding "
                           "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv (as --out writes them)")
-    overrides, intervals, results, files, lines = {}, {}, {}, [], []
-    e_list = []
+    records, files, lines = {}, [], []
     for act in acts:
-        for kind in _IDENTIFY_KINDS:
+        for kind in KINDS:
             src = None if folder is None else folder / f"{kind}_{act}.csv"
             if src is not None and not src.exists():
                 lines.append(f"{act} {kind}: no record {src.name}, skipped")
                 continue
-            data = _identify_record(args, rig, kind, act, src)
-            result, text, ov, iv, fl = _identify_one(rig, kind, act, data, out, args.simulate)
-            results[f"{kind}_{act}"] = result
-            files += fl
-            lines.append(text)
-            if kind == "frf":
-                e_list.append(iv["supply.bulk_modulus"])
-                continue
-            overrides.update(ov)            # breakaway (after friction) sets the Coulomb friction
-            intervals.update(iv)
-    if e_list:
-        vals = np.array([v for v, _ in e_list])
-        half = np.array([(hi - lo) / 2 for _, (lo, hi) in e_list])
-        e, he = float(vals.mean()), float(np.sqrt(np.sum(half ** 2)) / len(vals))
-        overrides["supply.bulk_modulus"] = {"value": e / 1e9, "unit": "GPa", "source":
-                                            f"identified: mean of the closed-loop FRF estimates of {', '.join(acts)} (4.6)"}
-        intervals["supply.bulk_modulus"] = (e, (e - he, e + he))
-    table = []
-    for key, (value, (lo, hi)) in intervals.items():
-        row = {"parameter": key, "estimate": value, "ci95": [lo, hi]}
-        if args.simulate:
-            truth = rig.get(key)
-            row["model"] = truth
-            row["error_pct"] = 100 * (value / truth - 1) if truth else None
-        table.append(row)
-    more, note = _write_identified(args, overrides, intervals, "all experiments")
+            records[(kind, act)] = _identify_record(args, rig, kind, act, src)
+    res = identify_all(rig, records, simulated=bool(args.simulate))
+    for key, r in res.results.items():
+        lines.append(_estimate_text(r))
+        if out is not None:
+            if args.simulate:
+                files.append(_write_record(out, r.kind, r.actuator, r.record))
+            files += _identify_figures(rig, r, out)
+    more, note = _write_identified(args, res.to_overrides(), res.spread_entries())
     files += more
-    summary = {"estimates": table, "results": results}
+    summary = res.summary()
     if out is not None:
         files.append(write_json(out / "identify_all.json", summary))
     head = "identified (95 % intervals)" + (", against the model's own values:" if args.simulate else ":")
@@ -614,7 +604,7 @@ def _identify_all(args, rig, out):
     from .rig import field_specs
     specs = field_specs()
     shown = []
-    for r in table:
+    for r in res.table():
         unit = "GPa" if r["parameter"] == "supply.bulk_modulus" else specs[r["parameter"]].edge
         e, lo, hi = (units.from_si(v, unit) for v in (r["estimate"], *r["ci95"]))
         extra = (f"   model {units.from_si(r['model'], unit):.5g}, {r['error_pct']:+.2f} %"
@@ -895,9 +885,22 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("--actuator", choices=("horizontal", "tilt"))
     ide.add_argument("--simulate", action="store_true", help="run the virtual experiment on the model")
     ide.add_argument("--from-csv", "--from", dest="from_csv", metavar="FILE",
-                     help="a measured record: CSV, MATLAB .mat or Parquet (columns: see the docs); for "
-                          "'all' a folder of {experiment}_{actuator}.csv")
-    ide.add_argument("--snr", type=float, default=20.0, help="simulated sensor noise, dB (0: none)")
+                     help="a measured record: CSV (a header 'name [unit]', any unit digtwin knows: t [ms], "
+                          "x [mm], dp [bar]...), MATLAB .mat or Parquet. Columns: frf t, w, u, y (e, x_other "
+                          "optional); friction t, x, v_ref, dp (x_other); breakaway t, x, i, dp (x_other); "
+                          "flow t, x, dp. For 'all' a folder of {experiment}_{actuator}.csv")
+    ide.add_argument("--delay", metavar="SECONDS|estimate",
+                     help="FRF: a pure delay in the loop (computation, logger), declared ('2 ms') or "
+                          "'estimate'd by the fit")
+    ide.add_argument("--fit-valve", action="store_true",
+                     help="FRF: fit the servovalve's natural frequency instead of taking the rig file's")
+    ide.add_argument("--hold", metavar="SECONDS",
+                     help="FRF: the controller's hold time (default: the record's own sample time)")
+    ide.add_argument("--at", metavar="XP,XM",
+                     help="FRF: the pose the record was taken at [m] (default: from its y and x_other)")
+    ide.add_argument("--snr", type=float, default=None,
+                     help="simulated sensor noise: signal-to-noise ratio, dB > 0 (default per experiment: "
+                          "FRF 40, friction, breakaway and flow 40)")
     ide.add_argument("--seed", type=int, default=0, help="seed of the simulated noise")
     ide.add_argument("--out", help="folder for the record, the results and the figures")
     ide.add_argument("--write-rig", metavar="FILE", help="write the estimates into a rig TOML override file")

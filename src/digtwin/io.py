@@ -12,11 +12,14 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ._files import check_regular_file
+
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 __all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv",
-           "write_mat", "write_parquet", "read_csv_columns", "read_columns", "export_series"]
+           "write_mat", "write_parquet", "read_csv_columns", "read_columns", "read_record",
+           "check_regular_file", "export_series"]
 
 
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -114,12 +117,17 @@ def write_parquet(path: str | Path, names, data, units=None) -> Path:
 def read_csv_columns(path: str | Path) -> dict:
     """Read a CSV with a header row into ``{name: array}``; a ``[unit]`` suffix of a
     header is stripped (the unit is returned under ``"_units"``)."""
+    import warnings
     from .errors import ParameterError
+    path = check_regular_file(path, "CSV file")
     try:
         with open(path, encoding="utf-8") as fh:
             header = fh.readline()
     except OSError as exc:
         raise ParameterError(f"CSV file {str(path)!r} cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"CSV file {str(path)!r} is not UTF-8 text (binary, or UTF-16?): "
+                             "save it as UTF-8 CSV") from None
     names, units = [], {}
     for raw in header.strip().split(","):
         raw = raw.strip()
@@ -132,9 +140,15 @@ def read_csv_columns(path: str | Path) -> dict:
     if not names or not all(names):
         raise ParameterError(f"CSV file {str(path)!r} has no header row of column names")
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # an empty file is reported below
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8")
     except ValueError as exc:
         raise ParameterError(f"CSV file {str(path)!r} has a row that is not numbers: {exc}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"CSV file {str(path)!r} is not UTF-8 text: save it as UTF-8 CSV") from None
+    if data.size == 0:
+        raise ParameterError(f"CSV file {str(path)!r} has a header but no rows of numbers")
     if data.shape[1] != len(names):
         raise ParameterError(f"CSV file {str(path)!r} has {data.shape[1]} columns but "
                              f"{len(names)} names in its header")
@@ -155,6 +169,7 @@ def read_columns(path: str | Path) -> dict:
     """
     from .errors import ParameterError
     suffix = Path(path).suffix.lower()
+    check_regular_file(path, {".mat": ".mat file", ".parquet": "Parquet file"}.get(suffix, "CSV file"))
     if suffix == ".mat":
         from scipy.io import loadmat
         try:
@@ -203,6 +218,51 @@ def read_columns(path: str | Path) -> dict:
         out["_units"] = units
         return out
     return read_csv_columns(path)
+
+
+def read_record(path: str | Path, columns, *, required=(), what: str = "record") -> dict:
+    """Read a record (CSV with ``name [unit]`` headers, MATLAB ``.mat`` or Parquet; see
+    :func:`read_columns`) and return the `columns` it has, in SI: ``{name: array}``.
+
+    `columns` maps each known column to its SI unit. Every column's unit comes from the
+    file (the CSV header's brackets, the .mat ``units``, Parquet metadata) in any unit
+    :mod:`digtwin.units` knows that converts to that SI unit (``t [ms]``, ``dp [bar]``,
+    ``x [mm]``, ``w [mA]``); a column without a unit is SI. The one place records are
+    converted: every reader of the package comes here.
+
+    Raises ParameterError naming the file and the column: a `required` column missing,
+    an unknown unit, a unit of the wrong kind.
+    """
+    from . import units
+    from .errors import ParameterError
+    raw = read_columns(path)
+    file_units = raw.pop("_units")
+    missing = [c for c in required if c not in raw]
+    if missing:
+        raise ParameterError(f"{what} {str(path)!r} lacks the column {missing[0]!r}; it needs "
+                             + ", ".join(f"{c} [{columns[c]}]" for c in required))
+    out = {}
+    for name, si in columns.items():
+        if name not in raw:
+            continue
+        unit = file_units.get(name)
+        if unit is None:
+            out[name] = np.asarray(raw[name], float)
+            continue
+        if not units.known(unit):
+            raise ParameterError(f"{what} {str(path)!r}: column {name} has the unknown unit {unit!r}; "
+                                 f"use {si} or a unit that converts to it (e.g. "
+                                 f"{', '.join(_EXAMPLE_UNITS.get(si, (si,)))})")
+        if not units.compatible(unit, si):
+            raise ParameterError(f"{what} {str(path)!r}: column {name} has the unit {unit!r}, which does not "
+                                 f"convert to {si}")
+        out[name] = np.asarray(units.to_si(np.asarray(raw[name], float), unit), float)
+    return out
+
+
+#: units a record column is often written in, for error messages
+_EXAMPLE_UNITS = {"s": ("s", "ms"), "m": ("m", "mm"), "Pa": ("Pa", "bar", "psi"), "A": ("A", "mA"),
+                  "m/s": ("m/s", "mm/s"), "m/s^2": ("m/s^2",)}
 
 
 def export_series(out_dir: str | Path, stem: str, names, data, units) -> list[Path]:

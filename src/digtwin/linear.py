@@ -9,19 +9,25 @@ Pl0, chamber volumes V1, V2 and velocity v0:
 .. math::
     q_l = k_q x_v - k_c P_l,\qquad
     q_l = A s x + \frac{V_e}{E} s P_l + C_{ip} P_l,\qquad
-    A P_l = M s^2 x + B s x
+    A P_l = M s^2 x + B s x + K x
 
 with the effective volume V_e = V1 V2 / (V1 + V2) (Vt/4 at mid-stroke with equal
-chambers, as in (2.18)), B the slope of the friction law at v0. Eliminating Pl,
+chambers, as in (2.18)), B the friction's damping and K its stiffness: at rest the
+seals' presliding spring and damping (LuGre sigma0 and sigma1 + Cv), while sliding
+the slope of the friction law and K = 0. Eliminating Pl,
 
 .. math::
-    \frac{x}{x_v} = \frac{c_3}{s (c_4 s^2 + c_5 s + 1)},\quad
+    \frac{x}{x_v} = \frac{c_3}{c_4 s^3 + c_5 s^2 + s + c_0},\quad
     c_3 = \frac{k_q A}{D},\ c_4 = \frac{V_e M}{E D},\ c_5 = \frac{K_{ce} M + B V_e / E}{D},\
-    D = A^2 + K_{ce} B,\ K_{ce} = k_c + C_{ip}
+    c_0 = \frac{K_{ce} K}{D},\ D = A^2 + K_{ce} B + \frac{V_e K}{E},\ K_{ce} = k_c + C_{ip}
 
-so w0 = 1/sqrt(c4) and beta = c5 w0 / 2; with B = 0, Kce = 0 and V1 = V2 = Vt/2
-this is (2.26) with (2.30). The pressure response (2.32) is
-Pl/xv = c3 (M s + B) / (A (c4 s^2 + c5 s + 1)), c6 = c3 M / A (= kq M / A^2 for B Kce = 0).
+With K = 0 (sliding) c0 = 0 and this is the seed's (2.26), x/xv = c3 / (s (c4 s^2 +
+c5 s + 1)), w0 = 1/sqrt(c4), beta = c5 w0 / 2; with B = 0, Kce = 0 and V1 = V2 = Vt/2
+it is (2.26) with (2.30). A seal spring stiffens the actuator (w0^2 = (E A^2 / Ve +
+K) / M without leakage) and, with leakage, turns the integrator into a slow real
+pole: a force held by the bristles bleeds off through the leak. The pressure
+response (2.32) is Pl/xv = c3 (M s^2 + B s + K) / (A (c4 s^3 + c5 s^2 + s + c0)),
+c6 = c3 M / A.
 """
 
 from __future__ import annotations
@@ -31,11 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError
-from .plant.params import (NSTATE, S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H, S_P2T, S_PSI, S_X1,
-                           S_XVH, S_XVT, pack, port_coefficient)
+from .plant.params import (S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H, S_P2T, S_PSI, S_X1, S_XVH,
+                           S_XVT, S_ZH, S_ZT, pack, port_coefficient, uses_lugre)
 from .statics import dynamic_masses, static_forces
 
-__all__ = ["TransferModel", "transfer_model", "Linearisation", "linearise", "ACTUATOR_STATES"]
+__all__ = ["TransferModel", "transfer_model", "friction_slopes", "holding_spools", "Linearisation",
+           "linearise", "ACTUATOR_STATES", "HOLD"]
 
 
 def _f(dp, dp0):
@@ -51,9 +58,13 @@ def _df(dp, dp0):
 class TransferModel:
     """The seed's transfer functions of one actuator at an operating point (SI).
 
-    ``kq`` [m^3/s per unit spool], ``kc`` [m^3/(s Pa)], ``B`` friction slope [N s/m],
-    ``M`` dynamic mass [kg], ``Ve`` effective volume [m^3]; ``c3`` [m/s per unit spool],
-    ``c4`` [s^2], ``c5`` [s], ``c6`` [Pa s per unit spool], ``w0`` [rad/s], ``beta`` [-].
+    ``kq`` [m^3/s per unit spool], ``kc`` [m^3/(s Pa)], ``B`` friction damping [N s/m],
+    ``K`` the seals' presliding stiffness [N/m] (0 while sliding), ``M`` dynamic mass
+    [kg], ``Ve`` effective volume [m^3]; ``c3`` [m/s per unit spool], ``c4`` [s^2],
+    ``c5`` [s], ``c0`` [-] (0 without a seal spring: (2.26) exactly), ``c6`` [Pa s per
+    unit spool]; ``w0`` [rad/s], ``beta`` [-] of the oscillatory pair and ``pole``
+    [rad/s] the slow real pole a seal spring and leakage make (0: the integrator of
+    (2.26)); ``regime``: "presliding" (at rest) or "sliding".
     """
 
     actuator: str
@@ -67,47 +78,134 @@ class TransferModel:
     kc: float
     leakage: float
     B: float
+    K: float
     c3: float
     c4: float
     c5: float
+    c0: float
     c6: float
     w0: float
     beta: float
+    pole: float
+    regime: str
+
+    def _den(self):
+        return [self.c4, self.c5, 1.0, self.c0]
 
     def position_tf(self):
-        """x/xv (2.26) as a scipy.signal.TransferFunction [m per unit spool]."""
+        """x/xv as a scipy.signal.TransferFunction [m per unit spool]:
+        c3 / (c4 s^3 + c5 s^2 + s + c0), (2.26) when c0 = 0."""
         from scipy import signal
-        return signal.TransferFunction([self.c3], [self.c4, self.c5, 1.0, 0.0])
+        return signal.TransferFunction([self.c3], self._den())
 
     def pressure_tf(self):
-        """Pl/xv (2.32) as a scipy.signal.TransferFunction [Pa per unit spool]."""
+        """Pl/xv (2.32) as a scipy.signal.TransferFunction [Pa per unit spool]:
+        c3 (M s^2 + B s + K) / (A (c4 s^3 + c5 s^2 + s + c0))."""
         from scipy import signal
-        return signal.TransferFunction([self.c3 * self.M / self.area, self.c3 * self.B / self.area],
-                                       [self.c4, self.c5, 1.0])
+        num = np.array([self.M, self.B, self.K]) * self.c3 / self.area
+        return signal.TransferFunction(num, self._den())
 
     def frequency_response(self, w):
         """Complex x/xv at angular frequencies `w` [rad/s]."""
         s = 1j * np.asarray(w, float)
-        return self.c3 / (s * (self.c4 * s * s + self.c5 * s + 1.0))
+        return self.c3 / (((self.c4 * s + self.c5) * s + 1.0) * s + self.c0)
+
+
+def _factor(c4, c5, c0):
+    """w0, beta of the oscillatory pair and the slow real pole of c4 s^3 + c5 s^2 + s + c0
+    (with c0 = 0: the pair of c4 s^2 + c5 s + 1 and the integrator)."""
+    if c0 == 0.0:
+        w0 = 1.0 / np.sqrt(c4)
+        return float(w0), float(0.5 * c5 * w0), 0.0
+    r = np.roots([c4, c5, 1.0, c0])
+    real = np.sort(r[np.abs(r.imag) <= 1e-9 * np.abs(r)].real)
+    pole = float(-real[-1])                    # the slowest real root
+    rest = np.delete(r, int(np.argmin(np.abs(r - real[-1]))))
+    w0 = float(np.sqrt(abs(rest[0] * rest[1])))
+    beta = float(-np.sum(rest).real / (2.0 * w0))
+    return w0, beta, pole
+
+
+def friction_slopes(rig, actuator: str, velocity: float = 0.0):
+    """Small-signal friction ``(B, K)`` [N s/m, N/m] of `actuator` at `velocity`.
+
+    At rest (velocity 0) the seals are in presliding: the LuGre bristles act as a spring
+    sigma0 with damping sigma1 + Cv, whatever law the time simulation uses for sliding
+    (the smooth law's slope at rest, (2/pi) eps Fc, is a regularisation: 30 kN s/m on
+    the horizontal actuator, which would pass for damping the rig does not have). While
+    sliding, the slope of the rig's sliding law at that speed, and no spring.
+    """
+    fr = rig.actuator(actuator).friction
+    if velocity == 0.0:
+        if fr.coulomb <= 0.0:              # no Coulomb friction: no seals that stick
+            return fr.viscous, 0.0
+        return fr.bristle_damping + fr.viscous, fr.bristle_stiffness
+    B = fr.viscous
+    r = velocity / fr.stribeck_velocity
+    if fr.law == "smooth":
+        eps = fr.smoothing
+        sgn = (2 / np.pi) * np.arctan(eps * velocity)
+        dsgn = (2 / np.pi) * eps / (1 + (eps * velocity) ** 2)
+        B += fr.coulomb * dsgn
+        if fr.stribeck_force > 0:
+            B += fr.stribeck_force * np.exp(-r * r) * (dsgn - 2 * r / fr.stribeck_velocity * sgn)
+    elif fr.stribeck_force > 0:                     # LuGre steady sliding: g(v) sgn(v) + Cv v
+        B += -fr.stribeck_force * np.exp(-r * r) * 2 * r / fr.stribeck_velocity * np.sign(velocity)
+    return float(B), 0.0
+
+
+HOLD = "hold"
+
+
+def holding_spools(rig, xp, xm, load_mass: float | None = None):
+    """The spool openings ``(xv_h, xv_t)`` that hold a pose at rest: with leakage a loaded
+    cylinder needs its valve open just enough to feed the leak, Cip Pl = K xv f(Delta)
+    with p1 + p2 = Ps + Pr and Delta = (Ps - Pr - |Pl|) / 2 across each metering land
+    (0 without leakage or load). Its flow-pressure coefficient there damps the actuator."""
+    fh, ft = static_forces(rig, xp, xm, load_mass)
+    ps, pr = rig.supply.pressure, rig.supply.return_pressure
+    out = []
+    for F, act in ((fh, rig.horizontal), (ft, rig.tilt)):
+        pl = F / act.cylinder.area
+        leak = act.cylinder.leakage * pl
+        if leak == 0.0:
+            out.append(0.0)
+            continue
+        drop = max(0.5 * (ps - pr - abs(pl)), 1.0)
+        xv = leak / (port_coefficient(act.valve) * _f(drop, act.valve.transition_pressure))
+        out.append(float(np.clip(xv, -1.0, 1.0)))
+    return tuple(out)
 
 
 def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None = None, *,
-                   spool: float = 0.0, velocity: float = 0.0, side: str = "mean",
+                   spool=HOLD, velocity: float = 0.0, side: str = "mean",
                    load_mass: float | None = None) -> TransferModel:
     """The transfer functions (2.26), (2.32) of `actuator` at a pose from the physical
     parameters.
 
-    The operating point holds the pose statically with p1 + p2 = Ps + Pr. With the
-    spool centred the critical-centre valve's flow gain differs for opening either
-    way when the chambers are loaded; ``side`` = "mean" (default, what a symmetric
-    small signal sees), "+" or "-". Default pose: both pistons at mid-stroke.
+    The operating point holds the pose statically with p1 + p2 = Ps + Pr, the spool at
+    `spool`: by default ("hold") the opening that feeds the leakage under the static load
+    (:func:`holding_spools`), whose flow-pressure coefficient kc adds to the leakage's
+    damping. With the spool centred the critical-centre valve's flow gain differs for
+    opening either way when the chambers are loaded; ``side`` = "mean" (default, what a
+    symmetric small signal sees), "+" or "-". Default pose: both pistons at mid-stroke. At rest
+    (`velocity` 0) the friction is the seals' presliding spring and damping, see
+    :func:`friction_slopes`; the spring K adds to the oil's and, with leakage, turns the
+    integrator of (2.26) into a slow real pole:
+
+    .. math:: \frac{x}{x_v} = \frac{k_q A}{\frac{V_e M}{E} s^3 + (K_{ce} M + \frac{V_e B}{E}) s^2
+              + (A^2 + K_{ce} B + \frac{V_e K}{E}) s + K_{ce} K}
     """
     act = rig.actuator(actuator)
     xp = rig.horizontal.cylinder.stroke / 2 if xp is None else float(xp)
     xm = rig.tilt.cylinder.stroke / 2 if xm is None else float(xm)
     if side not in ("mean", "+", "-"):
         raise ParameterError(f"side = {side!r} must be 'mean', '+' or '-'")
-    cyl, valve, fr = act.cylinder, act.valve, act.friction
+    cyl, valve = act.cylinder, act.valve
+    if isinstance(spool, str):
+        if spool != HOLD:
+            raise ParameterError(f"spool = {spool!r} must be an opening in [-1, 1] or {HOLD!r}")
+        spool = holding_spools(rig, xp, xm, load_mass)[0 if actuator == "horizontal" else 1]
     fh, ft = static_forces(rig, xp, xm, load_mass)
     Mp, Mm = dynamic_masses(rig, xp, xm, load_mass)
     F, M, x = (fh, Mp, xp) if actuator == "horizontal" else (ft, Mm, xm)
@@ -134,42 +232,44 @@ def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None
         kc = 0.25 * K * xv * (_df(p1 - pr, dp0) + _df(ps - p2, dp0))
     else:
         kc = 0.0
-    eps = fr.smoothing
-    B = fr.viscous + fr.coulomb * (2 / np.pi) * eps / (1 + (eps * velocity) ** 2)
-    if fr.stribeck_force > 0:
-        r = velocity / fr.stribeck_velocity
-        sgn = (2 / np.pi) * np.arctan(eps * velocity)
-        B += fr.stribeck_force * np.exp(-r * r) * ((2 / np.pi) * eps / (1 + (eps * velocity) ** 2)
-                                                   - 2 * r / fr.stribeck_velocity * sgn)
+    B, Ks = friction_slopes(rig, actuator, velocity)
     V1 = cyl.dead_volume_1 + A * x
     V2 = cyl.dead_volume_2 + A * (cyl.stroke - x)
     Ve = V1 * V2 / (V1 + V2)
     E = rig.supply.bulk_modulus
     Kce = kc + cyl.leakage
-    D = A * A + Kce * B
+    D = A * A + Kce * B + Ve * Ks / E
     c3 = kq * A / D
     c4 = Ve * M / (E * D)
     c5 = (Kce * M + B * Ve / E) / D
-    w0 = 1.0 / np.sqrt(c4)
-    return TransferModel(actuator, xp, xm, A, float(M), Ve, E, kq, kc, cyl.leakage, B, c3, c4, c5,
-                         c3 * M / A, float(w0), float(0.5 * c5 * w0))
+    c0 = Kce * Ks / D
+    w0, beta, pole = _factor(c4, c5, c0)
+    return TransferModel(actuator, xp, xm, A, float(M), Ve, E, kq, kc, cyl.leakage, float(B), float(Ks),
+                         c3, c4, c5, c0, c3 * M / A, w0, beta, pole,
+                         "presliding" if velocity == 0.0 else "sliding")
 
 
-#: the reduced state of a linearisation: mechanism and pressures (spools are inputs)
+#: the reduced state of a linearisation: mechanism and pressures (spools are inputs), and
+#: with the seals in presliding the two bristle deflections
 _RED = (S_X1, S_PSI, S_DX1, S_DPSI, S_P1H, S_P2H, S_P1T, S_P2T)
+_RED_SEALS = _RED + (S_ZH, S_ZT)
 #: which reduced states belong to which actuator's hydraulics
 ACTUATOR_STATES = {"horizontal": (4, 5), "tilt": (6, 7)}
+#: how friction enters a linearisation at rest
+FRICTION_MODES = ("presliding", "law")
 
 
 @dataclass(frozen=True)
 class Linearisation:
-    """dz/dt = A z + B u, y = C z: z the mechanism and pressure states (``_RED``),
-    u the two spool positions, y the two piston positions (SI)."""
+    """dz/dt = A z + B u, y = C z: z the mechanism and pressure states (``_RED``, and
+    the bristle deflections in presliding), u the two spool positions, y the two piston
+    positions (SI)."""
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     y0: np.ndarray
+    friction: str = "presliding"
 
     def modes(self):
         """Oscillatory modes as a list of dicts: w0 [rad/s], damping [-], and the
@@ -204,34 +304,54 @@ class Linearisation:
 
 def linearise(rig, xp: float | None = None, xm: float | None = None, *,
               formulation: str = "two-chamber", load_mass: float | None = None,
-              spool=(0.0, 0.0)) -> Linearisation:
+              spool=HOLD, friction: str = "presliding") -> Linearisation:
     """Numerical linearisation of the nonlinear plant (central differences of the
     compiled right-hand side) at rest at a pose, pressures holding it, spools at
-    `spool` (default centred; their slopes there are the mean of both sides)."""
-    from .plant.model import mechanism, plant_rhs
+    `spool`: by default ("hold") the openings that feed the leakage under the static
+    load (:func:`holding_spools`); centred spools' slopes are the mean of both sides.
+
+    friction : {"presliding", "law"}
+        "presliding" (default): the seals at rest are the LuGre bristles, relaxed, with
+        the rig's sigma0, sigma1 (a spring and a damper, as :func:`transfer_model`),
+        whatever law the rig simulates sliding with; "law": the rig's own law at rest
+        (for the smooth law, its slope (2/pi) eps Fc, a regularisation). An actuator without
+    Coulomb friction has no seals that stick: its friction is viscous either way.
+    """
+    from .plant.model import mechanism, plant_rhs, plant_rhs_lugre
     from .simulate import _formulation, initial_state
     form = _formulation(formulation)
     if formulation != "two-chamber":
         raise ParameterError("linearise supports formulation = 'two-chamber'")
-    for a in ("horizontal", "tilt"):
-        if rig.actuator(a).friction.law != "smooth":
-            raise ParameterError(f"linearise supports {a}.friction.law = 'smooth' (at rest the LuGre "
-                                 "bristles stick: there is no single linear model)")
+    if friction not in FRICTION_MODES:
+        raise ParameterError(f"friction = {friction!r} is not known: choose one of "
+                             + ", ".join(repr(f) for f in FRICTION_MODES))
+    if friction == "presliding":
+        stick = {f"{a}.friction.law": "lugre" for a in ("horizontal", "tilt")
+                 if rig.actuator(a).friction.coulomb > 0.0}
+        if stick:
+            rig = rig.with_overrides(stick, source="linearisation at rest: presliding seals")
+    lugre = uses_lugre(rig)
+    red = _RED_SEALS if lugre else _RED
     xp = rig.horizontal.cylinder.stroke / 2 if xp is None else float(xp)
     xm = rig.tilt.cylinder.stroke / 2 if xm is None else float(xm)
     y0 = initial_state(rig, xp, xm, formulation, load_mass)
+    if isinstance(spool, str):
+        if spool != HOLD:
+            raise ParameterError(f"spool = {spool!r} must be two openings in [-1, 1] or {HOLD!r}")
+        spool = holding_spools(rig, xp, xm, load_mass)
     y0[S_XVH], y0[S_XVT] = spool
     P = pack(rig, load_mass)
-    dy = np.empty(NSTATE)
+    dy = np.empty(y0.size)
+    rhs = plant_rhs_lugre if lugre else plant_rhs
 
     def f(y):
-        plant_rhs(0.0, y, y[S_XVH], y[S_XVT], P, form, 0.0, 0.0, dy)
-        return dy[list(_RED)].copy()
+        rhs(0.0, y, y[S_XVH], y[S_XVT], P, form, 0.0, 0.0, dy)
+        return dy[list(red)].copy()
 
-    scale = np.array([1e-7, 1e-7, 1e-6, 1e-6, 1.0, 1.0, 1.0, 1.0])
-    n = len(_RED)
+    scale = np.array([1e-7, 1e-7, 1e-6, 1e-6, 1.0, 1.0, 1.0, 1.0, 1e-9, 1e-9])[:len(red)]
+    n = len(red)
     A = np.empty((n, n))
-    for j, sj in enumerate(_RED):
+    for j, sj in enumerate(red):
         yp, ym = y0.copy(), y0.copy()
         yp[sj] += scale[j]
         ym[sj] -= scale[j]
@@ -243,11 +363,11 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
         ym[sj] -= 1e-6
         B[:, j] = (f(yp) - f(ym)) / 2e-6
     Cm = np.zeros((2, n))
-    for j, sj in enumerate(_RED[:2]):
+    for j, sj in enumerate(red[:2]):
         yp, ym = y0.copy(), y0.copy()
         yp[sj] += 1e-7
         ym[sj] -= 1e-7
         a = mechanism(yp[S_X1], yp[S_PSI], 0.0, 0.0, P)
         b = mechanism(ym[S_X1], ym[S_PSI], 0.0, 0.0, P)
         Cm[:, j] = [(a[0] - b[0]) / 2e-7, (a[1] - b[1]) / 2e-7]
-    return Linearisation(A, B, Cm, y0)
+    return Linearisation(A, B, Cm, y0, friction)

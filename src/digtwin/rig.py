@@ -39,7 +39,7 @@ from .errors import ParameterError
 
 __all__ = ["Rig", "Geometry", "Environment", "Masses", "Supply", "Cylinder", "Valve",
            "Friction", "Sensor", "Actuator", "Controller",
-           "load_rig", "default_rig", "field_specs", "FieldSpec"]
+           "load_rig", "default_rig", "field_specs", "FieldSpec", "merge_overrides"]
 
 
 def _p(si: str, edge: str, lo: float, hi: float, doc: str, *, lo_open: bool = False,
@@ -375,7 +375,7 @@ def _convert(spec: FieldSpec, raw, where: str):
         raise ParameterError(f"rig parameter {spec.name} = {value!r} has the wrong type "
                              f"{type(value).__name__}: must be a number in {spec.edge}")
     unit = unit or spec.edge
-    if unit not in units.UNITS:
+    if not units.known(unit):
         raise ParameterError(f"rig parameter {spec.name}: unknown unit {unit!r}; "
                              f"use {spec.edge} or a compatible unit")
     if not units.compatible(unit, spec.si):
@@ -438,9 +438,16 @@ def _check_consistency(rig: Rig) -> None:
 
 
 def _read_toml(path: Path | str, what: str) -> dict[str, Any]:
+    from ._files import check_regular_file
+    if not isinstance(path, (str, Path)):
+        raise ParameterError(f"{what} = {path!r} must be a path (str or pathlib.Path)")
+    check_regular_file(path, what)
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
+    except UnicodeDecodeError:
+        raise ParameterError(f"{what} {str(path)!r} is not UTF-8 text (binary, or UTF-16?): TOML "
+                             "files are UTF-8") from None
     except FileNotFoundError:
         raise ParameterError(f"{what} {str(path)!r} does not exist") from None
     except OSError as exc:
@@ -461,6 +468,26 @@ def _from_tree(tree: Mapping[str, Any], where: str, base: Rig | None) -> Rig:
         flat[key] = _convert(spec, raw, where)
         sources[key] = _source_of(raw, f"user file {where}")
     return _build(str(name) if name is not None else (base.name if base else "rig"), flat, sources)
+
+
+def merge_overrides(tree: Mapping[str, Any], overrides: Mapping[str, Any], where: str = "rig file") -> dict:
+    """A rig file's tree with `overrides` ``{dotted name: value or {value, unit, source}}``
+    merged in, checked: the result must load (on top of the default rig), so a bad
+    merge raises ParameterError before anything is written."""
+    import copy
+    out = copy.deepcopy(dict(tree))
+    for key, val in overrides.items():
+        _spec(key)
+        node = out
+        *parts, leaf = key.split(".")
+        for p in parts:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise ParameterError(f"{where}: {p!r} is a value, not a table, so {key} cannot go under it")
+            node = nxt
+        node[leaf] = dict(val) if isinstance(val, Mapping) else val
+    _from_tree(out, where, default_rig())
+    return out
 
 
 _DEFAULT: Rig | None = None

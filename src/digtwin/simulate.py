@@ -31,12 +31,13 @@ from ._jit import variant
 from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs, plant_rhs_lugre
 from .plant.params import (FORMULATIONS, NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
                            S_P2H, S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH,
-                           S_XVT, pack, state_count, state_scale, uses_lugre)
+                           S_XVT, pack, state_count, uses_lugre)
+from .plant.params import state_scale as _state_scale
 from .reference import as_reference
 from .statics import static_forces
 from .units import BAR, MM
 
-__all__ = ["simulate", "SimulationResult", "initial_state", "INTEGRATORS", "METHODS"]
+__all__ = ["simulate", "SimulationResult", "initial_state", "holding_openings", "INTEGRATORS", "METHODS"]
 
 
 #: integrators by name
@@ -299,15 +300,38 @@ def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
 
 
 # ---------------------------------------------------------------- initial state
+def holding_openings(rig, xp: float, xm: float, formulation: str = "two-chamber",
+                     load_mass: float | None = None):
+    """The spool openings ``(xv_h, xv_t)`` that hold (xp, xm) at rest: a loaded cylinder
+    that leaks needs its valve open just enough to feed the leak (0 without either); in
+    the two-chamber model :func:`digtwin.linear.holding_spools`, in the seed's (2.10)
+    qN xv sqrt(1 - Pl/Ps) = Cip Pl."""
+    from .linear import holding_spools
+    form = _formulation(formulation)
+    if form == 0:
+        return holding_spools(rig, xp, xm, load_mass)
+    out = []
+    ps = rig.supply.pressure
+    for f, act in zip(static_forces(rig, xp, xm, load_mass), (rig.horizontal, rig.tilt)):
+        pl = f / act.cylinder.area
+        qn = act.valve.nominal_flow * np.sqrt((ps - rig.supply.return_pressure) / act.valve.rated_pressure_drop)
+        xv = act.cylinder.leakage * pl / (qn * np.sqrt(max(1.0 - abs(pl) / ps, 1e-6)))
+        out.append(float(np.clip(xv, -1.0, 1.0)))
+    return tuple(out)
+
+
 def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
-                  load_mass: float | None = None) -> np.ndarray:
-    """A consistent initial state: at rest at (xp, xm), spools closed, and chamber
-    pressures that hold the pose statically, symmetric about (Ps + Pr)/2 (and, with
-    LuGre friction, relaxed bristles: the pressures alone hold the pose)."""
+                  load_mass: float | None = None, spools=None) -> np.ndarray:
+    """A consistent initial state: at rest at (xp, xm), chamber pressures that hold the
+    pose statically, symmetric about (Ps + Pr)/2, the spools open just enough to feed
+    the leakage under that load (:func:`holding_openings`; or `spools`), and, with LuGre
+    friction, relaxed bristles: the pressures alone hold the pose."""
     form = _formulation(formulation)
     x1, psi = configuration(rig, xp, xm)
     fh, ft = static_forces(rig, xp, xm, load_mass)
     y = np.zeros(state_count(rig))
+    xv = holding_openings(rig, xp, xm, formulation, load_mass) if spools is None else spools
+    y[S_XVH], y[S_XVT] = xv
     y[S_X1] = x1
     y[S_PSI] = psi
     y[S_LOAD] = rig.masses.load_mass if load_mass is None else float(load_mass)
@@ -320,6 +344,27 @@ def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
         else:
             y[i1] = dp
     return y
+
+
+def _equilibrium(rig, ref, formulation, P, form, C, code):
+    """Pistons at rest where the controller, given the reference's first row, commands
+    the openings that hold them (see `initial` of :func:`simulate`): two fixed-point
+    steps on the position-feedback part of the law."""
+    from .control import C_AMP, C_IRATED, C_KP, C_SENSOR
+    x = np.array([ref.table[0, 0], ref.table[0, 1]], float)
+    strokes = (rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke)
+    for _ in range(3):
+        try:
+            y = initial_state(rig, x[0], x[1], formulation)
+        except ParameterError:
+            break
+        hold = np.array([y[S_XVH], y[S_XVT]])
+        cur = _control_eval(ref.t0, y, P, form, C, code, ref.table, ref.t0, ref.dt)[:2]
+        for k in range(2):
+            gain = C[C_AMP + k] * C[C_KP + k] * C[C_SENSOR + k] / C[C_IRATED + k]   # spool per metre
+            if gain > 0 and abs(cur[k]) < C[C_IRATED + k]:
+                x[k] = float(np.clip(x[k] - (hold[k] - cur[k] / C[C_IRATED + k]) / gain, 0.0, strokes[k]))
+    return float(x[0]), float(x[1])
 
 
 def _formulation(name: str) -> int:
@@ -440,7 +485,7 @@ class SimulationResult:
 def simulate(rig, reference, controller: Controller | None = None, *, integrator: str = "compiled",
              formulation: str = "two-chamber", t_end: float | None = None, rtol: float | None = None,
              output_rate: float = 1000.0, initial=None, method: str | None = None,
-             max_steps: int | None = None, soil=None, progress=None) -> SimulationResult:
+             max_steps: int | None = None, soil=None, progress=None, state_scale=None) -> SimulationResult:
     """Run the closed loop.
 
     Parameters
@@ -463,13 +508,21 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         samples per second of the result [Hz]; with a sampled controller it must
         divide the controller rate.
     initial : (xp, xm), optional
-        initial piston positions [m]; default the reference's first row. The state
-        starts consistent: at rest, pressures holding the pose.
+        initial piston positions [m]; default the loop's equilibrium at the reference's
+        first row: at rest, pressures holding the pose, the valves open just enough to
+        feed the leakage under the load, and the pistons where the controller commands
+        that opening (for a P controller holding a leaking, loaded actuator, short of the
+        reference by the error that opens its valve: 2.7 mm on the tilt at the start
+        pose; the feedforward controller feeds the leak itself).
     method : str, optional
         compiled: "heun-euler" (default, 2(1), rtol 1e-4) or "bogacki-shampine" (3(2),
         rtol 1e-6); scipy: any solve_ivp method (default "Radau").
     soil : digtwin.plant.soil.Soil, optional
         soil-tool interaction at the end-effector (FEE) with a growing bucket load.
+    state_scale : array, optional
+        typical magnitude of each state for the absolute tolerances (atol = rtol x
+        scale); default :func:`digtwin.plant.params.state_scale` (0.1 m, 0.1 rad, ...).
+        Motions of micrometres (an FRF at rest) need smaller position scales.
     max_steps : int, optional
         step budget of the compiled integrator; default 1000 per sample interval.
         Exceeding it (a problem too stiff for an explicit method) is an error.
@@ -513,16 +566,18 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         rec_every = 1
         T = dt_out
     n_int = int(round((t_end - t0) / T))
-    if initial is None:
-        xp0, xm0 = ref.table[0, 0], ref.table[0, 1]
-    else:
-        xp0, xm0 = initial
-    y0 = initial_state(rig, xp0, xm0, formulation)
     P = pack(rig, soil=None if soil is None else soil.validate())
     C = controller.parameters(rig)
     code = controller.code
+    if initial is None:
+        xp0, xm0 = _equilibrium(rig, ref, formulation, P, form, C, code)
+    else:
+        xp0, xm0 = initial
+    y0 = initial_state(rig, xp0, xm0, formulation)
     cont = Ts == 0
-    scale = state_scale(rig)
+    scale = _state_scale(rig) if state_scale is None else np.asarray(state_scale, float)
+    if scale.shape != (state_count(rig),) or not np.all(np.isfinite(scale) & (scale > 0)):
+        raise ParameterError(f"state_scale must be {state_count(rig)} positive numbers (one per state)")
     lugre = uses_lugre(rig)
     n_rec = n_int // rec_every + 1
     out_t = np.empty(n_rec)

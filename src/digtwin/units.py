@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import re
 
-__all__ = ["UNITS", "to_si", "from_si", "compatible", "parse_quantity",
+__all__ = ["UNITS", "to_si", "from_si", "compatible", "parse_quantity", "normalise", "known",
            "BAR", "LPM", "MM", "DEG"]
 
 #: Common factors, for code at the edges (plots, reports) that wants them by name.
@@ -32,6 +32,8 @@ UNITS: dict[str, tuple[float, str]] = {
     "m": (1.0, "m"),
     "cm": (1e-2, "m"),
     "mm": (MM, "m"),
+    "um": (1e-6, "m"),
+    "in": (0.0254, "m"),
     # area
     "m^2": (1.0, "m^2"),
     "cm^2": (1e-4, "m^2"),
@@ -47,6 +49,8 @@ UNITS: dict[str, tuple[float, str]] = {
     # time, frequency
     "s": (1.0, "s"),
     "ms": (1e-3, "s"),
+    "us": (1e-6, "s"),
+    "min": (60.0, "s"),
     "rad/s": (1.0, "rad/s"),
     "Hz": (2.0 * math.pi, "rad/s"),
     # angle
@@ -55,6 +59,7 @@ UNITS: dict[str, tuple[float, str]] = {
     # kinematics
     "m/s": (1.0, "m/s"),
     "mm/s": (MM, "m/s"),
+    "cm/s": (1e-2, "m/s"),
     "m/s^2": (1.0, "m/s^2"),
     "m/s^3": (1.0, "m/s^3"),
     # force, pressure
@@ -69,9 +74,13 @@ UNITS: dict[str, tuple[float, str]] = {
     "MPa": (1e6, "Pa"),
     "GPa": (1e9, "Pa"),
     "bar": (BAR, "Pa"),
+    "mbar": (1e2, "Pa"),
+    "psi": (6894.757293168361, "Pa"),
     # flow, leakage
     "m^3/s": (1.0, "m^3/s"),
     "l/min": (LPM, "m^3/s"),
+    "l/s": (1e-3, "m^3/s"),
+    "cm^3/s": (1e-6, "m^3/s"),
     "m^3/(s*Pa)": (1.0, "m^3/(s*Pa)"),
     "(l/min)/bar": (LPM / BAR, "m^3/(s*Pa)"),
     # electrical chain of the controller
@@ -81,6 +90,7 @@ UNITS: dict[str, tuple[float, str]] = {
     "V/V": (1.0, "V/V"),
     "A": (1.0, "A"),
     "mA": (1e-3, "A"),
+    "uA": (1e-6, "A"),
     "A/V": (1.0, "A/V"),
     "mA/V": (1e-3, "A/V"),
     # soil
@@ -93,12 +103,45 @@ _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf
                        re.IGNORECASE)
 
 
+#: the usual other spellings of the units above
+_ALIASES = {"L": "l", "lpm": "l/min", "L/min": "l/min", "L/s": "l/s", "sec": "s", "msec": "ms",
+            "µs": "us", "μs": "us", "µm": "um", "μm": "um", "µA": "uA", "μA": "uA", "micron": "um",
+            "cc/s": "cm^3/s", "ccm": "cm^3", "cm3": "cm^3", "m3": "m^3", "m2": "m^2", "cm2": "cm^2",
+            "mm2": "mm^2", "m3/s": "m^3/s", "Ns/m": "N*s/m", "kgm^2": "kg*m^2", "kg m^2": "kg*m^2",
+            "rad/sec": "rad/s", "degree": "deg", "degrees": "deg", "°": "deg", "1": "-", "": "-"}
+
+
+def normalise(unit: str) -> str:
+    """The canonical spelling of `unit`: spaces and middle dots between factors as ``*``,
+    ``²``/``³`` as ``^2``/``^3``, litres as ``l`` (``"N s/m"``, ``"N·s/m"`` -> ``"N*s/m"``;
+    ``"L/min"`` -> ``"l/min"``)."""
+    u = unit.strip()
+    u = u.replace("²", "^2").replace("³", "^3").replace("·", "*").replace("⋅", "*")
+    u = re.sub(r"\s*\*\s*", "*", u)
+    u = re.sub(r"(?<=[A-Za-z0-9)])\s+(?=[A-Za-z(])", "*", u)
+    u = re.sub(r"\s+", "", u)
+    if u in UNITS:
+        return u
+    if u in _ALIASES:
+        return _ALIASES[u]
+    if u.replace("*", " ") in _ALIASES:
+        return _ALIASES[u.replace("*", " ")]
+    # litres with a capital L: L/min, mL
+    v = re.sub(r"(?<![A-Za-z])L(?![A-Za-z])", "l", u)
+    return _ALIASES.get(v, v)
+
+
 def _lookup(unit: str) -> tuple[float, str]:
     try:
-        return UNITS[unit]
+        return UNITS[normalise(unit)]
     except KeyError:
         raise ValueError(f"unknown unit {unit!r}; known units: "
                          + ", ".join(sorted(UNITS))) from None
+
+
+def known(unit: str) -> bool:
+    """Whether `unit` (in any spelling :func:`normalise` accepts) is known."""
+    return normalise(unit) in UNITS
 
 
 def compatible(unit: str, si_unit: str) -> bool:

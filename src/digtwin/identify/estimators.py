@@ -12,8 +12,10 @@ from .frf import _check_record
 __all__ = ["estimate_friction", "estimate_flow_gain", "estimate_breakaway"]
 
 
-def _windows(v_ref, t, settle: float = 0.3):
-    """Index windows of constant reference speed (after `settle` s), with their speed."""
+def _windows(v_ref, t, settle: float = 0.3, settle_fraction: float = 0.4):
+    """Index windows of constant reference speed, with their speed: after `settle` s or
+    `settle_fraction` of the stretch, whichever is longer (a slow position loop takes a
+    while to settle on a new speed)."""
     v = np.asarray(v_ref)
     # constant to 1e-7 of the top speed: a record written with 10 digits reads back the same
     tol = 1e-7 * max(np.max(np.abs(v)), 1e-12)
@@ -31,7 +33,8 @@ def _windows(v_ref, t, settle: float = 0.3):
         j = i
         while j < n and const[j] and abs(v[j] - v[i]) < tol:
             j += 1
-        k0 = i + int(round(settle / step))          # by count: robust to the time column's last digits
+        # by count: robust to the time column's last digits
+        k0 = i + max(int(round(settle / step)), int(settle_fraction * (j - i)))
         if j - k0 > 50:
             out.append((k0, j, float(v[i])))
         i = j
@@ -50,20 +53,44 @@ def _binned(x, f, grid):
     return out[np.isfinite(out)] if np.isfinite(out).any() else out
 
 
+def _friction_law(v, fc, cv, gamma):
+    """Steady sliding friction Fc s(v) + Cv v with s = (2/pi) atan(v / gamma), the hard
+    sign when gamma = 0 (Coulomb, LuGre in steady sliding)."""
+    s = np.sign(v) if gamma <= 0 else (2 / np.pi) * np.arctan(v / gamma)
+    return fc * s + cv * v
+
+
 def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None = None,
-                      static_force=None) -> dict:
+                      static_force=None, mass: float | None = None) -> dict:
     """Coulomb and viscous friction from constant-velocity runs in both directions.
 
     For each run out and back over the same stretch, the force difference between
     the two directions removes gravity: (F(+v) - F(-v)) / 2 = Cv v + Fc s(v), with
-    F = A dp (the inertia terms, even in v, cancel too) and s the sign, smoothed by
-    (2/pi) atan(eps v) when `smoothing` eps [s/m] is given. Ordinary least squares
-    over all runs gives Fc, Cv and their 95 % intervals; the Anderson-Darling test
-    (App. D.2) checks the residuals for normality. `static_force` [N] (per sample,
-    e.g. the statics of the measured pose) is subtracted first: it removes the part of
-    the gravity load that differs between the directions (the other actuator's
-    tracking error tilts the beam differently each way).
+    F = A dp (the inertia terms, even in v, cancel too), v the piston's speed in the
+    window (the slope of a line through its position; the reference's speed would carry
+    the loop's lag into the viscous term). The sign s is not assumed: s(v) = (2/pi)
+    atan(v / gamma), with gamma = 0 (the hard sign of (4.7): Coulomb, or LuGre in steady
+    sliding), gamma = 1 / `smoothing` (the rig file's smoothed law (C.1)) or gamma
+    fitted, whichever explains the points (the fitted one only when it does so
+    significantly better, an F test at 0.01 %: left free when it is not needed, a weakly
+    determined gamma biases Fc and Cv); ``sign`` says which. The points' scatter is not assumed equal either: a variance that changes
+    with the speed (a power law in |v|, fitted to the residuals) weights them (feasible
+    generalised least squares). 95 % intervals from the weighted fit's covariance
+    (its scale the weighted residuals' variance) with t quantiles; the
+    Anderson-Darling test (App. D.2) of the weighted residuals checks their normality.
+    `static_force` [N] (per sample, e.g. the statics of the measured pose) is subtracted
+    first: it removes the part of the gravity load that differs between the directions
+    (the other actuator's tracking error tilts the beam differently each way). With the
+    dynamic `mass` [kg], the inertia force of what acceleration is left in each window
+    (from a quintic through its position) is subtracted too: both directions accelerate
+    along their motion while the loop settles, which does not cancel. The force and the
+    speed are averaged over the same bins of position, so that a speed still settling
+    does not bias the viscous term (the law is linear in the speed at a given sign).
+
+    A record without motion in both directions, with fewer than 4 usable pairs, or
+    whose friction comes out negative, is refused (ParameterError).
     """
+    from scipy import optimize
     _check_record(t, {"x": x, "v_ref": v_ref, "dp": dp}, min_duration=1.0)
     t, x, v_ref, dp = (np.asarray(a, float) for a in (t, x, v_ref, dp))
     if static_force is not None:
@@ -73,42 +100,130 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
     backs = [w for w in wins if w[2] < 0]
     if not outs or not backs:
         raise ParameterError("friction record needs constant-speed runs in both directions (v_ref > 0 and < 0)")
-    rows, y = [], []
+    speeds, y = [], []
+    moved_any = False
+    def motion(i0, i1):
+        """Position, speed and acceleration in a window from a quintic through the measured
+        position (the loop may still be settling on the new speed: the speed is the
+        piston's own, not the reference's, and what acceleration is left is known)."""
+        tt = t[i0:i1] - t[i0]
+        T = max(tt[-1], 1e-12)
+        c = np.polyfit(tt / T, x[i0:i1], 5)
+        pos = np.polyval(c, tt / T)
+        vel = np.polyval(np.polyder(c, 1), tt / T) / T
+        acc = np.polyval(np.polyder(c, 2), tt / T) / T ** 2
+        return pos, vel, acc
+
     for (a0, a1, v), (b0, b1, vb) in zip(outs, backs):
         # compare the two directions at the same positions (the gravity load depends on
-        # the pose); in a constant-speed window the position is a straight line in time,
-        # fitted to take the sensor noise out of the matching
-        xa = np.polyval(np.polyfit(t[a0:a1], x[a0:a1], 1), t[a0:a1])
-        xb = np.polyval(np.polyfit(t[b0:b1], x[b0:b1], 1), t[b0:b1])
+        # the pose), binned on a common grid of positions (noise averaged)
+        xa, va, aa = motion(a0, a1)
+        xb, vbs, ab = motion(b0, b1)
+        # the piston must actually follow the reference (not stand still or run away)
+        ma, mb = float(np.mean(va)), float(np.mean(vbs))
+        if not (ma * v > 0 and mb * vb > 0 and 0.5 < ma / v < 2 and 0.5 < mb / vb < 2):
+            continue
+        moved_any = True
         lo, hi = max(xa.min(), xb.min()), min(xa.max(), xb.max())
         if hi - lo <= 0:
             continue
         grid = np.linspace(lo + 0.05 * (hi - lo), hi - 0.05 * (hi - lo), 50)
-        fa = _binned(xa, area * dp[a0:a1], grid)
-        fb = _binned(xb, area * dp[b0:b1], grid)
-        d = 0.5 * (np.mean(fa) - np.mean(fb))
-        vm = 0.5 * (v - vb)
-        s = (2 / np.pi) * np.arctan(smoothing * vm) if smoothing else 1.0
-        rows.append([s, vm])
-        y.append(d)
-    if len(rows) < 3:
-        raise ParameterError(f"friction record has {len(rows)} usable run pairs: at least 3 are needed")
-    X, y = np.array(rows), np.array(y)
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    resid = y - X @ coef
-    dof = max(1, len(y) - 2)
-    s2 = resid @ resid / dof
-    cov = s2 * np.linalg.inv(X.T @ X)
-    tq = stats.t.ppf(0.975, dof)
+        # the friction force is linear in the speed at a given sign: the bins' mean force
+        # (less the inertia) goes with the bins' mean speed, whatever the settling
+        fa = _binned(xa, area * dp[a0:a1] - (mass or 0.0) * aa, grid)
+        fb = _binned(xb, area * dp[b0:b1] - (mass or 0.0) * ab, grid)
+        sa = _binned(xa, va, grid)
+        sb = _binned(xb, vbs, grid)
+        speeds.append(0.5 * (np.mean(sa) - np.mean(sb)))
+        y.append(0.5 * (np.mean(fa) - np.mean(fb)))
+    if not moved_any:
+        raise ParameterError("friction record: the piston does not follow the constant-speed references "
+                             "(no motion, or a speed more than a factor 2 off): nothing to estimate")
+    if len(y) < 4:
+        raise ParameterError(f"friction record has {len(y)} usable run pairs: at least 4 are needed")
+    vs, y = np.array(speeds), np.array(y)
+    vmax = float(np.max(vs))
+    if np.ptp(vs) < 0.2 * vmax:
+        raise ParameterError(f"friction record: the usable runs are all at about {vmax * 1e3:.3g} mm/s; "
+                             "Coulomb and viscous friction need runs at several speeds (say 10 % to 70 % "
+                             "of the no-load speed)")
+    # candidate signs: the hard sign of (4.7) (Coulomb, LuGre in steady sliding), the
+    # rig file's smoothing (C.1), or one fitted; a fixed candidate is linear in Fc, Cv
+    candidates = [("hard sign", 0.0)] + ([("the rig file's smoothing (C.1)", 1.0 / smoothing)] if smoothing else [])
+
+    def linear_fit(gamma, weights):
+        sw = np.sqrt(weights)
+        X = np.column_stack([_friction_law(vs, 1.0, 0.0, gamma), vs])
+        coef = np.linalg.lstsq(X * sw[:, None], y * sw, rcond=None)[0]
+        return coef, sw * (y - X @ coef), X * sw[:, None]
+
+    def free_fit(weights, start):
+        sw = np.sqrt(weights)
+
+        def resid(p):
+            return sw * (y - _friction_law(vs, p[0], p[1], p[2] * vmax))
+        best = None
+        for gs in {start / vmax, 0.02, 0.1}:
+            r = optimize.least_squares(resid, [np.median(y), 0.0, gs], bounds=([-np.inf, -np.inf, 0.0],
+                                                                              [np.inf, np.inf, 10.0]),
+                                       method="trf", x_scale="jac")
+            if best is None or r.cost < best.cost:
+                best = r
+        return best
+
+    def choose(weights):
+        """The best fixed sign, or the fitted one where it explains the points
+        significantly better (an F test at 0.01 %): a weakly determined smoothing left
+        free would bias Fc and Cv."""
+        fixed = []
+        for label, g in candidates:
+            coef, r, Xw = linear_fit(g, weights)
+            fixed.append((float(r @ r), label, g, coef, r, Xw))
+        rss, label, g, coef, r, Xw = min(fixed, key=lambda f: f[0])
+        free = free_fit(weights, g)
+        rss_free = float(free.fun @ free.fun)
+        dof3 = y.size - 3
+        if dof3 > 0 and rss_free < rss:
+            F = (rss - rss_free) / (rss_free / dof3)
+            if stats.f.sf(F, 1, dof3) < 1e-4:
+                return "fitted", float(free.x[2] * vmax), free.x[:2], free.fun, free.jac
+        return label, g, coef, r, Xw
+
+    w = np.ones_like(y)
+    for _ in range(3):                   # feasible GLS: variance as a power law of the speed
+        r = choose(w)[3]
+        r2 = r ** 2 / w
+        if len(set(np.round(vs, 12))) >= 3 and np.all(r2 > 0):
+            k = np.polyfit(np.log(vs), np.log(r2), 1)
+            var = np.exp(np.polyval(k, np.log(vs)))
+            w = 1.0 / (var / np.mean(var))
+    sign, gamma, coef, resid_w, J = choose(w)
+    fc, cv = (float(c) for c in coef[:2])
+    dof = max(1, y.size - J.shape[1])
+    s2 = float(resid_w @ resid_w) / dof
+    cov = np.linalg.pinv(J.T @ J) * s2          # the weights are relative: s2 is the scale
     se = np.sqrt(np.diag(cov))
-    out = {"coulomb_N": float(coef[0]), "coulomb_ci_N": [float(coef[0] - tq * se[0]), float(coef[0] + tq * se[0])],
-           "viscous_N_s_m": float(coef[1]),
-           "viscous_ci_N_s_m": [float(coef[1] - tq * se[1]), float(coef[1] + tq * se[1])],
-           "runs": len(y), "speeds_m_s": sorted(set(float(r[1]) for r in rows)),
-           "points": {"v": X[:, 1].tolist(), "force": y.tolist()}}
-    out["anderson_darling"], warn = _normality(resid / np.sqrt(s2 + 1e-300), "runs")
+    tq = stats.t.ppf(0.975, dof)
+    res_fun = resid_w
+    if fc < 0 or cv < 0:
+        raise ParameterError(f"friction record gives negative friction (Fc = {fc:.4g} N, Cv = {cv:.4g} N s/m): "
+                             "the pressure difference or the speeds may have the wrong sign, or the runs do "
+                             "not pair out and back")
+    out = {"coulomb_N": float(fc), "coulomb_ci_N": [float(fc - tq * se[0]), float(fc + tq * se[0])],
+           "viscous_N_s_m": float(cv),
+           "viscous_ci_N_s_m": [float(cv - tq * se[1]), float(cv + tq * se[1])],
+           "sign": sign, "sign_smoothing_m_s": float(gamma),
+           "runs": int(y.size), "speeds_m_s": sorted(set(float(v) for v in vs)),
+           "chi2_red": s2, "points": {"v": vs.tolist(), "force": y.tolist(), "weight": w.tolist()}}
+    warnings = []
+    out["anderson_darling"], warn = _normality(res_fun / np.sqrt(s2 + 1e-300), "runs")
     if warn:
-        out["warnings"] = [warn]
+        warnings.append(warn)
+    elif not out["anderson_darling"]["normal"]:
+        warnings.append(f"the residuals are not normal (Anderson-Darling p = {out['anderson_darling']['p_value']:.3g}): "
+                        "the intervals assume they are; look for outlying runs or a friction that is not "
+                        "Coulomb + viscous (Stribeck)")
+    out["warnings"] = warnings
     return out
 
 
@@ -130,15 +245,28 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
     At full opening in steady motion A v + Cip Pl = qN' sqrt(1 - Pl/(Ps - Pr)) with
     qN' the no-load flow at this supply; qN (at the rated drop) = qN' sqrt(dp_rated /
     (Ps - Pr)). The velocity is the slope of a straight-line fit to the position in
-    the window, with its 95 % interval. Default window: from a quarter to nine tenths
-    of the way between the start of the motion (1 mm moved) and the end of the record.
+    the window, with its 95 % interval. Default window: the run at full speed, found in
+    the record itself (a file and a virtual experiment give the same answer): the
+    longest stretch where the speed (smoothed over 0.2 s) stays within 10 % of its peak,
+    less a sixth of it at either end; a record may rest before and after the run.
     """
-    _check_record(t, {"x": x, "dp": dp}, min_duration=0.5)
+    from scipy.signal import savgol_filter
+    fs = _check_record(t, {"x": x, "dp": dp}, min_duration=0.5)
     t, x, dp = (np.asarray(a, float) for a in (t, x, dp))
     if window is None:
-        moved = np.flatnonzero(np.abs(x - np.median(x[:20])) > 1e-3)
-        ts = t[moved[0]] if moved.size else t[0]
-        window = (ts + 0.25 * (t[-1] - ts), ts + 0.9 * (t[-1] - ts))
+        if np.ptp(x) < 1e-3:
+            raise ParameterError("flow record: the piston does not move (less than 1 mm over the record): "
+                                 "nothing to estimate")
+        n = min(max(5, int(round(max(0.2, 0.05 * (t[-1] - t[0])) * fs)) | 1), (x.size - 2) | 1)
+        v = savgol_filter(x, n, 1, deriv=1, delta=1.0 / fs)
+        sgn = 1.0 if abs(np.max(v)) >= abs(np.min(v)) else -1.0
+        fast = sgn * v >= 0.9 * np.max(sgn * v)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], fast.astype(int), [0]])))
+        starts, ends = edges[::2], edges[1::2]
+        k = int(np.argmax(ends - starts))
+        a, b = int(starts[k]), int(ends[k]) - 1
+        trim = (b - a) // 6
+        window = (t[a + trim], t[b - trim])
     t0 = window[0]
     t1 = t[-1] if window[1] is None else window[1]
     m = (t >= t0) & (t <= t1)
@@ -146,6 +274,9 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
         raise ParameterError(f"flow record has {int(m.sum())} samples in the window [{t0:g}, {t1:g}] s")
     fit = stats.linregress(t[m], x[m])
     v, sv = fit.slope, fit.stderr
+    if abs(v) * (t1 - t0) < 1e-3:
+        raise ParameterError(f"flow record: the piston moves {abs(v) * (t1 - t0) * 1e3:.3g} mm over the steady "
+                             "window: no full-opening run to estimate from")
     pl = float(np.mean(dp[m]))
     span = supply - return_pressure
     sgn = np.sign(v)
@@ -162,8 +293,10 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
                        window: float = 0.2, band=(0.4, 0.9)) -> dict:
     """Coulomb friction from slow-ramp breakaway tests (4.8): Fc = A Pc.
 
-    Each ramp is a stretch of valve command `i_cmd` of one sign (zero between ramps, or
-    reversing straight into the next); ramps alternate in sign.
+    The record starts at rest: its first command is the rest command (zero, or the
+    current that holds a loaded, leaking piston still). Each ramp is a stretch of valve
+    command `i_cmd` on one side of it (a rest between ramps, or none: a ramp reversing
+    straight into the next); ramps alternate in direction.
     The pressure builds up while the piston sticks; when A dp overcomes the friction
     the piston breaks away and slides, and then A dp = F_b + k v, F_b the force at
     which it broke away (friction plus the gravity load) and k v the viscous and
@@ -201,9 +334,12 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     if n_win >= x.size:
         raise ParameterError(f"window = {window:g} s is longer than the record ({x.size / fs:.3g} s)")
     v = savgol_filter(x, n_win, 2, deriv=1, delta=1.0 / fs)
-    # a ramp: a run of samples whose command has one sign (pauses at zero between them,
-    # or none: a ramp may reverse straight into the next)
-    sign = np.sign(i_cmd)
+    # a ramp: a run of samples whose command departs from the rest command one way
+    # (pauses at rest between them, or none: a ramp may reverse straight into the next).
+    # The record starts at rest: its first command is the rest command (zero, or the
+    # current that holds a loaded, leaking piston still)
+    base = float(i_cmd[0])
+    sign = np.sign(i_cmd - base)
     on = sign != 0
     cuts = np.flatnonzero(np.diff(sign)) + 1
     bounds = np.concatenate([[0], cuts, [x.size]])
@@ -244,6 +380,10 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
         f_w = force[sl][i0:i1]
         if mass:                                     # the inertia force of the speeding up
             f_w = f_w - mass * beta * np.gradient(iw, t[sl][i0:i1])
+        if not np.ptp(v_hat) > 0:
+            warnings.append(f"ramp at t = {t[a]:.3g} s: the command does not change while the piston "
+                            "slides (skipped)")
+            continue
         fit = stats.linregress(v_hat, f_w)
         ramps.append((sgn, float(fit.intercept), float(t[a + i0]), peak))
     # pairs of consecutive ramps of opposite sign

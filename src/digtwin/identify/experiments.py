@@ -17,15 +17,28 @@ from ..control import PController
 from ..kinematics import start_pose
 from ..reference import Reference
 
-__all__ = ["frf_experiment", "velocity_runs", "full_opening_run", "breakaway_runs", "COLUMNS"]
+__all__ = ["frf_pose", "frf_experiment", "velocity_runs", "full_opening_run", "breakaway_runs", "COLUMNS"]
 
 #: CSV columns of each experiment, with units
 COLUMNS = {
-    "frf": {"t": "s", "w": "A", "u": "A", "y": "m", "e": "m"},
+    "frf": {"t": "s", "w": "A", "u": "A", "y": "m", "e": "m", "x_other": "m"},
     "friction": {"t": "s", "x": "m", "x_other": "m", "v_ref": "m/s", "dp": "Pa"},
     "flow": {"t": "s", "x": "m", "dp": "Pa"},
     "breakaway": {"t": "s", "x": "m", "x_other": "m", "i": "A", "dp": "Pa"},
 }
+
+
+#: position sensor noise of the constant-speed runs at 40 dB [m rms]: a 16-bit converter
+#: over a stroke of some tenths of a metre (reconstructed)
+POSITION_NOISE_40DB = 5e-6
+
+#: length of the speed ramps of the constant-speed runs [s]: long against the position
+#: loop's time constant (0.7 s on the horizontal), so that the piston reaches the speed
+#: with little lag left to settle
+RAMP_S = 2.5
+
+#: integrator of the FRF experiment: its error must stay far below the sensor noise
+_FRF_METHOD = ("bogacki-shampine", 1e-6)
 
 
 def _axis(actuator):
@@ -38,45 +51,85 @@ def _noise_std(signal_, snr_db):
     return float(np.std(signal_ - np.mean(signal_)) * 10 ** (-snr_db / 20))
 
 
-def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: float = 1e-4,
-                   snr_db: float | None = 20.0, seed: int = 0, pose=None) -> dict:
+def frf_pose(rig):
+    """The pose of the seed's FRF measurements (4.2.1: "around the center position"):
+    both pistons at mid-stroke [m]."""
+    return rig.horizontal.cylinder.stroke / 2, rig.tilt.cylinder.stroke / 2
+
+
+def _presliding(rig, actuators=("horizontal", "tilt"), why="experiment at rest: LuGre law"):
+    """The rig with the LuGre law of the same Coulomb, viscous and Stribeck values on
+    `actuators`: a rig held at rest sticks in presliding, which the smooth law (C.1)
+    cannot do (at rest its slope (2/pi) eps Fc acts as a damper the rig does not have)."""
+    smooth = [a for a in actuators if rig.actuator(a).friction.law == "smooth"
+              and rig.actuator(a).friction.coulomb > 0.0]
+    if not smooth:
+        return rig
+    return rig.with_overrides({f"{a}.friction.law": "lugre" for a in smooth}, source=why)
+
+
+def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: float = 0.001,
+                   snr_db: float | None = 40.0, seed: int = 0, pose=None, settle: float = 2.0,
+                   presliding: bool = True) -> dict:
     """Closed-loop noise injection at an operating point (the seed's 4.2.1).
 
-    The rig holds `pose` (default the start pose, where the actuators do not couple)
-    under its P controllers; white noise of `amplitude` x the rated current is added
-    to the chosen valve's current. Columns: t, w (injected), u (plant input), y
-    (measured position, with noise), e (reference minus measured position).
+    The rig holds `pose` (default the seed's: both pistons at mid-stroke, "around the
+    center position") under its P controllers; white noise of `amplitude` x the rated
+    current (standard deviation; the seed's is lost: 0.1 %, small enough that the seals
+    stay in presliding, where the FRF is close to linear) is added to the chosen
+    valve's current. The record
+    starts after `settle` seconds, once the loop has taken up the leakage flow of the
+    static load. The seals are held in presliding: the experiment runs the rig with the
+    LuGre law of the same friction values (``meta["friction_law"]``; `presliding`
+    False keeps the rig's own law). Columns: t, w
+    (injected), u (plant input), y (measured position, with noise), e (reference minus
+    measured position), x_other (the other piston, measured).
     """
+    from ..errors import ParameterError
     from ..simulate import simulate
+    if not (np.isfinite(amplitude) and amplitude > 0):
+        raise ParameterError(f"amplitude = {amplitude!r} must be > 0 (a fraction of the rated current)")
+    if not (np.isfinite(duration) and duration >= 5.0):
+        raise ParameterError(f"duration = {duration!r} s must be at least 5 s")
     k = _axis(actuator)
+    if presliding:
+        rig = _presliding(rig)
     act = rig.actuator(actuator)
-    xp0, xm0 = start_pose(rig) if pose is None else pose
+    xp0, xm0 = frf_pose(rig) if pose is None else pose
     rng = np.random.default_rng(seed)
-    ref = Reference.step(rig, xp0=xp0, xm0=xm0, duration=duration)
+    dt = rig.controller.sample_time or 1e-3
+    n0 = int(round(settle / dt))
+    ref = Reference.step(rig, xp0=xp0, xm0=xm0, duration=duration + n0 * dt, dt=dt)
     n = ref.t.size
     w = rng.normal(0.0, amplitude * act.valve.rated_current, n)
+    w[:n0] = 0.0
     inj = {"wh": w} if k == 0 else {"wt": w}
-    opts = dict(method="bogacki-shampine", rtol=1e-8)
+    opts = dict(method=_FRF_METHOD[0], rtol=_FRF_METHOD[1])
     clean = simulate(rig, ref.with_injection(**inj), **opts)
-    x_clean = clean.xp if k == 0 else clean.xm
+    x_clean = (clean.xp if k == 0 else clean.xm)[n0:]
     # the SNR counts the signal in the identification band (above 5 rad/s): below it the
     # closed loop's slow wander of the position would set the noise level
     from scipy import signal as _sig
-    sos = _sig.butter(2, 5.0 / (np.pi / rig.controller.sample_time), btype="high", output="sos")
+    sos = _sig.butter(2, 5.0 / (np.pi / dt), btype="high", output="sos")
     sd = _noise_std(_sig.sosfiltfilt(sos, x_clean), snr_db)
     noise = rng.normal(0.0, sd, n) if sd > 0 else np.zeros(n)
+    noise_o = rng.normal(0.0, sd, n) if sd > 0 else np.zeros(n)
     # the controller sees x + noise: the same as a reference of r - noise
     table = ref.table.copy()
     table[:, k] = np.clip(table[:, k] - noise, 0.0, act.cylinder.stroke)
     noisy_ref = Reference(ref.t0, ref.dt, table).with_injection(**inj)
     r = simulate(rig, noisy_ref, **opts)
+    keep = slice(n0, r.t.size)
     x = r.xp if k == 0 else r.xm
-    y = x + noise
-    u = r.current_h if k == 0 else r.current_t
+    xo = r.xm if k == 0 else r.xp
+    y = (x + noise[:r.t.size])[keep]
+    u = (r.current_h if k == 0 else r.current_t)[keep]
     e = (xp0 if k == 0 else xm0) - y
-    return {"t": r.t, "w": w[:r.t.size], "u": u, "y": y, "e": e,
+    return {"t": r.t[keep] - r.t[n0], "w": w[:r.t.size][keep], "u": u, "y": y, "e": e,
+            "x_other": (xo + noise_o[:r.t.size])[keep],
             "meta": {"experiment": "frf", "actuator": actuator, "pose_m": [xp0, xm0], "snr_db": snr_db,
-                     "seed": seed, "amplitude_rated": amplitude, "sample_time_s": rig.controller.sample_time}}
+                     "seed": seed, "amplitude_rated": amplitude, "sample_time_s": dt,
+                     "friction_law": act.friction.law, "settle_s": settle}}
 
 
 def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = None,
@@ -84,7 +137,12 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     """Constant-velocity runs in both directions over the same stretch (seed 4.3.2):
     for each speed and repeat, out and back at constant speed under P control.
     Columns: t, x (measured position), x_other (the other piston), v_ref, dp
-    (measured pressure difference p1 - p2)."""
+    (measured pressure difference p1 - p2).
+
+    Sensor noise: the pressure at `snr_db` relative to its fluctuation over a run; the
+    positions 5 um rms at 40 dB (a 16-bit converter over the stroke: a signal-relative
+    level would put millimetres of noise on a run that travels 25 cm), ten times that per
+    20 dB less."""
     from ..simulate import simulate
     k = _axis(actuator)
     act = rig.actuator(actuator)
@@ -104,7 +162,7 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     for v in speeds:
         for _ in range(repeats):
             T = travel / v
-            ramp = 0.5
+            ramp = RAMP_S
             times = np.arange(0.0, 2 * (T + 2 * ramp) + 1.0, 1e-3)
             # out: lo -> hi at v, back: hi -> lo at -v, smooth starts
             seg = 2 * ramp + T
@@ -118,7 +176,7 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
             r = simulate(rig, ref, initial=(xp[0], xm[0]))
             x = r.xp if k == 0 else r.xm
             dp = (r.p1_h - r.p2_h) if k == 0 else (r.p1_t - r.p2_t)
-            sdx = _noise_std(x, snr_db)
+            sdx = 0.0 if snr_db is None else POSITION_NOISE_40DB * 10 ** ((40.0 - snr_db) / 20)
             sdp = _noise_std(dp, snr_db)
             ts.append(r.t + t_off)
             xs.append(x + rng.normal(0, sdx, x.size))
@@ -154,7 +212,8 @@ def _smooth_move(t, a, b, T, ramp):
 def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: int = 0) -> dict:
     """Full valve current from rest (the seed's 4.2.2 maximum-velocity test), over the
     stroke less 20 mm at each end. Columns: t, x (measured position), dp (measured
-    p1 - p2). The noise is set by the signals' fluctuation over the steady stretch."""
+    p1 - p2). The pressure noise is set by its fluctuation over the steady stretch, the
+    position noise as in :func:`velocity_runs` (5 um rms at 40 dB)."""
     from ..simulate import simulate
     k = _axis(actuator)
     act = rig.actuator(actuator)
@@ -174,7 +233,7 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     rng = np.random.default_rng(seed)
     window = (0.1 + 0.25 * t_travel, 0.1 + 0.9 * t_travel)
     m = (r.t > window[0]) & (r.t < window[1])
-    sdx = _noise_std(x[m], snr_db) if snr_db is not None else 0.0
+    sdx = 0.0 if snr_db is None else POSITION_NOISE_40DB * 10 ** ((40.0 - snr_db) / 20)
     sdp = _noise_std(dp[m], snr_db) if snr_db is not None else 0.0
     return {"t": r.t, "x": x + rng.normal(0, sdx, x.size), "dp": dp + rng.normal(0, sdp, dp.size),
             "meta": {"experiment": "flow", "actuator": actuator, "snr_db": snr_db, "seed": seed,
@@ -200,8 +259,10 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
     The smooth friction law (C.1) never sticks (any force makes the piston creep), so
     it cannot break away: the experiment runs the rig with the LuGre law of the same
     Coulomb, viscous and Stribeck values (``meta["friction_law"]``), whose steady
-    sliding force is the same. Columns: t, x (measured position), x_other, i (the
-    valve current command), dp (measured p1 - p2).
+    sliding force is the same. A loaded actuator that leaks would sink with its valve
+    closed: the ramps then start from the current that holds it (``meta["hold_current_A"]``).
+    Columns: t, x (measured position), x_other, i (the valve current command), dp
+    (measured p1 - p2).
     """
     from ..simulate import simulate
     from ..statics import static_forces
@@ -220,12 +281,17 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
     q_noload = v.nominal_flow * np.sqrt(span / v.rated_pressure_drop)
     i1 = v.rated_current * (c.area * final_speed + c.leakage * pl) / (q_noload * np.sqrt(1.0 - pl / span))
     i1 = min(i1, v.rated_current)
+    # a loaded cylinder that leaks sinks with its valve closed: the ramps start from the
+    # current that holds it (as on the rig: hold the pose in closed loop, then switch to
+    # that current)
+    from ..linear import holding_spools
+    i_hold = holding_spools(rig, pose[0], pose[1])[k] * v.rated_current
     dt = 1e-3
     tr = np.arange(0.0, ramp_time, dt)
     ramp = i1 * np.exp((tr - ramp_time) / tau)
     rest = np.zeros(int(round(pause / dt)))
     one = np.concatenate([rest, ramp, rest])
-    i_cmd = np.concatenate([s * one for _ in range(pairs) for s in (1.0, -1.0)] + [rest])
+    i_cmd = i_hold + np.concatenate([s * one for _ in range(pairs) for s in (1.0, -1.0)] + [rest])
     t = np.arange(i_cmd.size) * dt
     ref = Reference.step(rig, xp0=pose[0], xm0=pose[1], duration=t[-1], dt=dt)
     i_cmd = i_cmd[:ref.t.size]
@@ -242,4 +308,5 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
             "i": i_cmd[:r.t.size], "dp": dp + rng.normal(0, sdp, dp.size),
             "meta": {"experiment": "breakaway", "actuator": actuator, "pairs": pairs, "snr_db": snr_db,
                      "seed": seed, "friction_law": act.friction.law, "final_current_A": float(i1),
+                     "hold_current_A": float(i_hold),
                      "tau_s": tau, "ramp_time_s": ramp_time, "pose_m": pose}}

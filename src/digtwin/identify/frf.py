@@ -12,15 +12,20 @@ Bendat and Piersol, with N averages,
 
 .. math:: \sigma_{|H|}/|H| \approx \sqrt{\frac{1-\gamma^2_{wy}}{2\gamma^2_{wy}N} + \frac{1-\gamma^2_{wu}}{2\gamma^2_{wu}N}}
 
-The fit is (2.26) in its velocity-free form times the known servovalve
-(second order, the datasheet's wn and zeta) and the zero-order hold of the
-sampled controller, e^{-j w T/2} sinc(w T/2) (leaving the hold out biases the
-damping), by weighted least squares on log H over the coherent band:
+The fit is (2.26) times the servovalve (second order: the datasheet's wn and
+zeta, or wn fitted), the zero-order hold of the sampled controller, e^{-j w T/2}
+sinc(w T/2) with T the record's own sample time (leaving the hold out biases the
+damping), and a pure delay (none, declared or fitted), by weighted least squares
+on log H over the coherent band:
 
-.. math:: H(j\omega) = \frac{g\, V(j\omega)\, Z(j\omega)}{j\omega\,((j\omega/\omega_0)^2 + 2\beta j\omega/\omega_0 + 1)}
+.. math:: H(j\omega) = \frac{g\, V(j\omega)\, Z(j\omega)\, e^{-j\omega\tau}}{(j\omega + a)\,((j\omega/\omega_0)^2 + 2\beta j\omega/\omega_0 + 1)}
 
-g = c3 / i_rated [m/s per A]. Confidence intervals come from the weighted
-Jacobian (scaled up by the reduced chi-square when it exceeds 1).
+g = c3 / i_rated [m/s per A]; a >= 0 the slow real pole that replaces the
+integrator when the seals are held in presliding and the cylinder leaks (a = 0:
+(2.26) exactly). Confidence intervals come from the weighted Jacobian (scaled up
+by the reduced chi-square when it exceeds 1). A fit that does not explain its
+record (chi-square far above its degrees of freedom, residuals with structure in
+frequency: a runs test) says so in ``warnings_``, with what to try.
 """
 
 from __future__ import annotations
@@ -75,6 +80,25 @@ def _check_record(t, cols: dict, min_duration: float = 5.0):
     return float(1.0 / np.median(dt))
 
 
+def _welch_averages(n: int, nperseg: int) -> float:
+    """The equivalent number of independent averages of Welch's estimate with Hann
+    segments of `nperseg` at 50 % overlap over `n` samples: K / (1 + 2 sum_j (1 - j/K)
+    rho_j^2), rho_j the correlation of segments j apart (Welch 1967; rho_1 = 1/6 for
+    Hann, so about K / 1.056)."""
+    step = nperseg // 2
+    k = (n - nperseg) // step + 1
+    win = signal.get_window("hann", nperseg)
+    denom = float(np.sum(win * win))
+    corr = 1.0
+    for j in range(1, k):
+        shift = j * step
+        if shift >= nperseg:
+            break
+        rho = float(np.sum(win[:-shift] * win[shift:])) / denom
+        corr += 2.0 * (1.0 - j / k) * rho * rho
+    return k / corr
+
+
 def estimate_frf(t, w, u, y, *, nperseg: int | None = None) -> FRF:
     """Joint closed-loop estimate H = G_wy / G_wu with coherences and error bars.
 
@@ -89,6 +113,10 @@ def estimate_frf(t, w, u, y, *, nperseg: int | None = None) -> FRF:
     """
     fs = _check_record(t, {"w": w, "u": u, "y": y})
     w, u, y = (np.asarray(a, float) for a in (w, u, y))
+    for name, col in (("w", w), ("u", u), ("y", y)):
+        if np.ptp(col) == 0.0:
+            raise ParameterError(f"record column {name} is constant ({col[0]:.6g}): the record carries "
+                                 "no excitation or no response, nothing to estimate")
     y = y - np.mean(y)
     if nperseg is None:
         nperseg = int(2 ** np.floor(np.log2(max(64, w.size / 16))))
@@ -101,8 +129,7 @@ def estimate_frf(t, w, u, y, *, nperseg: int | None = None) -> FRF:
         H = Gwy / Gwu
         coh = np.abs(Gwy) ** 2 / (Gww * Gyy)
         coh_u = np.abs(Gwu) ** 2 / (Gww * Guu)
-    n_avg = 2.0 * w.size / nperseg - 1.0          # Hann windows, 50 % overlap
-    n_eff = n_avg / 1.9                           # overlap correlation (Welch)
+    n_eff = _welch_averages(w.size, nperseg)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.sqrt((1 - coh) / (2 * coh * n_eff) + (1 - coh_u) / (2 * coh_u * n_eff))
     keep = f > 0
@@ -124,123 +151,317 @@ def naive_frf(t, u, y, *, nperseg: int | None = None):
     return 2 * np.pi * f[keep], (Guy / Guu)[keep]
 
 
-def _model(theta, w, valve_wn, valve_zeta, Ts):
-    g, w0, beta = np.exp(theta)
-    s = 1j * w
+def _model(w, g, w0, beta, pole, valve_wn, valve_zeta, hold, delay):
+    """The fitted form at angular frequencies w: the actuator's (2.26), its integrator
+    replaced by a slow real pole when `pole` > 0, times the servovalve, the zero-order
+    hold and a pure delay [m per A]."""
+    s = 1j * np.asarray(w, float)
     V = 1.0 / ((s / valve_wn) ** 2 + 2 * valve_zeta * s / valve_wn + 1.0)
-    Z = np.exp(-s * Ts / 2) * np.sinc(w * Ts / (2 * np.pi)) if Ts > 0 else 1.0
-    return g * V * Z / (s * ((s / w0) ** 2 + 2 * beta * s / w0 + 1.0))
+    Z = np.exp(-s * hold / 2) * np.sinc(w * hold / (2 * np.pi)) if hold > 0 else 1.0
+    D = np.exp(-s * delay) if delay > 0 else 1.0
+    return g * V * Z * D / ((s + pole) * ((s / w0) ** 2 + 2 * beta * s / w0 + 1.0))
+
+
+#: the fit's options for a pure delay
+DELAY_ESTIMATE = "estimate"
 
 
 class TransferFunctionFit:
-    """Weighted least-squares fit of (2.26) with the valve and the hold.
+    r"""Weighted least-squares fit of (2.26) with the valve, the hold and a delay.
+
+    .. math:: H(j\omega) = \frac{g\, V(j\omega)\, Z(j\omega)\, e^{-j\omega\tau}}
+              {(j\omega + a)((j\omega/\omega_0)^2 + 2\beta j\omega/\omega_0 + 1)}
+
+    g = c3 / i_rated [m/s per A]; V the servovalve (second order), Z the zero-order
+    hold e^{-j w T/2} sinc(w T/2), tau a pure delay (computation, transport, the
+    logger), a a slow real pole (0: the integrator of (2.26); seals held in presliding
+    with leakage make one, see :mod:`digtwin.linear`; fitted unbounded, so that a rig
+    without one gets an unbiased estimate about 0).
 
     Parameters
     ----------
-    valve_wn, valve_zeta : the servovalve's (known) natural frequency [rad/s] and damping
-    sample_time : controller sample time [s] (0: continuous, no hold)
+    valve_wn, valve_zeta : the servovalve's natural frequency [rad/s] (the datasheet's,
+        or the starting value with ``fit_valve``) and damping [-]
+    sample_time : hold time T [s] of the controller that drove the record (0: none);
+        :func:`digtwin.identify.identify_frf` takes it from the record's time column
     rated_current : [A], to express the gain as c3 [m/s per unit spool]
     min_coherence : frequencies below it are left out (the seed's 0.9)
     band : (w_lo, w_hi) [rad/s], default (5 rad/s, 0.4 x Nyquist)
+    delay : float [s], ``"estimate"`` (fitted, >= 0) or None (0)
+    fit_valve : fit the valve's natural frequency too (its damping stays)
+    pole : fit the slow real pole a (default True); False fixes a = 0, (2.26) exactly
 
-    After :meth:`fit`: ``c3_``, ``c4_``, ``c5_``, ``w0_``, ``beta_`` and their 95 %
-    intervals ``*_ci_`` (tuples), ``chi2_red_``, ``n_points_``.
+    After :meth:`fit`: ``c3_``, ``c4_``, ``c5_``, ``w0_``, ``beta_``, ``pole_``,
+    ``delay_``, ``valve_wn_`` and 95 % intervals ``*_ci_`` (tuples); ``chi2_red_`` and
+    its p-value ``chi2_p_``, the runs test of the residuals ``runs_p_``, ``n_points_``,
+    ``band_``, ``warnings_`` (what does not add up, and what to try).
     """
 
     def __init__(self, valve_wn: float, valve_zeta: float, sample_time: float, rated_current: float,
-                 min_coherence: float = 0.9, band=None):
+                 min_coherence: float = 0.9, band=None, delay=None, fit_valve: bool = False,
+                 pole: bool = True):
         self.valve_wn, self.valve_zeta = float(valve_wn), float(valve_zeta)
         self.sample_time, self.rated_current = float(sample_time), float(rated_current)
         self.min_coherence = float(min_coherence)
         self.band = band
+        if not (delay is None or delay == DELAY_ESTIMATE
+                or (isinstance(delay, (int, float)) and np.isfinite(delay) and delay >= 0)):
+            raise ParameterError(f"delay = {delay!r} must be a time >= 0 s or {DELAY_ESTIMATE!r}")
+        self.delay = delay
+        self.fit_valve = bool(fit_valve)
+        self.pole = bool(pole)
 
-    def fit(self, frf: FRF, w0_guess: float = 200.0, beta_guess: float = 0.3) -> "TransferFunctionFit":
+    # parameter vector: log g, log w0, log beta, [a / w_lo], [log wn], [tau / T_ref]
+    def _unpack(self, x, w_lo, tref):
+        g, w0, beta = np.exp(x[:3])
+        i = 3
+        a = 0.0
+        if self.pole:
+            a = x[i] * w_lo
+            i += 1
+        wn = self.valve_wn
+        if self.fit_valve:
+            wn = float(np.exp(x[i]))
+            i += 1
+        tau = float(self.delay) if isinstance(self.delay, (int, float)) else 0.0
+        if self.delay == DELAY_ESTIMATE:
+            tau = x[i] * tref
+        return g, w0, beta, a, wn, tau
+
+    def fit(self, frf: FRF, w0_guess: float = 250.0, beta_guess: float = 0.3,
+            start: "TransferFunctionFit | None" = None) -> "TransferFunctionFit":
+        """Fit `frf`; from a grid of starting points around the guesses, or from the
+        result of an earlier fit `start` alone (the same options: a refit). Then the
+        diagnosis: ``warnings_``."""
+        self._fit_only(frf, w0_guess, beta_guess, start)
+        self.warnings_ = [] if start is not None else self._diagnose(frf, w0_guess, beta_guess)
+        return self
+
+    def _fit_only(self, frf, w0_guess=250.0, beta_guess=0.3, start=None):
         nyq = np.pi * frf.fs
         lo, hi = self.band if self.band is not None else (5.0, 0.4 * nyq)
         m = (frf.w >= lo) & (frf.w <= hi) & (frf.coherence >= self.min_coherence) & np.isfinite(frf.rel_std)
-        if m.sum() < 6:
+        if m.sum() < 8:
             raise ParameterError(f"only {int(m.sum())} frequencies have coherence >= {self.min_coherence:g} in "
                                  f"[{lo:.3g}, {hi:.3g}] rad/s: no fit (increase the excitation or the record)")
         # every second bin: neighbouring bins of a Hann-windowed estimate are correlated,
         # and counting them as independent would shrink the error bars
         idx = np.flatnonzero(m)[::2]
         w, H, sd = frf.w[idx], frf.H[idx], np.maximum(frf.rel_std[idx], 1e-4)
+        w_lo = float(w.min())
+        tref = 1.0 / float(w.max())
         g0 = np.median(np.abs(H * 1j * w))
+        hold = self.sample_time
 
-        def resid(theta):
-            r = np.log(H / _model(theta, w, self.valve_wn, self.valve_zeta, self.sample_time))
+        def resid(x):
+            g, w0, beta, a, wn, tau = self._unpack(x, w_lo, tref)
+            r = np.log(H / _model(w, g, w0, beta, a, wn, self.valve_zeta, hold, tau))
             return np.concatenate([r.real / sd, r.imag / sd])
 
+        lower, upper = [-np.inf] * 3, [np.inf] * 3
+        extra0 = []
+        if self.pole:
+            # not bounded at 0: a bound would bias the pole, and with it the damping,
+            # upwards where there is none (a > 0 only with seals in presliding and leakage)
+            lower.append(-np.inf)
+            upper.append(np.inf)
+            extra0.append([0.0, 0.5])
+        if self.fit_valve:
+            lower.append(np.log(0.2 * self.valve_wn))
+            upper.append(np.log(20.0 * self.valve_wn))
+            extra0.append([np.log(self.valve_wn)])
+        if self.delay == DELAY_ESTIMATE:
+            lower.append(0.0)
+            upper.append(np.inf)
+            extra0.append([0.0, 0.5])
         best = None
-        for w0 in (w0_guess, 0.5 * w0_guess, 2 * w0_guess):
-            for b in (beta_guess, 0.05, 1.0):
-                res = optimize.least_squares(resid, np.log([g0, w0, b]), method="lm")
-                if best is None or res.cost < best.cost:
-                    best = res
-        dof = max(1, 2 * idx.size - 3)
+        import itertools
+        if start is not None:
+            ex = []
+            if self.pole:
+                ex.append([start.pole_ / w_lo])
+            if self.fit_valve:
+                ex.append([np.log(start.valve_wn_)])
+            if self.delay == DELAY_ESTIMATE:
+                ex.append([start.delay_ / tref])
+            grid = [(start.gain_, start.w0_, start.beta_, e) for e in itertools.product(*ex)] if ex else \
+                [(start.gain_, start.w0_, start.beta_, ())]
+        else:
+            grid = [(g0, w0, b, ex) for w0 in (w0_guess, 0.5 * w0_guess, 2 * w0_guess)
+                    for b in (beta_guess, 0.05, 1.0)
+                    for ex in (itertools.product(*extra0) if extra0 else [()])]
+        for gg, w0, b, ex in grid:
+            x0 = np.concatenate([np.log([gg, w0, b]), ex])
+            x0 = np.clip(x0, np.array(lower) + 1e-9, np.array(upper) - 1e-9)
+            res = optimize.least_squares(resid, x0, method="trf", bounds=(lower, upper), x_scale="jac")
+            if best is None or res.cost < best.cost:
+                best = res
+        npar = best.x.size
+        dof = max(1, 2 * idx.size - npar)
         chi2 = 2 * best.cost / dof
         J = best.jac
-        cov = np.linalg.inv(J.T @ J) * max(1.0, chi2)
-        g, w0, beta = np.exp(best.x)
-        se = np.sqrt(np.diag(cov))                    # of the logs: relative errors
+        cov = np.linalg.pinv(J.T @ J) * max(1.0, chi2)
+        g, w0, beta, a, wn, tau = self._unpack(best.x, w_lo, tref)
+        se = np.sqrt(np.maximum(np.diag(cov), 0.0))
         z = stats.norm.ppf(0.975)
         self.gain_ = g
-        self.w0_, self.beta_ = w0, beta
-        self.c3_ = g * self.rated_current
-        self.c4_ = 1.0 / w0 ** 2
-        self.c5_ = 2.0 * beta / w0
+        self.w0_, self.beta_, self.pole_, self.valve_wn_, self.delay_ = w0, beta, a, wn, tau
+        self.hold_ = hold
+        # the normalised cubic c4 s^3 + c5 s^2 + s + c0 of (2.26) with a seal spring
+        n1 = 1.0 + 2.0 * a * beta / w0
+        self.c3_ = g * self.rated_current / n1
+        self.c4_ = 1.0 / (w0 ** 2 * n1)
+        self.c5_ = (2.0 * beta / w0 + a / w0 ** 2) / n1
+        self.c0_ = a / n1
         self.w0_ci_ = (w0 * np.exp(-z * se[1]), w0 * np.exp(z * se[1]))
         self.beta_ci_ = (beta * np.exp(-z * se[2]), beta * np.exp(z * se[2]))
         self.c3_ci_ = (self.c3_ * np.exp(-z * se[0]), self.c3_ * np.exp(z * se[0]))
-        self.c4_ci_ = (1 / self.w0_ci_[1] ** 2, 1 / self.w0_ci_[0] ** 2)
-        # c5 = 2 beta / w0: delta method on the logs
+        self.c4_ci_ = (self.c4_ * np.exp(-2 * z * se[1]), self.c4_ * np.exp(2 * z * se[1]))
+        # c5 = 2 beta / w0 (a = 0): delta method on the logs
         var5 = cov[2, 2] + cov[1, 1] - 2 * cov[1, 2]
         s5 = np.sqrt(max(var5, 0.0))
         self.c5_ci_ = (self.c5_ * np.exp(-z * s5), self.c5_ * np.exp(z * s5))
+        i = 3
+        self.pole_ci_ = None
+        if self.pole:
+            sa = se[i] * w_lo
+            self.pole_ci_ = (a - z * sa, a + z * sa)
+            i += 1
+        self.valve_wn_ci_ = None
+        if self.fit_valve:
+            self.valve_wn_ci_ = (wn * np.exp(-z * se[i]), wn * np.exp(z * se[i]))
+            i += 1
+        self.delay_ci_ = None
+        if self.delay == DELAY_ESTIMATE:
+            st = se[i] * tref
+            self.delay_ci_ = (max(0.0, tau - z * st), tau + z * st)
         self.w0_rel_se_ = se[1]
         self.cov_log_ = cov
         self.chi2_red_ = chi2
+        self.chi2_p_ = float(stats.chi2.sf(chi2 * dof, dof))
         self.n_points_ = int(idx.size)
         self.band_ = (float(w.min()), float(w.max()))
+        r = resid(best.x)
+        self.residuals_ = r
+        self.runs_p_ = _runs_test(r[:idx.size], r[idx.size:])
         return self
 
+    def _diagnose(self, frf, w0_guess, beta_guess) -> list:
+        """Plain-language doubts about the fit, each with what to try. When the fit does
+        not explain the record, the fit is repeated with a fitted delay and with a
+        fitted valve: whichever explains it names the cause."""
+        out = []
+        lo, hi = self.band_
+        if self.w0_ > 0.8 * hi:
+            out.append(f"the coherent band ends at {hi:.0f} rad/s, near or below the fitted w0 = "
+                       f"{self.w0_:.0f} rad/s: w0 and beta are extrapolated (increase the excitation, "
+                       "lower the sensor noise or lengthen the record)")
+        bad_fit = self.chi2_red_ > 2.0 and self.chi2_p_ < 1e-3
+        structured = self.runs_p_ < 1e-3
+        if not (bad_fit or structured):
+            return out
+        hints = []
+        tries = []
+        if self.delay != DELAY_ESTIMATE:
+            tries.append(("delay", dict(delay=DELAY_ESTIMATE)))
+        if not self.fit_valve:
+            tries.append(("valve", dict(fit_valve=True)))
+        for what, opt in tries:
+            kw = dict(valve_wn=self.valve_wn, valve_zeta=self.valve_zeta, sample_time=self.sample_time,
+                      rated_current=self.rated_current, min_coherence=self.min_coherence, band=self.band,
+                      delay=self.delay, fit_valve=self.fit_valve, pole=self.pole)
+            kw.update(opt)
+            alt = TransferFunctionFit(**kw)
+            try:
+                alt._fit_only(frf, w0_guess, beta_guess)
+            except (ParameterError, ValueError, np.linalg.LinAlgError):
+                continue
+            if alt.chi2_red_ < 0.5 * self.chi2_red_ and alt.chi2_red_ < self.chi2_red_ - 1.0:
+                if what == "delay":
+                    hints.append(f"a pure delay of about {alt.delay_ * 1e3:.2g} ms explains it "
+                                 f"(chi2_red {alt.chi2_red_:.3g}): --delay estimate")
+                else:
+                    hints.append(f"a valve of natural frequency about {alt.valve_wn_:.0f} rad/s, not "
+                                 f"{self.valve_wn:.0f}, explains it (chi2_red {alt.chi2_red_:.3g}): --fit-valve")
+        if not hints:
+            hints = ["the record's time column and units (the hold is taken from its sample time)",
+                     "another mode in the band (the other actuator couples away from the start pose)",
+                     "a nonlinearity: repeat at another excitation amplitude"]
+        out.append(f"the fit does not explain the record: chi2_red = {self.chi2_red_:.3g} "
+                   f"(p = {self.chi2_p_:.2g}), residuals {'structured' if structured else 'random'} "
+                   f"(runs test p = {self.runs_p_:.2g}); " + "; ".join(hints))
+        return out
+
     def frequency_response(self, w):
-        return _model(np.log([self.gain_, self.w0_, self.beta_]), np.asarray(w, float), self.valve_wn,
-                      self.valve_zeta, self.sample_time)
+        """The fitted H at `w` [rad/s] (m per A)."""
+        return _model(np.asarray(w, float), self.gain_, self.w0_, self.beta_, self.pole_, self.valve_wn_,
+                      self.valve_zeta, self.hold_, self.delay_)
 
     def as_dict(self) -> dict:
-        return {k: (list(map(float, v)) if isinstance(v, tuple) else float(v)) for k, v in
+        def num(v):
+            if v is None:
+                return None
+            return list(map(float, v)) if isinstance(v, tuple) else float(v)
+        return {k: num(v) for k, v in
                 (("c3", self.c3_), ("c3_ci", self.c3_ci_), ("c4", self.c4_), ("c4_ci", self.c4_ci_),
-                 ("c5", self.c5_), ("c5_ci", self.c5_ci_), ("w0_rad_s", self.w0_), ("w0_ci", self.w0_ci_),
-                 ("beta", self.beta_), ("beta_ci", self.beta_ci_), ("chi2_red", self.chi2_red_),
-                 ("n_points", self.n_points_))}
+                 ("c5", self.c5_), ("c5_ci", self.c5_ci_), ("c0", self.c0_),
+                 ("w0_rad_s", self.w0_), ("w0_ci", self.w0_ci_),
+                 ("beta", self.beta_), ("beta_ci", self.beta_ci_), ("pole_rad_s", self.pole_),
+                 ("pole_ci", self.pole_ci_), ("delay_s", self.delay_), ("delay_ci", self.delay_ci_),
+                 ("valve_wn_rad_s", self.valve_wn_), ("valve_wn_ci", self.valve_wn_ci_),
+                 ("hold_s", self.hold_), ("chi2_red", self.chi2_red_), ("chi2_p", self.chi2_p_),
+                 ("runs_p", self.runs_p_), ("n_points", self.n_points_))} | {"warnings": list(self.warnings_)}
+
+
+def _runs_test(*series) -> float:
+    """Two-sided p-value of the Wald-Wolfowitz runs test on the residuals' signs (each
+    series in frequency order, pooled): few runs mean structure the model misses."""
+    runs, n_pos, n_neg = 0, 0, 0
+    for r in series:
+        sg = np.sign(r[r != 0])
+        if sg.size == 0:
+            continue
+        runs += 1 + int(np.sum(sg[1:] != sg[:-1]))
+        n_pos += int(np.sum(sg > 0))
+        n_neg += int(np.sum(sg < 0))
+    n = n_pos + n_neg
+    if n_pos == 0 or n_neg == 0 or n < 10:
+        return 1.0
+    k = len(series)
+    mu = 2.0 * n_pos * n_neg / n + k          # each series starts a run
+    var = 2.0 * n_pos * n_neg * (2.0 * n_pos * n_neg - n) / (n * n * (n - 1))
+    if var <= 0:
+        return 1.0
+    zs = (runs - mu) / np.sqrt(var)
+    return float(2 * stats.norm.sf(abs(zs)))
 
 
 def bulk_modulus(fit: TransferFunctionFit, *, mass: float, area: float, V1: float, V2: float,
-                 leakage: float = 0.0):
-    """The bulk modulus from the fitted c4, c5 (4.6) with the dead volumes in V1, V2.
+                 leakage: float = 0.0, seal_stiffness: float = 0.0, damping: float = 0.0):
+    """The bulk modulus from the fitted c4 (4.6) with the dead volumes in V1, V2.
 
-    (2.26) with friction slope B and leakage Cip: c4 = Ve M / (E D), c5 = (Cip M +
-    B Ve/E) / D, D = A^2 + Cip B, Ve = V1 V2/(V1 + V2). With Cip known, both E and B
-    follow; without leakage E = Ve M w0^2 / A^2 (the seed's (4.6) with dead volumes).
-    Returns ``(E, (E_lo, E_hi), B)`` [Pa, Pa, N s/m], the interval from w0's.
+    (2.26) with friction damping B, seal stiffness K and leakage Cip (see
+    :mod:`digtwin.linear`): c4 = Ve M / (E D), D = A^2 + Cip B + Ve K / E, Ve = V1 V2/(V1 +
+    V2), so E = Ve (M - K c4) / ((A^2 + Cip B) c4): without leakage and seal spring the
+    seed's (4.6) with dead volumes, E = Ve M w0^2 / A^2. Only c4 is used (as the seed
+    does): c5 is dominated by the leakage on a leaky actuator, and solving it for B as
+    well would carry the damping's error into E. Then the friction damping that c5
+    implies, c5 D = Cip M + B Ve / E, is returned as a check.
+    Returns ``(E, (E_lo, E_hi), B)`` [Pa, Pa, N s/m], the interval from c4's.
     """
     Ve = V1 * V2 / (V1 + V2)
+    K = float(seal_stiffness)
 
-    def solve(c4, c5):
-        if leakage <= 0:
-            E = Ve * mass / (c4 * area ** 2)
-            return E, c5 * area ** 2 * E / Ve
-        # unknowns E, B: E (A^2 + Cip B) c4 = Ve M;  c5 (A^2 + Cip B) = Cip M + B Ve / E
-        def f(x):
-            E, B = np.exp(x[0]), x[1]
-            D = area ** 2 + leakage * B
-            return [np.log(E * D * c4 / (Ve * mass)), (c5 * D - leakage * mass - B * Ve / E) / (area ** 2 * c5)]
-        E0 = Ve * mass / (c4 * area ** 2)
-        sol = optimize.fsolve(f, [np.log(E0), 0.0], full_output=True, xtol=1e-12)
-        return float(np.exp(sol[0][0])), float(sol[0][1])
+    def solve(c4):
+        E = Ve * (mass - K * c4) / ((area ** 2 + leakage * damping) * c4)
+        if not E > 0:
+            raise ParameterError(f"the fitted w0 = {1 / np.sqrt(c4):.4g} rad/s is below what the seal "
+                                 f"stiffness {K:.4g} N/m alone gives with the mass {mass:.4g} kg: no "
+                                 "bulk modulus explains it (check the mass, the pose and the seals)")
+        return float(E)
 
-    E, B = solve(fit.c4_, fit.c5_)
-    lo, _ = solve(1 / fit.w0_ci_[0] ** 2, fit.c5_)
-    hi, _ = solve(1 / fit.w0_ci_[1] ** 2, fit.c5_)
-    return E, (min(lo, hi), max(lo, hi)), B
+    E = solve(fit.c4_)
+    lo, hi = solve(fit.c4_ci_[1]), solve(fit.c4_ci_[0])
+    D = area ** 2 + leakage * damping + Ve * K / E
+    B = (fit.c5_ * D - leakage * mass) * E / Ve
+    return E, (min(lo, hi), max(lo, hi)), float(B)

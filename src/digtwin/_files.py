@@ -1,0 +1,28 @@
+"""Checks on the files digtwin is asked to read, below every reader (rig, task, record)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import ParameterError
+
+__all__ = ["check_regular_file"]
+
+
+def check_regular_file(path: str | Path, what: str) -> Path:
+    """`path` as a Path if it names a regular file; ParameterError otherwise (missing, a
+    folder, a FIFO, a device: reading those would fail or hang)."""
+    import stat
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise ParameterError(f"{what} {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ParameterError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
+    if stat.S_ISDIR(mode):
+        raise ParameterError(f"{what} {str(path)!r} is a folder, not a file")
+    if not stat.S_ISREG(mode):
+        raise ParameterError(f"{what} {str(path)!r} is not a regular file (a pipe, socket or device): "
+                             "give a file")
+    return path

@@ -1,0 +1,304 @@
+"""Identification as workflows: one experiment's record to estimates of rig parameters,
+and chapter 4 in one go (every experiment on both actuators, the seed's choices where
+two estimates meet). What ``digtwin identify`` does, as a Python API with result
+objects; no files, no figures, no printing.
+
+Each estimate names the rig parameter it sets (``tilt.friction.coulomb``), carries its
+95 % interval and its provenance, and, for the model's own virtual experiment, the
+model's value beside it. ``to_overrides()`` turns the estimates into rig overrides,
+``spread_entries()`` their intervals into an uncertainty table for
+:func:`digtwin.tasks.robustness.run_robustness`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import ParameterError
+from .experiments import COLUMNS, breakaway_runs, frf_experiment, full_opening_run, velocity_runs
+
+__all__ = ["KINDS", "OPTIONAL_COLUMNS", "Estimate", "IdentifyResult", "IdentifyAllResult", "run_experiment",
+           "identify_record", "identify_all", "check_record"]
+
+#: the experiments, in the order chapter 4 runs them
+KINDS = ("frf", "friction", "breakaway", "flow")
+#: record columns an estimator can do without
+OPTIONAL_COLUMNS = {"frf": ("e", "x_other"), "friction": ("x_other",), "breakaway": ("x_other",), "flow": ()}
+_EXPERIMENTS = {"frf": frf_experiment, "friction": velocity_runs, "breakaway": breakaway_runs,
+                "flow": full_opening_run}
+
+
+@dataclass
+class Estimate:
+    """One identified rig parameter (SI): its value, 95 % interval, provenance and, from
+    the model's own virtual experiment, the model's value."""
+
+    parameter: str
+    value: float
+    ci: tuple
+    source: str
+    model: float | None = None
+
+    def as_dict(self) -> dict:
+        d = {"parameter": self.parameter, "estimate": float(self.value), "ci95": [float(v) for v in self.ci],
+             "source": self.source}
+        if self.model is not None:
+            d["model"] = float(self.model)
+            d["error_pct"] = 100.0 * (self.value / self.model - 1.0) if self.model else None
+        return d
+
+
+def _overrides(estimates) -> dict:
+    from ..rig import field_specs
+    from .. import units
+    specs = field_specs()
+    out = {}
+    for e in estimates:
+        unit = "GPa" if e.parameter == "supply.bulk_modulus" else specs[e.parameter].edge
+        out[e.parameter] = {"value": float(units.from_si(e.value, unit)), "unit": unit, "source": e.source}
+    return out
+
+
+def _spreads(estimates, label: str) -> dict:
+    out = {}
+    for e in estimates:
+        lo, hi = e.ci
+        rel = min(1.0, abs(hi - lo) / (2 * 1.959964 * abs(e.value))) if e.value else 1.0
+        out[e.parameter] = {"rel_sd": float(rel), "source": f"identified ({label}): 95 % interval "
+                                                             f"[{lo:.6g}, {hi:.6g}] around {e.value:.6g} (SI)"}
+    return out
+
+
+@dataclass
+class IdentifyResult:
+    """The outcome of one experiment's estimation.
+
+    ``kind``, ``actuator``; ``result`` the estimator's full output (FRF, fit, per-run
+    points, tests); ``estimates`` the rig parameters it sets; ``model`` the model's own
+    values (virtual experiments; see :func:`digtwin.identify.frf_model_values` for the
+    FRF's); ``warnings`` what is doubtful, each with what to try; ``record`` the columns
+    it was made from (SI).
+    """
+
+    kind: str
+    actuator: str
+    result: dict
+    estimates: list
+    model: dict | None
+    warnings: list
+    record: dict = field(repr=False, default_factory=dict)
+
+    def to_overrides(self) -> dict:
+        """``{dotted name: {value, unit, source}}`` for a rig file or ``load_rig(overrides=...)``."""
+        return _overrides(self.estimates)
+
+    def spread_entries(self, label: str | None = None) -> dict:
+        """The estimates' 95 % intervals as uncertainty entries ``{name: {rel_sd, source}}``."""
+        return _spreads(self.estimates, label or f"{self.kind}, {self.actuator}")
+
+    def summary(self) -> dict:
+        """A JSON-able summary: the estimator's numbers, the estimates, the model's values."""
+        res = {k: v for k, v in self.result.items() if k not in ("frf", "fit")}
+        if "fit" in self.result:
+            res["fit"] = self.result["fit"].as_dict()
+        return _plain({"experiment": self.kind, "actuator": self.actuator, **res,
+                            "estimates": [e.as_dict() for e in self.estimates], "model": self.model,
+                            "warnings": list(self.warnings)})
+
+
+def _plain(obj):
+    """NumPy scalars and arrays to Python numbers and lists (for JSON), recursively."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def run_experiment(rig, kind: str, actuator: str, *, snr_db: float | None = None, seed: int = 0) -> dict:
+    """The virtual experiment `kind` on the model (see :mod:`digtwin.identify.experiments`),
+    at its default signal-to-noise ratio unless `snr_db` [dB] (> 0) is given."""
+    _kind(kind)
+    rig.actuator(actuator)
+    if snr_db is not None and not (isinstance(snr_db, (int, float)) and np.isfinite(snr_db) and snr_db > 0):
+        raise ParameterError(f"snr_db = {snr_db!r} must be a signal-to-noise ratio > 0 dB (None: the "
+                             "experiment's default)")
+    kw = {} if snr_db is None else {"snr_db": float(snr_db)}
+    return _EXPERIMENTS[kind](rig, actuator, seed=int(seed), **kw)
+
+
+def _kind(kind):
+    if kind not in KINDS:
+        raise ParameterError(f"experiment = {kind!r} is not known: choose one of " + ", ".join(map(repr, KINDS)))
+
+
+def check_record(kind: str, data: Mapping[str, Any], where: str = "record") -> dict:
+    """The record's columns as float arrays, checked: every needed column present, all of
+    one length, finite. Raises ParameterError naming the column."""
+    _kind(kind)
+    need = [c for c in COLUMNS[kind] if c not in OPTIONAL_COLUMNS[kind]]
+    missing = [c for c in need if c not in data]
+    if missing:
+        raise ParameterError(f"{where} lacks the column {missing[0]!r}; a {kind} record has "
+                             + ", ".join(f"{c} [{u}]" for c, u in COLUMNS[kind].items())
+                             + (f" ({', '.join(OPTIONAL_COLUMNS[kind])} optional)" if OPTIONAL_COLUMNS[kind] else ""))
+    out = {}
+    n = None
+    for c in COLUMNS[kind]:
+        if c not in data:
+            continue
+        a = np.asarray(data[c], float)
+        if a.ndim != 1:
+            raise ParameterError(f"{where}: column {c} must be one-dimensional, it has shape {a.shape}")
+        if n is None:
+            n = a.size
+        elif a.size != n:
+            raise ParameterError(f"{where}: column {c} has {a.size} samples, t has {n}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise ParameterError(f"{where}: column {c} is not finite at row {int(bad[0])}")
+        out[c] = a
+    return out
+
+
+def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, simulated: bool = False,
+                    delay=None, fit_valve: bool = False, hold: float | None = None, at=None) -> IdentifyResult:
+    """Estimate rig parameters from one record (SI columns, see ``COLUMNS``).
+
+    Parameters
+    ----------
+    rig : Rig
+        the rig file's model: masses, volumes, leakage, the valve's datasheet values.
+    kind : {"frf", "friction", "breakaway", "flow"}
+    actuator : {"horizontal", "tilt"}
+    data : dict of arrays
+        the record (SI); a virtual experiment's output works as is.
+    simulated : bool
+        the record is the model's own virtual experiment: the model's values are given
+        beside the estimates.
+    delay, fit_valve, hold, at :
+        FRF only: a pure delay [s] or "estimate", fit the valve's natural frequency, the
+        hold time [s] (default: the record's sample time), the pose ``(xp, xm)`` [m]
+        (default: from the record).
+    """
+    from . import (frf_model_values, identify_breakaway, identify_flow, identify_frf, identify_friction)
+    _kind(kind)
+    act = rig.actuator(actuator)
+    if kind != "frf" and (delay is not None or fit_valve or hold is not None or at is not None):
+        raise ParameterError(f"delay, fit_valve, hold and at apply to the FRF, not to a {kind} record")
+    cols = check_record(kind, data)
+    ests, model = [], None
+    if kind == "frf":
+        res = identify_frf(rig, cols, actuator, pose=at, delay=delay, fit_valve=fit_valve, hold=hold)
+        warnings = list(res["warnings"])
+        if simulated:
+            model = frf_model_values(rig, actuator, res)
+            model["bulk_modulus_Pa"] = rig.supply.bulk_modulus
+        ests.append(Estimate("supply.bulk_modulus", res["bulk_modulus_Pa"], tuple(res["bulk_modulus_ci_Pa"]),
+                             f"identified: closed-loop FRF of the {actuator} actuator, (4.6) at "
+                             f"xp = {res['pose_m'][0] * 1e3:.0f} mm, xm = {res['pose_m'][1] * 1e3:.0f} mm",
+                             rig.supply.bulk_modulus if simulated else None))
+    elif kind == "friction":
+        res = identify_friction(rig, cols, actuator)
+        warnings = list(res.get("warnings", []))
+        fr = act.friction
+        if simulated:
+            model = {"coulomb_N": fr.coulomb, "viscous_N_s_m": fr.viscous}
+        ests += [Estimate(f"{actuator}.friction.coulomb", res["coulomb_N"], tuple(res["coulomb_ci_N"]),
+                          "identified: constant-velocity runs (4.8)", fr.coulomb if simulated else None),
+                 Estimate(f"{actuator}.friction.viscous", res["viscous_N_s_m"], tuple(res["viscous_ci_N_s_m"]),
+                          "identified: constant-velocity runs (4.13)", fr.viscous if simulated else None)]
+    elif kind == "breakaway":
+        res = identify_breakaway(rig, cols, actuator)
+        warnings = list(res.get("warnings", []))
+        if simulated:
+            model = {"coulomb_N": act.friction.coulomb}
+        ests.append(Estimate(f"{actuator}.friction.coulomb", res["coulomb_N"], tuple(res["coulomb_ci_N"]),
+                             "identified: slow-ramp breakaway tests (4.8)",
+                             act.friction.coulomb if simulated else None))
+    else:
+        res = identify_flow(rig, cols, actuator)
+        warnings = list(res.get("warnings", []))
+        if simulated:
+            model = {"nominal_flow_m3_s": act.valve.nominal_flow}
+        ests.append(Estimate(f"{actuator}.valve.nominal_flow", res["nominal_flow_m3_s"],
+                             tuple(res["nominal_flow_ci_m3_s"]),
+                             "identified: maximum velocity at full opening (4.2)",
+                             act.valve.nominal_flow if simulated else None))
+    for e in ests:
+        if not (np.isfinite(e.value) and e.value > 0):
+            raise ParameterError(f"the {kind} record of the {actuator} actuator gives {e.parameter} = "
+                                 f"{e.value:.6g}: not a physical value, nothing is written")
+    return IdentifyResult(kind, actuator, res, ests, model, warnings, cols)
+
+
+@dataclass
+class IdentifyAllResult:
+    """Every experiment's result and the combined estimates: the bulk modulus the mean
+    of the FRF estimates weighted by their intervals (the seed's 4.2.2 took the plain
+    mean), Coulomb friction from the breakaway tests (4.8) where
+    both they and constant-speed runs gave one, viscous friction from constant speed."""
+
+    results: dict
+    estimates: list
+    skipped: list
+
+    def table(self) -> list:
+        """Rows ``{parameter, estimate, ci95, source[, model, error_pct]}`` (SI)."""
+        return [e.as_dict() for e in self.estimates]
+
+    def to_overrides(self) -> dict:
+        return _overrides(self.estimates)
+
+    def spread_entries(self, label: str = "all experiments") -> dict:
+        return _spreads(self.estimates, label)
+
+    def warnings(self) -> list:
+        return [f"{r.actuator} {r.kind}: {w}" for r in self.results.values() for w in r.warnings]
+
+    def summary(self) -> dict:
+        return {"estimates": self.table(), "skipped": list(self.skipped),
+                "results": {k: r.summary() for k, r in self.results.items()}}
+
+
+def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyAllResult:
+    """Chapter 4 in one go from ``{(kind, actuator): record}`` (any subset).
+
+    Raises ParameterError when `records` is empty: no record, no estimate.
+    """
+    if not records:
+        raise ParameterError("identify all: no records (give the folder that holds "
+                             "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv)")
+    order = sorted(records, key=lambda ka: (("horizontal", "tilt").index(ka[1]), KINDS.index(ka[0])))
+    results, merged, e_frf = {}, {}, []
+    for kind, act in order:
+        r = identify_record(rig, kind, act, records[(kind, act)], simulated=simulated)
+        results[f"{kind}_{act}"] = r
+        for e in r.estimates:
+            if kind == "frf":
+                e_frf.append(e)
+            elif not (kind == "friction" and e.parameter in merged and "breakaway" in merged[e.parameter].source):
+                merged[e.parameter] = e        # breakaway (after friction) sets the Coulomb friction
+    if e_frf:
+        # the seed took the plain mean of its two estimates (4.2.2); weighting each by its
+        # interval keeps the better-determined one from being spoilt by the other
+        vals = np.array([e.value for e in e_frf])
+        half = np.array([max((e.ci[1] - e.ci[0]) / 2, 1e-12 * abs(e.value)) for e in e_frf])
+        wts = 1.0 / half ** 2
+        E = float(np.sum(wts * vals) / np.sum(wts))
+        hE = float(1.0 / np.sqrt(np.sum(wts)))
+        acts = ", ".join(sorted({k.split("_")[1] for k in results if k.startswith("frf_")}))
+        merged["supply.bulk_modulus"] = Estimate(
+            "supply.bulk_modulus", E, (E - hE, E + hE),
+            f"identified: mean of the closed-loop FRF estimates of {acts}, weighted by their "
+            "intervals (4.6)", rig.supply.bulk_modulus if simulated else None)
+    skipped = [f"{k} {a}" for k in KINDS for a in ("horizontal", "tilt") if (k, a) not in records]
+    ordered = sorted(merged.values(), key=lambda e: e.parameter)
+    return IdentifyAllResult(results, ordered, skipped)
