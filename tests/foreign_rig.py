@@ -33,6 +33,7 @@ def matched(actuator: str, law: str = "viscous", **plant_overrides):
         f"{a}.cylinder.area": f"{plant.A} m^2", f"{a}.cylinder.stroke": plant.S,
         f"{a}.cylinder.dead_volume_1": f"{plant.V01} m^3", f"{a}.cylinder.dead_volume_2": f"{plant.V02} m^3",
         f"{a}.cylinder.leakage": plant.Cip, f"{a}.valve.nominal_flow": f"{plant.qN} m^3/s",
+        f"{a}.valve.transition_pressure": "0.01 bar",     # its orifice is the square root beyond 0.3 bar
         f"{a}.friction.coulomb": 0.0 if law == "viscous" else plant.Fc, f"{a}.friction.viscous": plant.Cv})
     return plant, rig, pose
 

@@ -34,7 +34,7 @@ def energy(rig, states):
 def test_static_hold_at_the_start_pose(rig):
     """The pressures hold the static forces; the leaking tilt actuator settles where its
     P controller keeps the valve open just enough to feed the leak: below the reference
-    by xv_hold i_rated / (kp K_sensor K_amp) (2.7 mm)."""
+    by xv_hold i_rated / (kp K_sensor K_amp) (2.3 mm)."""
     from digtwin.linear import holding_spools
     xp0, xm0 = digtwin.start_pose(rig)
     ref = Reference.step(rig, xp0=xp0, xm0=xm0, duration=5.0)
@@ -192,7 +192,7 @@ def test_thesis_formulation_reproduces_the_seeds_dig_errors(rig):
     r = simulate(rig, fast_dig(rig), formulation="thesis")
     s = r.summary()
     assert 18 <= s["horizontal"]["max_error_mm"] <= 72
-    # the calibrated tilt leak adds its holding offset (2.7 mm) in one direction
+    # the calibrated tilt leak adds its holding offset (2.3 mm) in one direction
     assert 5 <= s["tilt"]["max_error_mm"] <= 25
 
 

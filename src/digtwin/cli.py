@@ -102,9 +102,20 @@ def rig_summary(rig) -> dict:
         "natural_frequency_at_mid_stroke_rad_s": {
             "horizontal": natural_frequency(rig, "horizontal", xpc, xmc),
             "tilt": natural_frequency(rig, "tilt", xpc, xmc)},
+        "linearised_modes_at_mid_stroke": _modes(rig, xpc, xmc),
         "max_speed_m_s": {"horizontal": vh, "tilt": vt},
         "workspace": {"area_m2": ws.area, "x_range_m": [xmin, xmax], "y_range_m": [ymin, ymax]},
     }
+
+
+def _modes(rig, xp, xm) -> dict:
+    """The coupled linearisation's modes (seals at rest in presliding) per actuator."""
+    from .linear import linearise
+    try:
+        lin = linearise(rig, xp, xm)
+        return {a: {"w0_rad_s": lin.mode(a)["w0"], "damping": lin.mode(a)["damping"]} for a in ("horizontal", "tilt")}
+    except DigtwinError:
+        return {}
 
 
 def _summary_text(s: dict) -> str:
@@ -124,8 +135,13 @@ def _summary_text(s: dict) -> str:
         f"  beam + load: m1 = {cg['mass_kg']:.2f} kg, centre of gravity ({cg['x']:.3f}, {cg['y']:.3f}) m from B",
         f"  dynamic masses at mid-stroke: horizontal {dm['horizontal']:.1f} kg, tilt {dm['tilt']:.1f} kg"
         f" (thesis convention: {tm['horizontal']:.1f} kg, {tm['tilt']:.1f} kg; seed Mp = 185.4 kg)",
-        f"  hydraulic natural frequency at mid-stroke: horizontal {wn['horizontal']:.0f} rad/s,"
+        f"  hydraulic natural frequency at mid-stroke (oil and mass): horizontal {wn['horizontal']:.0f} rad/s,"
         f" tilt {wn['tilt']:.0f} rad/s",
+        *([f"  linearised at mid-stroke (coupled, seals in presliding): horizontal "
+           f"{s['linearised_modes_at_mid_stroke']['horizontal']['w0_rad_s']:.0f} rad/s, beta "
+           f"{s['linearised_modes_at_mid_stroke']['horizontal']['damping']:.3f}; tilt "
+           f"{s['linearised_modes_at_mid_stroke']['tilt']['w0_rad_s']:.0f} rad/s, beta "
+           f"{s['linearised_modes_at_mid_stroke']['tilt']['damping']:.3f}"] if s.get("linearised_modes_at_mid_stroke") else []),
         f"  no-load max speed qN/A: horizontal {v['horizontal']:.4f} m/s, tilt {v['tilt']:.4f} m/s",
         f"  workspace: {w['area_m2']:.4f} m^2, x in [{w['x_range_m'][0]:.3f}, {w['x_range_m'][1]:.3f}] m,"
         f" y in [{w['y_range_m'][0]:.3f}, {w['y_range_m'][1]:.3f}] m",

@@ -512,7 +512,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         first row: at rest, pressures holding the pose, the valves open just enough to
         feed the leakage under the load, and the pistons where the controller commands
         that opening (for a P controller holding a leaking, loaded actuator, short of the
-        reference by the error that opens its valve: 2.7 mm on the tilt at the start
+        reference by the error that opens its valve: 2.3 mm on the tilt at the start
         pose; the feedforward controller feeds the leak itself).
     method : str, optional
         compiled: "heun-euler" (default, 2(1), rtol 1e-4) or "bogacki-shampine" (3(2),

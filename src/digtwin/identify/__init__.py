@@ -261,8 +261,14 @@ def identify_breakaway(rig, data: dict, actuator: str) -> dict:
 
 def identify_flow(rig, data: dict, actuator: str, window=None) -> dict:
     """The valve's nominal flow from a full-opening record (t, x, dp)."""
+    import numpy as np
     act = rig.actuator(actuator)
+    c = act.cylinder
+    x = float(np.clip(np.median(data["x"]), 0.0, c.stroke))
+    V1, V2 = c.dead_volume_1 + c.area * x, c.dead_volume_2 + c.area * (c.stroke - x)
+    compliance = V1 * V2 / (V1 + V2) / rig.supply.bulk_modulus
     return estimate_flow_gain(data["t"], data["x"], data["dp"], area=act.cylinder.area,
                               supply=rig.supply.pressure, return_pressure=rig.supply.return_pressure,
                               leakage=act.cylinder.leakage, rated_drop=act.valve.rated_pressure_drop,
-                              window=window)
+                              window=window, transition_pressure=act.valve.transition_pressure,
+                              compliance=compliance)

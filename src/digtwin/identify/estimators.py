@@ -69,18 +69,21 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
     F = A dp (the inertia terms, even in v, cancel too), v the piston's speed in the
     window (the slope of a line through its position; the reference's speed would carry
     the loop's lag into the viscous term). The sign s is not assumed: s(v) = (2/pi)
-    atan(v / gamma), with gamma = 0 (the hard sign of (4.7): Coulomb, or LuGre in steady
-    sliding), gamma = 1 / `smoothing` (the rig file's smoothed law (C.1)) or gamma
-    fitted, whichever explains the points (the fitted one only when it does so
-    significantly better, an F test at 0.01 %: left free when it is not needed, a weakly
-    determined gamma biases Fc and Cv); ``sign`` says which. The points' scatter is not assumed equal either: a variance that changes
+    atan(v / gamma): gamma = 0, the hard sign of (4.7) (Coulomb; LuGre in steady sliding;
+    what a rig's seals do), or gamma fitted where it explains the points very
+    significantly better (an F test at 0.01 %; a record of a model with the smoothed law
+    (C.1) at low speeds; `smoothing` eps [s/m] seeds it): left free when it is not
+    needed, a weakly determined gamma would bias Fc and Cv. ``sign`` says which. The points' scatter is not assumed equal either: a variance that changes
     with the speed (a power law in |v|, fitted to the residuals) weights them (feasible
     generalised least squares). 95 % intervals from the weighted fit's covariance
     (its scale the weighted residuals' variance) with t quantiles; the
     Anderson-Darling test (App. D.2) of the weighted residuals checks their normality.
     `static_force` [N] (per sample, e.g. the statics of the measured pose) is subtracted
     first: it removes the part of the gravity load that differs between the directions
-    (the other actuator's tracking error tilts the beam differently each way). With the
+    (the other actuator's tracking error tilts the beam differently each way). The points
+    are weighted by their own scatter (of the binned force along each window: the
+    spread grows with the speed), the intervals from the sandwich covariance (HC3) of
+    the weighted fit, which does not rest on the weights being right. With the
     dynamic `mass` [kg], the inertia force of what acceleration is left in each window
     (from a quintic through its position) is subtracted too: both directions accelerate
     along their motion while the loop settles, which does not cancel. The force and the
@@ -100,7 +103,7 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
     backs = [w for w in wins if w[2] < 0]
     if not outs or not backs:
         raise ParameterError("friction record needs constant-speed runs in both directions (v_ref > 0 and < 0)")
-    speeds, y = [], []
+    speeds, y, point_var = [], [], []
     moved_any = False
     def motion(i0, i1):
         """Position, speed and acceleration in a window from a quintic through the measured
@@ -136,6 +139,8 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
         sb = _binned(xb, vbs, grid)
         speeds.append(0.5 * (np.mean(sa) - np.mean(sb)))
         y.append(0.5 * (np.mean(fa) - np.mean(fb)))
+        # the point's scatter from the bins' (noise averaged within each bin)
+        point_var.append(0.25 * (np.var(fa, ddof=1) / fa.size + np.var(fb, ddof=1) / fb.size))
     if not moved_any:
         raise ParameterError("friction record: the piston does not follow the constant-speed references "
                              "(no motion, or a speed more than a factor 2 off): nothing to estimate")
@@ -147,9 +152,7 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
         raise ParameterError(f"friction record: the usable runs are all at about {vmax * 1e3:.3g} mm/s; "
                              "Coulomb and viscous friction need runs at several speeds (say 10 % to 70 % "
                              "of the no-load speed)")
-    # candidate signs: the hard sign of (4.7) (Coulomb, LuGre in steady sliding), the
-    # rig file's smoothing (C.1), or one fitted; a fixed candidate is linear in Fc, Cv
-    candidates = [("hard sign", 0.0)] + ([("the rig file's smoothing (C.1)", 1.0 / smoothing)] if smoothing else [])
+    g0 = 1.0 / smoothing if smoothing else 0.0
 
     def linear_fit(gamma, weights):
         sw = np.sqrt(weights)
@@ -172,36 +175,35 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
         return best
 
     def choose(weights):
-        """The best fixed sign, or the fitted one where it explains the points
-        significantly better (an F test at 0.01 %): a weakly determined smoothing left
-        free would bias Fc and Cv."""
-        fixed = []
-        for label, g in candidates:
-            coef, r, Xw = linear_fit(g, weights)
-            fixed.append((float(r @ r), label, g, coef, r, Xw))
-        rss, label, g, coef, r, Xw = min(fixed, key=lambda f: f[0])
-        free = free_fit(weights, g)
+        """The hard sign, or a fitted smoothing where it explains the points very
+        significantly better (an F test at 0.01 %): left free when it is not needed, a
+        weakly determined smoothing would bias Fc and Cv."""
+        coef, r, Xw = linear_fit(0.0, weights)
+        rss = float(r @ r)
+        free = free_fit(weights, g0)
         rss_free = float(free.fun @ free.fun)
         dof3 = y.size - 3
         if dof3 > 0 and rss_free < rss:
             F = (rss - rss_free) / (rss_free / dof3)
             if stats.f.sf(F, 1, dof3) < 1e-4:
                 return "fitted", float(free.x[2] * vmax), free.x[:2], free.fun, free.jac
-        return label, g, coef, r, Xw
+        return "hard sign", 0.0, coef, r, Xw
 
-    w = np.ones_like(y)
-    for _ in range(3):                   # feasible GLS: variance as a power law of the speed
-        r = choose(w)[3]
-        r2 = r ** 2 / w
-        if len(set(np.round(vs, 12))) >= 3 and np.all(r2 > 0):
-            k = np.polyfit(np.log(vs), np.log(r2), 1)
-            var = np.exp(np.polyval(k, np.log(vs)))
-            w = 1.0 / (var / np.mean(var))
+    # weights from each point's own scatter (the spread of the force grows with the speed);
+    # the overall scale from the fit's residuals
+    pv = np.array(point_var)
+    w = 1.0 / np.maximum(pv, 1e-12 * np.max(pv) + 1e-300)
+    w = w / np.mean(w)
     sign, gamma, coef, resid_w, J = choose(w)
     fc, cv = (float(c) for c in coef[:2])
     dof = max(1, y.size - J.shape[1])
     s2 = float(resid_w @ resid_w) / dof
-    cov = np.linalg.pinv(J.T @ J) * s2          # the weights are relative: s2 is the scale
+    # the sandwich covariance (HC3, MacKinnon and White): it does not rest on the weights
+    # being exactly right, and holds up with twenty points
+    bread = np.linalg.pinv(J.T @ J)
+    lev = np.einsum("ij,jk,ik->i", J, bread, J)
+    meat = (J * (resid_w / np.maximum(1.0 - lev, 1e-6))[:, None] ** 2).T @ J
+    cov = bread @ meat @ bread
     se = np.sqrt(np.diag(cov))
     tq = stats.t.ppf(0.975, dof)
     res_fun = resid_w
@@ -239,7 +241,8 @@ def _normality(samples, what: str):
 
 
 def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure: float = 0.0,
-                       leakage: float = 0.0, rated_drop: float | None = None, window=None) -> dict:
+                       leakage: float = 0.0, rated_drop: float | None = None, window=None,
+                       transition_pressure: float = 0.0, compliance: float = 0.0) -> dict:
     """The valve's nominal flow from the maximum velocity (4.2), corrected for the load.
 
     At full opening in steady motion A v + Cip Pl = qN' sqrt(1 - Pl/(Ps - Pr)) with
@@ -249,6 +252,10 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
     the record itself (a file and a virtual experiment give the same answer): the
     longest stretch where the speed (smoothed over 0.2 s) stays within 10 % of its peak,
     less a sixth of it at either end; a record may rest before and after the run.
+    With a `transition_pressure` dp0 [Pa] the orifice law is the rig file's regularised
+    one, f(dp) = dp / (dp^2 + dp0^2)^(1/4), instead of the square root; with the oil's
+    `compliance` Ve / E [m^3/Pa] the flow that the changing load pressure compresses,
+    (Ve/E) dPl/dt, is added (the load changes along the stroke).
     """
     from scipy.signal import savgol_filter
     fs = _check_record(t, {"x": x, "dp": dp}, min_duration=0.5)
@@ -272,19 +279,38 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
     m = (t >= t0) & (t <= t1)
     if m.sum() < 20:
         raise ParameterError(f"flow record has {int(m.sum())} samples in the window [{t0:g}, {t1:g}] s")
-    fit = stats.linregress(t[m], x[m])
-    v, sv = fit.slope, fit.stderr
+    # the mean speed over the window: the linear term of a parabola in centred time (the
+    # load, and with it the speed, changes a little along the stroke; a straight line
+    # would count that as noise)
+    tc = t[m] - np.mean(t[m])
+    X = np.column_stack([np.ones_like(tc), tc, tc * tc])
+    coef, *_ = np.linalg.lstsq(X, x[m], rcond=None)
+    res = x[m] - X @ coef
+    dof = int(m.sum()) - 3
+    cov = np.linalg.inv(X.T @ X) * float(res @ res) / dof
+    v, sv = float(coef[1]), float(np.sqrt(cov[1, 1]))
     if abs(v) * (t1 - t0) < 1e-3:
         raise ParameterError(f"flow record: the piston moves {abs(v) * (t1 - t0) * 1e3:.3g} mm over the steady "
                              "window: no full-opening run to estimate from")
-    pl = float(np.mean(dp[m]))
     span = supply - return_pressure
     sgn = np.sign(v)
-    root = np.sqrt(max(1 - sgn * pl / span, 1e-6))
+    pls = dp[m]
+    pl = float(np.mean(pls))
+    # A v = q sqrt(1 - sgn Pl / span) - Cip Pl at every sample: averaged over the window
+    drop = np.maximum(0.5 * (span - sgn * pls), 1.0)          # across each metering land
+    roots = drop / (drop * drop + transition_pressure ** 2) ** 0.25 / np.sqrt(0.5 * span)
+    root = float(np.mean(roots))
     scale = np.sqrt((rated_drop or span) / span)
-    q = (area * abs(v) + sgn * leakage * pl) / root * scale
-    tq = stats.t.ppf(0.975, m.sum() - 2)
-    dq = area * tq * sv / root * scale
+    # the flow that compresses the oil as the load pressure changes over the window
+    dpl_dt = float(np.linalg.lstsq(X, pls, rcond=None)[0][1])
+    q = (area * abs(v) + sgn * leakage * pl + sgn * compliance * dpl_dt) / root * scale
+    tq = stats.t.ppf(0.975, dof)
+    # the speed's uncertainty and the mean load pressure's (its noise about a parabola
+    # in time, white)
+    pres = pls - X @ np.linalg.lstsq(X, pls, rcond=None)[0]
+    sp = float(np.std(pres) / np.sqrt(pls.size))
+    dq_dpl = scale * (sgn * leakage / root + (area * abs(v) + sgn * leakage * pl) / root ** 3 * 0.5 * sgn / span)
+    dq = tq * np.hypot(area * sv / root * scale, dq_dpl * sp)
     return {"nominal_flow_m3_s": float(q), "nominal_flow_ci_m3_s": [float(q - dq), float(q + dq)],
             "max_velocity_m_s": float(v), "load_pressure_Pa": pl}
 

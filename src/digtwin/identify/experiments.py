@@ -139,12 +139,17 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     Columns: t, x (measured position), x_other (the other piston), v_ref, dp
     (measured pressure difference p1 - p2).
 
+    The tested actuator runs with the LuGre law of the rig's friction values (its steady
+    sliding force is the seed's (4.7), the hard sign; the smooth law (C.1) is a
+    simulation's regularisation that a rig's seals do not have).
+
     Sensor noise: the pressure at `snr_db` relative to its fluctuation over a run; the
     positions 5 um rms at 40 dB (a 16-bit converter over the stroke: a signal-relative
     level would put millimetres of noise on a run that travels 25 cm), ten times that per
     20 dB less."""
     from ..simulate import simulate
     k = _axis(actuator)
+    rig = _presliding(rig, (actuator,), "friction test: the LuGre law of the same friction")
     act = rig.actuator(actuator)
     xp0, xm0 = start_pose(rig)
     centre = [xp0, xm0]

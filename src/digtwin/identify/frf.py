@@ -5,7 +5,8 @@ input and y the measured position, the joint input-output estimate is
 
 .. math:: \hat H = \frac{G_{wy}}{G_{wu}} = \frac{PS}{S}
 
-(scipy's ``csd(w, y)`` convention conj(W) Y), unbiased by the feedback; the
+(scipy's ``csd(w, y)`` convention conj(W) Y, averaged over Hann segments of about a
+quarter of the record with 50 % overlap), unbiased by the feedback; the
 naive G_uy / G_uu is biased in closed loop (sensor noise re-enters through the
 controller). Per frequency the relative standard error of |H| is, after
 Bendat and Piersol, with N averages,
@@ -22,8 +23,10 @@ on log H over the coherent band:
 
 g = c3 / i_rated [m/s per A]; a >= 0 the slow real pole that replaces the
 integrator when the seals are held in presliding and the cylinder leaks (a = 0:
-(2.26) exactly). Confidence intervals come from the weighted Jacobian (scaled up
-by the reduced chi-square when it exceeds 1). A fit that does not explain its
+(2.26) exactly). Confidence intervals: the jackknife over the Welch segments (each
+left out in turn, the fit repeated on the band of the whole), with t quantiles; the
+weighted Jacobian (scaled up by the reduced chi-square when it exceeds 1) when there
+are fewer than six segments. A fit that does not explain its
 record (chi-square far above its degrees of freedom, residuals with structure in
 frequency: a runs test) says so in ``warnings_``, with what to try.
 """
@@ -36,6 +39,10 @@ import numpy as np
 from scipy import optimize, signal, stats
 
 from ..errors import ParameterError
+
+#: Welch segments per record (about; 50 % overlap): long segments keep the Hann window's
+#: smoothing of a lightly damped resonance (a damping bias) well below the error bars
+_SEGMENTS = 4
 
 __all__ = ["FRF", "estimate_frf", "naive_frf", "TransferFunctionFit", "bulk_modulus"]
 
@@ -54,6 +61,9 @@ class FRF:
     n_averages: float
     fs: float
     warnings: list = field(default_factory=list)
+    #: per-segment cross spectra ``(G_wy, G_wu)`` (segments x frequencies), for the
+    #: jackknife of the fit's intervals
+    segments: tuple | None = field(default=None, repr=False)
 
 
 def _check_record(t, cols: dict, min_duration: float = 5.0):
@@ -108,8 +118,10 @@ def estimate_frf(t, w, u, y, *, nperseg: int | None = None) -> FRF:
     w : (n,) injected noise [A]
     u : (n,) plant input (controller output plus w) [A]
     y : (n,) measured piston position [m]
-    nperseg : Welch segment length (default: 1/16 of the record, a power of two: long
-        segments keep the window's smoothing bias at the resonance below the error bars)
+    nperseg : Welch segment length (default: about a quarter of the record, a power of
+        two: long segments keep the window's smoothing of the resonance, which biases the
+        damping up (0.5 % at 20 dB with 1/16 on the horizontal actuator), below the error
+        bars)
     """
     fs = _check_record(t, {"w": w, "u": u, "y": y})
     w, u, y = (np.asarray(a, float) for a in (w, u, y))
@@ -119,21 +131,33 @@ def estimate_frf(t, w, u, y, *, nperseg: int | None = None) -> FRF:
                                  "no excitation or no response, nothing to estimate")
     y = y - np.mean(y)
     if nperseg is None:
-        nperseg = int(2 ** np.floor(np.log2(max(64, w.size / 16))))
-    _, Gwy = signal.csd(w, y, fs=fs, nperseg=nperseg)
-    _, Gwu = signal.csd(w, u, fs=fs, nperseg=nperseg)
-    _, Gww = signal.welch(w, fs=fs, nperseg=nperseg)
-    _, Gyy = signal.welch(y, fs=fs, nperseg=nperseg)
-    f, Guu = signal.welch(u, fs=fs, nperseg=nperseg)
+        nperseg = int(2 ** np.floor(np.log2(max(64, w.size / _SEGMENTS))))
+    # the segments' spectra (Hann, 50 % overlap, mean removed: Welch's, as scipy's csd);
+    # their means are the estimates, and each segment left out in turn gives the
+    # jackknife of the fit's intervals
+    f, _, W = signal.stft(w, fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2, boundary=None,
+                          padded=False, detrend="constant")
+    _, _, U = signal.stft(u, fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2, boundary=None,
+                          padded=False, detrend="constant")
+    _, _, Y = signal.stft(y, fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2, boundary=None,
+                          padded=False, detrend="constant")
+    seg_wy = np.conj(W) * Y
+    seg_wu = np.conj(W) * U
+    Gwy, Gwu = seg_wy.mean(axis=1), seg_wu.mean(axis=1)
+    Gww = np.mean(np.abs(W) ** 2, axis=1)
+    Gyy = np.mean(np.abs(Y) ** 2, axis=1)
+    Guu = np.mean(np.abs(U) ** 2, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         H = Gwy / Gwu
         coh = np.abs(Gwy) ** 2 / (Gww * Gyy)
         coh_u = np.abs(Gwu) ** 2 / (Gww * Guu)
     n_eff = _welch_averages(w.size, nperseg)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.sqrt((1 - coh) / (2 * coh * n_eff) + (1 - coh_u) / (2 * coh_u * n_eff))
+        # N - 1 rather than N: the coherence is itself estimated from the N averages
+        rel = np.sqrt((1 - coh) / (2 * coh * (n_eff - 1)) + (1 - coh_u) / (2 * coh_u * (n_eff - 1)))
     keep = f > 0
-    out = FRF(2 * np.pi * f[keep], H[keep], coh[keep], coh_u[keep], rel[keep], n_eff, fs)
+    out = FRF(2 * np.pi * f[keep], H[keep], coh[keep], coh_u[keep], rel[keep], n_eff, fs,
+              segments=(seg_wy[keep].T, seg_wu[keep].T))
     if not np.any(out.coherence > 0.9):
         out.warnings.append("coherence below 0.9 at every frequency: increase the noise or the record")
     return out
@@ -144,7 +168,7 @@ def naive_frf(t, u, y, *, nperseg: int | None = None):
     fs = _check_record(t, {"u": u, "y": y})
     u, y = np.asarray(u, float), np.asarray(y, float) - np.mean(y)
     if nperseg is None:
-        nperseg = int(2 ** np.floor(np.log2(max(64, u.size / 16))))
+        nperseg = int(2 ** np.floor(np.log2(max(64, u.size / _SEGMENTS))))
     f, Guy = signal.csd(u, y, fs=fs, nperseg=nperseg)
     _, Guu = signal.welch(u, fs=fs, nperseg=nperseg)
     keep = f > 0
@@ -240,7 +264,7 @@ class TransferFunctionFit:
     def _fit_only(self, frf, w0_guess=250.0, beta_guess=0.3, start=None):
         nyq = np.pi * frf.fs
         lo, hi = self.band if self.band is not None else (5.0, 0.4 * nyq)
-        m = (frf.w >= lo) & (frf.w <= hi) & (frf.coherence >= self.min_coherence) & np.isfinite(frf.rel_std)
+        m = (frf.w >= lo) & (frf.w <= hi) & _coherent(frf.coherence, self.min_coherence) & np.isfinite(frf.rel_std)
         if m.sum() < 8:
             raise ParameterError(f"only {int(m.sum())} frequencies have coherence >= {self.min_coherence:g} in "
                                  f"[{lo:.3g}, {hi:.3g}] rad/s: no fit (increase the excitation or the record)")
@@ -253,10 +277,13 @@ class TransferFunctionFit:
         g0 = np.median(np.abs(H * 1j * w))
         hold = self.sample_time
 
-        def resid(x):
-            g, w0, beta, a, wn, tau = self._unpack(x, w_lo, tref)
-            r = np.log(H / _model(w, g, w0, beta, a, wn, self.valve_zeta, hold, tau))
-            return np.concatenate([r.real / sd, r.imag / sd])
+        def resid_for(HH):
+            def resid(x):
+                g, w0, beta, a, wn, tau = self._unpack(x, w_lo, tref)
+                r = np.log(HH / _model(w, g, w0, beta, a, wn, self.valve_zeta, hold, tau))
+                return np.concatenate([r.real / sd, r.imag / sd])
+            return resid
+        resid = resid_for(H)
 
         lower, upper = [-np.inf] * 3, [np.inf] * 3
         extra0 = []
@@ -297,13 +324,27 @@ class TransferFunctionFit:
             if best is None or res.cost < best.cost:
                 best = res
         npar = best.x.size
+        self._npar = npar
         dof = max(1, 2 * idx.size - npar)
         chi2 = 2 * best.cost / dof
         J = best.jac
         cov = np.linalg.pinv(J.T @ J) * max(1.0, chi2)
+        self.interval_method_ = "jacobian"
+        self._quantile = stats.norm.ppf(0.975)
+        if start is None and frf.segments is not None and frf.segments[0].shape[0] >= 6:
+            jk = self._jackknife(frf, idx, resid_for, best.x, best.jac)
+            if jk is not None:
+                # the jackknife sees what the Jacobian does not (a band that ends near the
+                # resonance, few averages); its own scatter is in the t quantile
+                cov, k = jk
+                self.interval_method_ = f"jackknife over {k} segments"
+                self._quantile = stats.t.ppf(0.975, k - 1)
         g, w0, beta, a, wn, tau = self._unpack(best.x, w_lo, tref)
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        z = stats.norm.ppf(0.975)
+        # a parameter the record does not determine: said so, its interval bounded
+        self._undetermined = [name for name, v in zip(("gain", "w0", "beta"), se[:3]) if v > 0.5]
+        se = np.minimum(se, 20.0)
+        z = self._quantile
         self.gain_ = g
         self.w0_, self.beta_, self.pole_, self.valve_wn_, self.delay_ = w0, beta, a, wn, tau
         self.hold_ = hold
@@ -319,7 +360,7 @@ class TransferFunctionFit:
         self.c4_ci_ = (self.c4_ * np.exp(-2 * z * se[1]), self.c4_ * np.exp(2 * z * se[1]))
         # c5 = 2 beta / w0 (a = 0): delta method on the logs
         var5 = cov[2, 2] + cov[1, 1] - 2 * cov[1, 2]
-        s5 = np.sqrt(max(var5, 0.0))
+        s5 = min(np.sqrt(max(var5, 0.0)), 20.0)
         self.c5_ci_ = (self.c5_ * np.exp(-z * s5), self.c5_ * np.exp(z * s5))
         i = 3
         self.pole_ci_ = None
@@ -346,26 +387,49 @@ class TransferFunctionFit:
         self.runs_p_ = _runs_test(r[:idx.size], r[idx.size:])
         return self
 
+    def _jackknife(self, frf, idx, resid_of, x0, jac):
+        """The jackknife covariance of the parameters (Quenouille-Tukey) over the Welch
+        segments, each left out in turn, the band and weights those of the full fit; each
+        leave-one-out fit is one Gauss-Newton step from the full one (the perturbation
+        of one segment in a dozen is small). Returns (covariance, number of segments)."""
+        gwy, gwu = frf.segments
+        k = gwy.shape[0]
+        tot_y, tot_u = gwy[:, idx].sum(axis=0), gwu[:, idx].sum(axis=0)
+        step = np.linalg.pinv(jac)
+        thetas = []
+        for j in range(k):
+            HH = (tot_y - gwy[j, idx]) / (tot_u - gwu[j, idx])
+            r = resid_of(HH)(x0)
+            if not np.all(np.isfinite(r)):
+                return None
+            thetas.append(x0 - step @ r)
+        th = np.array(thetas)
+        d = th - th.mean(axis=0)
+        return (k - 1) / k * d.T @ d, k
+
     def _diagnose(self, frf, w0_guess, beta_guess) -> list:
         """Plain-language doubts about the fit, each with what to try. When the fit does
         not explain the record, the fit is repeated with a fitted delay and with a
         fitted valve: whichever explains it names the cause."""
         out = []
         lo, hi = self.band_
+        if getattr(self, "_undetermined", None):
+            out.append(f"the record does not determine {', '.join(self._undetermined)} (a relative standard "
+                       "error above 50 %): the interval is bounded, not meaningful; increase the excitation "
+                       "or lower the noise")
         if self.w0_ > 0.8 * hi:
             out.append(f"the coherent band ends at {hi:.0f} rad/s, near or below the fitted w0 = "
                        f"{self.w0_:.0f} rad/s: w0 and beta are extrapolated (increase the excitation, "
                        "lower the sensor noise or lengthen the record)")
         bad_fit = self.chi2_red_ > 2.0 and self.chi2_p_ < 1e-3
         structured = self.runs_p_ < 1e-3
-        if not (bad_fit or structured):
-            return out
         hints = []
         tries = []
         if self.delay != DELAY_ESTIMATE:
             tries.append(("delay", dict(delay=DELAY_ESTIMATE)))
         if not self.fit_valve:
             tries.append(("valve", dict(fit_valve=True)))
+        chi2_tot = self.chi2_red_ * max(1, 2 * self.n_points_ - self._npar)
         for what, opt in tries:
             kw = dict(valve_wn=self.valve_wn, valve_zeta=self.valve_zeta, sample_time=self.sample_time,
                       rated_current=self.rated_current, min_coherence=self.min_coherence, band=self.band,
@@ -373,21 +437,29 @@ class TransferFunctionFit:
             kw.update(opt)
             alt = TransferFunctionFit(**kw)
             try:
-                alt._fit_only(frf, w0_guess, beta_guess)
+                alt._fit_only(frf, w0_guess, beta_guess, start=self)
             except (ParameterError, ValueError, np.linalg.LinAlgError):
                 continue
-            if alt.chi2_red_ < 0.5 * self.chi2_red_ and alt.chi2_red_ < self.chi2_red_ - 1.0:
-                if what == "delay":
-                    hints.append(f"a pure delay of about {alt.delay_ * 1e3:.2g} ms explains it "
-                                 f"(chi2_red {alt.chi2_red_:.3g}): --delay estimate")
-                else:
+            alt_tot = alt.chi2_red_ * max(1, 2 * alt.n_points_ - alt._npar)
+            # one more parameter: a drop of chi-square by far more than its 1 degree of
+            # freedom explains (p < 1e-6), and by a tenth at least
+            if chi2_tot - alt_tot > 25.0 and alt_tot < 0.9 * chi2_tot:
+                if what == "delay" and alt.delay_ > 0.05 * max(self.sample_time, 1e-4):
+                    hints.append(f"a pure delay of about {alt.delay_ * 1e3:.2g} ms explains it (chi2_red "
+                                 f"{alt.chi2_red_:.3g}, w0 {alt.w0_:.0f} rad/s): --delay estimate")
+                elif what == "valve":
                     hints.append(f"a valve of natural frequency about {alt.valve_wn_:.0f} rad/s, not "
-                                 f"{self.valve_wn:.0f}, explains it (chi2_red {alt.chi2_red_:.3g}): --fit-valve")
+                                 f"{self.valve_wn:.0f}, explains it (chi2_red {alt.chi2_red_:.3g}, w0 "
+                                 f"{alt.w0_:.0f} rad/s): --fit-valve")
+        if not (bad_fit or structured or hints):
+            return out
         if not hints:
             hints = ["the record's time column and units (the hold is taken from its sample time)",
                      "another mode in the band (the other actuator couples away from the start pose)",
                      "a nonlinearity: repeat at another excitation amplitude"]
-        out.append(f"the fit does not explain the record: chi2_red = {self.chi2_red_:.3g} "
+        lead = "the fit does not explain the record" if (bad_fit or structured) else \
+            "the fit explains the record better with another structure"
+        out.append(f"{lead}: chi2_red = {self.chi2_red_:.3g} "
                    f"(p = {self.chi2_p_:.2g}), residuals {'structured' if structured else 'random'} "
                    f"(runs test p = {self.runs_p_:.2g}); " + "; ".join(hints))
         return out
@@ -411,6 +483,16 @@ class TransferFunctionFit:
                  ("valve_wn_rad_s", self.valve_wn_), ("valve_wn_ci", self.valve_wn_ci_),
                  ("hold_s", self.hold_), ("chi2_red", self.chi2_red_), ("chi2_p", self.chi2_p_),
                  ("runs_p", self.runs_p_), ("n_points", self.n_points_))} | {"warnings": list(self.warnings_)}
+
+
+def _coherent(coh, threshold: float, width: int = 9):
+    """Bins of the coherent band: where the coherence, averaged over `width` neighbouring
+    bins, reaches `threshold` (the seed's 0.9). Each bin's own estimate is noisy: a band
+    edge that jumps with it from record to record adds to the fit's scatter what its
+    intervals cannot see."""
+    c = np.nan_to_num(np.asarray(coh, float), nan=0.0)
+    smooth = np.convolve(np.pad(c, width // 2, mode="edge"), np.ones(width) / width, mode="valid")
+    return smooth >= threshold
 
 
 def _runs_test(*series) -> float:
