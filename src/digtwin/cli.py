@@ -486,8 +486,11 @@ def _estimate_text(r) -> str:
                 f"{units.from_si(res['nominal_flow_ci_m3_s'][1], 'l/min'):.3f}] (95 %), max speed "
                 f"{res['max_velocity_m_s'] * 1e3:.1f} mm/s at {units.from_si(res['load_pressure_Pa'], 'bar'):.2f} bar")
     if r.kind != "frf" and r.model:
-        text += "\n  the model's own: " + ", ".join(f"{e.parameter.split('.')[-1]} {e.model:.6g}"
-                                                  for e in r.estimates)
+        from .rig import field_specs
+        specs = field_specs()
+        text += "\n  the model's own: " + ", ".join(
+            f"{e.parameter.split('.')[-1]} {units.from_si(e.model, specs[e.parameter].edge):.6g} "
+            f"{specs[e.parameter].edge}" for e in r.estimates)
     for w in r.warnings:
         text += f"\n  warning: {w}"
     return text

@@ -60,6 +60,13 @@ percentages are as printed in its tables 6.1 / 6.2).</p>
 <h2>Tracking errors against the seed</h2>
 <table><tr><th></th><th>max |e| horizontal</th><th>max |e| tilt</th><th>RMS horizontal</th><th>RMS tilt</th></tr>
 {''.join(rows)}</table>
+<p>What the calibrated twin predicts with the seed's planner and P control: 34.2 mm / 5.8 mm
+(the seed's numeric model, table 6.2: 36 / 10 mm; the rig, table 6.1: 18 / 14 mm). The rig's
+horizontal 18 mm needs twice the model's loop gain, which the seed's analog-board calibration of
+the horizontal transducer (0-10 V to &plusmn;10 V) would give: with
+<code>--set horizontal.sensor.position_gain=25</code> the twin predicts 17.3 mm. The tilt's 14 mm
+depends on the tilt speeds of a dig task the seed lost (App. G); see docs/model.md, "The
+P-controlled dig task against both of the seed's tables".</p>
 <h2>This run</h2><table>{fact_rows}</table>
 <h2>Figures</h2>{figs}"""
     return _page("digtwin dig report", body)
