@@ -708,7 +708,9 @@ def _cmd_robustness(args):
     bar, update = _progress_bar("robustness")
     try:
         res = run_robustness(rig, task, spreads=spreads, runs=args.runs, seed=args.seed, planner=args.planner,
-                             controller=args.controller, soil=soil, progress=update)
+                             controller=args.controller, soil=soil, cycles=args.cycles,
+                             sensor_noise=_sensor_noise(args), soil_variation=args.soil_variation,
+                             progress=update)
     finally:
         bar.close()
     s = res.summary
@@ -719,6 +721,9 @@ def _cmd_robustness(args):
         files.append(write_csv(out / "runs.csv", cols, data, {c: ("m" if c.startswith(("max", "rms")) else "-")
                                                               for c in cols}))
         files += save_figure(figure_robustness(res), out / "robustness")
+        if s.get("per_cycle"):
+            from .plots import figure_robustness_cycles
+            files += save_figure(figure_robustness_cycles(s), out / "robustness_cycles")
         files.append(write_json(out / "robustness.json", s))
         s["files"] = [str(f) for f in files]
     lines = [f"robustness of task {s['task']} ({s['planner']} planner, {s['controller']['name']} controller "
@@ -727,6 +732,13 @@ def _cmd_robustness(args):
         m = {k: ("-" if v is None else f"{v:.2f}") for k, v in s["max_error"][a].items()}
         lines.append(f"  {a}: max |error| nominal {s['nominal'][a]['max_error_mm']:.2f} mm; over the rigs median "
                      f"{m['median_mm']} mm, 95 % {m['p95_mm']} mm, worst {m['max_mm']} mm")
+    for pc in s.get("per_cycle", []):
+        m = pc["max_error"]
+        lines.append(f"  cycle {pc['cycle']:3d} ({pc['cycle_time_s']['median']:.2f} s): horizontal 95 % "
+                     f"{m['horizontal']['p95_mm']:.3f} mm, worst {m['horizontal']['max_mm']:.3f} mm; tilt 95 % "
+                     f"{m['tilt']['p95_mm']:.3f} mm, worst {m['tilt']['max_mm']:.3f} mm")
+    if s.get("per_cycle"):
+        lines.append(f"  runs with a later cycle worse than the first: {len(s['runs_with_a_cycle_worse_than_the_first'])}")
     known = [e for e in s["sensitivity"] if any(e[a]["index"] is not None for a in ("horizontal", "tilt"))]
     if not known:
         lines.append("  what drives it: too few runs to tell (20 or more are needed)")
@@ -741,6 +753,56 @@ def _cmd_robustness(args):
     if files:
         lines.append("wrote " + ", ".join(str(f) for f in files))
     _emit(args, s, "\n".join(lines))
+
+
+def _dig_cycles(args, rig, task, soil):
+    """dig --cycles N: the cycle repeated on the rig, each cycle's errors, the learning."""
+    from .io import export_series, export_trajectory, read_learned, write_json, write_learned
+    from .plots import figure_cycles, figure_simulation, save_figure
+    from .simulate import SERIES_UNITS
+    from .tasks.cycles import run_cycles
+    if args.learned and args.controller != "ilc":
+        raise _UsageError("--learned goes with --controller ilc")
+    if args.formulation != "two-chamber":
+        raise _UsageError("--cycles runs the two-chamber model")
+    learned = None
+    if args.learned and Path(args.learned).exists():
+        learned = read_learned(args.learned)
+    bar, update = _progress_bar("dig cycles")
+    try:
+        res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
+                         soil_variation=args.soil_variation, sensor_noise=_sensor_noise(args), learned=learned,
+                         progress=update)
+    finally:
+        bar.close()
+    out = Path(args.out)
+    files = export_trajectory(res.trajectory, out)
+    names, data = res.simulation.table()
+    files += export_series(out, "simulation", names, data, SERIES_UNITS)
+    files += save_figure(figure_cycles(res.cycles, title=f"{args.controller} controller, {args.cycles} cycles"),
+                         out / "cycles")
+    files += save_figure(figure_simulation(res.simulation), out / "pistons")
+    summary = {"task": task.name, "planner": args.planner, "controller": {"name": args.controller},
+               "cycles": args.cycles, "per_cycle": res.cycles, "warnings": res.warnings,
+               "ilc_design": None if res.design is None else res.design.as_dict(),
+               "cycle_time_s": res.cycles[-1]["cycle_time_s"],
+               "tracking": {a: res.cycles[-1][a] for a in ("horizontal", "tilt")}}
+    if args.learned and res.learned is not None:
+        files.append(write_learned(args.learned, res.learned, {"rig": rig.name, "task": task.name,
+                                                               "cycles": args.cycles}))
+    files.append(write_json(out / "summary.json", summary))
+    lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"
+             f"{', sensor noise' if args.sensor_noise else ''}):"]
+    for c in res.cycles:
+        lines.append(f"  cycle {c['cycle']:3d}: {c['cycle_time_s']:.2f} s, max |error| horizontal "
+                     f"{c['horizontal']['max_error_mm']:.3f} mm, tilt {c['tilt']['max_error_mm']:.3f} mm "
+                     f"(rms {c['horizontal']['rms_error_mm']:.3f} / {c['tilt']['rms_error_mm']:.3f} mm)"
+                     + (" re-planned" if c["replanned"] else ""))
+    for w in res.warnings:
+        lines.append(f"  note: {w}")
+    lines.append("wrote " + ", ".join(str(f) for f in files))
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, "\n".join(lines))
 
 
 def _cmd_gui(args):
@@ -759,6 +821,8 @@ def _cmd_dig(args):
     rig = _rig(args)
     task = _task(args, rig)
     soil = _soil(args, task)
+    if args.cycles != 1 or args.controller == "ilc" or args.learned or args.sensor_noise:
+        return _dig_cycles(args, rig, task, soil)
     bar, update = _progress_bar("dig")
     try:
         res = run_dig(rig, task, planner=args.planner, controller=args.controller,
@@ -795,6 +859,20 @@ def _cmd_dig(args):
             f"  report: {out / 'report.html'}")
     s = dict(s, files=[str(f) for f in files])
     _emit(args, s, text)
+
+
+def _cycle_options(p):
+    p.add_argument("--cycles", type=int, default=1, help="dig cycles in a row on the same rig (default 1)")
+    p.add_argument("--sensor-noise", action="store_true",
+                   help="position sensors with noise (5 um rms) and 16-bit quantisation, in the loop")
+    p.add_argument("--soil-variation", type=float, default=0.2,
+                   help="with soil and --cycles: the cycle-to-cycle variation of its cohesion and density "
+                        "(default 0.2: +-20 %%)")
+
+
+def _sensor_noise(args):
+    from .tasks.cycles import SensorNoise
+    return SensorNoise() if args.sensor_noise else None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -874,7 +952,10 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--spread", metavar="FILE", help="uncertainty TOML ([spread] name = rel_sd); default "
                     "the shipped one (data/uncertainty.toml)")
     rb.add_argument("--planner", choices=("optimal", "thesis"), default="optimal")
-    rb.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward")
+    rb.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback", "adaptive", "ilc"),
+                    default="feedforward", help="controller: feedforward (default), p (the seed's), pressure-feedback, adaptive (feedforward with "
+                         "online flow-gain estimates), ilc (adaptive, then learning across --cycles)")
+    _cycle_options(rb)
     rb.add_argument("--soil", choices=("none", "fee"), default="none")
     rb.add_argument("--out", help="folder for runs.csv, robustness.json and the figure")
     _rig_options(rb)
@@ -889,7 +970,12 @@ def build_parser() -> argparse.ArgumentParser:
     dg.add_argument("--out", default="out/dig", help="output folder")
     dg.add_argument("--task", help="task TOML file (default: the shipped dig task)")
     dg.add_argument("--planner", choices=("optimal", "thesis"), default="optimal")
-    dg.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward")
+    dg.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback", "adaptive", "ilc"),
+                    default="feedforward", help="controller: feedforward (default), p (the seed's), pressure-feedback, adaptive (feedforward with "
+                         "online flow-gain estimates), ilc (adaptive, then learning across --cycles)")
+    _cycle_options(dg)
+    dg.add_argument("--learned", metavar="FILE", help="ilc: start from the learned feedforward in FILE (if it "
+                    "exists) and write what was learned back to it")
     dg.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber")
     dg.add_argument("--soil", choices=("none", "fee"), default="none",
                     help="soil-tool interaction: none, or the Fundamental Earthmoving Equation with "

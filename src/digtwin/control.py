@@ -9,7 +9,12 @@ The contract of a controller (``Controller`` subclasses):
 4. the law sees the time, the measured piston positions and velocities, the four
    chamber pressures and the reference row (xp, xm, vp, vm, ap, am), and returns the
    two valve currents [A]; the kernel limits them to the rated current and
-   normalises them to the spool command [-1, 1] (the seed's scaling chain).
+   normalises them to the spool command [-1, 1] (the seed's scaling chain);
+5. ``injection(rig, reference)``: currents [A] added to the law's output on the
+   reference's grid, shape (n, 2), or None (a learned feedforward is one);
+6. ``adapt_period`` [s] > 0 makes the simulation call ``adapt(rig, C, window)`` that
+   often with the record of the last period (``t``, ``states``, ``currents``,
+   ``pistons``) and run on with the parameter array it returns (online adaptation).
 
 The seed's P controller (3.2, App. C.1.1): e [m] -> V (sensor gain) -> P gain [V/V]
 -> A (amplifier gain) -> normalised by the rated current.
@@ -22,7 +27,9 @@ from numba import njit
 
 from .errors import ParameterError
 
-__all__ = ["Controller", "PController", "DesignedFor", "CONTROLLERS", "make_controller", "control_law"]
+__all__ = ["Controller", "PController", "FeedforwardController", "PressureFeedbackController",
+           "AdaptiveFeedforwardController", "LearnedFeedforward", "DesignedFor", "CONTROLLERS",
+           "make_controller", "control_law"]
 
 # parameter slots shared by the laws (per axis k = 0 horizontal, 1 tilt)
 C_KP = 0          # P gain [V/V]           slots 0, 1
@@ -46,6 +53,7 @@ class Controller:
 
     name = "base"
     code = -1
+    adapt_period = 0.0
 
     def __init__(self, sample_time: float | None = None):
         if sample_time is not None and not (np.isfinite(sample_time) and sample_time >= 0):
@@ -68,6 +76,14 @@ class Controller:
     def describe(self, rig) -> dict:
         """Name and gains, for reports."""
         return {"name": self.name, "sample_time_s": self.sample_time(rig)}
+
+    def injection(self, rig, reference):
+        """Currents [A] added to the law's output on `reference`'s grid, (n, 2), or None."""
+        return None
+
+    def adapt(self, rig, C, window):
+        """The parameter array to run on after `window` (online adaptation); unchanged."""
+        return C
 
 
 class PController(Controller):
@@ -161,34 +177,73 @@ class FeedforwardController(PController):
 
 
 class PressureFeedbackController(PController):
-    """P feedback minus load-pressure feedback: u = kp e - kpl (Pl - Pl0), with Pl0 the
-    static load pressure at the rig's start pose. The pressure feedback acts like a leak across the
-    piston: it damps the hydraulic resonance at the price of stiffness (a classic
-    fluid-power remedy for poorly damped cylinders).
+    """Stiffer position feedback with load-pressure feedback: u = kp e - kpl (Pl - Pl0),
+    Pl0 the static load pressure at the rig's start pose. The pressure feedback acts
+    like a leak across the piston: it damps the hydraulic resonance, so the position
+    gain can grow far beyond the seed's P controller's (a classic fluid-power remedy
+    for poorly damped cylinders). Gains not given are designed on the rig's linear model
+    (:func:`digtwin.feedback.design_feedback`: the largest velocity constant with a 6 dB
+    gain margin and a 45 deg phase margin), and ``describe`` reports the margins.
 
     Parameters
     ----------
-    kpl_horizontal, kpl_tilt : float
-        pressure gains [A/Pa]; default 2e-9 and 4e-9 (0.2 and 0.4 mA per bar).
+    kp_horizontal, kp_tilt : float, optional
+        position gains [V/V] (the seed's chain); default designed.
+    kpl_horizontal, kpl_tilt : float, optional
+        pressure gains [A/Pa]; default designed.
     """
 
     name = "pressure-feedback"
     code = 2
 
     def __init__(self, kp_horizontal=None, kp_tilt=None, sample_time=None,
-                 kpl_horizontal: float = 2e-9, kpl_tilt: float = 4e-9):
+                 kpl_horizontal: float | None = None, kpl_tilt: float | None = None):
         super().__init__(kp_horizontal, kp_tilt, sample_time)
-        self.kpl = (float(kpl_horizontal), float(kpl_tilt))
+        self.kpl = (kpl_horizontal, kpl_tilt)
+
+    #: designs by rig (its parameter values), shared: a design takes a second
+    _designs: dict = {}
+
+    def design(self, rig):
+        """The linear-model design for `rig` (cached)."""
+        from .feedback import design_feedback
+        key = tuple(sorted(rig.values().items()))
+        if key not in PressureFeedbackController._designs:
+            if len(PressureFeedbackController._designs) > 64:
+                PressureFeedbackController._designs.clear()
+            PressureFeedbackController._designs[key] = design_feedback(rig)
+        return PressureFeedbackController._designs[key]
+
+    def gains(self, rig):
+        """(kp [V/V], kpl [A/Pa]) per axis: given, or designed."""
+        kp, kpl = [], []
+        d = None
+        for k, act in enumerate((rig.horizontal, rig.tilt)):
+            if self.kp[k] is None or self.kpl[k] is None:
+                d = d or self.design(rig)
+            kp.append(float(self.kp[k]) if self.kp[k] is not None
+                      else d.cp[k] / (act.sensor.position_gain * act.valve.amplifier_gain))
+            kpl.append(float(self.kpl[k]) if self.kpl[k] is not None else d.kpl[k])
+        return tuple(kp), tuple(kpl)
 
     def parameters(self, rig):
         from .kinematics import start_pose
         from .statics import static_forces
-        C = super().parameters(rig)
-        C[C_KPL], C[C_KPL + 1] = self.kpl
+        C = Controller.parameters(self, rig)
+        (C[C_KP], C[C_KP + 1]), (C[C_KPL], C[C_KPL + 1]) = self.gains(rig)
         fh, ft = static_forces(rig, *start_pose(rig))
         C[C_KPL + 2] = fh / rig.horizontal.cylinder.area
         C[C_KPL + 3] = ft / rig.tilt.cylinder.area
         return C
+
+    def describe(self, rig):
+        from .feedback import loop_margins
+        kp, kpl = self.gains(rig)
+        d = {"name": self.name, "sample_time_s": self.sample_time(rig), "kp_V_per_V": list(kp),
+             "kpl_A_per_Pa": list(kpl)}
+        d["margins"] = {a: loop_margins(rig, a, kp[k] * act.sensor.position_gain * act.valve.amplifier_gain, kpl[k])
+                        for k, (a, act) in enumerate((("horizontal", rig.horizontal), ("tilt", rig.tilt)))}
+        return d
 
 
 class DesignedFor(Controller):
@@ -213,10 +268,162 @@ class DesignedFor(Controller):
     def describe(self, rig) -> dict:
         return {**self.inner.describe(self.design), "designed_for": self.design.name}
 
+    @property
+    def adapt_period(self):
+        return self.inner.adapt_period
+
+    def injection(self, rig, reference):
+        return self.inner.injection(self.design, reference)
+
+    def adapt(self, rig, C, window):
+        return self.inner.adapt(self.design, C, window)
+
+
+class AdaptiveFeedforwardController(FeedforwardController):
+    r"""The feedforward controller with online estimates of the valves' flow gains.
+
+    Every `period` seconds, per axis, a recursive least-squares estimate (forgetting
+    factor `forgetting` per period) of theta = true / modelled valve coefficient from
+    the last period's record, where the valve is open (|u| > 5 %):
+
+    .. math:: A v + C_{ip} P_l + rac{V_e}{E}\dot P_l = 	heta\, K\, u\, \sqrt{(P_s - P_r - \mathrm{sgn}(u) P_l)/2}
+
+    (v, Pl measured, u the spool position, which two-stage servovalves measure; the
+    command leads it by the valve's lag). The feedforward then divides by theta K: a
+    weaker valve than the model's
+    is opened further within the same cycle. theta stays in [0.5, 1.5]. The estimates
+    carry over to the next simulation (the same rig's next cycle); ``reset()`` forgets
+    them; ``frozen = True`` keeps them fixed (iterative learning needs a repeatable loop).
+
+    Parameters
+    ----------
+    period : float [s], default 0.25
+    forgetting : float in (0, 1], default 0.9 (per period)
+    kp_horizontal, kp_tilt, sample_time, model : see FeedforwardController
+    """
+
+    name = "adaptive"
+    code = 1
+
+    def __init__(self, kp_horizontal=None, kp_tilt=None, sample_time=None, model=None, period: float = 0.25,
+                 forgetting: float = 0.9):
+        super().__init__(kp_horizontal, kp_tilt, sample_time, model)
+        if not (np.isfinite(period) and period > 0):
+            raise ParameterError(f"adaptation period = {period!r} s must be > 0")
+        if not (0.0 < forgetting <= 1.0):
+            raise ParameterError(f"forgetting = {forgetting!r} must be in (0, 1]")
+        self.adapt_period = float(period)
+        self.forgetting = float(forgetting)
+        self.reset()
+
+    def reset(self):
+        """Forget the estimates (theta = 1, no information)."""
+        self._s = np.zeros((2, 2))          # per axis: sum phi^2, sum phi y (discounted)
+        self.theta = np.ones(2)
+        self.frozen = False
+
+    def adapt(self, rig, C, window):
+        if self.frozen:                      # the estimates kept as they are (learning control on top)
+            return C
+        m = self.model if self.model is not None else rig
+        t, Y, cur, x = window["t"], window["states"], window["currents"], window["pistons"]
+        if t.size < 20:
+            return C
+        dt = float(np.median(np.diff(t)))
+        from .plant.params import S_P1H, S_P1T, S_XVH, S_XVT, port_coefficient
+        out = C.copy()
+        for k, act in enumerate((m.horizontal, m.tilt)):
+            i1 = S_P1H if k == 0 else S_P1T
+            pl = Y[:, i1] - Y[:, i1 + 1]
+            v = np.gradient(x[:, k], dt)
+            dpl = np.gradient(pl, dt)
+            # the spool's measured position (the valve's LVDT), not the command it lags
+            u = np.clip(Y[:, S_XVH if k == 0 else S_XVT], -1.0, 1.0)
+            A = act.cylinder.area
+            xk = float(np.clip(np.mean(x[:, k]), 0.0, act.cylinder.stroke))
+            V1 = act.cylinder.dead_volume_1 + A * xk
+            V2 = act.cylinder.dead_volume_2 + A * (act.cylinder.stroke - xk)
+            Ve = V1 * V2 / (V1 + V2)
+            drop = np.maximum(0.5 * (m.supply.pressure - m.supply.return_pressure - np.sign(u) * pl), 1e5)
+            phi = port_coefficient(act.valve) * u * np.sqrt(drop)
+            y = A * v + act.cylinder.leakage * pl + Ve / m.supply.bulk_modulus * dpl
+            use = np.abs(u) > 0.05
+            self._s[k] *= self.forgetting
+            if use.sum() >= 10:
+                self._s[k, 0] += float(np.sum(phi[use] ** 2))
+                self._s[k, 1] += float(np.sum(phi[use] * y[use]))
+            if self._s[k, 0] > 0:
+                self.theta[k] = float(np.clip(self._s[k, 1] / self._s[k, 0], 0.5, 1.5))
+            out[C_K + k] = port_coefficient(act.valve) * self.theta[k]
+        return out
+
+    def parameters(self, rig):
+        from .plant.params import port_coefficient
+        C = super().parameters(rig)
+        m = self.model if self.model is not None else rig
+        for k, act in enumerate((m.horizontal, m.tilt)):     # the estimates so far carry over
+            C[C_K + k] = port_coefficient(act.valve) * self.theta[k]
+        return C
+
+    def describe(self, rig):
+        d = super().describe(rig)
+        d["flow_gain_estimate"] = [float(v) for v in self.theta]
+        return d
+
+
+class LearnedFeedforward(Controller):
+    """A controller plus a learned feedforward current: the correction that iterative
+    learning (:mod:`digtwin.learning`) built over the cycles, added to the inner law's
+    output on the reference's time base (zero where it has none).
+
+    Parameters
+    ----------
+    inner : Controller
+    correction : (t0, dt, array (n, 2)) [s, s, A], optional
+    """
+
+    def __init__(self, inner: Controller, correction=None):
+        super().__init__()
+        self.inner = inner
+        self.correction = correction
+        self.name = inner.name if correction is None else f"{inner.name}+learned"
+        self.code = inner.code
+
+    @property
+    def adapt_period(self):
+        return self.inner.adapt_period
+
+    def sample_time(self, rig) -> float:
+        return self.inner.sample_time(rig)
+
+    def parameters(self, rig) -> np.ndarray:
+        return self.inner.parameters(rig)
+
+    def adapt(self, rig, C, window):
+        return self.inner.adapt(rig, C, window)
+
+    def describe(self, rig) -> dict:
+        d = self.inner.describe(rig)
+        d["learned"] = self.correction is not None
+        if self.correction is not None:
+            d["name"] = self.name
+            d["learned_rms_A"] = [float(v) for v in np.sqrt(np.mean(self.correction[2] ** 2, axis=0))]
+        return d
+
+    def injection(self, rig, reference):
+        base = self.inner.injection(rig, reference)
+        if self.correction is None:
+            return base
+        t0, dt, table = self.correction
+        t = reference.t
+        out = np.column_stack([np.interp(t, t0 + dt * np.arange(table.shape[0]), table[:, k], left=0.0, right=0.0)
+                               for k in range(2)])
+        return out if base is None else out + base
+
 
 #: controllers by name
 CONTROLLERS = {"p": PController, "feedforward": FeedforwardController,
-               "pressure-feedback": PressureFeedbackController}
+               "pressure-feedback": PressureFeedbackController, "adaptive": AdaptiveFeedforwardController}
 
 
 def make_controller(name: str, **kwargs) -> Controller:

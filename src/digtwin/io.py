@@ -19,7 +19,7 @@ os.umask(_UMASK)
 
 __all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv",
            "write_mat", "write_parquet", "read_csv_columns", "read_columns", "read_record",
-           "check_regular_file", "export_series"]
+           "check_regular_file", "export_series", "write_learned", "read_learned"]
 
 
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -277,6 +277,38 @@ def export_series(out_dir: str | Path, stem: str, names, data, units) -> list[Pa
     mat["units"] = np.array([units.get(n, "") for n in names], dtype=object)
     paths.append(write_mat(out_dir / f"{stem}.mat", {stem: mat}))
     return paths
+
+
+def write_learned(path: str | Path, correction, meta: dict | None = None) -> Path:
+    """A learned feedforward ``(t0, dt, (n, 2) A)`` as JSON (atomically)."""
+    t0, dt, table = correction
+    table = np.asarray(table, float)
+    return write_json(path, {"format": "digtwin learned feedforward", "t0_s": float(t0), "dt_s": float(dt),
+                             "columns": ["current_horizontal_A", "current_tilt_A"],
+                             "current_A": table.tolist(), **(meta or {})})
+
+
+def read_learned(path: str | Path):
+    """``(t0, dt, (n, 2) A)`` from a file :func:`write_learned` wrote; ParameterError if
+    it is not one."""
+    from .errors import ParameterError
+    path = check_regular_file(path, "learned file")
+    try:
+        tree = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ParameterError(f"learned file {str(path)!r} is not JSON: {exc}") from None
+    if not isinstance(tree, dict) or tree.get("format") != "digtwin learned feedforward":
+        raise ParameterError(f"learned file {str(path)!r} is not a digtwin learned feedforward "
+                             "(written by 'digtwin dig --controller ilc --learned FILE')")
+    try:
+        t0, dt = float(tree["t0_s"]), float(tree["dt_s"])
+        table = np.asarray(tree["current_A"], float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ParameterError(f"learned file {str(path)!r}: {exc}") from None
+    if table.ndim != 2 or table.shape[1] != 2 or not np.all(np.isfinite(table)) or not (np.isfinite(dt) and dt > 0):
+        raise ParameterError(f"learned file {str(path)!r}: current_A must be finite rows of two currents and "
+                             "dt_s > 0")
+    return t0, dt, table
 
 
 def load_task(path: str | Path, rig=None):

@@ -403,3 +403,42 @@ def figure_robustness(res, top: int = 8):
     bx.set_title("what drives the error", fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def figure_cycles(per_cycle, title: str = ""):
+    """Max and RMS tracking error of each actuator against the cycle (log scale), from
+    ``per_cycle`` entries (cycle, horizontal/tilt max_error_mm, rms_error_mm)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.0, 3.8))
+    c = [e["cycle"] for e in per_cycle]
+    for axis, color in (("horizontal", "tab:blue"), ("tilt", "tab:orange")):
+        ax.semilogy(c, [e[axis]["max_error_mm"] for e in per_cycle], "o-", color=color, label=f"{axis}, max")
+        ax.semilogy(c, [e[axis]["rms_error_mm"] for e in per_cycle], "s--", color=color, alpha=0.6, ms=4,
+                    label=f"{axis}, RMS")
+    ax.set_xlabel("cycle")
+    ax.set_ylabel("tracking error [mm]")
+    ax.set_xticks(c)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def figure_robustness_cycles(summary):
+    """The percentiles of the max tracking error over the sampled rigs against the cycle."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.0, 3.8))
+    pc = summary["per_cycle"]
+    c = [e["cycle"] for e in pc]
+    for axis, color in (("horizontal", "tab:blue"), ("tilt", "tab:orange")):
+        for key, style, lab in (("median_mm", ":", "median"), ("p95_mm", "-", "95 %"), ("max_mm", "--", "worst")):
+            ax.semilogy(c, [e["max_error"][axis][key] or np.nan for e in pc], style, marker="o", ms=3, color=color,
+                        label=f"{axis}, {lab}")
+    ax.axhline(1.0, color="k", lw=0.6, alpha=0.5)
+    ax.set_xlabel("cycle")
+    ax.set_ylabel("max |tracking error| over the rigs [mm]")
+    ax.set_xticks(c)
+    ax.legend(fontsize=6, ncol=2)
+    ax.set_title(f"{summary['runs']} rigs, {summary['controller']['name']} controller", fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -549,6 +549,12 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     if not isinstance(controller, Controller):
         raise ParameterError("controller must be a digtwin.control.Controller")
     Ts = controller.sample_time(rig)
+    inj = controller.injection(rig, ref)
+    if inj is not None:
+        inj = np.asarray(inj, float)
+        if inj.shape != (ref.table.shape[0], 2) or not np.all(np.isfinite(inj)):
+            raise ParameterError(f"controller injection must be a finite ({ref.table.shape[0]}, 2) array of currents")
+        ref = ref.with_injection(wh=ref.table[:, 6] + inj[:, 0], wt=ref.table[:, 7] + inj[:, 1])
     t0 = ref.t0
     t_end = ref.t0 + ref.duration if t_end is None else float(t_end)
     if not (np.isfinite(t_end) and t_end > t0):
@@ -600,6 +606,9 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         y = y0.copy()
         h = min(T, 1e-4)
         chunk = max(rec_every, int(round(8.0 / T)) // rec_every * rec_every)   # 8 s per call
+        adapting = controller.adapt_period > 0
+        if adapting:          # the controller adapts its parameters from each period's record
+            chunk = max(rec_every, int(round(controller.adapt_period / T)) // rec_every * rec_every)
         done = 0
         rec = 1
         budget = 1000 * n_int if max_steps is None else int(max_steps)
@@ -614,6 +623,11 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
                                       "explicit integrator; try integrator='scipy'"}[int(info[0])])
             h = info[5]
             done += n
+            if adapting and done < n_int:
+                lo = max(0, rec - n // rec_every - 1)
+                C = np.asarray(controller.adapt(rig, C.copy(), {
+                    "t": out_t[lo:rec], "states": out_y[lo:rec], "currents": out_i[lo:rec, :2],
+                    "pistons": out_i[lo:rec, 4:6]}), float)
             if progress is not None:
                 progress(done / n_int)
         stats = {"nfev": int(info[2]), "nsteps": int(info[3]), "nreject": int(info[4])}

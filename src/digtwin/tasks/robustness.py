@@ -157,9 +157,15 @@ def _stats(e):
 
 def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int = 0,
                    planner: str = "optimal", controller: str = "feedforward", soil=None,
+                   cycles: int = 1, sensor_noise=None, soil_variation: float = 0.2,
                    progress=None) -> RobustnessResult:
     """Plan `task` and design `controller` on `rig`, then run them on `runs` rigs drawn
-    from `spreads` (default :func:`default_spreads`); see the module docstring."""
+    from `spreads` (default :func:`default_spreads`); see the module docstring.
+
+    With `cycles` > 1 (or ``controller="ilc"``) each rig runs that many dig cycles
+    (:func:`digtwin.tasks.cycles.run_cycles`: the soil varying by `soil_variation` from
+    cycle to cycle, the sensors noisy with `sensor_noise`, and the ILC learning); the
+    summary then has ``per_cycle`` percentiles, and ``max_error`` is the last cycle's."""
     from ..control import DesignedFor, make_controller
     from ..simulate import simulate
     from ..trajectory import plan
@@ -169,22 +175,37 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     spreads = default_spreads() if spreads is None else spreads
     task = default_dig_task(rig) if task is None else task
     traj = plan(rig, task, method=planner)
-    ctl = DesignedFor(make_controller(controller), rig)
+    ctl = DesignedFor(make_controller("feedforward" if controller == "ilc" else controller), rig)
     kwargs = {} if soil is None else {"soil": soil}
     nominal = simulate(rig, traj, ctl, **kwargs)
     rigs, names, factors = sample_rigs(rig, spreads, runs, seed)
     errors = np.full((runs, 2), np.nan)
     rms = np.full((runs, 2), np.nan)
     failures = []
+    multi = cycles > 1 or controller == "ilc" or sensor_noise is not None
+    per_cycle = np.full((runs, max(1, cycles), 2), np.nan)
+    cycle_times = np.full((runs, max(1, cycles)), np.nan)
+    worse_than_first = []
     for i, r in enumerate(rigs):
         try:
-            sim = simulate(r, traj, ctl, **kwargs)
-        except SimulationError as exc:
+            if multi:
+                from .cycles import run_cycles
+                cr = run_cycles(r, task, controller=controller, cycles=cycles, design=rig, planner=planner,
+                                soil=soil, soil_variation=soil_variation, sensor_noise=sensor_noise, seed=seed + i)
+                e = cr.errors()
+                per_cycle[i] = e
+                cycle_times[i] = [c["cycle_time_s"] for c in cr.cycles]
+                errors[i] = e[-1]
+                rms[i] = [cr.cycles[-1][a]["rms_error_mm"] * MM for a in ("horizontal", "tilt")]
+                if np.any(e[1:] > e[0] * (1 + 1e-9)):
+                    worse_than_first.append(i)
+            else:
+                sim = simulate(r, traj, ctl, **kwargs)
+                for k, e in enumerate((sim.error_p, sim.error_m)):
+                    errors[i, k] = np.max(np.abs(e))
+                    rms[i, k] = np.sqrt(np.mean(e ** 2))
+        except (SimulationError, ParameterError) as exc:
             failures.append({"run": i, "error": str(exc)})
-        else:
-            for k, e in enumerate((sim.error_p, sim.error_m)):
-                errors[i, k] = np.max(np.abs(e))
-                rms[i, k] = np.sqrt(np.mean(e ** 2))
         if progress is not None:
             progress((i + 1) / runs)
     sens, log_spread = _sensitivity(rig, spreads, names, factors, errors)
@@ -200,4 +221,15 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         "log_error_sd": log_spread,
         "sensitivity": sens,
     }
-    return RobustnessResult(summary, names, factors, errors, rms, traj, nominal)
+    if multi:
+        summary["controller"] = {**summary["controller"], "name": controller}
+        summary["cycles"] = cycles
+        summary["per_cycle"] = [{"cycle": c + 1,
+                                 "max_error": {a: _stats(per_cycle[:, c, k]) for k, a in enumerate(("horizontal", "tilt"))},
+                                 "cycle_time_s": {"median": float(np.nanmedian(cycle_times[:, c])),
+                                                  "max": float(np.nanmax(cycle_times[:, c]))}}
+                                for c in range(cycles)]
+        summary["runs_with_a_cycle_worse_than_the_first"] = worse_than_first
+    res = RobustnessResult(summary, names, factors, errors, rms, traj, nominal)
+    res.per_cycle = per_cycle if multi else None
+    return res

@@ -1,0 +1,153 @@
+r"""Iterative learning control for the repeated dig cycle: design on the linear model,
+the update law, and its convergence check. Numerical core: arrays in, arrays out.
+
+The law (per axis, a phase-lead PD-type update with a zero-phase robustness filter,
+Longman's "learning control" and Bristow et al., IEEE Control Systems 2006): after
+cycle k with tracking error e_k(t), the learned feedforward current of cycle k + 1 is
+
+.. math:: u_{k+1} = Q\left[u_k + \gamma\, C_p \left(e_k + \frac{1}{K_v}\dot e_k\right)\right]
+
+with C_p the position loop's gain [A/m] and K_v its velocity constant [1/s]. Why this
+form: the learned current enters before the valve, and the error it removes responds
+to it through the position loop, e = e0 - T_u u with T_u = G / (1 + C_p G). Below the
+hydraulic resonance C_p T_u is the loop's first-order lag K_v / (s + K_v): the (1 +
+s/K_v) in L inverts it, so L T_u ~ gamma and every cycle multiplies that band of the
+error by 1 - gamma. Above the resonance the inversion fails (valve lag, the oil's
+spring), and the zero-phase Butterworth filter Q (applied forward and backward, no
+phase) cuts the learning there. The design is checked before it runs:
+
+.. math:: \rho = \max_\omega |Q(j\omega)|\,|1 - L(j\omega) T_u(j\omega)| < 1
+
+(monotone convergence of the error's 2-norm on the linear model; rho is the rate). The
+design's Q cutoff is the highest (of a geometric series, at most 4 Hz: the cycle's
+content is below, and higher cutoffs learn the sensor noise) that keeps rho <=
+`rho_max` for the nominal plant and for its flow gain scaled by 0.7 and 1.3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = ["ILCDesign", "design_ilc", "ilc_update", "loop_response", "zero_phase_lowpass"]
+
+
+def loop_response(rig, actuator: str, w, *, flow_scale: float = 1.0, velocity: float | None = None):
+    """``(T_u, C_p, K_v)``: the position's response to a current injected before the
+    valve, with the axis's P loop closed, at angular frequencies `w` [rad/s] [m/A]; the
+    loop gain [A/m] and velocity constant [1/s]. The actuator sliding (the dig), at
+    mid-stroke, its flow gain scaled by `flow_scale`."""
+    from .linear import transfer_model
+    act = rig.actuator(actuator)
+    v = 0.2 * act.max_speed if velocity is None else float(velocity)
+    tm = transfer_model(rig, actuator, velocity=v)
+    s = 1j * np.asarray(w, float)
+    val = act.valve
+    V = 1.0 / ((s / val.natural_frequency) ** 2 + 2 * val.damping * s / val.natural_frequency + 1.0)
+    T = rig.controller.sample_time
+    Z = np.exp(-s * T / 2) * np.sinc(np.asarray(w) * T / (2 * np.pi)) if T > 0 else 1.0
+    G = flow_scale * tm.c3 / val.rated_current * V * Z / (((tm.c4 * s + tm.c5) * s + 1.0) * s + tm.c0)
+    kp = rig.controller.kp_horizontal if actuator == "horizontal" else rig.controller.kp_tilt
+    Cp = kp * act.sensor.position_gain * val.amplifier_gain
+    Kv = Cp * tm.c3 / val.rated_current * flow_scale
+    return G / (1.0 + Cp * G), Cp, Kv
+
+
+def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 2):
+    """`x` (n, ...) filtered forward and backward by a Butterworth low-pass: no phase,
+    |Q|^2 of the filter's magnitude (order 2: |Q| = 1 / (1 + (f/fc)^4))."""
+    from scipy import signal
+    if not (0 < cutoff_hz < 0.5 * fs):
+        raise ParameterError(f"ILC filter cutoff = {cutoff_hz!r} Hz must lie in (0, {0.5 * fs:g}) Hz")
+    sos = signal.butter(order, cutoff_hz, fs=fs, output="sos")
+    return signal.sosfiltfilt(sos, x, axis=0)
+
+
+@dataclass(frozen=True)
+class ILCDesign:
+    """An ILC design per axis (index 0 horizontal, 1 tilt): learning gain ``gamma``,
+    the loops' ``Cp`` [A/m] and ``Kv`` [1/s], the Q filter's ``cutoff_hz``, the predicted
+    convergence ``rho`` (max over frequency of |Q (1 - L T_u)|, < 1: monotone), the rate
+    in the learnt band ``rate_in_band`` (|1 - L T_u| at 1 Hz), and ``bound_A`` the most
+    learned current it may build per axis [A]."""
+
+    gamma: float
+    Cp: tuple
+    Kv: tuple
+    cutoff_hz: tuple
+    rho: tuple
+    rate_in_band: tuple
+    bound_A: tuple
+    sample_time: float
+
+    def as_dict(self) -> dict:
+        return {"gamma": self.gamma, "Cp_A_per_m": list(self.Cp), "Kv_per_s": list(self.Kv),
+                "cutoff_Hz": list(self.cutoff_hz), "rho": list(self.rho),
+                "rate_in_band": list(self.rate_in_band), "bound_A": list(self.bound_A)}
+
+
+def _response(rig, actuator, w, gamma, cutoff_hz, flow_scale):
+    Tu, Cp, Kv = loop_response(rig, actuator, w, flow_scale=flow_scale)
+    _, Cp0, Kv0 = loop_response(rig, actuator, w)          # L is designed on the nominal plant
+    s = 1j * w
+    L = gamma * Cp0 * (1.0 + s / Kv0)
+    Q = 1.0 / (1.0 + (w / (2 * np.pi * cutoff_hz)) ** 4)  # second-order Butterworth, both ways
+    return Q * np.abs(1.0 - L * Tu), np.abs(1.0 - L * Tu)
+
+
+def design_ilc(rig, *, gamma: float = 0.7, rho_max: float = 0.95, bound_fraction: float = 0.5,
+               max_cutoff_hz: float = 4.0) -> ILCDesign:
+    """The ILC of the module docstring designed on `rig`'s linear model. The Q cutoff is
+    the highest that converges monotonically, but not above `max_cutoff_hz`: the dig
+    cycle's motions have little above a few hertz, and the (1 + s/Kv) term amplifies the
+    sensor noise the error carries by omega/Kv, which every cycle would learn anew.
+    Raises ParameterError when no Q cutoff (down to 0.2 Hz) gives monotone convergence."""
+    if not (0 < gamma < 2):
+        raise ParameterError(f"ILC gain gamma = {gamma!r} must be in (0, 2)")
+    T = rig.controller.sample_time or 1e-3
+    w = np.geomspace(0.05, np.pi / T, 800)
+    cps, kvs, cuts, rhos, rates, bounds = [], [], [], [], [], []
+    for a in ("horizontal", "tilt"):
+        act = rig.actuator(a)
+        _, Cp, Kv = loop_response(rig, a, w)
+        chosen = None
+        for fc in np.geomspace(min(0.45 / T, max_cutoff_hz), 0.2, 60):       # from the highest down
+            worst = max(float(np.max(_response(rig, a, w, gamma, fc, f)[0])) for f in (1.0, 0.7, 1.3))
+            if worst <= rho_max:
+                chosen = (fc, worst)
+                break
+        if chosen is None:
+            raise ParameterError(f"no ILC design for the {a} actuator converges monotonically (rho <= "
+                                 f"{rho_max:g}) down to a 0.2 Hz filter: lower gamma")
+        fc, rho = chosen
+        band = float(np.interp(2 * np.pi * 1.0, w, _response(rig, a, w, gamma, fc, 1.0)[1]))
+        cps.append(float(Cp))
+        kvs.append(float(Kv))
+        cuts.append(float(fc))
+        rhos.append(float(rho))
+        rates.append(band)
+        bounds.append(bound_fraction * act.valve.rated_current)
+    return ILCDesign(float(gamma), tuple(cps), tuple(kvs), tuple(cuts), tuple(rhos), tuple(rates), tuple(bounds), T)
+
+
+def ilc_update(design: ILCDesign, u, e, dt: float):
+    """The next cycle's learned current (n, 2) [A] from this cycle's `u` (n, 2) [A] and
+    tracking error `e` (n, 2) [m] sampled every `dt` [s] (see the module docstring);
+    each axis bounded by ``design.bound_A``."""
+    u = np.asarray(u, float)
+    e = np.asarray(e, float)
+    if u.shape != e.shape or u.ndim != 2 or u.shape[1] != 2:
+        raise ParameterError(f"ILC update: u and e must both be (n, 2), got {u.shape} and {e.shape}")
+    fs = 1.0 / dt
+    out = np.empty_like(u)
+    for k in range(2):
+        # the error's derivative from the error filtered at the Q cutoff (no phase)
+        ef = zero_phase_lowpass(e[:, k], design.cutoff_hz[k], fs)
+        de = np.gradient(ef, dt)
+        corr = u[:, k] + design.gamma * design.Cp[k] * (ef + de / design.Kv[k])
+        out[:, k] = np.clip(zero_phase_lowpass(corr, design.cutoff_hz[k], fs), -design.bound_A[k],
+                            design.bound_A[k])
+    return out

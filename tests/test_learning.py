@@ -1,0 +1,137 @@
+"""Learning and adaptation for the repeated dig cycle: the ILC converges on the linear
+model at the rate its design predicts; the adaptation recovers a flow gain set off; the
+nominal rig's tracking is unchanged; on a rig that differs from the model the learning
+takes the error below a millimetre within five cycles."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import digtwin
+from digtwin.control import AdaptiveFeedforwardController, DesignedFor, FeedforwardController
+from digtwin.errors import ParameterError
+from digtwin.learning import design_ilc, ilc_update
+from digtwin.linear import transfer_model
+from digtwin.tasks.dig import default_dig_task
+
+
+def _closed_loop_lti(rig, actuator):
+    """T_u = G / (1 + Cp G) as a continuous LTI system (valve, (2.26) sliding; the hold
+    left out), an independent path to the loop response the design uses."""
+    act = rig.actuator(actuator)
+    tm = transfer_model(rig, actuator, velocity=0.2 * act.max_speed)
+    wn, z = act.valve.natural_frequency, act.valve.damping
+    num = np.array([tm.c3 / act.valve.rated_current])
+    den = np.polymul([1 / wn ** 2, 2 * z / wn, 1.0], [tm.c4, tm.c5, 1.0, tm.c0])
+    kp = rig.controller.kp_horizontal if actuator == "horizontal" else rig.controller.kp_tilt
+    cp = kp * act.sensor.position_gain * act.valve.amplifier_gain
+    return signal.lti(num, np.polyadd(den, cp * num))
+
+
+@pytest.mark.parametrize("actuator", ["horizontal", "tilt"])
+def test_ilc_converges_on_the_linear_model_at_the_rate_its_design_predicts(rig, actuator):
+    """Trials on the linear loop, e_k = e0 - T_u u_k: the error's 2-norm falls every trial
+    by at least the design's rho, and a slow error (the dig cycle's content) by its
+    in-band rate |1 - gamma| = 0.3."""
+    d = design_ilc(rig)
+    k = 0 if actuator == "horizontal" else 1
+    sys = _closed_loop_lti(rig, actuator)
+    dt = 1e-3
+    t = np.arange(0.0, 12.0, dt)
+    e0 = 2e-3 * np.sin(np.pi * t / 12.0) ** 2 * np.sin(2 * np.pi * 0.25 * t)     # slow, zero at both ends
+    u = np.zeros((t.size, 2))
+    e = np.zeros((t.size, 2))
+    norms = []
+    for _ in range(6):
+        e[:, k] = e0 - signal.lsim(sys, u[:, k], t)[1]
+        norms.append(np.sqrt(np.mean(e[:, k] ** 2)))
+        u = ilc_update(d, u, e, dt)
+    ratios = np.array(norms[1:]) / np.array(norms[:-1])
+    assert np.all(ratios <= d.rho[k] + 0.02), (ratios, d.rho)
+    assert ratios[0] == pytest.approx(d.rate_in_band[k], abs=0.08)
+    assert norms[-1] < 0.01 * norms[0]
+
+
+def test_ilc_design_is_checked_before_it_runs(rig):
+    d = design_ilc(rig)
+    assert all(r < 1 for r in d.rho) and d.cutoff_hz[0] <= 4.0
+    with pytest.raises(ParameterError, match="gamma"):
+        design_ilc(rig, gamma=2.5)
+    with pytest.raises(ParameterError, match="no ILC design"):
+        design_ilc(rig, gamma=1.9, rho_max=0.5)
+
+
+@pytest.mark.parametrize("factor", [0.9, 1.1])
+def test_adaptation_recovers_a_flow_gain_set_10_percent_off(rig, factor):
+    """Within one dig cycle the estimates reach the plant's flow gains within 0.5 %, and the
+    tracking error falls against the plain feedforward's."""
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    plant = rig.with_overrides({"horizontal.valve.nominal_flow": 3.8 * factor,
+                                "tilt.valve.nominal_flow": 19.0 * factor})
+    ad = AdaptiveFeedforwardController()
+    a = digtwin.simulate(plant, traj, DesignedFor(ad, rig)).summary()
+    f = digtwin.simulate(plant, traj, DesignedFor(FeedforwardController(), rig)).summary()
+    np.testing.assert_allclose(ad.theta, factor, rtol=5e-3)
+    for axis in ("horizontal", "tilt"):
+        assert a[axis]["max_error_mm"] < 0.5 * f[axis]["max_error_mm"]
+
+
+def test_the_nominal_rig_tracks_as_before(rig):
+    """The controller knows the rig: adaptation finds nothing to change (0.05 / 0.04 mm),
+    and learning keeps it within 0.1 mm."""
+    from digtwin.tasks.cycles import run_cycles
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    ff = digtwin.simulate(rig, traj, FeedforwardController()).summary()
+    ad = digtwin.simulate(rig, traj, AdaptiveFeedforwardController()).summary()
+    for axis in ("horizontal", "tilt"):
+        assert ff[axis]["max_error_mm"] < 0.1
+        assert ad[axis]["max_error_mm"] == pytest.approx(ff[axis]["max_error_mm"], abs=0.01)
+    res = run_cycles(rig, cycles=3, sensor_noise=None)
+    assert np.all(res.errors()[-1] < 0.1e-3)
+
+
+def test_learning_on_a_rig_that_differs_from_the_model(rig):
+    """The valves 15 % weaker and the horizontal leak doubled: the first cycle saturates
+    (30 mm), the cycle is planned again for the valves the adaptation found, and the
+    learning takes both axes below 1 mm by the fifth cycle, no cycle worse than the first."""
+    from digtwin.plant.soil import Soil
+    from digtwin.tasks.cycles import run_cycles
+    plant = rig.with_overrides({"horizontal.valve.nominal_flow": 3.8 * 0.85, "tilt.valve.nominal_flow": 19 * 0.85,
+                                "horizontal.cylinder.leakage": 2e-11})
+    res = run_cycles(plant, design=rig, cycles=5, soil=Soil.default(), seed=3)
+    e = res.errors()
+    assert e[0, 0] > 10e-3 and res.cycles[0]["replanned"] and any("re-planned" in w for w in res.warnings)
+    assert res.cycles[1]["cycle_time_s"] > res.cycles[0]["cycle_time_s"]
+    assert np.all(e[-1] < 1e-3), e
+    assert np.all(e[1:] <= e[0]), e
+
+
+def test_learned_feedforward_is_saved_and_loaded(tmp_path, capsys):
+    from digtwin.cli import main
+    learned = tmp_path / "learned.json"
+    assert main(["dig", "--controller", "ilc", "--cycles", "2", "--out", str(tmp_path / "a"),
+                 "--learned", str(learned), "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert len(first["per_cycle"]) == 2 and {"max_error_mm", "rms_error_mm"} <= set(first["per_cycle"][0]["tilt"])
+    assert (tmp_path / "a" / "cycles.png").exists()
+    tree = json.loads(learned.read_text())
+    assert tree["format"] == "digtwin learned feedforward" and len(tree["current_A"][0]) == 2
+    # the next session starts from it: its first cycle is better than a fresh first cycle
+    assert main(["dig", "--controller", "ilc", "--cycles", "1", "--out", str(tmp_path / "b"),
+                 "--learned", str(learned), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["per_cycle"][0]["horizontal"]["max_error_mm"] < first["per_cycle"][0]["horizontal"]["max_error_mm"]
+    learned.write_text("{}")
+    assert main(["dig", "--controller", "ilc", "--out", str(tmp_path / "c"), "--learned", str(learned)]) == 2
+    assert "not a digtwin learned feedforward" in capsys.readouterr().err
+
+
+def test_robustness_per_cycle(rig):
+    from digtwin.tasks.robustness import run_robustness
+    res = run_robustness(rig, runs=3, controller="ilc", cycles=3)
+    s = res.summary
+    assert [c["cycle"] for c in s["per_cycle"]] == [1, 2, 3]
+    assert s["max_error"] == s["per_cycle"][-1]["max_error"]
+    assert res.per_cycle.shape == (3, 3, 2)
