@@ -65,17 +65,67 @@ def test_ilc_design_is_checked_before_it_runs(rig):
 
 @pytest.mark.parametrize("factor", [0.9, 1.1])
 def test_adaptation_recovers_a_flow_gain_set_10_percent_off(rig, factor):
-    """Within one dig cycle the estimates reach the plant's flow gains within 0.5 %, and the
-    tracking error falls against the plain feedforward's."""
+    """Within one dig cycle the estimates reach the plant's flow gains within 1 % (the leak
+    is estimated alongside: on the tilt, whose load pressure hardly varies, the two trade
+    off a little), and the tracking error falls against the plain feedforward's."""
     traj = digtwin.plan(rig, default_dig_task(rig))
     plant = rig.with_overrides({"horizontal.valve.nominal_flow": 3.8 * factor,
                                 "tilt.valve.nominal_flow": 19.0 * factor})
     ad = AdaptiveFeedforwardController()
     a = digtwin.simulate(plant, traj, DesignedFor(ad, rig)).summary()
     f = digtwin.simulate(plant, traj, DesignedFor(FeedforwardController(), rig)).summary()
-    np.testing.assert_allclose(ad.theta, factor, rtol=5e-3)
+    np.testing.assert_allclose(ad.theta, factor, rtol=1e-2)
     for axis in ("horizontal", "tilt"):
         assert a[axis]["max_error_mm"] < 0.5 * f[axis]["max_error_mm"]
+
+
+@pytest.mark.parametrize("leak", [0.5, 2.0])
+def test_adaptation_recovers_the_horizontal_leak(rig, leak):
+    """The horizontal cylinder's leak (the uncertain rig's first driver of the error) set a
+    factor 2 off, the flow gain 5 % off (stronger: a weaker valve with a doubled leak
+    saturates on this plan, which re-planning handles): within one cycle both estimates
+    are within 2 %, and the error is below a third of the plain feedforward's."""
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    cip = rig.horizontal.cylinder.leakage
+    plant = rig.with_overrides({"horizontal.cylinder.leakage": {"value": cip * leak, "unit": "m^3/(s Pa)"},
+                                "horizontal.valve.nominal_flow": 3.8 * 1.05})
+    ad = AdaptiveFeedforwardController()
+    a = digtwin.simulate(plant, traj, DesignedFor(ad, rig)).summary()
+    f = digtwin.simulate(plant, traj, DesignedFor(FeedforwardController(), rig)).summary()
+    assert ad.theta[0] == pytest.approx(1.05, rel=0.02)
+    assert ad.leakage[0] == pytest.approx(cip * leak, rel=0.02)
+    assert a["horizontal"]["max_error_mm"] < f["horizontal"]["max_error_mm"] / 3
+
+
+def test_learned_correction_leaves_the_start_pose_alone(rig):
+    """ILC assumes every cycle starts from the same state: the correction is zero at the
+    start, so the pose the loop holds at t = 0 does not creep from cycle to cycle (an
+    error e0 exp(-Kv t) that the PD-type law cannot see)."""
+    from digtwin.learning import ilc_update
+    from digtwin.tasks.cycles import SensorNoise, run_cycles
+    d = design_ilc(rig)
+    t = np.arange(0, 2.0, 1e-3)
+    e = np.column_stack([1e-4 * np.exp(-d.Kv[0] * t), np.full_like(t, 2e-5)])
+    u = ilc_update(d, np.zeros_like(e), e, 1e-3)
+    assert np.all(u[0] == 0.0) and np.all(np.abs(u[:10]) <= np.abs(u[50]) + 1e-12)
+    res = run_cycles(rig, cycles=6, sensor_noise=SensorNoise(), seed=1)
+    assert res.simulation.error_p[0] == pytest.approx(0.0, abs=5e-6)
+    assert np.all(res.errors()[1:] <= res.errors()[0])
+
+
+def test_a_correction_follows_the_path_when_the_plan_is_slowed(rig):
+    """A plan slowed uniformly by a factor c (the same path): the correction carried along
+    the path is u(t / c), to the interpolation's accuracy."""
+    from digtwin.tasks.cycles import remap_along_path
+    t = np.linspace(0.0, 1.0, 1001)
+    q = np.column_stack([0.1 + 0.2 * (3 * t ** 2 - 2 * t ** 3), 0.05 + 0.1 * (3 * t ** 2 - 2 * t ** 3)])
+    u = np.column_stack([np.sin(3 * t), t ** 2])
+    c = 1.3
+    tn = np.linspace(0.0, c, 1301)
+    qn = np.column_stack([np.interp(tn / c, t, q[:, 0]), np.interp(tn / c, t, q[:, 1])])
+    un = remap_along_path(u, q, qn, (0.4, 0.284))
+    np.testing.assert_allclose(un[:, 0], np.sin(3 * tn / c), atol=2e-3)
+    np.testing.assert_allclose(un[:, 1], (tn / c) ** 2, atol=2e-3)
 
 
 def test_the_nominal_rig_tracks_as_before(rig):

@@ -16,7 +16,7 @@ import tempfile
 import time
 import tracemalloc
 
-__all__ = ["bench_sim", "bench_plan", "bench_identify", "toppra_duration", "BENCHMARKS"]
+__all__ = ["bench_sim", "bench_plan", "bench_identify", "bench_learn", "toppra_duration", "BENCHMARKS"]
 
 _FIRST_RUN = """
 import time, sys
@@ -223,5 +223,40 @@ def bench_identify(*, repeats: int = 5, progress=None) -> dict:
             "targets": {"estimate_and_fit_s_max": 0.5, "experiment_s_max": 5.0}}
 
 
+def bench_learn(*, repeats: int = 7, progress=None) -> dict:
+    """Benchmark the learning's cost per dig cycle against the cycle's simulation in the
+    same run: the ILC update (filter, derivative, bound) on the cycle's record, the
+    online adaptation (the adaptive controller's simulation against the plain
+    feedforward's), and the ILC design (once per session)."""
+    import numpy as np
+
+    import digtwin
+    from .control import AdaptiveFeedforwardController, FeedforwardController
+    from .learning import design_ilc, ilc_update
+    from .tasks.dig import default_dig_task
+    rig = digtwin.load_rig()
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    design = design_ilc(rig)
+    n = int(round(traj.duration / rig.controller.sample_time)) + 1
+    e = np.random.default_rng(0).normal(0.0, 1e-5, (n, 2))
+    u = np.zeros((n, 2))
+    digtwin.simulate(rig, traj, AdaptiveFeedforwardController())      # warm-up (compilation)
+    upd, sim_ff, sim_ad, des = [], [], [], []
+    for i in range(repeats):
+        _timed(upd, ilc_update, design, u, e, rig.controller.sample_time)
+        _timed(sim_ff, digtwin.simulate, rig, traj, FeedforwardController())
+        _timed(sim_ad, digtwin.simulate, rig, traj, AdaptiveFeedforwardController())
+        _timed(des, design_ilc, rig)
+        if progress is not None:
+            progress((i + 1) / repeats)
+    m = {k: statistics.median(v) for k, v in (("u", upd), ("ff", sim_ff), ("ad", sim_ad), ("d", des))}
+    return {"benchmark": "learn", "cycle_s": traj.duration, "samples": n,
+            "ilc_update_s_median": m["u"], "simulation_s_median": m["ff"], "adaptive_simulation_s_median": m["ad"],
+            "design_s_median": m["d"],
+            "ilc_update_per_simulation": m["u"] / m["ff"],
+            "adaptation_overhead_per_simulation": (m["ad"] - m["ff"]) / m["ff"],
+            "targets": {"ilc_update_per_simulation_max": 0.5}}
+
+
 #: benchmarks by name
-BENCHMARKS = {"sim": bench_sim, "plan": bench_plan, "identify": bench_identify}
+BENCHMARKS = {"sim": bench_sim, "plan": bench_plan, "identify": bench_identify, "learn": bench_learn}

@@ -401,6 +401,14 @@ def _cmd_bench(args):
                       f"({r['breakaway']['experiment_realtime_factor']:.0f}x real time); estimate "
                       f"{r['breakaway']['estimate_s_median'] * 1e3:.1f} ms",
                       f"  wrote {r['file']}"]
+        if name == "learn":
+            lines += [f"learn: the dig cycle ({r['cycle_s']:.2f} s, {r['samples']} samples per axis)",
+                      f"  ILC update {r['ilc_update_s_median'] * 1e3:.1f} ms against the cycle's simulation "
+                      f"{r['simulation_s_median'] * 1e3:.1f} ms: {r['ilc_update_per_simulation']:.2f} of it",
+                      f"  online adaptation adds {100 * r['adaptation_overhead_per_simulation']:.0f} % to the simulation "
+                      f"({r['adaptive_simulation_s_median'] * 1e3:.1f} ms); ILC design "
+                      f"{r['design_s_median'] * 1e3:.1f} ms, once per session",
+                      f"  wrote {r['file']}"]
     _emit(args, results, "\n".join(lines))
 
 
@@ -734,11 +742,15 @@ def _cmd_robustness(args):
                      f"{m['median_mm']} mm, 95 % {m['p95_mm']} mm, worst {m['max_mm']} mm")
     for pc in s.get("per_cycle", []):
         m = pc["max_error"]
-        lines.append(f"  cycle {pc['cycle']:3d} ({pc['cycle_time_s']['median']:.2f} s): horizontal 95 % "
+        ct = pc["cycle_time_s"]
+        span = f", up to {ct['max']:.2f} s" if ct["max"] > ct["median"] + 0.005 else ""
+        lines.append(f"  cycle {pc['cycle']:3d} ({ct['median']:.2f} s{span}): horizontal 95 % "
                      f"{m['horizontal']['p95_mm']:.3f} mm, worst {m['horizontal']['max_mm']:.3f} mm; tilt 95 % "
                      f"{m['tilt']['p95_mm']:.3f} mm, worst {m['tilt']['max_mm']:.3f} mm")
     if s.get("per_cycle"):
-        lines.append(f"  runs with a later cycle worse than the first: {len(s['runs_with_a_cycle_worse_than_the_first'])}")
+        lines.append(f"  runs with a later cycle worse than the first: {len(s['runs_with_a_cycle_worse_than_the_first'])}"
+                     + (f" ({len(s['runs_with_a_cycle_worse_than_the_first_by_more_than_the_sensor_step'])} by more than"
+                        " the sensor's step)" if args.sensor_noise else ""))
     known = [e for e in s["sensitivity"] if any(e[a]["index"] is not None for a in ("horizontal", "tilt"))]
     if not known:
         lines.append("  what drives it: too few runs to tell (20 or more are needed)")
@@ -1015,7 +1027,7 @@ def build_parser() -> argparse.ArgumentParser:
     ide.set_defaults(func=_cmd_identify)
 
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
-    bench.add_argument("name", choices=("sim", "plan", "identify", "all"))
+    bench.add_argument("name", choices=("sim", "plan", "identify", "learn", "all"))
     bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
     bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")

@@ -280,25 +280,33 @@ class DesignedFor(Controller):
 
 
 class AdaptiveFeedforwardController(FeedforwardController):
-    r"""The feedforward controller with online estimates of the valves' flow gains.
+    r"""The feedforward controller with online estimates of the valves' flow gains and
+    the cylinders' leakage.
 
     Every `period` seconds, per axis, a recursive least-squares estimate (forgetting
-    factor `forgetting` per period) of theta = true / modelled valve coefficient from
-    the last period's record, where the valve is open (|u| > 5 %):
+    factor `forgetting` per period) of theta = true / modelled valve coefficient and of
+    the leakage C_ip, from the last period's record:
 
-    .. math:: A v + C_{ip} P_l + rac{V_e}{E}\dot P_l = 	heta\, K\, u\, \sqrt{(P_s - P_r - \mathrm{sgn}(u) P_l)/2}
+    .. math:: A v + \frac{V_e}{E}\dot P_l = \theta\, K\, u\, \sqrt{(P_s - P_r - \mathrm{sgn}(u) P_l)/2} - C_{ip} P_l
 
     (v, Pl measured, u the spool position, which two-stage servovalves measure; the
-    command leads it by the valve's lag). The feedforward then divides by theta K: a
-    weaker valve than the model's
-    is opened further within the same cycle. theta stays in [0.5, 1.5]. The estimates
-    carry over to the next simulation (the same rig's next cycle); ``reset()`` forgets
-    them; ``frozen = True`` keeps them fixed (iterative learning needs a repeatable loop).
+    command leads it by the valve's lag). Why the leakage too: the feedforward adds
+    C_ip P_l to the flow, and a leak that differs from the model's by a factor 2 (the
+    seed gives no measurement of it) leaves a load-dependent velocity error that the P
+    loop holds only as an error of a few mm (it is the first driver of the spread of
+    the dig's error over the uncertain rigs). A weak prior (the model's values, each worth
+    half the first period's information on it, never forgotten) keeps the estimate defined while the record does not tell the two apart (the valve shut,
+    the load constant). The feedforward then divides by theta K and adds the estimated
+    leak: a weaker valve than the model's is opened further within the same cycle.
+    theta stays in [0.5, 1.5], C_ip in [0, 5] x the model's. The estimates carry over to
+    the next simulation (the same rig's next cycle); ``reset()`` forgets them; ``frozen =
+    True`` keeps them fixed (iterative learning needs a repeatable loop).
 
     Parameters
     ----------
     period : float [s], default 0.25
     forgetting : float in (0, 1], default 0.9 (per period)
+    estimate_leakage : bool, default True
     kp_horizontal, kp_tilt, sample_time, model : see FeedforwardController
     """
 
@@ -306,8 +314,9 @@ class AdaptiveFeedforwardController(FeedforwardController):
     code = 1
 
     def __init__(self, kp_horizontal=None, kp_tilt=None, sample_time=None, model=None, period: float = 0.25,
-                 forgetting: float = 0.9):
+                 forgetting: float = 0.9, estimate_leakage: bool = True):
         super().__init__(kp_horizontal, kp_tilt, sample_time, model)
+        self.estimate_leakage = bool(estimate_leakage)
         if not (np.isfinite(period) and period > 0):
             raise ParameterError(f"adaptation period = {period!r} s must be > 0")
         if not (0.0 < forgetting <= 1.0):
@@ -317,22 +326,29 @@ class AdaptiveFeedforwardController(FeedforwardController):
         self.reset()
 
     def reset(self):
-        """Forget the estimates (theta = 1, no information)."""
-        self._s = np.zeros((2, 2))          # per axis: sum phi^2, sum phi y (discounted)
+        """Forget the estimates (theta = 1, the model's leakage, no information)."""
+        self._S = np.zeros((2, 2, 2))       # per axis: discounted information matrix of (theta, C_ip)
+        self._b = np.zeros((2, 2))
+        self._prior = [None, None]          # per axis (the model's values, their weight), at the first window
         self.theta = np.ones(2)
+        self.leakage = None                 # per axis [m^3/(s Pa)]; None: the model's
         self.frozen = False
+        self.history = []                   # per adaptation: (t [s], theta (2,), leakage (2,))
 
     def adapt(self, rig, C, window):
         if self.frozen:                      # the estimates kept as they are (learning control on top)
             return C
         m = self.model if self.model is not None else rig
-        t, Y, cur, x = window["t"], window["states"], window["currents"], window["pistons"]
+        t, Y, x = window["t"], window["states"], window["pistons"]
         if t.size < 20:
             return C
         dt = float(np.median(np.diff(t)))
         from .plant.params import S_P1H, S_P1T, S_XVH, S_XVT, port_coefficient
         out = C.copy()
-        for k, act in enumerate((m.horizontal, m.tilt)):
+        acts = (m.horizontal, m.tilt)
+        if self.leakage is None:
+            self.leakage = np.array([a.cylinder.leakage for a in acts], float)
+        for k, act in enumerate(acts):
             i1 = S_P1H if k == 0 else S_P1T
             pl = Y[:, i1] - Y[:, i1 + 1]
             v = np.gradient(x[:, k], dt)
@@ -345,16 +361,44 @@ class AdaptiveFeedforwardController(FeedforwardController):
             V2 = act.cylinder.dead_volume_2 + A * (act.cylinder.stroke - xk)
             Ve = V1 * V2 / (V1 + V2)
             drop = np.maximum(0.5 * (m.supply.pressure - m.supply.return_pressure - np.sign(u) * pl), 1e5)
-            phi = port_coefficient(act.valve) * u * np.sqrt(drop)
-            y = A * v + act.cylinder.leakage * pl + Ve / m.supply.bulk_modulus * dpl
-            use = np.abs(u) > 0.05
-            self._s[k] *= self.forgetting
-            if use.sum() >= 10:
-                self._s[k, 0] += float(np.sum(phi[use] ** 2))
-                self._s[k, 1] += float(np.sum(phi[use] * y[use]))
-            if self._s[k, 0] > 0:
-                self.theta[k] = float(np.clip(self._s[k, 1] / self._s[k, 0], 0.5, 1.5))
+            phi = np.column_stack([port_coefficient(act.valve) * u * np.sqrt(drop), -pl])
+            y = A * v + Ve / m.supply.bulk_modulus * dpl
+            cip0 = act.cylinder.leakage
+            if not self.estimate_leakage:        # the model's leak moved to the known side
+                y = y + cip0 * pl
+                phi[:, 1] = 0.0
+            self._S[k] *= self.forgetting
+            self._b[k] *= self.forgetting
+            self._S[k] += phi.T @ phi
+            self._b[k] += phi.T @ y
+            if self._prior[k] is None:      # half the first window's information on each
+                self._prior[k] = (np.array([1.0, cip0]), 0.5 * np.diag(np.diag(self._S[k])) + 1e-300 * np.eye(2))
+            th0, R = self._prior[k]
+            try:
+                est = np.linalg.solve(self._S[k] + R, self._b[k] + R @ th0)
+            except np.linalg.LinAlgError:
+                continue
+            self.theta[k] = float(np.clip(est[0], 0.5, 1.5))
+            if self.estimate_leakage:
+                self.leakage[k] = float(np.clip(est[1], 0.0, 5.0 * cip0))
             out[C_K + k] = port_coefficient(act.valve) * self.theta[k]
+            out[C_CIP + k] = self.leakage[k]
+        self.history.append((float(t[-1]), self.theta.copy(), self.leakage.copy()))
+        return out
+
+    def settled_after(self, rig, theta_tol: float = 0.005, leak_tol: float = 0.02) -> np.ndarray:
+        """Per axis, the time [s] of the last adaptation that moved its estimates (theta by
+        more than `theta_tol`, the leak by more than `leak_tol` of the model's); 0 when
+        none did, inf when the estimates were still moving at the end of the record."""
+        m = self.model if self.model is not None else rig
+        cip0 = np.array([m.horizontal.cylinder.leakage, m.tilt.cylinder.leakage])
+        out = np.zeros(2)
+        for (t0, th0, l0), (t1, th1, l1) in zip(self.history, self.history[1:]):
+            moved = (np.abs(th1 - th0) > theta_tol) | (np.abs(l1 - l0) > leak_tol * np.maximum(cip0, 1e-300))
+            out[moved] = t1
+        if len(self.history) >= 2:
+            last = self.history[-1][0]
+            out[out >= last] = np.inf
         return out
 
     def parameters(self, rig):
@@ -363,11 +407,15 @@ class AdaptiveFeedforwardController(FeedforwardController):
         m = self.model if self.model is not None else rig
         for k, act in enumerate((m.horizontal, m.tilt)):     # the estimates so far carry over
             C[C_K + k] = port_coefficient(act.valve) * self.theta[k]
+            if self.leakage is not None:
+                C[C_CIP + k] = self.leakage[k]
         return C
 
     def describe(self, rig):
         d = super().describe(rig)
         d["flow_gain_estimate"] = [float(v) for v in self.theta]
+        if self.leakage is not None:
+            d["leakage_estimate_m3_per_s_Pa"] = [float(v) for v in self.leakage]
         return d
 
 

@@ -133,10 +133,17 @@ def design_ilc(rig, *, gamma: float = 0.7, rho_max: float = 0.95, bound_fraction
     return ILCDesign(float(gamma), tuple(cps), tuple(kvs), tuple(cuts), tuple(rhos), tuple(rates), tuple(bounds), T)
 
 
-def ilc_update(design: ILCDesign, u, e, dt: float):
+def ilc_update(design: ILCDesign, u, e, dt: float, taper: float = 0.05):
     """The next cycle's learned current (n, 2) [A] from this cycle's `u` (n, 2) [A] and
     tracking error `e` (n, 2) [m] sampled every `dt` [s] (see the module docstring);
-    each axis bounded by ``design.bound_A``."""
+    each axis bounded by ``design.bound_A``.
+
+    The correction is brought to zero at the cycle's start over `taper` [s] (a sin^2
+    ramp): the machine waits at the start pose under the position loop alone, so every
+    cycle starts from the same state (the premise of iterative learning). Without it a
+    learned current at t = 0 moves the pose the loop holds by u(0) / C_p, and the error
+    this leaves decays as e0 exp(-K_v t), which is exactly the error the PD-type law
+    cannot see (e + de/dt / K_v = 0): it would grow unchecked from cycle to cycle."""
     u = np.asarray(u, float)
     e = np.asarray(e, float)
     if u.shape != e.shape or u.ndim != 2 or u.shape[1] != 2:
@@ -150,4 +157,9 @@ def ilc_update(design: ILCDesign, u, e, dt: float):
         corr = u[:, k] + design.gamma * design.Cp[k] * (ef + de / design.Kv[k])
         out[:, k] = np.clip(zero_phase_lowpass(corr, design.cutoff_hz[k], fs), -design.bound_A[k],
                             design.bound_A[k])
+    if taper < 0 or not np.isfinite(taper):
+        raise ParameterError(f"ILC taper = {taper!r} s must be >= 0")
+    m = min(int(round(taper / dt)), u.shape[0])
+    if m > 0:
+        out[:m] *= (np.sin(0.5 * np.pi * np.arange(m) / m) ** 2)[:, None]
     return out

@@ -438,7 +438,7 @@ def figure_robustness_cycles(summary):
     ax.set_xlabel("cycle")
     ax.set_ylabel("max |tracking error| over the rigs [mm]")
     ax.set_xticks(c)
-    ax.legend(fontsize=6, ncol=2)
+    ax.legend(fontsize=6, ncol=2, handlelength=3.5)
     ax.set_title(f"{summary['runs']} rigs, {summary['controller']['name']} controller", fontsize=9)
     fig.tight_layout()
     return fig

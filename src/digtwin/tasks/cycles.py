@@ -7,10 +7,17 @@ estimates then held, so that the loop repeats) plus a learned feedforward curren
 (:mod:`digtwin.learning`), updated after every cycle from that cycle's measured
 tracking error. Two things a practitioner does on top of the update law:
 * **re-plan where the valve cannot deliver**: learning cannot add flow a saturated valve
-  does not have. If an axis's current sat at its limit while it moved (more than 1 %
-  of the moving samples) and the adaptation found its valve weaker than the model's
-  (theta < 1), the cycle is planned again with that axis's velocity, acceleration and
-  jerk limits scaled by 0.97 theta, and the learning starts afresh on the new plan;
+  does not have. If an axis's current sat at its limit while it moved (more than 0.5 %
+  of the moving samples), the cycle is planned again with that axis's velocity,
+  acceleration and jerk limits brought down to s, s^2 and s^3 times the peaks the plan
+  reached (what slowing the plan down by 1/s does to them, so that its velocity falls
+  by s where it was fastest, whichever limit bounded it there: a path can drive one
+  axis to its peak through the other's limits), s the largest factor that keeps the flow the
+  plan needs within 97 % of what the valve gives, by the adapted model and the
+  cycle's measured load pressures: s A |v| + sgn(v) C_ip P_l <= 0.97 theta K
+  sqrt((P_s - P_r - sgn(v) P_l) / 2) at every moving sample (a weaker valve, or a
+  larger leak, than the model's both end there); the learning starts afresh on the
+  new plan;
 * **stop learning when it stops helping**: if a cycle's error (the measured error's
   2-norm) grows by more than 10 % over the best so far, the last update is taken back,
   learning stops and a warning says so.
@@ -29,7 +36,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..units import MM
 
-__all__ = ["SensorNoise", "CyclesResult", "run_cycles", "LEARNING_CONTROLLERS"]
+__all__ = ["SensorNoise", "CyclesResult", "run_cycles", "replan_scale", "remap_along_path", "LEARNING_CONTROLLERS"]
 
 #: controllers that learn across cycles
 LEARNING_CONTROLLERS = ("ilc",)
@@ -80,11 +87,83 @@ def _vary_soil(soil, rng, variation):
     return dataclasses.replace(soil, cohesion=soil.cohesion * f[0], density=soil.density * f[1])
 
 
-def _scaled_task(task, scale):
+def _after_settling(upd, t, settled, ramp: float = 0.25):
+    """The first update, learnt from the cycle in which the adaptation ran: only where
+    its estimates had settled (per axis after `settled` [s], with a sin^2 ramp over
+    `ramp` s). Before that the error held the adaptation's own transient, which the
+    next cycle (estimates frozen) does not repeat: learning it would add an error."""
+    out = np.array(upd, float)
+    for a in range(2):
+        x = np.clip((t - settled[a]) / ramp, 0.0, 1.0) if np.isfinite(settled[a]) else np.zeros_like(t)
+        out[:, a] *= np.sin(0.5 * np.pi * x) ** 2
+    return out
+
+
+def _on_grid(correction, t):
+    """A correction (t0, dt, (m, 2)) sampled at times `t` (zero outside it)."""
+    if correction is None:
+        return np.zeros((t.size, 2))
+    tc = correction[0] + correction[1] * np.arange(correction[2].shape[0])
+    return np.column_stack([np.interp(t, tc, correction[2][:, a], left=0.0, right=0.0) for a in range(2)])
+
+
+def remap_along_path(u, q_old, q_new, strokes):
+    """A learned signal `u` (n, 2) on the joint path `q_old` (n, 2) [m], carried to the
+    timing of `q_new` (m, 2) (the same path, planned again): each sample takes the value
+    `u` had at the same arc length along the path (in stroke-normalised joint space)."""
+    def arc(q):
+        d = np.diff(np.asarray(q, float) / np.asarray(strokes, float), axis=0)
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+        return s / s[-1] if s[-1] > 0 else s
+    so, sn = arc(q_old), arc(q_new)
+    so = so + 1e-12 * np.arange(so.size)          # strictly increasing through the rests
+    return np.column_stack([np.interp(sn, so, u[:, a]) for a in range(2)])
+
+
+def _leak_ratio(inner, design, a):
+    leak = getattr(inner, "leakage", None)
+    cip = (design.horizontal, design.tilt)[a].cylinder.leakage
+    return 1.0 if leak is None or cip <= 0 else float(leak[a] / cip)
+
+
+def _slowed_task(task, traj, factors):
+    """`task` with each axis's velocity, acceleration and jerk limits brought down to
+    f, f^2, f^3 times the peaks `traj` reaches (or kept, where lower): the plan slowed
+    by f where it was fastest, whichever of its limits bounded it there."""
     lim = task.limits
-    s = np.asarray(scale, float)
-    return dataclasses.replace(task, limits=lim.replace(velocity=lim.velocity * s, acceleration=lim.acceleration * s,
-                                                        jerk=lim.jerk * s))
+    t = np.linspace(0.0, traj.duration, max(2000, int(traj.duration * 1000)))
+    peaks = [np.max(np.abs(np.asarray(traj.at_time(t, order))), axis=0) for order in (1, 2, 3)]
+    f = np.asarray(factors, float)
+    return dataclasses.replace(task, limits=lim.replace(
+        velocity=np.minimum(lim.velocity, np.where(f < 1, f * peaks[0], np.inf)),
+        acceleration=np.minimum(lim.acceleration, np.where(f < 1, f ** 2 * peaks[1], np.inf)),
+        jerk=np.minimum(lim.jerk, np.where(f < 1, f ** 3 * peaks[2], np.inf))))
+
+
+def replan_scale(design, sim, ref, theta, leakage, axis: int, margin: float = 0.97) -> float:
+    """The factor (in [0.5, 1]) on `axis`'s peak speeds that keeps the flow the plan
+    `ref` needs within `margin` of the valve's, by the flow law with the estimated
+    valve factor `theta` and leak `leakage` [m^3/(s Pa)] and the load pressures of
+    `sim` (the cycle just run), at the samples where the valve saturated and the plan
+    moved at more than half its peak speed (elsewhere the load pressures of a
+    saturated cycle say little about the plan), the 2 % quantile over them (the
+    pressure peaks of the lagging piston's start would halve the speed for nothing).
+    See the module docstring."""
+    from ..plant.params import port_coefficient
+    act = design.horizontal if axis == 0 else design.tilt
+    n = min(sim.t.size, ref.table.shape[0])
+    v = ref.table[:n, 2 + axis]
+    key = "_h" if axis == 0 else "_t"
+    pl = (sim.series["p1" + key] - sim.series["p2" + key])[:n]
+    cur = (sim.current_h if axis == 0 else sim.current_t)[:n]
+    use = (np.abs(v) > 0.5 * np.max(np.abs(v))) & (np.abs(cur) >= 0.99 * act.valve.rated_current)
+    if not use.any():
+        return 1.0
+    sg = np.sign(v[use])
+    drop = np.maximum(0.5 * (design.supply.pressure - design.supply.return_pressure - sg * pl[use]), 1e5)
+    cap = margin * theta * port_coefficient(act.valve) * np.sqrt(drop)
+    need = (cap - sg * leakage * pl[use]) / (act.cylinder.area * np.abs(v[use]))
+    return float(np.clip(np.percentile(need, 2.0), 0.5, 1.0))   # the 2 % quantile: not a start transient's peak
 
 
 def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None, planner: str = "optimal",
@@ -127,7 +206,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     traj = plan(design, task, method=planner)
     warnings, out = [], []
     best_norm, prev_correction, active = np.inf, None, learning
-    scale = np.ones(2)
+    cur_task = task
     sim = None
     for k in range(cycles):
         ctl = DesignedFor(LearnedFeedforward(inner, correction), design)
@@ -166,18 +245,41 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         if not learning or k == cycles - 1:
             continue
         theta = np.asarray(getattr(inner, "theta", np.ones(2)), float)
+        adapting = not inner.frozen   # this cycle's estimates moved while it ran: the loop did not repeat
         inner.frozen = True          # from here the loop must repeat: the learning takes over
-        weak = [a for a in range(2) if sat[a] > 0.01 and theta[a] < 1.0]
+        weak = [a for a in range(2) if sat[a] > 0.005]
         if replan and weak:
+            leak = getattr(inner, "leakage", None)
+            fac = np.ones(2)
             for a in weak:
-                scale[a] *= 0.97 * theta[a]
-            traj = plan(design, _scaled_task(task, scale), method=planner)
-            correction, prev_correction, best_norm = None, None, np.inf
+                cip = (design.horizontal, design.tilt)[a].cylinder.leakage if leak is None else leak[a]
+                f = replan_scale(design, sim, ref, theta[a], cip, a)
+                fac[a] = f if f < 1.0 else 0.97      # saturated although the law says it fits: 3 % less
+            cur_task = _slowed_task(cur_task, traj, fac)
+            new_traj = plan(design, cur_task, method=planner)
+            # the axes that did not saturate keep what they learnt (this cycle's update), carried
+            # to the new timing along the path; the re-planned axes start afresh
+            keep = None
+            if active:
+                upd = ilc_update(ilc, _on_grid(correction, ref.t[:n]), meas_err, ref.dt)
+                if adapting:
+                    upd = _after_settling(upd, ref.t[:n], inner.settled_after(design))
+                upd[:, weak] = 0.0
+                new_ref = as_reference(design, new_traj)
+                keep = (new_ref.t0, new_ref.dt, remap_along_path(upd, ref.table[:n, :2], new_ref.table[:, :2],
+                                                                 (design.horizontal.cylinder.stroke,
+                                                                  design.tilt.cylinder.stroke)))
+                if not np.any(keep[2]):
+                    keep = None
+            traj = new_traj
+            correction, prev_correction, best_norm = keep, None, np.inf
             entry["replanned"] = True
             warnings.append(f"cycle {k + 1}: the {' and '.join(('horizontal', 'tilt')[a] for a in weak)} valve "
                             f"saturated ({', '.join(f'{100 * sat[a]:.1f} %' for a in weak)} of the motion; flow gain "
-                            f"{', '.join(f'{theta[a]:.3f}' for a in weak)} of the model's): re-planned with its "
-                            f"limits scaled by {', '.join(f'{scale[a]:.3f}' for a in weak)} (cycle "
+                            f"{', '.join(f'{theta[a]:.3f}' for a in weak)} of the model's, leak "
+                            f"{', '.join(f'{_leak_ratio(inner, design, a):.2f}' for a in weak)} of the model's): "
+                            "re-planned with its "
+                            f"peak speed scaled by {', '.join(f'{fac[a]:.3f}' for a in weak)} (cycle "
                             f"{traj.duration:.2f} s)")
             continue
         if not active:
@@ -189,9 +291,9 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                             "the last update is taken back and learning stopped")
             continue
         best_norm = min(best_norm, norm)
-        u = np.zeros((n, 2)) if correction is None else np.column_stack(
-            [np.interp(ref.t[:n], correction[0] + correction[1] * np.arange(correction[2].shape[0]),
-                       correction[2][:, a], left=0.0, right=0.0) for a in range(2)])
         prev_correction = correction
-        correction = (ref.t0, ref.dt, ilc_update(ilc, u, meas_err, ref.dt))
+        upd = ilc_update(ilc, _on_grid(correction, ref.t[:n]), meas_err, ref.dt)
+        if adapting:
+            upd = _after_settling(upd, ref.t[:n], inner.settled_after(design))
+        correction = (ref.t0, ref.dt, upd)
     return CyclesResult(out, traj, sim, correction if learning else None, ilc, warnings)

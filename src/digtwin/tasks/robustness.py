@@ -185,7 +185,9 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     multi = cycles > 1 or controller == "ilc" or sensor_noise is not None
     per_cycle = np.full((runs, max(1, cycles), 2), np.nan)
     cycle_times = np.full((runs, max(1, cycles)), np.nan)
-    worse_than_first = []
+    worse_than_first, worse_beyond = [], []
+    # what the position sensors resolve: one quantisation step (none without sensor noise)
+    resolution = np.asarray(sensor_noise.step, float) if sensor_noise is not None else np.zeros(2)
     for i, r in enumerate(rigs):
         try:
             if multi:
@@ -199,6 +201,8 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
                 rms[i] = [cr.cycles[-1][a]["rms_error_mm"] * MM for a in ("horizontal", "tilt")]
                 if np.any(e[1:] > e[0] * (1 + 1e-9)):
                     worse_than_first.append(i)
+                if np.any(e[1:] > e[0] + resolution):
+                    worse_beyond.append(i)
             else:
                 sim = simulate(r, traj, ctl, **kwargs)
                 for k, e in enumerate((sim.error_p, sim.error_m)):
@@ -230,6 +234,7 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
                                                   "max": float(np.nanmax(cycle_times[:, c]))}}
                                 for c in range(cycles)]
         summary["runs_with_a_cycle_worse_than_the_first"] = worse_than_first
+        summary["runs_with_a_cycle_worse_than_the_first_by_more_than_the_sensor_step"] = worse_beyond
     res = RobustnessResult(summary, names, factors, errors, rms, traj, nominal)
     res.per_cycle = per_cycle if multi else None
     return res
