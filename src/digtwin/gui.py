@@ -214,18 +214,21 @@ class ToolboxSession:
 
     def save(self, out_dir) -> list[Path]:
         """Write the task (``task.toml``: ``digtwin plan task.toml`` plans it) and, if it
-        plans, the trajectory (CSV, .mat, JSON) and its figures into `out_dir`."""
+        plans, the trajectory (CSV, .mat, JSON) and its figures into `out_dir`, as one
+        output set (:mod:`digtwin.outputset`: the folder is replaced whole, or not at all)."""
         from .io import export_trajectory, write_json, write_toml
+        from .outputset import OutputSet
         from .plots import figure_plan_path, figure_plan_profiles, save_figure
         from .trajectory import task_to_dict
-        out = Path(out_dir)
-        files = [write_toml(out / "task.toml", task_to_dict(self.task()))]
-        if self.trajectory is not None:
-            files += export_trajectory(self.trajectory, out)
-            files += save_figure(figure_plan_path(self.rig, self.trajectory, self.workspace), out / "path")
-            files += save_figure(figure_plan_profiles(self.trajectory), out / "profiles")
-            files.append(write_json(out / "plan.json", self.trajectory.summary()))
-        return files
+        with OutputSet(out_dir, command="digtwin gui: Save") as oset:
+            out = oset.dir
+            files = [write_toml(out / "task.toml", task_to_dict(self.task()))]
+            if self.trajectory is not None:
+                files += export_trajectory(self.trajectory, out)
+                files += save_figure(figure_plan_path(self.rig, self.trajectory, self.workspace), out / "path")
+                files += save_figure(figure_plan_profiles(self.trajectory), out / "profiles")
+                files.append(write_json(out / "plan.json", self.trajectory.summary()))
+        return [oset.shown(f) for f in files]
 
 
 class ToolboxGUI:

@@ -1,0 +1,326 @@
+"""Output sets: a command's files appear together or not at all.
+
+A command that writes a folder (``--out X``) writes its whole set into a staging folder
+beside X (``.X.staging-<pid>-<id>``), then writes ``manifest.json`` (every file's name,
+size and SHA-256, the run's id and command line) last, and swaps the staging folder in
+for X in one step: ``renameat2(RENAME_EXCHANGE)`` on Linux, which exchanges the two
+folders atomically; elsewhere (or on a file system that refuses it) X is first renamed
+aside to ``.X.old-<id>`` and the staging folder renamed to X, and a later run puts the
+old set back if it finds X missing beside its ``.old`` folder. SIGINT and SIGTERM are
+held back while the swap runs, so an interrupted command leaves X holding the complete
+previous set (and the staging folder removed), a finished one the complete new set.
+
+Files outside the folder that belong to the same run (``--write-rig``, ``--learned``)
+are staged beside their targets and renamed into place in the same held-back step.
+
+A folder is one command's set: files in X that no set of digtwin's listed (a user's
+notes) are carried into the new set by hard link (copied where links fail); a folder
+holding subfolders, or the working folder itself and its parents, is refused before
+the command runs. :func:`verify` tells a complete set from anything else.
+
+This is an edge module (files); the numerical core never imports it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import datetime
+import hashlib
+import json
+import os
+import shutil
+import signal
+import sys
+import uuid
+from pathlib import Path
+
+from .errors import ParameterError
+
+__all__ = ["OutputSet", "check_output_folder", "verify", "MANIFEST", "run_id"]
+
+#: the manifest's file name inside a set
+MANIFEST = "manifest.json"
+_FORMAT = "digtwin output set"
+_RUN_ID = uuid.uuid4().hex[:12]
+
+
+def run_id() -> str:
+    """This process's run id (in every manifest it writes)."""
+    return _RUN_ID
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _read_manifest(folder: Path):
+    try:
+        tree = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(tree, dict) or tree.get("format") != _FORMAT or not isinstance(tree.get("files"), list):
+        return None
+    return tree
+
+
+def verify(folder) -> dict:
+    """Check an output folder against its manifest: ``{"complete": bool, "reason": str,
+    "run_id": ..., "files": [...]}``; complete when every listed file is there with its
+    size and hash and nothing but foreign files (listed as such) is beside them."""
+    folder = Path(folder)
+    tree = _read_manifest(folder)
+    if tree is None:
+        return {"complete": False, "reason": f"{folder} has no digtwin manifest", "run_id": None, "files": []}
+    for entry in tree["files"]:
+        p = folder / entry["name"]
+        if not p.is_file():
+            return {"complete": False, "reason": f"{p} is missing", "run_id": tree.get("run_id"), "files": tree["files"]}
+        if p.stat().st_size != entry["size"] or _sha256(p) != entry["sha256"]:
+            return {"complete": False, "reason": f"{p} differs from the manifest", "run_id": tree.get("run_id"),
+                    "files": tree["files"]}
+    listed = {e["name"] for e in tree["files"]} | set(tree.get("foreign", [])) | {MANIFEST}
+    extra = sorted(p.name for p in folder.iterdir() if p.name not in listed)
+    if extra:
+        return {"complete": False, "reason": f"{folder} holds files the manifest does not list: {', '.join(extra)}",
+                "run_id": tree.get("run_id"), "files": tree["files"]}
+    return {"complete": True, "reason": "", "run_id": tree.get("run_id"), "files": tree["files"]}
+
+
+def _recover(target: Path) -> None:
+    """Clean what earlier runs left beside `target`: staging folders of processes that
+    are gone; an ``.old`` set whose swap was cut short (put back when `target` is missing)."""
+    parent = target.parent
+    if not parent.is_dir():
+        return
+    for p in parent.glob(f".{target.name}.staging-*"):
+        try:
+            pid = int(p.name.rsplit("staging-", 1)[1].split("-")[0])
+        except (IndexError, ValueError):
+            continue
+        if not _pid_alive(pid) or pid == os.getpid():
+            shutil.rmtree(p, ignore_errors=True)
+    for p in sorted(parent.glob(f".{target.name}.old-*")):
+        if not target.exists():
+            os.rename(p, target)
+        else:
+            shutil.rmtree(p, ignore_errors=True)
+    for p in parent.glob(f".{target.name}.digtwin-*.tmp"):       # a staged external file of a dead run
+        try:
+            pid = int(p.name.split(".digtwin-", 1)[1].split("-")[0])
+        except (IndexError, ValueError):
+            continue
+        if not _pid_alive(pid):
+            p.unlink(missing_ok=True)
+
+
+def check_output_folder(path, option: str = "--out") -> Path:
+    """Refuse, before any work, a folder digtwin must not replace: a file, the working
+    folder or one of its parents, or a folder that holds subfolders."""
+    p = Path(path)
+    if str(path).strip() == "":
+        raise ParameterError(f"{option} = {str(path)!r}: give a folder name")
+    try:
+        resolved = p.resolve()
+    except (OSError, RuntimeError) as exc:
+        raise ParameterError(f"{option} = {str(path)!r} cannot be resolved: {exc}") from None
+    cwd = Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents or resolved == Path(resolved.anchor):
+        raise ParameterError(f"{option} = {str(path)!r} is the working folder or one of its parents; the "
+                             "output set replaces its folder as a whole: give a folder of its own (e.g. out/run)")
+    if p.exists() and not p.is_dir():
+        raise ParameterError(f"{option} = {str(path)!r} is a file, not a folder")
+    if p.is_dir():
+        subs = sorted(q.name for q in p.iterdir() if q.is_dir() and not q.is_symlink())
+        if subs:
+            raise ParameterError(f"{option} = {str(path)!r} holds folders ({', '.join(subs[:3])}"
+                                 f"{', ...' if len(subs) > 3 else ''}) that are not part of a digtwin output set: "
+                                 "give a new folder, an empty one, or one digtwin wrote")
+    return p
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    if fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (22, 38, 95):       # EINVAL, ENOSYS, EOPNOTSUPP: the file system cannot; fall back
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+class _Held:
+    """SIGINT and SIGTERM held back (delivered when the block ends)."""
+
+    def __enter__(self):
+        self._mask = None
+        if hasattr(signal, "pthread_sigmask"):
+            self._mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        return self
+
+    def __exit__(self, *exc):
+        if self._mask is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, self._mask)
+        return False
+
+
+class OutputSet:
+    """Stage a command's output folder (and its files elsewhere) and commit them together.
+
+    ``with OutputSet("out/X", command="digtwin dig ...") as s:`` write into ``s.dir``
+    (and to ``s.external(path)`` for a file outside the folder); leaving the block
+    without an exception commits (manifest, then the swap); with one, everything staged
+    is removed and X is left as it was. ``s.shown(path)`` maps a staged path to where
+    it ends up. `target` None: only external files.
+    """
+
+    #: the last set this process opened (the interrupt message asks it whether it committed)
+    current = None
+
+    def __init__(self, target=None, *, command: str = "", option: str = "--out", keep: bool = False):
+        self.target = None if target is None else Path(target)
+        self.command = command
+        self.option = option
+        self.keep = keep            # the old set's files the new one does not rewrite stay in it (bench, identify)
+        self.dir = None
+        self.committed = False
+        self._external = []     # (staged, final)
+
+    def __enter__(self):
+        if self.target is not None:
+            check_output_folder(self.target, self.option)
+            self.target.parent.mkdir(parents=True, exist_ok=True)
+            _recover(self.target)
+            self.dir = self.target.parent / f".{self.target.name}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+            self.dir.mkdir()
+        OutputSet.current = self
+        return self
+
+    def external(self, path) -> Path:
+        """Where to write `path` (a file outside the folder) so that it lands with the set."""
+        final = Path(path)
+        if self.target is not None and final.parent.resolve() == self.target.resolve():
+            return self.dir / final.name          # inside the folder: part of the set itself
+        if self.target is not None and self.target.resolve() in final.resolve().parents:
+            raise ParameterError(f"{final} lies in a subfolder of {self.option} {self.target}, which the output "
+                                 "set replaces: write it into the folder itself or elsewhere")
+        final.parent.mkdir(parents=True, exist_ok=True)
+        _recover(final)
+        staged = final.parent / f".{final.name}.digtwin-{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
+        self._external.append((staged, final))
+        return staged
+
+    def shown(self, path) -> Path:
+        """The final path of a staged file."""
+        p = Path(path)
+        for staged, final in self._external:
+            if p == staged:
+                return final
+        if self.dir is not None:
+            try:
+                return self.target / p.relative_to(self.dir)
+            except ValueError:
+                pass
+        return p
+
+    def renames(self):
+        """(staged, final) pairs: the staging folder and each external file."""
+        out = list(self._external)
+        if self.dir is not None:
+            out.insert(0, (self.dir, self.target))
+        return out
+
+    def _manifest(self, foreign):
+        files = sorted(p for p in self.dir.iterdir() if p.is_file() and p.name != MANIFEST)
+        tree = {"format": _FORMAT, "version": 1, "run_id": _RUN_ID, "command": self.command,
+                "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "files": [{"name": p.name, "size": p.stat().st_size, "sha256": _sha256(p)}
+                          for p in files if p.name not in foreign],
+                "foreign": sorted(foreign),
+                "external": [str(final) for _, final in self._external]}
+        tmp = self.dir / (MANIFEST + ".tmp")
+        tmp.write_text(json.dumps(tree, indent=1) + "\n", encoding="utf-8")
+        os.replace(tmp, self.dir / MANIFEST)
+
+    def _carry_foreign(self) -> list:
+        """Hard-link into the staging folder the files of the old folder no digtwin set listed."""
+        if not self.target.is_dir():
+            return []
+        old = _read_manifest(self.target)
+        ours = {MANIFEST} if old is None or self.keep else {e["name"] for e in old["files"]} | {MANIFEST}
+        listed = set() if old is None else {e["name"] for e in old["files"]}
+        carried = []
+        for p in self.target.iterdir():
+            if p.is_dir() or p.name in ours or (self.dir / p.name).exists():
+                continue
+            if p.name.startswith(".") and p.name.endswith(".tmp"):
+                continue                   # an older version's temporary file
+            try:
+                os.link(p, self.dir / p.name)
+            except OSError:
+                shutil.copy2(p, self.dir / p.name)
+            if not (self.keep and p.name in listed):
+                carried.append(p.name)     # foreign: kept, not listed as the set's
+        return carried
+
+    def commit(self) -> None:
+        with _Held():
+            if self.dir is not None:
+                self._manifest(self._carry_foreign())
+                if not self.target.exists():
+                    os.rename(self.dir, self.target)
+                elif _exchange(self.dir, self.target):
+                    shutil.rmtree(self.dir, ignore_errors=True)       # now the old set
+                else:
+                    old = self.target.parent / f".{self.target.name}.old-{uuid.uuid4().hex[:8]}"
+                    os.rename(self.target, old)
+                    os.rename(self.dir, self.target)
+                    shutil.rmtree(old, ignore_errors=True)
+            for staged, final in self._external:
+                os.replace(staged, final)
+            self.committed = True
+
+    def abort(self) -> None:
+        if self.committed:
+            return
+        if self.dir is not None:
+            shutil.rmtree(self.dir, ignore_errors=True)
+        for staged, _ in self._external:
+            try:
+                staged.unlink()
+            except OSError:
+                pass
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            try:
+                self.commit()
+            except BaseException:
+                self.abort()
+                raise
+        else:
+            self.abort()
+        return False

@@ -1,0 +1,45 @@
+"""The ``digtwin`` command's first code: it holds SIGINT and SIGTERM to one line and
+exit 130 / 143 from the first instant, before the package (NumPy, numba, ...) is even
+imported, then hands over to :func:`digtwin.cli.main`. A module of its own, outside the
+package, because importing anything inside ``digtwin`` imports the whole API first."""
+
+import signal
+import sys
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised where the process is, so that every staged file is cleaned up."""
+
+
+def on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def main() -> int:
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, on_sigterm)
+    stage = "while starting: nothing written"
+    try:
+        from digtwin.cli import main as cli_main
+        stage = "as it ended: its output is complete"
+        code = cli_main()
+        _quiet()
+        return code
+    except KeyboardInterrupt:
+        _quiet()
+        sys.stderr.write(f"digtwin: interrupted (SIGINT) {stage}\n")
+        return 130
+    except Terminated:
+        _quiet()
+        sys.stderr.write(f"digtwin: interrupted (SIGTERM) {stage}\n")
+        return 143
+
+
+def _quiet() -> None:
+    """The run is over: a signal from now on cannot change what it wrote."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
