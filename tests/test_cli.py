@@ -92,7 +92,7 @@ def test_demo(capsys, tmp_path):
     (["rig", "show", "--set", "masses.beam_mass"], ["KEY=VALUE"]),
     (["rig", "show", "--set", "supply.pressure=high"], ["supply.pressure", "not a number"]),
     (["rig", "show", "--rig", "/nonexistent/rig.toml"], ["does not exist"]),
-    (["statics", "--xp", "0.1", "--xm", "0.1", "--load", "-3"], ["--load", ">= 0"]),
+    (["statics", "--xp", "0.1", "--xm", "0.1", "--load", "-3"], ["--load", "[0, 10000] kg"]),
     (["frobnicate"], ["invalid choice"]),
     (["statics", "--xp", "0.1"], ["required"]),
 ])

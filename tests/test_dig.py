@@ -44,8 +44,8 @@ def test_optimal_cycle_is_40_percent_shorter(rig, task):
 def test_feedforward_with_a_mismatched_model(rig, task):
     """The plant differs from the controller's model by the seed's measured flow-gain
     errors (5.7 %, 12.4 %), its identified bulk modulus, more friction and a load."""
-    plant = digtwin.load_rig(overrides={"horizontal.valve.nominal_flow": 3.8 * 1.057,
-                                        "tilt.valve.nominal_flow": 19 * 0.876, "supply.bulk_modulus": "0.95 GPa",
+    plant = digtwin.load_rig(overrides={"horizontal.valve.nominal_flow": f"{3.8 * 1.057} l/min",
+                                        "tilt.valve.nominal_flow": f"{19 * 0.876} l/min", "supply.bulk_modulus": "0.95 GPa",
                                         "horizontal.friction.coulomb": 60, "tilt.friction.viscous": 1200,
                                         "masses.load_mass": 3})
     traj = digtwin.plan(rig, task)

@@ -60,11 +60,11 @@ def test_estimates_follow_perturbed_rigs(seed):
     f = lambda: float(rng.uniform(0.7, 1.3))  # noqa: E731
     base = digtwin.load_rig()
     rig = digtwin.load_rig(overrides={
-        "supply.bulk_modulus": f() * 8350, "masses.beam_mass": f() * base.masses.beam_mass,
+        "supply.bulk_modulus": f"{f() * 8350} bar", "masses.beam_mass": f() * base.masses.beam_mass,
         "masses.sledge_mass": f() * 26, "horizontal.friction.coulomb": f() * 46.0,
         "horizontal.friction.viscous": f() * 749.0, "tilt.friction.coulomb": f() * 16.2,
-        "tilt.friction.viscous": f() * 945.0, "horizontal.valve.nominal_flow": f() * 3.8,
-        "tilt.valve.nominal_flow": f() * 19.0, "tilt.cylinder.leakage": f() * 3.32e-11})
+        "tilt.friction.viscous": f() * 945.0, "horizontal.valve.nominal_flow": f"{f() * 3.8} l/min",
+        "tilt.valve.nominal_flow": f"{f() * 19.0} l/min", "tilt.cylinder.leakage": f() * 3.32e-11})
     _check_all(rig, "horizontal" if seed % 2 else "tilt", 40, seed, scale=1.5)
 
 

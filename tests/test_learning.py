@@ -69,8 +69,8 @@ def test_adaptation_recovers_a_flow_gain_set_10_percent_off(rig, factor):
     is estimated alongside: on the tilt, whose load pressure hardly varies, the two trade
     off a little), and the tracking error falls against the plain feedforward's."""
     traj = digtwin.plan(rig, default_dig_task(rig))
-    plant = rig.with_overrides({"horizontal.valve.nominal_flow": 3.8 * factor,
-                                "tilt.valve.nominal_flow": 19.0 * factor})
+    plant = rig.with_overrides({"horizontal.valve.nominal_flow": f"{3.8 * factor} l/min",
+                                "tilt.valve.nominal_flow": f"{19.0 * factor} l/min"})
     ad = AdaptiveFeedforwardController()
     a = digtwin.simulate(plant, traj, DesignedFor(ad, rig)).summary()
     f = digtwin.simulate(plant, traj, DesignedFor(FeedforwardController(), rig)).summary()
@@ -88,7 +88,7 @@ def test_adaptation_recovers_the_horizontal_leak(rig, leak):
     traj = digtwin.plan(rig, default_dig_task(rig))
     cip = rig.horizontal.cylinder.leakage
     plant = rig.with_overrides({"horizontal.cylinder.leakage": {"value": cip * leak, "unit": "m^3/(s Pa)"},
-                                "horizontal.valve.nominal_flow": 3.8 * 1.05})
+                                "horizontal.valve.nominal_flow": "3.99 l/min"})
     ad = AdaptiveFeedforwardController()
     a = digtwin.simulate(plant, traj, DesignedFor(ad, rig)).summary()
     f = digtwin.simulate(plant, traj, DesignedFor(FeedforwardController(), rig)).summary()
@@ -148,7 +148,7 @@ def test_learning_on_a_rig_that_differs_from_the_model(rig):
     learning takes both axes below 1 mm by the fifth cycle, no cycle worse than the first."""
     from digtwin.plant.soil import Soil
     from digtwin.tasks.cycles import run_cycles
-    plant = rig.with_overrides({"horizontal.valve.nominal_flow": 3.8 * 0.85, "tilt.valve.nominal_flow": 19 * 0.85,
+    plant = rig.with_overrides({"horizontal.valve.nominal_flow": "3.23 l/min", "tilt.valve.nominal_flow": "16.15 l/min",
                                 "horizontal.cylinder.leakage": 2e-11})
     res = run_cycles(plant, design=rig, cycles=5, soil=Soil.default(), seed=3)
     e = res.errors()

@@ -48,7 +48,7 @@ def test_rig_is_immutable(rig):
 
 
 def test_overrides_by_dotted_name_in_edge_units(rig):
-    r = digtwin.load_rig(overrides={"tilt.valve.nominal_flow": 38})
+    r = digtwin.load_rig(overrides={"tilt.valve.nominal_flow": "38 l/min"})
     assert r.tilt.valve.nominal_flow == pytest.approx(38e-3 / 60)
     assert rig.tilt.valve.nominal_flow == pytest.approx(19e-3 / 60), "the default is untouched"
     r = digtwin.load_rig(overrides={"supply.pressure": "100 bar", "horizontal.valve.nominal_flow": "1e-4 m^3/s"})
@@ -91,7 +91,7 @@ def test_round_trip_through_the_file_format(tmp_path, rig):
     ({"supply.pressure": True}, ["supply.pressure", "wrong type"]),
     ({"masses.inertia_convention": "magic"}, ["inertia_convention", "physical", "thesis"]),
     ({"tilt.cylinder.cushion_length": 0.2}, ["cushion_length", "half"]),
-    ({"supply.return_pressure": 80}, ["return_pressure", "below"]),
+    ({"supply.return_pressure": 8e6}, ["return_pressure", "below"]),
     ({"geometry.tilt_pin_distance": 2.0}, ["tilt_pin_distance", "shorter"]),
     ({"geometry.x1_max": 1.5}, ["start pose", "xp", "stroke"]),
     ({"geometry.tilt_length_retracted": 0.3}, ["start pose", "xm", "stroke"]),

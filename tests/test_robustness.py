@@ -55,7 +55,7 @@ def test_the_error_is_traced_to_the_parameter_that_causes_it(rig):
 
 
 def test_designed_for_fixes_the_controller_to_its_design_rig(rig):
-    other = rig.with_overrides({"tilt.valve.nominal_flow": 25.0, "supply.bulk_modulus": "0.8 GPa",
+    other = rig.with_overrides({"tilt.valve.nominal_flow": "25 l/min", "supply.bulk_modulus": "0.8 GPa",
                                 "controller.kp_tilt": 3.0})
     for inner in (FeedforwardController(), PressureFeedbackController()):
         d = DesignedFor(inner, rig)
@@ -95,8 +95,10 @@ def test_robustness_cli(tmp_path, capsys):
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["runs"] == 5 and (tmp_path / "r" / "runs.csv").exists()
-    cols = digtwin.io.read_csv_columns(tmp_path / "r" / "runs.csv")
-    assert cols["factor:tilt.valve.nominal_flow"].size == 5
+    import csv
+    rows = list(csv.DictReader(open(tmp_path / "r" / "runs.csv", encoding="utf-8")))
+    assert len(rows) == 5 and all(r["status"] == "ok" and r["reason"] == "" for r in rows)
+    assert all(float(r["factor:tilt.valve.nominal_flow [-]"]) > 0 for r in rows)
     spread.write_text('[spread]\n"tilt.valve.nominal_flo" = 0.05\n')
     assert main(["robustness", "--runs", "5", "--spread", str(spread)]) == 2
     assert "did you mean" in capsys.readouterr().err

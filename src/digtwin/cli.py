@@ -28,6 +28,33 @@ class _UsageError(DigtwinError, ValueError):
 
 
 # ---------------------------------------------------------------- helpers
+def _int_type(lo: int, hi: int | None = None, what: str = "a whole number"):
+    """An argparse type: a whole number in [lo, hi], else a one-line usage error."""
+    def parse(text):
+        try:
+            v = int(text, 10)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in [{lo}, {'...' if hi is None else hi}]")
+        return v
+    return parse
+
+
+def _float_type(lo: float, hi: float, what: str):
+    def parse(text):
+        try:
+            v = float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number ({what})") from None
+        if not (np.isfinite(v) and lo <= v <= hi):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in [{lo:g}, {hi:g}]")
+        return v
+    return parse
+
+
+_SEED = _int_type(0, 2 ** 63 - 1, "a seed (a whole number >= 0)")
+
 def _quantity(text: str, si: str, name: str) -> np.ndarray:
     """Parse ``0.02``, ``"20 mm"`` or a comma list ``0.02,0.1`` into SI floats."""
     out = []
@@ -47,13 +74,21 @@ def _quantity(text: str, si: str, name: str) -> np.ndarray:
     return arr if arr.size > 1 else arr[0]
 
 
+def _scalar(text: str, si: str, name: str) -> float:
+    """One quantity (not a comma list) in SI."""
+    v = np.atleast_1d(_quantity(text, si, name))
+    if v.size != 1:
+        raise _UsageError(f"--{name} = {text!r} must be one value, not a list")
+    return float(v[0])
+
+
 def _overrides(pairs) -> dict:
     out = {}
     for pair in pairs or ():
         if "=" not in pair:
             raise _UsageError(f"--set {pair!r} must be KEY=VALUE, e.g. tilt.valve.nominal_flow=19")
         key, value = pair.split("=", 1)
-        out[key.strip()] = value.strip()
+        out[key.strip()] = {"value": value.strip()}       # a table: a bare number is in the edge unit
     return out
 
 
@@ -63,8 +98,27 @@ def _rig(args):
 
 
 def _emit(args, data: dict, text: str) -> None:
+    """Print the command's result; with an output set open, held until the set is in
+    place, its staged paths shown as where the files end up."""
+    if getattr(args, "_oset", None) is not None:
+        args._pending = (data, text)
+        return
+    _print(args, data, text)
+
+
+def _print(args, data, text, oset=None) -> None:
     from .io import dumps_json
-    sys.stdout.write(dumps_json(data) if getattr(args, "json", False) else text.rstrip() + "\n")
+    out = dumps_json(data) if getattr(args, "json", False) else text.rstrip() + "\n"
+    if oset is not None:
+        for staged, final in oset.renames():
+            out = out.replace(str(staged), str(final))
+    sys.stdout.write(out)
+
+
+def _staged(args, path) -> Path:
+    """Where to write a file outside --out (--write-rig, --learned) so that it lands with the set."""
+    oset = getattr(args, "_oset", None)
+    return Path(path) if oset is None else oset.external(path)
 
 
 def _rig_options(p):
@@ -195,9 +249,13 @@ def _cmd_statics(args):
     rig = _rig(args)
     xp = _quantity(args.xp, "m", "xp")
     xm = _quantity(args.xm, "m", "xm")
-    load = None if args.load is None else float(_quantity(args.load, "kg", "load"))
-    if load is not None and load < 0:
-        raise _UsageError(f"--load = {load:g} kg must be >= 0 kg")
+    load = None if args.load is None else _scalar(args.load, "kg", "load")
+    if load is not None:
+        from .rig import field_specs
+        spec = field_specs()["masses.load_mass"]
+        if not spec.lo <= load <= spec.hi:
+            raise _UsageError(f"--load = {load:g} kg is out of range [{spec.lo:g}, {spec.hi:g}] kg "
+                              "(the range of masses.load_mass)")
     fh, ft = static_forces(rig, xp, xm, load)
     Mp, Mm = dynamic_masses(rig, xp, xm, load)
     data = {"xp_m": xp, "xm_m": xm, "load_kg": rig.masses.load_mass if load is None else load,
@@ -270,8 +328,13 @@ def _reference_from_args(args, rig):
         raise _UsageError("give a REFERENCE.csv (columns t, xp, xm) or --step")
     xp0, xm0 = start_pose(rig) if args.start is None else _pair(args.start, "start")
     xp1, xm1 = (xp0, xm0) if args.to is None else _pair(args.to, "to")
-    return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=args.t_step,
-                          duration=args.duration)
+    duration = _scalar(args.duration, "s", "duration")
+    t_step = _scalar(args.t_step, "s", "t-step")
+    if not duration > 0:
+        raise _UsageError(f"--duration = {args.duration!r} must be a time > 0 s")
+    if not 0 <= t_step <= duration:
+        raise _UsageError(f"--t-step = {args.t_step!r} must be a time in [0, --duration = {duration:g}] s")
+    return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
 
 
 def _pair(text, name):
@@ -289,7 +352,7 @@ def _cmd_simulate(args):
     rig = _rig(args)
     ref = _reference_from_args(args, rig)
     ctl = make_controller(args.controller, sample_time=None if args.sample_time is None
-                          else float(_quantity(args.sample_time, "s", "sample-time")))
+                          else _scalar(args.sample_time, "s", "sample-time"))
     bar, update = _progress_bar("simulate")
     try:
         res = simulate(rig, ref, ctl, integrator=args.integrator, formulation=args.formulation,
@@ -311,6 +374,8 @@ def _cmd_simulate(args):
             f"({s['horizontal']['max_error_pct_stroke']:.2f} % of stroke), tilt "
             f"{s['tilt']['max_error_mm']:.2f} mm ({s['tilt']['max_error_pct_stroke']:.2f} %)\n"
             f"energy drawn from the supply: {s['energy_supply_J']:.1f} J")
+    for w in s.get("warnings", []):
+        text += f"\nwarning: {w}"
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)
     summary["files"] = [str(f) for f in files]
@@ -322,8 +387,8 @@ def _cmd_linear(args):
     from .linear import linearise, transfer_model
     from .plots import figure_bode, save_figure
     rig = _rig(args)
-    xp = rig.horizontal.cylinder.stroke / 2 if args.xp is None else float(_quantity(args.xp, "m", "xp"))
-    xm = rig.tilt.cylinder.stroke / 2 if args.xm is None else float(_quantity(args.xm, "m", "xm"))
+    xp = rig.horizontal.cylinder.stroke / 2 if args.xp is None else _scalar(args.xp, "m", "xp")
+    xm = rig.tilt.cylinder.stroke / 2 if args.xm is None else _scalar(args.xm, "m", "xm")
     tm = transfer_model(rig, args.actuator, xp, xm)
     lin = linearise(rig, xp, xm)
     mode = lin.mode(args.actuator)
@@ -448,12 +513,12 @@ def _frf_options(args, kind):
         return {}
     delay = None
     if args.delay is not None:
-        delay = "estimate" if args.delay.strip() == "estimate" else float(_quantity(args.delay, "s", "delay"))
+        delay = "estimate" if args.delay.strip() == "estimate" else _scalar(args.delay, "s", "delay")
         if delay != "estimate" and delay < 0:
             raise _UsageError(f"--delay = {args.delay!r} must be a time >= 0 s or 'estimate'")
     hold = None
     if args.hold is not None:
-        hold = float(_quantity(args.hold, "s", "hold"))
+        hold = _scalar(args.hold, "s", "hold")
         if not hold > 0:
             raise _UsageError(f"--hold = {args.hold!r} must be a time > 0 s")
     at = None if args.at is None else _pair(args.at, "at")
@@ -537,7 +602,7 @@ def _write_identified(args, overrides, spreads):
     if args.write_rig:
         path = Path(args.write_rig)
         tree = merge_overrides(_existing_toml(path, "rig file"), overrides, where=str(path))
-        files.append(write_toml(path, tree))
+        files.append(write_toml(_staged(args, path), tree))
         text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
     if args.write_spread:
         from .tasks.robustness import parse_spreads
@@ -545,7 +610,7 @@ def _write_identified(args, overrides, spreads):
         tree = _existing_toml(path, "uncertainty file")
         tree.setdefault("spread", {}).update(spreads)
         parse_spreads(tree)                 # it must load: checked before it is written
-        files.append(write_toml(path, tree))
+        files.append(write_toml(_staged(args, path), tree))
         text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
     return files, text
 
@@ -705,7 +770,7 @@ def _task_options(p, task_help: str, out_help: str, out_default):
 
 
 def _cmd_robustness(args):
-    from .io import write_csv, write_json
+    from .io import write_json, write_rows_csv
     from .plots import figure_robustness, save_figure
     from .rig import _read_toml
     from .tasks.robustness import parse_spreads, run_robustness
@@ -725,9 +790,9 @@ def _cmd_robustness(args):
     files = []
     if args.out:
         out = Path(args.out)
-        cols, data = res.table()
-        files.append(write_csv(out / "runs.csv", cols, data, {c: ("m" if c.startswith(("max", "rms")) else "-")
-                                                              for c in cols}))
+        cols, rows = res.rows()
+        files.append(write_rows_csv(out / "runs.csv", cols, rows, {c: ("m" if c.startswith(("max", "rms")) else "-")
+                                                                   for c in cols if c not in ("status", "reason")}))
         files += save_figure(figure_robustness(res), out / "robustness")
         if s.get("per_cycle"):
             from .plots import figure_robustness_cycles
@@ -800,7 +865,7 @@ def _dig_cycles(args, rig, task, soil):
                "cycle_time_s": res.cycles[-1]["cycle_time_s"],
                "tracking": {a: res.cycles[-1][a] for a in ("horizontal", "tilt")}}
     if args.learned and res.learned is not None:
-        files.append(write_learned(args.learned, res.learned, {"rig": rig.name, "task": task.name,
+        files.append(write_learned(_staged(args, args.learned), res.learned, {"rig": rig.name, "task": task.name,
                                                                "cycles": args.cycles}))
     files.append(write_json(out / "summary.json", summary))
     lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"
@@ -869,15 +934,17 @@ def _cmd_dig(args):
             f"  end-effector: {s['max_end_effector_tracking_error_mm']:.2f} mm max; energy from the supply "
             f"{s['energy_supply_J']:.0f} J; bucket fill {s['bucket_fill_kg']:.2f} kg\n"
             f"  report: {out / 'report.html'}")
+    for w in s.get("warnings", []):
+        text += f"\n  warning: {w}"
     s = dict(s, files=[str(f) for f in files])
     _emit(args, s, text)
 
 
 def _cycle_options(p):
-    p.add_argument("--cycles", type=int, default=1, help="dig cycles in a row on the same rig (default 1)")
+    p.add_argument("--cycles", type=_int_type(1, 10000, "a number of cycles"), default=1, help="dig cycles in a row on the same rig (default 1)")
     p.add_argument("--sensor-noise", action="store_true",
                    help="position sensors with noise (5 um rms) and 16-bit quantisation, in the loop")
-    p.add_argument("--soil-variation", type=float, default=0.2,
+    p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation"), default=0.2,
                    help="with soil and --cycles: the cycle-to-cycle variation of its cohesion and density "
                         "(default 0.2: +-20 %%)")
 
@@ -933,8 +1000,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--step", action="store_true", help="a step of the piston references instead")
     sim.add_argument("--start", metavar="XP,XM", help="step: initial pistons [m] (default the start pose)")
     sim.add_argument("--to", metavar="XP,XM", help="step: final pistons [m]")
-    sim.add_argument("--t-step", type=float, default=0.5, help="step: time of the step [s]")
-    sim.add_argument("--duration", type=float, default=3.0, help="step: length of the run [s]")
+    sim.add_argument("--t-step", default="0.5", help="step: time of the step [s] (default 0.5)")
+    sim.add_argument("--duration", default="3.0", help="step: length of the run [s] (default 3)")
     sim.add_argument("--integrator", choices=("compiled", "scipy"), default="compiled")
     sim.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber")
     sim.add_argument("--controller", default="p", help="controller name (default p)")
@@ -959,8 +1026,9 @@ def build_parser() -> argparse.ArgumentParser:
     rb = sub.add_parser("robustness", help="Monte Carlo: the task on rigs drawn from the parameters' "
                         "uncertainty, the error distribution and what drives it")
     rb.add_argument("--task", help="task TOML file (default: the shipped dig task)")
-    rb.add_argument("--runs", type=int, default=100, help="number of sampled rigs")
-    rb.add_argument("--seed", type=int, default=0, help="seed of the sampling")
+    rb.add_argument("--runs", type=_int_type(1, 1000000, "a number of runs"), default=100,
+                    help="number of sampled rigs (default 100)")
+    rb.add_argument("--seed", type=_SEED, default=0, help="seed of the sampling (default 0)")
     rb.add_argument("--spread", metavar="FILE", help="uncertainty TOML ([spread] name = rel_sd); default "
                     "the shipped one (data/uncertainty.toml)")
     rb.add_argument("--planner", choices=("optimal", "thesis"), default="optimal")
@@ -1018,7 +1086,7 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("--snr", type=float, default=None,
                      help="simulated sensor noise: signal-to-noise ratio, dB > 0 (default per experiment: "
                           "FRF 40, friction, breakaway and flow 40)")
-    ide.add_argument("--seed", type=int, default=0, help="seed of the simulated noise")
+    ide.add_argument("--seed", type=_SEED, default=0, help="seed of the simulated noise (default 0)")
     ide.add_argument("--out", help="folder for the record, the results and the figures")
     ide.add_argument("--write-rig", metavar="FILE", help="write the estimates into a rig TOML override file")
     ide.add_argument("--write-spread", metavar="FILE", help="write the estimates' 95 %% intervals as relative "
@@ -1041,19 +1109,137 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+try:
+    from digtwin_launch import Terminated as _Terminated, on_sigterm as _on_sigterm
+except ImportError:            # pragma: no cover - the package without its launcher
+    class _Terminated(BaseException):
+        """SIGTERM, raised where the process is (so every staged file is cleaned up)."""
+
+    def _on_sigterm(signum, frame):
+        raise _Terminated()
+
+
+#: commands whose --out folder keeps the old set's files the new run does not rewrite
+_ACCUMULATING = ("bench", "identify")
+
+
+def _open_output_set(args):
+    """The command's output set: its --out folder (staged, swapped in at the end) and the
+    files it writes elsewhere; None for a command that writes nothing."""
+    from .outputset import OutputSet, check_output_folder
+    out = getattr(args, "out", None) if args.command != "gui" else None
+    external = [getattr(args, o, None) for o in ("write_rig", "write_spread", "learned")]
+    if out is None and not any(external):
+        return None
+    if out is not None:
+        check_output_folder(out)
+    command = " ".join(["digtwin", *(sys.argv[1:] if args._argv is None else args._argv)])
+    oset = OutputSet(out, command=command, keep=args.command in _ACCUMULATING).__enter__()
+    if out is not None:
+        args.out = str(oset.dir)
+    return oset
+
+
+def _interrupted(sig_name: str, code: int) -> int:
+    from .outputset import OutputSet
+    s = OutputSet.current
+    where = ""
+    if s is not None and s.target is not None:
+        where = f": {s.target} " + ("holds the complete new set" if s.committed else "left as it was")
+    elif s is not None and s._external:
+        where = ": " + ", ".join(str(f) for _, f in s._external) + (" written" if s.committed else " left as they were")
+    sys.stderr.write(f"digtwin: interrupted ({sig_name}){where}\n")
+    return code
+
+
 def main(argv=None) -> int:
     """Entry point of the ``digtwin`` command."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    import signal
+    import warnings
+    warnings.simplefilter("ignore")           # answers are lines of their own, never stray warnings
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if signal.getsignal(signal.SIGTERM) in (
+        signal.SIG_DFL, None, _on_sigterm) else None
+    from .outputset import OutputSet
+    OutputSet.current = None
+    oset = None
     try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:          # --help, --version, or a usage error (already printed)
+            return exc.code if isinstance(exc.code, int) else 2
+        args._argv = None if argv is None else list(argv)
+        args._oset = None
+        oset = _open_output_set(args)
+        args._oset = oset
         args.func(args)
+        if oset is not None:
+            args._oset = None
+            oset.__exit__(None, None, None)
+            pending = getattr(args, "_pending", None)
+            if pending is not None:
+                _print(args, *pending, oset=oset)
+    except KeyboardInterrupt:
+        _abort(oset)
+        return _interrupted("SIGINT", 130)
+    except _Terminated:
+        _abort(oset)
+        return _interrupted("SIGTERM", 143)
     except (DigtwinError, ValueError) as exc:
-        sys.stderr.write(f"digtwin: error: {exc}\n")
+        _abort(oset)
+        sys.stderr.write(f"digtwin: error: {_one_line(exc)}{_left(oset)}\n")
         return 2
     except OSError as exc:
-        sys.stderr.write(f"digtwin: error: {exc}\n")
+        _abort(oset)
+        sys.stderr.write(f"digtwin: error: {_os_error(exc)}{_left(oset)}\n")
         return 2
+    except MemoryError:
+        _abort(oset)
+        sys.stderr.write(f"digtwin: error: out of memory{_left(oset)}; shorten the run or lower its rate\n")
+        return 2
+    except Exception as exc:            # a bug: still one line, and nothing half-written
+        _abort(oset)
+        sys.stderr.write(f"digtwin: internal error: {type(exc).__name__}: {_one_line(exc)}{_left(oset)}; "
+                         "please report it with the command line\n")
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+def _abort(oset) -> None:
+    from .outputset import OutputSet
+    s = oset if oset is not None else OutputSet.current     # one cut short while it was being opened
+    if s is not None and not s.committed:
+        s.abort()
+
+
+def _left(oset) -> str:
+    if oset is None or oset.target is None:
+        return ""
+    return f" ({oset.target} left as it was)" if oset.target.exists() else f" (nothing written to {oset.target})"
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _os_error(exc: OSError) -> str:
+    """An OSError as one line naming the file and what went wrong."""
+    import errno
+    what = exc.strerror or str(exc)
+    name = exc.filename
+    from .outputset import OutputSet
+    s = OutputSet.current
+    if name is not None and s is not None:
+        for staged, final in s.renames():
+            name = str(name).replace(str(staged), str(final))
+    hint = {errno.ENOSPC: ": free space on that disk, or give --out on another one",
+            errno.EACCES: ": no permission; choose a folder you can write",
+            errno.EROFS: ": the file system is read-only; choose another folder",
+            errno.EDQUOT: ": the disk quota is used up"}.get(exc.errno, "")
+    return f"{name}: {what}{hint}" if name is not None else f"{what}{hint}"
 
 
 if __name__ == "__main__":  # pragma: no cover

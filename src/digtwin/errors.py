@@ -6,7 +6,7 @@ Messages are one line and name the field, the value and what is allowed.
 
 from __future__ import annotations
 
-__all__ = ["DigtwinError", "ParameterError", "UnreachableError", "SimulationError", "PlanningError"]
+__all__ = ["PhysicsWarning", "DigtwinError", "ParameterError", "UnreachableError", "SimulationError", "PlanningError"]
 
 
 class DigtwinError(Exception):
@@ -27,3 +27,8 @@ class SimulationError(DigtwinError, RuntimeError):
 
 class PlanningError(DigtwinError, ValueError):
     """A planned trajectory breaks a limit; the message says which, where, and what to try."""
+
+
+class PhysicsWarning(UserWarning):
+    """The run asks for what the machine cannot do (a load the supply cannot hold); the
+    result models it (the load sinks) and its summary says so."""

@@ -17,7 +17,7 @@ from ._files import check_regular_file
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
-__all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv",
+__all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv", "write_rows_csv",
            "write_mat", "write_parquet", "read_csv_columns", "read_columns", "read_record",
            "check_regular_file", "export_series", "write_learned", "read_learned"]
 
@@ -92,6 +92,30 @@ def write_csv(path: str | Path, names, data, units=None) -> Path:
     return atomic_write(path, w)
 
 
+def write_rows_csv(path: str | Path, names, rows, units=None) -> Path:
+    """Write rows of mixed cells (numbers, text, None as an empty cell) as CSV
+    atomically, the header as :func:`write_csv` writes it; non-finite numbers are refused."""
+    import csv
+    header = [f"{n} [{units[n]}]" if units and n in units else n for n in names]
+
+    def cell(v):
+        if v is None:
+            return ""
+        if isinstance(v, (float, np.floating)):
+            if not math.isfinite(v):
+                raise ValueError(f"{path}: a non-finite number would be written")
+            return f"{float(v):.10g}"
+        return v
+
+    def w(tmp):
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            out = csv.writer(fh)
+            out.writerow(header)
+            for r in rows:
+                out.writerow([cell(v) for v in r])
+    return atomic_write(path, w)
+
+
 def write_mat(path: str | Path, variables: dict) -> Path:
     """Write a MATLAB .mat file (v5) atomically."""
     from scipy.io import savemat
@@ -112,6 +136,23 @@ def write_parquet(path: str | Path, names, data, units=None) -> Path:
     table = pa.Table.from_arrays([pa.array(data[:, i]) for i in range(len(names))],
                                  schema=pa.schema(fields))
     return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def _first_bad_row(path, names) -> str:
+    """Where a CSV file stops being rows of numbers (its line and column), for the error."""
+    import csv
+    with open(path, encoding="utf-8", newline="") as fh:
+        for line, row in enumerate(csv.reader(fh), start=1):
+            if line == 1 or not row or (len(row) == 1 and not row[0].strip()):
+                continue
+            if len(row) != len(names):
+                return f"line {line} has {len(row)} cells, the header names {len(names)} columns"
+            for name, cell in zip(names, row):
+                try:
+                    float(cell)
+                except ValueError:
+                    return f"line {line}, column {name!r}: {cell.strip()!r} is not a number"
+    return ""
 
 
 def read_csv_columns(path: str | Path) -> dict:
@@ -139,12 +180,17 @@ def read_csv_columns(path: str | Path) -> dict:
             names.append(raw)
     if not names or not all(names):
         raise ParameterError(f"CSV file {str(path)!r} has no header row of column names")
+    seen = set()
+    for n in names:
+        if n in seen:
+            raise ParameterError(f"CSV file {str(path)!r}: column {n!r} appears twice in the header")
+        seen.add(n)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # an empty file is reported below
             data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8")
     except ValueError as exc:
-        raise ParameterError(f"CSV file {str(path)!r} has a row that is not numbers: {exc}") from None
+        raise ParameterError(f"CSV file {str(path)!r}: {_first_bad_row(path, names) or str(exc).split(';')[0]}") from None
     except UnicodeDecodeError:
         raise ParameterError(f"CSV file {str(path)!r} is not UTF-8 text: save it as UTF-8 CSV") from None
     if data.size == 0:

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import UnreachableError
+from ._args import real_array, require_rig
+from .errors import ParameterError, UnreachableError
 
 __all__ = ["Pose", "forward", "forward_pose", "backward", "jacobian", "inverse_jacobian",
            "configuration", "pistons", "joint_jacobian", "start_pose", "check_strokes",
@@ -87,9 +88,18 @@ def _index_text(n: int, i: int) -> str:
     return f" {i}" if n > 1 else ""
 
 
+def _broadcast(a, b, na: str, nb: str):
+    try:
+        return np.broadcast_arrays(a, b)
+    except ValueError:
+        raise ParameterError(f"{na} (shape {a.shape}) and {nb} (shape {b.shape}) must have the same shape "
+                             "(or one be a single number)") from None
+
+
 def check_strokes(rig, xp, xm, what: str = "pistons") -> None:
     """Raise UnreachableError unless 0 <= xp <= Sp and 0 <= xm <= Sm everywhere."""
-    xp, xm = np.broadcast_arrays(np.asarray(xp, float), np.asarray(xm, float))
+    require_rig(rig)
+    xp, xm = _broadcast(real_array(xp, "xp", "m"), real_array(xm, "xm", "m"), "xp", "xm")
     n = xp.size
     for name, val, stroke in (("horizontal piston xp", xp, rig.horizontal.cylinder.stroke),
                               ("tilt piston xm", xm, rig.tilt.cylinder.stroke)):
@@ -164,6 +174,7 @@ def joint_jacobian(rig, x1, psi):
 
 def forward_pose(rig, xp, xm) -> Pose:
     """Piston positions -> the full :class:`Pose`. Raises UnreachableError outside the strokes."""
+    check_strokes(rig, xp, xm)
     xp, xm = np.broadcast_arrays(np.asarray(xp, float), np.asarray(xm, float))
     x1, psi = configuration(rig, xp, xm)
     l, l1, l3, alpha, d, x1max, x20 = mechanism_constants(rig)
@@ -192,7 +203,8 @@ def backward(rig, x, y):
     Raises UnreachableError, naming the point (and its index for arrays) and
     the limit it breaks, when the point is outside the workspace.
     """
-    x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+    require_rig(rig)
+    x, y = _broadcast(real_array(x, "x", "m"), real_array(y, "y", "m"), "x", "y")
     n = x.size
     l = rig.geometry.beam_length
     bad = ~(np.isfinite(x) & np.isfinite(y))

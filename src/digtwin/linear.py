@@ -235,6 +235,12 @@ def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None
     B, Ks = friction_slopes(rig, actuator, velocity)
     V1 = cyl.dead_volume_1 + A * x
     V2 = cyl.dead_volume_2 + A * (cyl.stroke - x)
+    for k, V, dead in ((1, V1, cyl.dead_volume_1), (2, V2, cyl.dead_volume_2)):
+        if not V > 0.0:
+            raise ParameterError(f"{actuator} chamber {k} holds no oil at {'xp' if actuator == 'horizontal' else 'xm'} = "
+                                 f"{x * 1e3:.1f} mm ({actuator}.cylinder.dead_volume_{k} = {dead * 1e3:g} l): the oil "
+                                 "spring is infinitely stiff, there is no linear model; give a pose inside the stroke "
+                                 "or a dead volume > 0")
     Ve = V1 * V2 / (V1 + V2)
     E = rig.supply.bulk_modulus
     Kce = kc + cyl.leakage

@@ -106,8 +106,8 @@ class Reference:
         for name, a in {"t": t, **arrays}.items():
             bad = np.flatnonzero(~np.isfinite(a))
             if bad.size:
-                raise ParameterError(f"reference column {name} is not finite at row {bad[0]} "
-                                     f"(t = {t[bad[0]] if np.isfinite(t[bad[0]]) else 'nan'})")
+                raise ParameterError(f"reference column {name} = {float(a[bad[0]])!r} is not finite at row {bad[0]}"
+                                     + (f" (t = {t[bad[0]]:g} s)" if name != "t" else ""))
         dts = np.diff(t)
         bad = np.flatnonzero(dts <= 0)
         if bad.size:
@@ -123,6 +123,9 @@ class Reference:
             dt = float(np.median(dts))
         if not (np.isfinite(dt) and dt > 0):
             raise ParameterError(f"reference sample spacing dt = {dt!r} s must be > 0")
+        from .budget import check_allocation
+        check_allocation((t[-1] - t[0]) / dt + 1, 10, f"the reference ({t[-1] - t[0]:.4g} s resampled every {dt:.3g} s)",
+                         "give a reference with fewer, evenly spaced rows")
         n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
         tu = t[0] + dt * np.arange(n)
         uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=1e-9 * dt)
@@ -148,6 +151,16 @@ class Reference:
     @classmethod
     def step(cls, rig, *, xp0, xm0, xp1=None, xm1=None, t_step=0.1, duration=2.0, dt=1e-3):
         """A step of the piston references at ``t_step`` from (xp0, xm0) to (xp1, xm1)."""
+        from ._args import real
+        from .budget import check_allocation
+        dt = real(dt, "dt", "s", 0.0, None, open_lo=True)
+        duration = real(duration, "duration", "s", 0.0, None, open_lo=True)
+        t_step = real(t_step, "t_step", "s", 0.0, duration)
+        xp0, xm0 = real(xp0, "xp0", "m"), real(xm0, "xm0", "m")
+        xp1 = xp0 if xp1 is None else real(xp1, "xp1", "m")
+        xm1 = xm0 if xm1 is None else real(xm1, "xm1", "m")
+        check_allocation(duration / dt + 1, 10, f"a {duration:.4g} s step reference every {dt:g} s",
+                         "shorten the run (--duration) or lengthen dt")
         t = np.arange(0.0, duration + 0.5 * dt, dt)
         xp = np.where(t < t_step, xp0, xp0 if xp1 is None else xp1)
         xm = np.where(t < t_step, xm0, xm0 if xm1 is None else xm1)
@@ -177,6 +190,9 @@ class Reference:
             if dwell > 0:
                 segs.append((dwell, pts[i + 1], pts[i + 1]))
         total = sum(T for T, _, _ in segs)
+        from .budget import check_allocation
+        check_allocation(total / dt + 1, 14, f"a {total:.4g} s reference every {dt:g} s",
+                         "shorten the durations or lengthen dt")
         t = np.arange(0.0, total + 0.5 * dt, dt)
         pos = np.empty((t.size, 2))
         vel = np.zeros((t.size, 2))

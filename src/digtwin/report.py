@@ -50,9 +50,14 @@ def dig_report_html(summary: dict, figures: list[tuple[Path, str]]) -> str:
              ("peak pressures", ", ".join(f"{k} {v:.1f} bar" for k, v in summary["peak_pressure_bar"].items())),
              ("energy drawn from the supply", f"{summary['energy_supply_J']:.0f} J"),
              ("bucket fill", f"{summary['bucket_fill_kg']:.2f} kg"),
-             ("soil", html.escape(str(summary.get("soil") or "none")))]
+             ("soil", html.escape(str(summary.get("soil") or "none"))),
+             ("valve fully open", ", ".join(f"{k} {100 * v:.0f} %" for k, v in
+                                            summary.get("valve_saturated_fraction", {}).items()) or "-"),
+             ("cavitation", ", ".join(f"{k} {v:.3g} s" for k, v in summary.get("cavitation_s", {}).items()
+                                      if v > 0) or "none")]
     fact_rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{v}</td></tr>" for k, v in facts)
     figs = "".join(_img(p, c) for p, c in figures)
+    warn = _warnings_html(summary)
     body = f"""<h1>Autonomous dig cycle: task {html.escape(summary['task'])}</h1>
 <p>Planned by the trajectory generator, executed by the closed-loop numeric model of the
 Kerkhof (2007) rig. Errors are max |reference - piston| (and % of the stroke; the seed's
@@ -67,9 +72,20 @@ the horizontal transducer (0-10 V to &plusmn;10 V) would give: with
 <code>--set horizontal.sensor.position_gain=25</code> the twin predicts 17.3 mm. The tilt's 14 mm
 depends on the tilt speeds of a dig task the seed lost (App. G); see docs/model.md, "The
 P-controlled dig task against both of the seed's tables".</p>
-<h2>This run</h2><table>{fact_rows}</table>
+{warn}<h2>This run</h2><table>{fact_rows}</table>
 <h2>Figures</h2>{figs}"""
     return _page("digtwin dig report", body)
+
+
+def _warnings_html(summary: dict) -> str:
+    """What the machine could not do in this run (cavitation, a load the supply cannot
+    hold, saturated valves), or nothing."""
+    ws = summary.get("warnings") or []
+    if not ws:
+        return ""
+    items = "".join(f"<li>{html.escape(w)}</li>" for w in ws)
+    return f'<h2>Warnings</h2><ul style="color:#a00">{items}</ul>\n'
+
 
 
 def identify_report_html(rows: list[dict], figures: list[tuple[Path, str]], notes: list[str]) -> str:

@@ -9,9 +9,11 @@ TOML file ``data/default_rig.toml`` shipped with the package.
 
 A user's rig file is read on top of the default rig: it may set any subset of
 the known keys. Each value is either a table ``{ value = ..., unit = "...",
-source = "..." }`` or a bare number in the field's edge unit. Overrides by
-dotted name (``{"tilt.valve.nominal_flow": 19}``, or ``"19 l/min"``) follow the
-same rules. Unknown keys are errors that suggest the nearest known key.
+source = "..." }`` or a bare number in the field's edge unit (the unit ``digtwin rig
+show`` lists). Overrides by dotted name in the Python API are SI when bare
+(``{"tilt.valve.nominal_flow": 3.17e-4}``), or carry their unit (``"19 l/min"``, or
+``{"value": 19, "unit": "l/min"}``); ``--set`` on the command line keeps the edge unit.
+Unknown keys are errors that suggest the nearest known key.
 
 Conventions (see docs/model.md):
 
@@ -293,12 +295,18 @@ class Rig:
         return {n: self.get(n) for n in _SPECS}
 
     def with_overrides(self, overrides: Mapping[str, Any], source: str = "override") -> "Rig":
-        """A new rig with some values replaced; see :func:`load_rig` for the value forms."""
+        """A new rig with some values replaced; see :func:`load_rig` for the value forms
+        (a bare number is SI: ``rig.with_overrides(rig.values())`` is the same rig)."""
+        if not isinstance(overrides, Mapping):
+            raise ParameterError(f"overrides = {overrides!r} must be a mapping {{dotted name: value}}, "
+                                 "e.g. {'supply.pressure': 7e6}")
         flat = self.values()
         sources = dict(self.sources)
         for key, raw in overrides.items():
+            if not isinstance(key, str):
+                raise ParameterError(f"overrides: key {key!r} must be a dotted parameter name (a string)")
             spec = _spec(key)
-            flat[key] = _convert(spec, raw, where="override")
+            flat[key] = _convert(spec, raw, where="override", bare=spec.si)
             sources[key] = _source_of(raw, source)
         return _build(self.name, flat, sources)
 
@@ -346,10 +354,24 @@ def _source_of(raw, default: str) -> str:
     return default
 
 
-def _convert(spec: FieldSpec, raw, where: str):
-    """Turn a file or override value into SI, checking its type and unit (not its range)."""
+def _is_number(value) -> bool:
+    """A real number: int, float or a NumPy scalar of either (not a bool)."""
+    import numbers
+    import numpy as np
+    return (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))) or (
+        isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf")
+
+
+def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
+    """Turn a file or override value into SI, checking its type and unit (not its range).
+
+    A bare number (or a string without a unit) is in `bare` (None: the field's edge
+    unit, as rig files and ``--set`` give them; the Python API passes the SI unit); a
+    table ``{value, unit}`` without a unit is in the edge unit."""
     unit = None
     value = raw
+    if _is_number(raw) or isinstance(raw, str):
+        unit = bare
     if isinstance(raw, Mapping):
         extra = set(raw) - {"value", "unit", "source"}
         if extra:
@@ -359,6 +381,9 @@ def _convert(spec: FieldSpec, raw, where: str):
             raise ParameterError(f"rig parameter {spec.name} in {where}: missing 'value'")
         value = raw["value"]
         unit = raw.get("unit")
+        if unit is not None and not isinstance(unit, str):
+            raise ParameterError(f"rig parameter {spec.name} in {where}: unit = {unit!r} must be a string, "
+                                 f"e.g. {spec.edge!r}")
     if spec.choices is not None:
         if not isinstance(value, str):
             raise ParameterError(f"rig parameter {spec.name} = {value!r} has the wrong type: "
@@ -371,7 +396,7 @@ def _convert(spec: FieldSpec, raw, where: str):
             raise ParameterError(f"rig parameter {spec.name} = {raw!r} is not a number"
                                  f" (with an optional unit): {exc}") from None
         unit = unit_in or unit
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not _is_number(value):
         raise ParameterError(f"rig parameter {spec.name} = {value!r} has the wrong type "
                              f"{type(value).__name__}: must be a number in {spec.edge}")
     unit = unit or spec.edge
@@ -459,7 +484,11 @@ def _read_toml(path: Path | str, what: str) -> dict[str, Any]:
 def _from_tree(tree: Mapping[str, Any], where: str, base: Rig | None) -> Rig:
     tree = dict(tree)
     name = tree.pop("name", None)
-    tree.pop("description", None)
+    if name is not None and not isinstance(name, str):
+        raise ParameterError(f"rig file {where}: name = {name!r} must be a string (the rig's name)")
+    desc = tree.pop("description", None)
+    if desc is not None and not isinstance(desc, str):
+        raise ParameterError(f"rig file {where}: description = {desc!r} must be a string")
     flat_in = _flatten(tree)
     flat = base.values() if base is not None else {}
     sources = dict(base.sources) if base is not None else {}
@@ -511,9 +540,11 @@ def load_rig(path: str | Path | None = None, overrides: Mapping[str, Any] | None
         A TOML rig file, read on top of the default rig (it may set any subset
         of the known keys). None: the default rig, the seed's lab rig.
     overrides : dict, optional
-        ``{dotted name: value}``. A value is a number in the field's edge unit
-        (see ``digtwin rig show``), a string with a unit (``"19 l/min"``), or a
-        table ``{"value": ..., "unit": ..., "source": ...}``.
+        ``{dotted name: value}``. A value is a number in SI units (Pa, m^3/s, ...;
+        NumPy scalars too, so ``load_rig(overrides=rig.values())`` reproduces `rig`),
+        a string with a unit (``"19 l/min"``, ``"70 bar"``; without one it is SI), or a
+        table ``{"value": ..., "unit": ..., "source": ...}`` (without a unit: the
+        field's edge unit, as in rig files and ``digtwin rig show``).
 
     Returns
     -------
@@ -527,6 +558,8 @@ def load_rig(path: str | Path | None = None, overrides: Mapping[str, Any] | None
         pose that cannot be reached.
     """
     rig = default_rig()
+    if path is not None and not isinstance(path, (str, Path)) or isinstance(path, bool):
+        raise ParameterError(f"path = {path!r} must be a rig file's path (str or pathlib.Path) or None")
     if path is not None:
         rig = _from_tree(_read_toml(path, "rig file"), str(path), rig)
     if overrides:

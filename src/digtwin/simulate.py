@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 
 import numpy as np
 from numba import njit
 
 from .control import C_LEAD, Controller, PController, control_law
-from .errors import ParameterError, SimulationError
+from ._args import require_rig
+from .budget import check_allocation
+from .errors import ParameterError, PhysicsWarning, SimulationError, UnreachableError
 from .kinematics import configuration
 from ._jit import variant
 from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs, plant_rhs_lugre
@@ -34,7 +37,7 @@ from .plant.params import (FORMULATIONS, NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_D
                            S_XVT, pack, state_count, uses_lugre)
 from .plant.params import state_scale as _state_scale
 from .reference import as_reference
-from .statics import static_forces
+from .statics import holding_check, static_forces
 from .units import BAR, MM
 
 __all__ = ["simulate", "SimulationResult", "initial_state", "holding_openings", "INTEGRATORS", "METHODS"]
@@ -336,8 +339,11 @@ def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
     y[S_PSI] = psi
     y[S_LOAD] = rig.masses.load_mass if load_mass is None else float(load_mass)
     mid = 0.5 * (rig.supply.pressure + rig.supply.return_pressure)
+    span = rig.supply.pressure - rig.supply.return_pressure
     for f, act, i1 in ((fh, rig.horizontal, S_P1H), (ft, rig.tilt, S_P1T)):
-        dp = f / act.cylinder.area
+        # a load the supply cannot hold starts from the most it can: one chamber at the
+        # supply, the other at the return (see holding_check); it sinks from there
+        dp = float(np.clip(f / act.cylinder.area, -span, span))
         if form == 0:
             y[i1] = mid + 0.5 * dp
             y[i1 + 1] = mid - 0.5 * dp
@@ -469,10 +475,52 @@ class SimulationResult:
             peaks = {k: s[k] for k in ("p1_h", "p2_h", "p1_t", "p2_t")}
         out["peak_pressure_bar"] = {k: float(np.max(v)) / BAR for k, v in peaks.items()}
         out["min_pressure_bar"] = {k: float(np.min(v)) / BAR for k, v in peaks.items()}
+        out.update(self.physics())
         out["energy_supply_J"] = float(s["energy_supply"][-1] - s["energy_supply"][0])
         out["work_hydraulic_J"] = float(s["work_hydraulic"][-1] - s["work_hydraulic"][0])
         out["friction_loss_J"] = float(s["work_friction"][-1] - s["work_friction"][0])
         return out
+
+    def physics(self) -> dict:
+        """What the run did that the supply or the oil could not hold, with warnings:
+        the time each chamber spent at the cavitation floor (within one knee of
+        ``cavitation_pressure``: the oil there has released vapour and air, and the
+        piston moves without the chamber holding it) or above the supply pressure (the
+        load drives oil back into the supply), and the share of the run each valve was
+        fully open (saturated). Thesis formulation: the time its load pressure was
+        beyond Ps - Pr."""
+        s = self.series
+        t = s["t"]
+        dt = np.diff(t, prepend=t[0]) if t.size > 1 else np.zeros(1)
+        dur = max(float(t[-1] - t[0]), 1e-300)
+        sup = self.rig.supply
+        floor = sup.cavitation_pressure + sup.cavitation_knee
+        names = {"p1_h": "horizontal chamber 1", "p2_h": "horizontal chamber 2",
+                 "p1_t": "tilt chamber 1", "p2_t": "tilt chamber 2"}
+        cav, above, warn = {}, {}, list(self.settings.get("warnings", []))
+        if self.settings.get("formulation") == "thesis":
+            for k, a in (("p1_h", "horizontal"), ("p1_t", "tilt")):
+                above[f"load_{a[0]}"] = float(np.sum(dt[np.abs(s[k]) > sup.pressure - sup.return_pressure]))
+                if above[f"load_{a[0]}"] > 0:
+                    warn.append(f"the {a} load pressure was beyond the supply's {(sup.pressure - sup.return_pressure) / BAR:.0f} "
+                                f"bar for {above[f'load_{a[0]}']:.3g} s: the load exceeds what the supply can hold "
+                                "(the seed's model has no cavitation; use the two-chamber formulation)")
+        else:
+            for k, label in names.items():
+                cav[k] = float(np.sum(dt[s[k] <= floor]))
+                above[k] = float(np.sum(dt[s[k] > sup.pressure + sup.cavitation_knee]))
+                if cav[k] > 0:
+                    warn.append(f"{label} cavitated for {cav[k]:.3g} s (pressure at the {sup.cavitation_pressure / BAR:.1f} "
+                                "bar floor: the oil cannot follow the piston)")
+                if above[k] > 0:
+                    warn.append(f"{label} was above the supply pressure for {above[k]:.3g} s: the load drives oil "
+                                "back through the valve")
+        sat = {}
+        for k, a in (("spool_h", "horizontal"), ("spool_t", "tilt")):
+            sat[a] = float(np.sum(dt[np.abs(s[k]) >= 0.999])) / dur
+            if sat[a] >= 0.1:
+                warn.append(f"{a} valve saturated (fully open) {100 * sat[a]:.0f} % of the run")
+        return {"cavitation_s": cav, "above_supply_s": above, "valve_saturated_fraction": sat, "warnings": warn}
 
     def table(self, names=None):
         """``(names, 2-D array)`` of the series, for export."""
@@ -540,6 +588,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     SimulationError
         numerical failure, with the time and the state.
     """
+    require_rig(rig)
     if integrator not in INTEGRATORS:
         raise ParameterError(f"integrator = {integrator!r} is not known: choose one of "
                              + ", ".join(repr(k) for k in INTEGRATORS))
@@ -572,6 +621,15 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         rec_every = 1
         T = dt_out
     n_int = int(round((t_end - t0) / T))
+    if n_int < 1:
+        raise ParameterError(f"the run lasts {t_end - t0:.3g} s, shorter than one "
+                             f"{'controller period' if Ts > 0 else 'output interval'} ({T:g} s): "
+                             "give a reference (or t_end) at least that long")
+    if rtol is not None and not (np.isfinite(rtol) and 0 < rtol < 1):
+        raise ParameterError(f"rtol = {rtol!r} must be a relative tolerance in (0, 1), e.g. 1e-6")
+    check_allocation(n_int / rec_every + 1, state_count(rig) + 7 + len(SERIES_UNITS),
+                     f"a {t_end - t0:.4g} s run recorded at {output_rate:g} Hz",
+                     "shorten the run (t_end, --duration) or lower output_rate")
     P = pack(rig, soil=None if soil is None else soil.validate())
     C = controller.parameters(rig)
     code = controller.code
@@ -580,6 +638,9 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     else:
         xp0, xm0 = initial
     y0 = initial_state(rig, xp0, xm0, formulation)
+    holding = _holding_warnings(rig, ref, y0[S_LOAD])
+    for w in holding:
+        warnings.warn(w, PhysicsWarning, stacklevel=2)
     cont = Ts == 0
     scale = _state_scale(rig) if state_scale is None else np.asarray(state_scale, float)
     if scale.shape != (state_count(rig),) or not np.all(np.isfinite(scale) & (scale > 0)):
@@ -643,10 +704,26 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         bad = int(np.flatnonzero(~np.all(np.isfinite(out_y), axis=1))[0])
         _fail(out_t[bad], out_y[bad - 1], "non-finite state")
     settings = {"integrator": integrator, "method": name, "formulation": formulation, "rtol": rtol,
+                "warnings": holding,
                 "sample_time_s": Ts, "output_rate_Hz": output_rate, "t_end_s": t_end,
                 "controller": controller.describe(rig),
                 "soil": None if soil is None else soil.describe()}
     return _assemble(rig, ref, out_t, out_y, out_i, P, form, settings, stats)
+
+
+def _holding_warnings(rig, ref, load_mass) -> list[str]:
+    """holding_check over the reference (up to 2000 of its rows, with the first and last)."""
+    n = ref.table.shape[0]
+    idx = np.unique(np.r_[np.linspace(0, n - 1, min(n, 2000)).astype(int), n - 1])
+    t = ref.t0 + ref.dt * idx
+    xp = np.clip(ref.table[idx, 0], 0.0, rig.horizontal.cylinder.stroke)
+    xm = np.clip(ref.table[idx, 1], 0.0, rig.tilt.cylinder.stroke)
+    labels = [f"t = {a:.3f} s of the reference (xp = {b * 1e3:.1f} mm, xm = {c * 1e3:.1f} mm)"
+              for a, b, c in zip(t, xp, xm)]
+    try:
+        return holding_check(rig, xp, xm, load_mass, labels)
+    except UnreachableError:
+        return []
 
 
 def _fail(t, y, what):

@@ -15,7 +15,7 @@ from .plant.mechanics import body, gravity_force, mass_matrix
 
 __all__ = ["centre_of_gravity", "static_forces", "piston_mass_matrix", "dynamic_masses",
            "thesis_dynamic_masses", "hydraulic_stiffness", "natural_frequency",
-           "thesis_natural_frequency", "max_speeds"]
+           "thesis_natural_frequency", "max_speeds", "holding_force", "holding_check"]
 
 
 def centre_of_gravity(rig, load_mass: float | None = None):
@@ -101,3 +101,35 @@ def thesis_natural_frequency(rig, actuator: str, mass: float):
 def max_speeds(rig):
     """No-load piston speeds at full valve opening, qN / A, ``(horizontal, tilt)`` [m/s]."""
     return rig.horizontal.max_speed, rig.tilt.max_speed
+
+
+def holding_force(rig, actuator: str) -> float:
+    """The largest static force an actuator's supply can hold, A (Ps - Pr) [N]: one
+    chamber at the supply pressure, the other at the return's (a symmetric cylinder,
+    so the same either way)."""
+    act = rig.actuator(actuator)
+    return float(act.cylinder.area * (rig.supply.pressure - rig.supply.return_pressure))
+
+
+def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> list[str]:
+    """Where the supply cannot hold the load: one line per actuator, at the first pose
+    (of the arrays `xp`, `xm`) whose static force exceeds :func:`holding_force`, naming
+    the pose (``labels[i]``, default its piston positions), the force needed and the
+    force available. Empty when every pose can be held."""
+    xp = np.atleast_1d(np.asarray(xp, float))
+    xm = np.atleast_1d(np.asarray(xm, float))
+    fh, ft = (np.atleast_1d(f) for f in static_forces(rig, xp, xm, load_mass))
+    out = []
+    for name, f in (("horizontal", fh), ("tilt", ft)):
+        cap = holding_force(rig, name)
+        over = np.flatnonzero(np.abs(f) > cap)
+        if over.size == 0:
+            continue
+        i = int(over[np.argmax(np.abs(f[over]))]) if labels is None else int(over[0])
+        where = (labels[i] if labels is not None
+                 else f"xp = {xp[i] * 1e3:.1f} mm, xm = {xm[i] * 1e3:.1f} mm")
+        more = f" ({over.size} of {f.size} poses)" if f.size > 1 else ""
+        out.append(f"the supply cannot hold the load: at {where} the {name} cylinder needs {abs(f[i]):.0f} N, "
+                   f"the supply gives at most {cap:.0f} N ({rig.supply.pressure / 1e5:.0f} bar over "
+                   f"{rig.actuator(name).cylinder.area * 1e4:.2f} cm^2){more}; the load will sink")
+    return out

@@ -61,6 +61,8 @@ class Workspace:
 def workspace(rig, limits=None, n: int = 200) -> Workspace:
     """The workspace within piston ``limits`` = (xp_lo, xp_hi, xm_lo, xm_hi) [m]
     (default: the full strokes), each boundary sampled at `n` points."""
+    from ._args import require_rig
+    require_rig(rig)
     if limits is None:
         limits = (0.0, rig.horizontal.cylinder.stroke, 0.0, rig.tilt.cylinder.stroke)
     xp_lo, xp_hi, xm_lo, xm_hi = (float(v) for v in limits)

@@ -48,8 +48,9 @@ class Body:
 def body(rig, load_mass: float | None = None) -> Body:
     """Mass properties of beam + load (3.1), with an optional load mass [kg] in place of
     the rig's ``masses.load_mass`` (the load moves the centre of gravity, seed 3.3)."""
+    from .._args import load_mass as _load_mass
     m = rig.masses
-    mL = m.load_mass if load_mass is None else float(load_mass)
+    mL = _load_mass(rig, load_mass)
     m1 = m.beam_mass + mL
     zx = (m.beam_mass * m.beam_cog_x + mL * m.load_x) / m1
     zy = (m.beam_mass * m.beam_cog_y + mL * m.load_y) / m1

@@ -204,7 +204,8 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     correction = learned if learning else None
     rng = np.random.default_rng(seed)
     traj = plan(design, task, method=planner)
-    warnings, out = [], []
+    from .dig import setpoint_holding_check
+    warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning
     cur_task = task
     sim = None

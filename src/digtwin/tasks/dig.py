@@ -49,6 +49,14 @@ def _path_error(traj, sim):
     return tracking, dev
 
 
+def setpoint_holding_check(rig, task) -> list[str]:
+    """:func:`digtwin.statics.holding_check` at the task's setpoints, each named by its
+    number and coordinates."""
+    from ..statics import holding_check
+    labels = [f"setpoint {i + 1} ({sp.x:.3f}, {sp.y:.3f}) m" for i, sp in enumerate(task.setpoints)]
+    return holding_check(rig, task.pistons[:, 0], task.pistons[:, 1], labels=labels)
+
+
 def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Controller = "feedforward",
             formulation: str = "two-chamber", soil=None, progress=None) -> DigResult:
     """Plan and run the dig cycle; returns a :class:`DigResult`.
@@ -74,6 +82,7 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
     if progress is not None:
         progress(0.05)
     kwargs = {} if soil is None else {"soil": soil}
+    held = setpoint_holding_check(rig, task)
     sim = simulate(rig, traj, ctl, formulation=formulation,
                    progress=None if progress is None else (lambda f: progress(0.05 + 0.9 * f)), **kwargs)
     s = sim.summary()
@@ -92,6 +101,9 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
         "energy_supply_J": s["energy_supply_J"], "work_hydraulic_J": s["work_hydraulic_J"],
         "friction_loss_J": s["friction_loss_J"],
         "bucket_fill_kg": float(sim.load_mass[-1] - sim.load_mass[0]),
+        "cavitation_s": s["cavitation_s"], "above_supply_s": s["above_supply_s"],
+        "valve_saturated_fraction": s["valve_saturated_fraction"],
+        "warnings": held + [w for w in s["warnings"] if not w.startswith("the supply cannot hold")],
         "simulation_wall_s": sim.stats["wall_s"], "planning_s": traj.compute_time_s,
         "seed_tables_6_1_6_2": SEED_RESULTS,
     }

@@ -98,6 +98,18 @@ class RobustnessResult:
         data = np.column_stack([np.arange(len(self.factors)), self.factors, self.errors, self.rms])
         return cols, data
 
+    def rows(self):
+        """``(columns, rows)`` for runs.csv: the numbers of :meth:`table`, then each run's
+        ``status`` ("ok" or "failed") and ``reason``; a failed run's errors are None
+        (empty cells), never NaN."""
+        cols, data = self.table()
+        why = {f["run"]: f["error"] for f in self.summary.get("failures", [])}
+        out = []
+        for i, row in enumerate(data):
+            vals = [None if not np.isfinite(v) else (int(v) if j == 0 else float(v)) for j, v in enumerate(row)]
+            out.append(vals + (["failed", why[i]] if i in why else ["ok", ""]))
+        return cols + ["status", "reason"], out
+
 
 def _correlation_ratio(x, y, bins: int = 10) -> float:
     """The share of var(y) explained by E[y | x], x in quantile bins (at most `bins`,

@@ -164,6 +164,9 @@ def _smoothed_times(s, x, window: float, dt: float):
     """Path parameter at uniform times after FIR smoothing of ds/dt; returns (t, s(t))."""
     sq = np.sqrt(np.maximum(x, 0.0))
     tk = np.concatenate([[0.0], np.cumsum(2 * np.diff(s) / np.maximum(sq[:-1] + sq[1:], 1e-300))])
+    from ..budget import check_allocation
+    check_allocation(tk[-1] / dt, 6, f"a path piece that lasts {tk[-1]:.4g} s at the task's limits, timed every "
+                     f"{dt * 1e3:.2g} ms,", "raise the task's velocity, acceleration or jerk limits, or split the task")
     n = int(np.ceil(tk[-1] / dt))
     dt = tk[-1] / n
     tu = np.linspace(0.0, tk[-1], n + 1)

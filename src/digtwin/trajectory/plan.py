@@ -31,6 +31,12 @@ def plan(rig, task, method: str = "optimal", **kwargs):
     ------
     ParameterError, PlanningError
     """
+    from .._args import require_rig
+    from .task import Task
+    require_rig(rig)
+    if not isinstance(task, Task):
+        raise ParameterError(f"task = {task!r:.60} must be a digtwin Task (from digtwin.load_task or "
+                             "digtwin.task_from_setpoints)")
     try:
         planner = PLANNERS[method]
     except KeyError:

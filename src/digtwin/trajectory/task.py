@@ -162,18 +162,32 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
                         end_time: float | None = None) -> Task:
     """Build and validate a task from ``[(x, y, "static"|"dynamic"[, "spline"|"line"]), ...]``
     or Setpoint objects."""
+    from .._args import real, require_rig
+    require_rig(rig)
+    if limits is not None and not isinstance(limits, Limits):
+        raise ParameterError(f"limits = {limits!r:.60} must be a digtwin Limits (e.g. default_limits(rig) with "
+                             "dataclasses.replace) or None; in a task file they are a [limits] table")
+    if isinstance(setpoints, (str, bytes)) or not hasattr(setpoints, "__iter__"):
+        raise ParameterError(f"setpoints = {setpoints!r:.60} must be a list of (x, y, kind[, path])")
+    if not isinstance(name, str):
+        raise ParameterError(f"name = {name!r:.60} must be a string")
     sps = []
     for i, sp in enumerate(setpoints):
         if isinstance(sp, Setpoint):
             sps.append(sp)
             continue
-        if len(sp) < 3:
-            raise ParameterError(f"setpoint {i} must be (x, y, kind[, path])")
+        if isinstance(sp, (str, bytes)) or not hasattr(sp, "__len__") or not 3 <= len(sp) <= 4:
+            raise ParameterError(f"setpoint {i} = {sp!r:.60} must be (x, y, kind[, path])")
         kind = sp[2]
         if kind not in ("static", "dynamic"):
             raise ParameterError(f"setpoint {i} kind = {kind!r} must be 'static' or 'dynamic'")
-        sps.append(Setpoint(float(sp[0]), float(sp[1]), kind == "static",
-                            sp[3] if len(sp) > 3 else "spline"))
+        path = sp[3] if len(sp) > 3 else "spline"
+        if path not in ("spline", "line"):
+            raise ParameterError(f"setpoint {i} path = {path!r} must be 'spline' or 'line'")
+        sps.append(Setpoint(real(sp[0], f"setpoint {i} x", "m"), real(sp[1], f"setpoint {i} y", "m"),
+                            kind == "static", path))
+    if end_time is not None:
+        end_time = real(end_time, "end_time", "s", 0.0, None, open_lo=True)
     return _validate(rig, tuple(sps), limits or default_limits(rig), name, end_time)
 
 

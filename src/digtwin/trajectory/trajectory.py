@@ -79,7 +79,12 @@ class Trajectory:
 
     def sample(self, rate: float = 1000.0) -> dict:
         """Samples at `rate` [Hz]: t, xp, xm, vp, vm, ap, am, jp, jm [SI], and L (x, y)."""
+        from .._args import real
+        from ..budget import check_allocation
         from ..kinematics import forward
+        rate = real(rate, "rate", "Hz", 0.0, None, open_lo=True)
+        check_allocation(self.duration * rate + 2, 12, f"the trajectory ({self.duration:.4g} s) sampled at {rate:g} Hz",
+                         "lower the sample rate, or plan a shorter task (higher limits)")
         n = int(np.floor(self.duration * rate + 1e-9)) + 1
         t = self.poly.breaks[0] + np.arange(n) / rate
         if t[-1] < self.poly.breaks[-1] - 1e-12:

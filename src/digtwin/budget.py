@@ -1,0 +1,55 @@
+"""The memory budget of arrays that grow with a run's length x its sample rate
+(simulation records, references, sampled trajectories): checked before they are
+allocated, so a run of 1e9 s is a clear error, not a MemoryError.
+
+The budget is 2 GiB by default; ``DIGTWIN_MEMORY_BUDGET`` (bytes, or e.g. "8 GiB") in
+the environment changes it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from .errors import ParameterError
+
+__all__ = ["memory_budget", "check_allocation"]
+
+_DEFAULT = 2 * 1024 ** 3
+_UNITS = {"b": 1, "kib": 1024, "mib": 1024 ** 2, "gib": 1024 ** 3, "tib": 1024 ** 4,
+          "kb": 1e3, "mb": 1e6, "gb": 1e9, "tb": 1e12}
+
+
+def memory_budget() -> float:
+    """The budget [bytes]: DIGTWIN_MEMORY_BUDGET, or 2 GiB."""
+    text = os.environ.get("DIGTWIN_MEMORY_BUDGET", "").strip()
+    if not text:
+        return float(_DEFAULT)
+    parts = text.replace(",", "").split()
+    try:
+        value = float(parts[0])
+        factor = _UNITS[parts[1].lower()] if len(parts) > 1 else 1
+    except (ValueError, KeyError, IndexError):
+        raise ParameterError(f"DIGTWIN_MEMORY_BUDGET = {text!r} is not a size (e.g. 4294967296 or '4 GiB')") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(f"DIGTWIN_MEMORY_BUDGET = {text!r} must be a positive size")
+    return value * factor
+
+
+def _size(nbytes: float) -> str:
+    for unit, f in (("TiB", 1024 ** 4), ("GiB", 1024 ** 3), ("MiB", 1024 ** 2)):
+        if nbytes >= f:
+            return f"{nbytes / f:.3g} {unit}"
+    return f"{nbytes / 1024:.3g} KiB"
+
+
+def check_allocation(rows: float, columns: int, what: str, fix: str) -> None:
+    """Refuse `rows` x `columns` float64 when it exceeds the budget (or is not finite):
+    the message names `what`, the size, the budget, and `fix` (what to change)."""
+    budget = memory_budget()
+    if not math.isfinite(rows):
+        raise ParameterError(f"{what} would need an unbounded number of samples: {fix}")
+    nbytes = float(rows) * columns * 8.0
+    if nbytes > budget:
+        raise ParameterError(f"{what} needs {rows:.4g} samples x {columns} columns = {_size(nbytes)}, over the "
+                             f"memory budget of {_size(budget)} (DIGTWIN_MEMORY_BUDGET): {fix}")

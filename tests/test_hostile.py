@@ -1,0 +1,408 @@
+"""The reliability contract: hostile inputs, interruptions and impossible physics.
+
+Every case either gives a correct result or a one-line error (exit 2 from the CLI, a
+digtwin error naming the argument from the API); an interrupted or failing command
+leaves its output folder holding the complete previous set or the complete new one;
+a load the supply cannot hold sinks, and the run says so.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import math
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import digtwin
+from digtwin.cli import main
+from digtwin.errors import DigtwinError, PhysicsWarning
+from digtwin.outputset import MANIFEST, OutputSet, verify
+from digtwin.reference import Reference
+
+CLI = Path(sys.executable).parent / "digtwin"
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def _one_line_error(code, err):
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("digtwin: error: "), err
+    assert "internal error" not in err and "Traceback" not in err
+
+
+def _no_strays(parent: Path):
+    """No staging folders, old sets or temporary files beside or inside the sets."""
+    for p in parent.rglob("*"):
+        assert ".staging-" not in p.name and ".old-" not in p.name and not p.name.endswith(".tmp"), p
+
+
+def _finite_outputs(folder: Path):
+    """No NaN or inf in any CSV or JSON of a set."""
+    for p in folder.iterdir():
+        if p.suffix == ".csv":
+            text = p.read_text(encoding="utf-8").lower()
+            assert "nan" not in text and "inf" not in text, p
+        if p.suffix == ".json":
+            assert "NaN" not in p.read_text(encoding="utf-8") and "Infinity" not in p.read_text(encoding="utf-8"), p
+
+
+# ---------------------------------------------------------------- output sets
+def test_an_output_set_is_complete_and_listed(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = _run(["plan", "--out", "out/p"], capsys)
+    assert code == 0 and "out/p/trajectory.csv" in out and ".staging" not in out
+    v = verify("out/p")
+    assert v["complete"], v["reason"]
+    names = {e["name"] for e in v["files"]}
+    assert {"trajectory.csv", "trajectory.json", "plan.json", "path.png"} <= names
+    man = json.loads(Path("out/p/manifest.json").read_text())
+    assert man["command"].startswith("digtwin plan") and len(man["run_id"]) == 12
+    # a user's own file in the folder survives a new run, listed as foreign
+    Path("out/p/notes.txt").write_text("mine")
+    assert _run(["plan", "--method", "thesis", "--out", "out/p"], capsys)[0] == 0
+    v = verify("out/p")
+    assert v["complete"] and Path("out/p/notes.txt").read_text() == "mine"
+    assert "notes.txt" in json.loads(Path("out/p/manifest.json").read_text())["foreign"]
+    _no_strays(tmp_path)
+    _finite_outputs(Path("out/p"))
+
+
+def test_a_tampered_set_is_not_complete(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert _run(["demo", "--out", "d"], capsys)[0] == 0
+    Path("d/rig_summary.json").write_text("{}")
+    assert not verify("d")["complete"] and "differs" in verify("d")["reason"]
+    Path("d/manifest.json").unlink()
+    assert not verify("d")["complete"]
+
+
+def test_a_failure_half_way_leaves_the_old_set(tmp_path, capsys, monkeypatch):
+    """A full disk while the third file is written: exit 2, one line naming the file
+    (as it would be named in the set), the old set untouched, nothing staged left."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["plan", "--out", "out/p"], capsys)[0] == 0
+    before = {p.name: p.read_bytes() for p in Path("out/p").iterdir()}
+    import digtwin.io as dio
+    real = dio.write_json
+
+    def full(path, obj):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+    monkeypatch.setattr(dio, "write_json", full)
+    code, _, err = _run(["plan", "--method", "thesis", "--out", "out/p"], capsys)
+    _one_line_error(code, err)
+    assert "out/p/trajectory.json" in err and "No space left" in err and "left as it was" in err
+    assert {p.name: p.read_bytes() for p in Path("out/p").iterdir()} == before
+    monkeypatch.setattr(dio, "write_json", real)
+    _no_strays(tmp_path)
+
+
+def test_folders_that_must_not_be_replaced_are_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    Path("f").write_text("x")
+    Path("tree/sub").mkdir(parents=True)
+    for out in (".", "..", "f", "tree", ""):
+        code, _, err = _run(["demo", "--out", out], capsys)
+        _one_line_error(code, err)
+    assert Path("f").read_text() == "x" and Path("tree/sub").is_dir()
+
+
+def test_external_files_land_with_the_set(tmp_path, capsys, monkeypatch):
+    """identify --write-rig is staged with the set; an error before the end writes neither."""
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = _run(["identify", "flow", "--actuator", "tilt", "--simulate", "--out", "i",
+                         "--write-rig", "ident.toml"], capsys)
+    assert code == 0 and "ident.toml" in out and ".digtwin-" not in out
+    assert digtwin.load_rig("ident.toml").tilt.valve.nominal_flow > 0
+    assert verify("i")["complete"] and "ident.toml" in json.loads(Path("i/manifest.json").read_text())["external"]
+    # identify keeps the experiments of earlier runs in its folder
+    assert _run(["identify", "flow", "--actuator", "horizontal", "--simulate", "--out", "i"], capsys)[0] == 0
+    names = {e["name"] for e in verify("i")["files"]}
+    assert {"identify_flow_tilt.json", "identify_flow_horizontal.json"} <= names
+    _no_strays(tmp_path)
+
+
+def _interrupt(cmd, delay, sig, cwd):
+    p = subprocess.Popen([str(CLI), *cmd], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=120)
+    return p.returncode, out, err
+
+
+@pytest.mark.skipif(not CLI.exists(), reason="the digtwin command is not installed")
+def test_interrupted_runs_leave_the_old_set_or_the_new_one(tmp_path):
+    """SIGINT and SIGTERM at random moments of real runs (seeded): exit 130 / 143 with one
+    line, or 0 when the run had finished; the folder always verifies, as the old run's
+    set or the new one's; nothing staged is left behind."""
+    rng = random.Random(10)
+    env_cmds = [["plan", "--out", "out/x"], ["plan", "--method", "thesis", "--out", "out/x"]]
+    assert subprocess.run([str(CLI), *env_cmds[0]], cwd=tmp_path, capture_output=True).returncode == 0
+    t0 = time.perf_counter()
+    assert subprocess.run([str(CLI), *env_cmds[1]], cwd=tmp_path, capture_output=True).returncode == 0
+    span = time.perf_counter() - t0
+    for k in range(8):
+        old = json.loads((tmp_path / "out/x" / MANIFEST).read_text())["run_id"]
+        sig = (signal.SIGINT, signal.SIGTERM)[k % 2]
+        code, out, err = _interrupt(env_cmds[k % 2], rng.uniform(0.05, 1.1) * span, sig, tmp_path)
+        assert "Traceback" not in err, err
+        if code == 0:
+            assert err.strip() == "" or "interrupted" in err
+        else:
+            assert code == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], (code, err)
+            assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+        v = verify(tmp_path / "out/x")
+        assert v["complete"], v["reason"]
+        if code != 0 and "left as it was" in err:
+            assert v["run_id"] == old
+        _no_strays(tmp_path)
+
+
+# ---------------------------------------------------------------- impossible physics
+def test_a_load_the_supply_cannot_hold_sinks_and_is_reported(capsys):
+    """10 t in the bucket (the rig's upper bound): the tilt needs 20x what 70 bar gives.
+    The chambers stay above the cavitation floor, the load sinks to the end stop, the
+    run is reported, not passed off as tracking."""
+    rig = digtwin.load_rig(overrides={"masses.load_mass": 1e4})
+    ref = Reference.step(rig, xp0=0.02, xm0=0.142, duration=3.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = digtwin.simulate(rig, ref)
+    assert any(issubclass(w.category, PhysicsWarning) for w in caught)
+    pcav = rig.supply.cavitation_pressure
+    for k in ("p1_h", "p2_h", "p1_t", "p2_t"):
+        assert getattr(r, k).min() >= pcav - 1.0, k          # 1 Pa: the floor holds
+    assert r.xm[-1] < 0.01, "the tilt sinks to its end stop"
+    s = r.summary()
+    assert s["tilt"]["max_error_mm"] > 100
+    assert s["cavitation_s"]["p2_t"] > 0 and s["valve_saturated_fraction"]["tilt"] > 0.9
+    assert any("cannot hold" in w and "tilt" in w for w in s["warnings"])
+    assert any("tilt chamber 2 cavitated" in w for w in s["warnings"])
+    code, out, _ = _run(["simulate", "--step", "--set", "masses.load_mass=1e4"], capsys)
+    assert code == 0 and "warning: the supply cannot hold the load" in out and "cavitated" in out
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(load=st.floats(0.0, 1e4), xp=st.floats(0.0, 0.4), xm=st.floats(0.0, 0.284))
+def test_holding_check_flags_exactly_the_forces_beyond_the_supply(load, xp, xm):
+    from digtwin.statics import holding_check, holding_force, static_forces
+    rig = digtwin.load_rig()
+    try:
+        f = static_forces(rig, xp, xm, load)
+    except digtwin.UnreachableError:
+        return
+    msgs = holding_check(rig, xp, xm, load)
+    for name, force in zip(("horizontal", "tilt"), f):
+        flagged = any(f"the {name} cylinder" in m for m in msgs)
+        assert flagged == (abs(force) > holding_force(rig, name))
+
+
+def test_the_default_dig_is_clean_and_a_heavy_one_is_not(capsys):
+    from digtwin.tasks import run_dig
+    rig = digtwin.load_rig()
+    s = run_dig(rig).summary
+    assert s["warnings"] == [] and max(s["valve_saturated_fraction"].values()) < 0.1
+    heavy = run_dig(digtwin.load_rig(overrides={"masses.load_mass": 1e3})).summary
+    assert any(w.startswith("the supply cannot hold the load: at setpoint") for w in heavy["warnings"])
+
+
+# ---------------------------------------------------------------- the cases of the issue
+@pytest.mark.parametrize("argv, words", [
+    (["statics", "--xp", "0.02", "--xm", "0.14", "--load", "1e30"], ["--load", "1e+30", "10000"]),
+    (["simulate", "--step", "--t-step", "nan"], ["--t-step", "nan"]),
+    (["simulate", "--step", "--duration", "1e9"], ["budget", "--duration"]),
+    (["identify", "frf", "--actuator", "tilt", "--simulate", "--snr", "-20"], ["--snr", "-20"]),
+    (["linear", "--actuator", "tilt", "--set", "tilt.cylinder.dead_volume_1=0", "--xm", "0"], ["dead_volume_1", "no oil"]),
+    (["robustness", "--seed", "-1"], ["--seed", "-1"]),
+    (["kinematics", "forward", "--xp", "0.1,0.2", "--xm", "0.1,0.2,0.3"], ["xp", "xm", "shape"]),
+])
+def test_silent_results_of_the_issue_are_errors(argv, words, capsys):
+    code, _, err = _run(argv, capsys)
+    _one_line_error(code, err)
+    for w in words:
+        assert w in err, err
+
+
+def test_bad_files_are_named(tmp_path, capsys):
+    bad = {"bin.toml": bytes(range(256)), "u16.toml": 'name = "x"\n'.encode("utf-16"),
+           "name.toml": b"name = {a=1}\n"}
+    for n, data in bad.items():
+        (tmp_path / n).write_bytes(data)
+        code, _, err = _run(["rig", "show", "--rig", str(tmp_path / n)], capsys)
+        _one_line_error(code, err)
+        assert n in err
+    (tmp_path / "ref.csv").write_bytes("t [s],xp [m],xm [m]\n0,0.02,0.142\n".encode("utf-16"))
+    code, _, err = _run(["simulate", str(tmp_path / "ref.csv")], capsys)
+    _one_line_error(code, err)
+    assert "ref.csv" in err and "UTF-8" in err
+    (tmp_path / "short.csv").write_text("t [s],xp [m],xm [m]\n0,0.02,0.142\n3e-6,0.02,0.142\n")
+    code, _, err = _run(["simulate", str(tmp_path / "short.csv")], capsys)
+    _one_line_error(code, err)
+    assert "shorter than one controller period" in err
+    if hasattr(os, "mkfifo"):
+        os.mkfifo(tmp_path / "fifo.toml")
+        code, _, err = _run(["rig", "show", "--rig", str(tmp_path / "fifo.toml")], capsys)
+        _one_line_error(code, err)
+        assert "not a regular file" in err
+
+
+def test_robustness_marks_failed_runs(tmp_path, monkeypatch):
+    """A run that fails is a row with status 'failed' and its reason, with empty cells
+    where its errors would be: never a NaN row."""
+    import csv
+    from digtwin.tasks import robustness as rb
+    from digtwin.errors import SimulationError
+    mod = sys.modules["digtwin.simulate"]
+    real = mod.simulate
+    calls = {"n": 0}
+
+    def flaky(*a, **k):
+        calls["n"] += 1                   # the nominal run, then the three sampled rigs
+        if calls["n"] == 4:
+            raise SimulationError("simulation failed at t = 1.0 s (non-finite state)")
+        return real(*a, **k)
+    monkeypatch.setattr(mod, "simulate", flaky)
+    res = rb.run_robustness(digtwin.load_rig(), runs=3, seed=1)
+    cols, rows = res.rows()
+    from digtwin.io import write_rows_csv
+    write_rows_csv(tmp_path / "runs.csv", cols, rows)
+    got = list(csv.DictReader(open(tmp_path / "runs.csv", encoding="utf-8")))
+    assert [r["status"] for r in got] == ["ok", "ok", "failed"]
+    assert "non-finite" in got[2]["reason"] and got[2]["max_error_p"] == ""
+    assert "nan" not in (tmp_path / "runs.csv").read_text().lower()
+
+
+# ---------------------------------------------------------------- the Python API
+def test_api_numbers_are_si_and_round_trip():
+    rig = digtwin.load_rig()
+    assert digtwin.load_rig(overrides=rig.values()) == rig
+    assert digtwin.load_rig(overrides={"supply.pressure": 7e6}).supply.pressure == 7e6
+    assert digtwin.load_rig(overrides={"supply.pressure": "70 bar"}).supply.pressure == pytest.approx(7e6)
+    assert digtwin.load_rig(overrides={"supply.pressure": np.float32(6e6)}).supply.pressure == pytest.approx(6e6)
+    assert digtwin.load_rig(overrides={"masses.load_mass": np.int64(3)}).masses.load_mass == 3.0
+    # the command line keeps the edge units of 'rig show'
+    assert digtwin.cli._rig(digtwin.cli.build_parser().parse_args(
+        ["rig", "show", "--set", "supply.pressure=60"])).supply.pressure == pytest.approx(6e6)
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda r: digtwin.load_rig(3), ["path", "3"]),
+    (lambda r: digtwin.load_rig(overrides=[1]), ["overrides", "mapping"]),
+    (lambda r: digtwin.simulate(r, Reference.step(r, xp0=0.02, xm0=0.142, duration=0.5), rtol=0), ["rtol", "0"]),
+    (lambda r: digtwin.plan(r, None), ["task", "None"]),
+    (lambda r: digtwin.plan(None, None), ["rig", "None"]),
+    (lambda r: digtwin.task_from_setpoints(r, [(0.75, 0.0, "static"), (0.9, -0.1, "static")],
+                                           limits={"velocity": 1}), ["limits"]),
+    (lambda r: digtwin.task_from_setpoints(r, [(0.75, None, "static"), (0.9, -0.1, "static")]), ["setpoint 0 y", "None"]),
+    (lambda r: digtwin.dynamic_masses(r, 0.2, 0.142, -500), ["load_mass", "-500"]),
+    (lambda r: digtwin.static_forces(r, 0.2, 0.142, float("nan")), ["load_mass", "nan"]),
+    (lambda r: digtwin.forward(r, "a", 0.1), ["xp", "'a'"]),
+    (lambda r: digtwin.forward(r, [0.1, 0.2], [0.1, 0.2, 0.1]), ["shape"]),
+    (lambda r: Reference.step(r, xp0=0.02, xm0=0.142, t_step=float("nan")), ["t_step", "nan"]),
+    (lambda r: Reference.step(r, xp0=0.02, xm0=0.142, duration=1e9), ["budget"]),
+    (lambda r: digtwin.workspace("rig"), ["rig"]),
+])
+def test_api_bad_arguments_raise_digtwin_errors(call, words):
+    rig = digtwin.load_rig()
+    with pytest.raises(DigtwinError) as info:
+        call(rig)
+    assert isinstance(info.value, (ValueError, TypeError))
+    msg = str(info.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, msg
+
+
+_VALUE = st.one_of(st.none(), st.booleans(), st.integers(-10 ** 12, 10 ** 12),
+                   st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
+                   st.lists(st.floats(-1, 1), max_size=3))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from(["supply.pressure", "masses.load_mass", "tilt.valve.nominal_flow",
+                             "horizontal.friction.law", "controller.sample_time", "geometry.beam_length"]),
+       value=_VALUE)
+def test_api_rig_overrides_either_load_or_say_why(name, value):
+    try:
+        r = digtwin.load_rig(overrides={name: value})
+    except DigtwinError as exc:
+        assert name in str(exc) or "start pose" in str(exc)
+        return
+    v = r.get(name)
+    assert isinstance(v, str) or math.isfinite(v)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(xp=_VALUE, xm=_VALUE, load=st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True)))
+def test_api_statics_either_finite_or_a_digtwin_error(xp, xm, load):
+    rig = digtwin.load_rig()
+    try:
+        f = digtwin.static_forces(rig, xp, xm, load)
+    except DigtwinError:
+        return
+    assert np.all(np.isfinite(f))
+
+
+# ---------------------------------------------------------------- generated CLI input
+_TEXT = st.one_of(st.sampled_from(["nan", "inf", "-inf", "-1", "0", "1e308", "1e-308", "", " ", "1,2,3",
+                                   "20 mm", "20 furlong", "0x10", "1e", "--", "\x00", "é", "3 bar",
+                                   "0.02,0.1", "1e9", "-0"]),
+                  st.text(max_size=6))
+_OPTIONS = [
+    (["kinematics", "forward", "--xm", "0.1", "--xp"], None),
+    (["kinematics", "backward", "--y", "0", "--x"], None),
+    (["statics", "--xp", "0.2", "--xm", "0.14", "--load"], None),
+    (["rig", "show", "--set"], "supply.pressure="),
+    (["rig", "show", "--set"], "masses.load_mass="),
+    (["rig", "show", "--set"], "horizontal.friction.law="),
+    (["linear", "--actuator", "tilt", "--xm"], None),
+    (["simulate", "--step", "--duration", "0.05", "--t-step"], None),
+    (["simulate", "--step", "--t-step", "0", "--duration"], None),
+    (["simulate", "--step", "--duration", "0.05", "--sample-time"], None),
+    (["simulate", "--step", "--duration", "0.05", "--to"], None),
+    (["robustness", "--runs"], None),
+    (["identify", "flow", "--actuator", "tilt", "--simulate", "--snr"], None),
+]
+
+
+@settings(max_examples=int(os.environ.get("DIGTWIN_HOSTILE_EXAMPLES", "80")), deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(k=st.integers(0, len(_OPTIONS) - 1), text=_TEXT)
+def test_generated_cli_input_is_a_result_or_one_line(k, text, capsys, monkeypatch, tmp_path):
+    argv, prefix = _OPTIONS[k]
+    value = (prefix or "") + text
+    if argv[0] == "robustness":               # keep it quick: a huge --runs is fine, but slow
+        try:
+            if int(text) >= 1:
+                return
+        except ValueError:
+            pass
+    if argv[0] == "simulate" and "--duration" == argv[-1]:
+        try:
+            if float(text.split()[0]) > 0.2:
+                return
+        except (ValueError, IndexError):
+            pass
+    code, out, err = _run([*argv, value], capsys)
+    assert "internal error" not in err and "Traceback" not in err
+    if code == 0:
+        assert "nan" not in out.lower().replace("nan_", "") and " inf" not in out
+    else:
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
