@@ -139,3 +139,38 @@ def test_gui_without_a_display_is_a_clear_error(monkeypatch, capsys):
 def test_limit_scale_is_checked(session):
     with pytest.raises(ParameterError, match="limit scale"):
         session.set_limit_scale(1.5)
+
+
+def test_the_window_survives_garbage_collection(rig, tmp_path):
+    """No reference to the toolbox but its figure (as when run_gui shows it): after a
+    forced collection between actions the mouse, the radio buttons and the Save and
+    Simulate buttons still act."""
+    import gc
+    import weakref
+    from matplotlib.backend_bases import MouseEvent
+    gui = ToolboxGUI(ToolboxSession(rig), tmp_path / "gui")
+    fig, s, alive = gui.fig, gui.s, weakref.ref(gui)
+    title = fig.canvas.manager.get_window_title()
+    assert "digtwin" in title and "task dig" in title
+    del gui
+    gc.collect()
+    assert alive() is not None, "the figure keeps the toolbox alive"
+
+    def click(ax, x=0.5, y=0.5):
+        px, py = ax.transAxes.transform((x, y))
+        for name in ("button_press_event", "button_release_event"):
+            gc.collect()
+            fig.canvas.callbacks.process(name, MouseEvent(name, fig.canvas, px, py, button=1))
+
+    n = len(s.setpoints)
+    tb = alive()
+    px, py = tb.ax.transData.transform((0.95, -0.15))
+    gc.collect()
+    fig.canvas.callbacks.process("button_press_event", MouseEvent("button_press_event", fig.canvas, px, py, button=1))
+    assert len(s.setpoints) == n + 1
+    click(tb.radio.ax, 0.3, 0.25)                      # the second label: the seed's planner
+    assert s.method == "thesis" and "thesis" in fig.canvas.manager.get_window_title()
+    click(tb.buttons["Simulate"].ax)
+    assert s.simulation is not None
+    click(tb.buttons["Save"].ax)
+    assert (tmp_path / "gui" / "task.toml").exists()

@@ -12,7 +12,8 @@ Public API (SI units throughout):
 
 import logging as _logging
 
-from .errors import DigtwinError, ParameterError, PlanningError, SimulationError, UnreachableError
+from .errors import (DigtwinError, ParameterError, ParameterTypeError, PhysicsWarning, PlanningError,
+                     SimulationError, UnreachableError)
 from .kinematics import backward, forward, forward_pose, inverse_jacobian, jacobian, start_pose
 from .rig import Rig, load_rig
 from .statics import dynamic_masses, max_speeds, natural_frequency, static_forces
@@ -27,7 +28,8 @@ __version__ = "0.1.0"
 __all__ = ["load_rig", "Rig", "forward", "backward", "forward_pose", "jacobian",
            "inverse_jacobian", "start_pose", "static_forces", "dynamic_masses",
            "natural_frequency", "max_speeds", "workspace", "Workspace", "DigtwinError",
-           "ParameterError", "UnreachableError", "SimulationError", "PlanningError", "load_task",
+           "ParameterError", "ParameterTypeError", "PhysicsWarning", "UnreachableError", "SimulationError",
+           "PlanningError", "load_task",
            "plan", "Task", "Trajectory", "task_from_setpoints", "simulate", "SimulationResult",
            "Reference"]
 

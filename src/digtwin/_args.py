@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["require_rig", "real_array", "real", "load_mass"]
 
@@ -14,7 +14,7 @@ def require_rig(rig, name: str = "rig"):
     """`rig` must be a :class:`digtwin.rig.Rig` (from :func:`digtwin.load_rig`)."""
     from .rig import Rig
     if not isinstance(rig, Rig):
-        raise ParameterError(f"{name} = {_show(rig)} must be a digtwin Rig (from digtwin.load_rig())")
+        raise ParameterTypeError(f"{name} = {_show(rig)} must be a digtwin Rig (from digtwin.load_rig())")
     return rig
 
 
@@ -27,13 +27,13 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
     """`value` as a float array: a number, a NumPy scalar or an array-like of numbers
     (not None, text or bools)."""
     if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
-        raise ParameterError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
+        raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ParameterError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]") from None
+        raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]") from None
     if arr.dtype.kind != "f":
-        raise ParameterError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
+        raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
     return arr
 
 

@@ -15,8 +15,22 @@ from .errors import DigtwinError
 __all__ = ["main"]
 
 
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help that shows every option's default (where it is not already in its text)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error and exit code 2."""
+    """argparse with a one-line error and exit code 2, and defaults in the help."""
+
+    def __init__(self, *a, **k):
+        k.setdefault("formatter_class", _Formatter)
+        super().__init__(*a, **k)
 
     def error(self, message):  # noqa: D401 - argparse API
         sys.stderr.write(f"digtwin: error: {message}\n")
@@ -94,7 +108,43 @@ def _overrides(pairs) -> dict:
 
 def _rig(args):
     from .rig import load_rig
-    return load_rig(getattr(args, "rig", None), _overrides(getattr(args, "set", None)))
+    rig = load_rig(getattr(args, "rig", None), _overrides(getattr(args, "set", None)))
+    args._rig_obj = rig                     # for the output set's rig.toml
+    return rig
+
+
+def _provenance(args) -> dict:
+    """What made this run: the command, the rig and its overrides, the task, the
+    versions (summary.json and the reports show it; run.json adds the times)."""
+    from .provenance import environment
+    rig = getattr(args, "_rig_obj", None)
+    task = getattr(args, "_task_obj", None)
+    out = {"command": _command_line(args), "run_id": _run_id(),
+           "rig": None if rig is None else {"name": rig.name, "file": getattr(args, "rig", None),
+                                            "overrides": list(getattr(args, "set", None) or []),
+                                            "resolved": "rig.toml"},
+           "task": None if task is None else {"name": task.name, "file": getattr(args, "_task_file", None),
+                                              "resolved": "task.toml"},
+           "seed": getattr(args, "seed", None)}
+    out.update(environment())
+    return out
+
+
+def _run_id() -> str:
+    from .outputset import run_id
+    return run_id()
+
+
+def _command_line(args) -> str:
+    import shlex
+    argv = sys.argv[1:] if getattr(args, "_argv", None) is None else args._argv
+    return " ".join(["digtwin", *(shlex.quote(a) for a in argv)])
+
+
+def _write_summary(args, path, data):
+    """summary.json (or plan.json, ...) with the run's provenance."""
+    from .io import write_json
+    return write_json(path, {**data, "provenance": _provenance(args)})
 
 
 def _emit(args, data: dict, text: str) -> None:
@@ -297,7 +347,7 @@ def _cmd_demo(args):
     out = Path(args.out)
     summary = rig_summary(rig)
     info = _write_workspace(rig, out)
-    write_json(out / "rig_summary.json", summary)
+    _write_summary(args, out / "rig_summary.json", summary)
     _emit(args, {"summary": summary, "workspace": info},
           _summary_text(summary) + "\nwrote " + ", ".join(info["files"] + [str(out / "rig_summary.json")]))
 
@@ -366,7 +416,7 @@ def _cmd_simulate(args):
         names, data = res.table()
         files += export_series(out, "simulation", names, data, SERIES_UNITS)
         files += save_figure(figure_simulation(res), out / "simulation")
-        files.append(write_json(out / "summary.json", summary))
+        files.append(_write_summary(args, out / "summary.json", summary))
     s = summary["summary"]
     text = (f"simulated {s['duration_s']:.3f} s in {res.stats['wall_s'] * 1e3:.1f} ms "
             f"({s['duration_s'] / max(res.stats['wall_s'], 1e-12):.0f}x real time, {args.integrator})\n"
@@ -397,7 +447,10 @@ def _cmd_linear(args):
             "w0_rad_s": tm.w0, "beta": tm.beta, "pole_rad_s": tm.pole, "regime": tm.regime,
             "seal_stiffness_N_m": tm.K, "kq_m3_s": tm.kq, "kc_m3_s_Pa": tm.kc,
             "friction_slope_N_s_m": tm.B, "dynamic_mass_kg": tm.M, "effective_volume_m3": tm.Ve,
-            "linearised_w0_rad_s": mode["w0"], "linearised_damping": mode["damping"]}
+            "linearised_w0_rad_s": mode["w0"], "linearised_damping": mode["damping"],
+            "transfer_functions": tm.coefficients(),
+            "state_space": {**lin.as_dict(), "states": "x1 [m], psi [rad], dx1 [m/s], dpsi [rad/s], p1_h, p2_h, "
+                                                      "p1_t, p2_t [Pa] (and the seals' bristles z_h, z_t [m])"}}
     text = (f"{args.actuator} actuator at xp = {xp / units.MM:.1f} mm, xm = {xm / units.MM:.1f} mm:\n"
             f"  x/xv = c3 / (c4 s^3 + c5 s^2 + s + c0): c3 = {tm.c3:.4g} m/s, c4 = {tm.c4:.4g} s^2, "
             f"c5 = {tm.c5:.4g} s, c0 = {tm.c0:.4g} ((2.26) with the seals in presliding; c0 = 0 sliding)\n"
@@ -411,7 +464,7 @@ def _cmd_linear(args):
         files = save_figure(figure_bode([tm], lin, title=f"{args.actuator} actuator, xp = "
                                                            f"{xp / units.MM:.0f} mm, xm = {xm / units.MM:.0f} mm"),
                             out / f"bode_{args.actuator}")
-        files.append(write_json(out / f"linear_{args.actuator}.json", data))
+        files.append(_write_summary(args, out / f"linear_{args.actuator}.json", data))
         data["files"] = [str(f) for f in files]
         text += "\nwrote " + ", ".join(data["files"])
     _emit(args, data, text)
@@ -651,7 +704,7 @@ def _cmd_identify(args):
     text += note
     summary = r.summary()
     if out is not None:
-        files.append(write_json(out / f"identify_{kind}_{act}.json", summary))
+        files.append(_write_summary(args, out / f"identify_{kind}_{act}.json", summary))
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)
     summary["files"] = [str(f) for f in files]
@@ -672,14 +725,20 @@ def _identify_all(args, rig, out):
         raise _UsageError(f"identify all --from {str(folder)!r}: give the folder holding "
                           "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv (as --out writes them)")
     records, files, lines = {}, [], []
-    for act in acts:
-        for kind in KINDS:
+    bar, update = _progress_bar("identify all")
+    try:
+        todo = [(act, kind) for act in acts for kind in KINDS]
+        for n, (act, kind) in enumerate(todo):
             src = None if folder is None else folder / f"{kind}_{act}.csv"
             if src is not None and not src.exists():
                 lines.append(f"{act} {kind}: no record {src.name}, skipped")
                 continue
             records[(kind, act)] = _identify_record(args, rig, kind, act, src)
-    res = identify_all(rig, records, simulated=bool(args.simulate))
+            update(0.8 * (n + 1) / len(todo))
+        res = identify_all(rig, records, simulated=bool(args.simulate))
+        update(1.0)
+    finally:
+        bar.close()
     for key, r in res.results.items():
         lines.append(_estimate_text(r))
         if out is not None:
@@ -690,7 +749,7 @@ def _identify_all(args, rig, out):
     files += more
     summary = res.summary()
     if out is not None:
-        files.append(write_json(out / "identify_all.json", summary))
+        files.append(_write_summary(args, out / "identify_all.json", summary))
     head = "identified (95 % intervals)" + (", against the model's own values:" if args.simulate else ":")
     rows = [head]
     from .rig import field_specs
@@ -709,7 +768,7 @@ def _identify_all(args, rig, out):
         from .io import write_text
         from .report import identify_report_html
         figs = [(Path(f), Path(f).stem.replace("_", ", ")) for f in files if str(f).endswith(".png")]
-        files.append(write_text(out / "report.html", identify_report_html(shown, figs, lines)))
+        files.append(write_text(out / "report.html", identify_report_html(shown, figs, lines, _provenance(args))))
     text = "\n".join(lines + rows) + note
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)
@@ -720,8 +779,26 @@ def _identify_all(args, rig, out):
 def _task(args, rig):
     from importlib import resources
     from .io import load_task
+    given = getattr(args, "task_option", None)
+    if given is not None:
+        if args.task is not None:
+            raise _UsageError(f"give the task once: {args.task!r} or --task {given!r}")
+        args.task = given
     path = args.task or str(resources.files("digtwin").joinpath("data/dig_task.toml"))
-    return load_task(path, rig)
+    task = load_task(path, rig)
+    args._task_obj, args._task_file = task, args.task or "(the shipped dig task)"
+    return task
+
+
+_FORMATS = ("csv", "json", "mat", "ros2")
+
+
+def _formats(text: str) -> set:
+    got = {f.strip() for f in text.split(",") if f.strip()}
+    bad = sorted(got - set(_FORMATS))
+    if bad or not got:
+        raise _UsageError(f"--format = {text!r}: choose from {', '.join(_FORMATS)} (a comma list)")
+    return got
 
 
 def _cmd_plan(args):
@@ -732,12 +809,18 @@ def _cmd_plan(args):
     task = _task(args, rig)
     traj = plan(rig, task, method=args.method)
     summary = traj.summary()
+    formats = _formats(args.format)
     if args.out:
         out = Path(args.out)
-        files = export_trajectory(traj, out)
+        files = []
+        if formats & {"csv", "json", "mat"}:
+            files += [f for f in export_trajectory(traj, out) if f.suffix[1:] in formats]
+        if "ros2" in formats:
+            from .io import write_ros2_trajectory
+            files.append(write_ros2_trajectory(out / "trajectory_ros2.yaml", traj, rate=args.ros2_rate))
         files += save_figure(figure_plan_path(rig, traj), out / "path")
         files += save_figure(figure_plan_profiles(traj), out / "profiles")
-        files.append(write_json(out / "plan.json", summary))
+        files.append(_write_summary(args, out / "plan.json", summary))
         summary["files"] = [str(f) for f in files]
     a = traj.active
     text = (f"task {task.name}, method {args.method}: {traj.duration:.3f} s "
@@ -764,7 +847,10 @@ def _soil(args, task):
 def _task_options(p, task_help: str, out_help: str, out_default):
     """A task file, the planner and an output folder (plan, gui), and the rig options."""
     p.add_argument("task", nargs="?", help=task_help)
-    p.add_argument("--method", choices=("thesis", "optimal"), default="optimal")
+    p.add_argument("--task", dest="task_option", metavar="FILE", help="the task file, as an option (as dig takes it)")
+    p.add_argument("--method", choices=("thesis", "optimal"), default="optimal",
+                   help="optimal: minimum time under velocity, acceleration and jerk limits; thesis: the seed's "
+                        "generator (a quintic time map per section)")
     p.add_argument("--out", default=out_default, help=out_help)
     _rig_options(p)
 
@@ -797,7 +883,7 @@ def _cmd_robustness(args):
         if s.get("per_cycle"):
             from .plots import figure_robustness_cycles
             files += save_figure(figure_robustness_cycles(s), out / "robustness_cycles")
-        files.append(write_json(out / "robustness.json", s))
+        files.append(_write_summary(args, out / "robustness.json", s))
         s["files"] = [str(f) for f in files]
     lines = [f"robustness of task {s['task']} ({s['planner']} planner, {s['controller']['name']} controller "
              f"designed on the nominal rig), {s['runs']} rigs, seed {s['seed']}:"]
@@ -867,7 +953,7 @@ def _dig_cycles(args, rig, task, soil):
     if args.learned and res.learned is not None:
         files.append(write_learned(_staged(args, args.learned), res.learned, {"rig": rig.name, "task": task.name,
                                                                "cycles": args.cycles}))
-    files.append(write_json(out / "summary.json", summary))
+    files.append(_write_summary(args, out / "summary.json", summary))
     lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"
              f"{', sensor noise' if args.sensor_noise else ''}):"]
     for c in res.cycles:
@@ -922,8 +1008,8 @@ def _cmd_dig(args):
         figs.append((save_figure(figure_soil(res.simulation), out / "soil")[0],
                      "Soil force on the bucket and the load in it."))
     files += [f for f, _ in figs]
-    files.append(write_text(out / "report.html", dig_report_html(res.summary, figs)))
-    files.append(write_json(out / "summary.json", res.summary))
+    files.append(write_text(out / "report.html", dig_report_html({**res.summary, "provenance": _provenance(args)}, figs)))
+    files.append(_write_summary(args, out / "summary.json", res.summary))
     s = res.summary
     tr = s["tracking"]
     text = (f"dig cycle ({s['planner']} planner, {s['controller']['name']} controller, {s['formulation']} model"
@@ -1002,16 +1088,21 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--to", metavar="XP,XM", help="step: final pistons [m]")
     sim.add_argument("--t-step", default="0.5", help="step: time of the step [s] (default 0.5)")
     sim.add_argument("--duration", default="3.0", help="step: length of the run [s] (default 3)")
-    sim.add_argument("--integrator", choices=("compiled", "scipy"), default="compiled")
-    sim.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber")
-    sim.add_argument("--controller", default="p", help="controller name (default p)")
+    sim.add_argument("--integrator", choices=("compiled", "scipy"), default="compiled",
+                     help="compiled: the numba kernel (fast); scipy: solve_ivp Radau at rtol 1e-9 (the reference)")
+    sim.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber",
+                     help="two-chamber: both chamber pressures, cavitation; thesis: the seed's load pressure (2.19)")
+    sim.add_argument("--controller", choices=("p", "feedforward", "pressure-feedback", "adaptive"), default="p",
+                     help="p: the seed's position loop; feedforward: the model's flow law inverted plus the P loop; "
+                          "pressure-feedback: P plus load-pressure feedback designed on the linear model; adaptive: "
+                          "feedforward with online flow-gain and leak estimates (default p)")
     sim.add_argument("--sample-time", help="controller sample time [s] (0 = continuous; default the rig's)")
     sim.add_argument("--out", help="folder for simulation.csv/.parquet/.mat, summary.json and figures")
     _rig_options(sim)
     sim.set_defaults(func=_cmd_simulate)
 
     lin = sub.add_parser("linear", help="transfer functions (2.26), (2.32) and a Bode figure")
-    lin.add_argument("--actuator", choices=("horizontal", "tilt"), required=True)
+    lin.add_argument("--actuator", choices=("horizontal", "tilt"), required=True, help="which actuator")
     lin.add_argument("--xp", help="horizontal piston [m] (default mid-stroke)")
     lin.add_argument("--xm", help="tilt piston [m] (default mid-stroke)")
     lin.add_argument("--out", help="folder for the Bode figure and the coefficients")
@@ -1021,6 +1112,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="plan a trajectory for a task file (default: the dig task)")
     _task_options(pl, "task TOML file (default: the shipped dig task)",
                   "folder for trajectory.csv/.json/.mat, plan.json and figures", None)
+    pl.add_argument("--format", default="csv,json,mat",
+                    help="trajectory files to write with --out, a comma list of csv, json, mat, ros2 (a ROS 2 "
+                         "trajectory_msgs/JointTrajectory in YAML) (default csv,json,mat)")
+    pl.add_argument("--ros2-rate", type=_float_type(1.0, 10000.0, "a rate in Hz"), default=100.0,
+                    help="ros2: points per second of the JointTrajectory (default 100)")
     pl.set_defaults(func=_cmd_plan)
 
     rb = sub.add_parser("robustness", help="Monte Carlo: the task on rigs drawn from the parameters' "
@@ -1031,12 +1127,14 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--seed", type=_SEED, default=0, help="seed of the sampling (default 0)")
     rb.add_argument("--spread", metavar="FILE", help="uncertainty TOML ([spread] name = rel_sd); default "
                     "the shipped one (data/uncertainty.toml)")
-    rb.add_argument("--planner", choices=("optimal", "thesis"), default="optimal")
+    rb.add_argument("--planner", choices=("optimal", "thesis"), default="optimal",
+                    help="optimal: minimum time under the limits; thesis: the seed's generator")
     rb.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback", "adaptive", "ilc"),
                     default="feedforward", help="controller: feedforward (default), p (the seed's), pressure-feedback, adaptive (feedforward with "
                          "online flow-gain estimates), ilc (adaptive, then learning across --cycles)")
     _cycle_options(rb)
-    rb.add_argument("--soil", choices=("none", "fee"), default="none")
+    rb.add_argument("--soil", choices=("none", "fee"), default="none",
+                    help="none: digging in air; fee: the Fundamental Earthmoving Equation with the task's [soil]")
     rb.add_argument("--out", help="folder for runs.csv, robustness.json and the figure")
     _rig_options(rb)
     rb.set_defaults(func=_cmd_robustness)
@@ -1049,14 +1147,16 @@ def build_parser() -> argparse.ArgumentParser:
     dg = sub.add_parser("dig", help="the autonomous dig cycle end to end: plan, simulate, report")
     dg.add_argument("--out", default="out/dig", help="output folder")
     dg.add_argument("--task", help="task TOML file (default: the shipped dig task)")
-    dg.add_argument("--planner", choices=("optimal", "thesis"), default="optimal")
+    dg.add_argument("--planner", choices=("optimal", "thesis"), default="optimal",
+                    help="optimal: minimum time under the limits; thesis: the seed's generator")
     dg.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback", "adaptive", "ilc"),
                     default="feedforward", help="controller: feedforward (default), p (the seed's), pressure-feedback, adaptive (feedforward with "
                          "online flow-gain estimates), ilc (adaptive, then learning across --cycles)")
     _cycle_options(dg)
     dg.add_argument("--learned", metavar="FILE", help="ilc: start from the learned feedforward in FILE (if it "
                     "exists) and write what was learned back to it")
-    dg.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber")
+    dg.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber",
+                    help="two-chamber: both chamber pressures, cavitation; thesis: the seed's load pressure (2.19)")
     dg.add_argument("--soil", choices=("none", "fee"), default="none",
                     help="soil-tool interaction: none, or the Fundamental Earthmoving Equation with "
                          "the task's [soil] (default soil if the task has none)")
@@ -1067,7 +1167,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "speed or breakaway), flow gain")
     ide.add_argument("experiment", choices=("frf", "friction", "breakaway", "flow", "all"),
                      help="one experiment, or all of them (both actuators unless --actuator)")
-    ide.add_argument("--actuator", choices=("horizontal", "tilt"))
+    ide.add_argument("--actuator", choices=("horizontal", "tilt"),
+                     help="which actuator (identify all: both when left out)")
     ide.add_argument("--simulate", action="store_true", help="run the virtual experiment on the model")
     ide.add_argument("--from-csv", "--from", dest="from_csv", metavar="FILE",
                      help="a measured record: CSV (a header 'name [unit]', any unit digtwin knows: t [ms], "
@@ -1095,7 +1196,9 @@ def build_parser() -> argparse.ArgumentParser:
     ide.set_defaults(func=_cmd_identify)
 
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
-    bench.add_argument("name", choices=("sim", "plan", "identify", "learn", "all"))
+    bench.add_argument("name", choices=("sim", "plan", "identify", "learn", "all"),
+                       help="sim: the closed loop against SciPy; plan: the planners against TOPP-RA; identify: "
+                            "FRF and friction estimation; learn: ILC and adaptation per cycle; all")
     bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
     bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")
@@ -1133,8 +1236,7 @@ def _open_output_set(args):
         return None
     if out is not None:
         check_output_folder(out)
-    command = " ".join(["digtwin", *(sys.argv[1:] if args._argv is None else args._argv)])
-    oset = OutputSet(out, command=command, keep=args.command in _ACCUMULATING).__enter__()
+    oset = OutputSet(out, command=_command_line(args), keep=args.command in _ACCUMULATING).__enter__()
     if out is not None:
         args.out = str(oset.dir)
     return oset
@@ -1162,6 +1264,7 @@ def main(argv=None) -> int:
     from .outputset import OutputSet
     OutputSet.current = None
     oset = None
+    started = _now()
     try:
         parser = build_parser()
         try:
@@ -1174,6 +1277,8 @@ def main(argv=None) -> int:
         args._oset = oset
         args.func(args)
         if oset is not None:
+            if oset.dir is not None and args.command != "bench":
+                _write_provenance(args, oset.dir, started)
             args._oset = None
             oset.__exit__(None, None, None)
             pending = getattr(args, "_pending", None)
@@ -1206,6 +1311,30 @@ def main(argv=None) -> int:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+def _now():
+    import datetime
+    import time
+    return datetime.datetime.now(datetime.timezone.utc), time.perf_counter()
+
+
+def _write_provenance(args, folder: Path, started) -> None:
+    """rig.toml (the fully resolved rig: --rig it to run it again), task.toml and
+    run.json (the command, versions, seeds, start and end times, wall time)."""
+    from .io import write_json, write_toml
+    rig = getattr(args, "_rig_obj", None)
+    if rig is not None:
+        write_toml(folder / "rig.toml", rig.to_toml_dict())
+    task = getattr(args, "_task_obj", None)
+    if task is not None:
+        from .trajectory import task_to_dict
+        write_toml(folder / "task.toml", task_to_dict(task))
+    end = _now()
+    run = _provenance(args)
+    run.update({"started": started[0].isoformat(timespec="milliseconds"),
+                "ended": end[0].isoformat(timespec="milliseconds"), "wall_s": end[1] - started[1]})
+    write_json(folder / "run.json", run)
 
 
 def _abort(oset) -> None:

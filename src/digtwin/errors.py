@@ -6,7 +6,7 @@ Messages are one line and name the field, the value and what is allowed.
 
 from __future__ import annotations
 
-__all__ = ["PhysicsWarning", "DigtwinError", "ParameterError", "UnreachableError", "SimulationError", "PlanningError"]
+__all__ = ["PhysicsWarning", "DigtwinError", "ParameterError", "ParameterTypeError", "UnreachableError", "SimulationError", "PlanningError"]
 
 
 class DigtwinError(Exception):
@@ -15,6 +15,11 @@ class DigtwinError(Exception):
 
 class ParameterError(DigtwinError, ValueError):
     """A parameter (rig, task, option) is missing, unknown, of the wrong type or out of range."""
+
+
+class ParameterTypeError(ParameterError, TypeError):
+    """An argument of the wrong kind (None, text where a number belongs, not a Rig): both a
+    ParameterError (a ValueError) and a TypeError."""
 
 
 class UnreachableError(DigtwinError, ValueError):

@@ -275,7 +275,16 @@ class ToolboxGUI:
         for ev, cb in (("button_press_event", self._on_press), ("motion_notify_event", self._on_motion),
                        ("button_release_event", self._on_release), ("key_press_event", self._on_key)):
             self.fig.canvas.mpl_connect(ev, cb)
+        # matplotlib holds callbacks weakly: the figure (alive while its window is open)
+        # holds the toolbox, and with it the widgets and every bound method
+        self.fig._digtwin_toolbox = self
+        self._title()
         self.redraw()
+
+    def _title(self):
+        manager = getattr(self.fig.canvas, "manager", None)
+        if manager is not None:
+            manager.set_window_title(f"digtwin trajectory toolbox: task {self.s.name} ({self.s.method} planner)")
 
     # ---------------------------------------------------------------- drawing
     def redraw(self, note: str | None = None, error: bool | None = None):
@@ -365,6 +374,7 @@ class ToolboxGUI:
 
     def _on_method(self, label):
         self._act(self.s.set_method, label)
+        self._title()
 
     def _on_undo(self, _):
         if not self.s.undo():

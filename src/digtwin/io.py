@@ -19,7 +19,7 @@ os.umask(_UMASK)
 
 __all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv", "write_rows_csv",
            "write_mat", "write_parquet", "read_csv_columns", "read_columns", "read_record",
-           "check_regular_file", "export_series", "write_learned", "read_learned"]
+           "check_regular_file", "export_series", "write_learned", "read_learned", "write_ros2_trajectory"]
 
 
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -215,7 +215,7 @@ def read_columns(path: str | Path) -> dict:
     """
     from .errors import ParameterError
     suffix = Path(path).suffix.lower()
-    check_regular_file(path, {".mat": ".mat file", ".parquet": "Parquet file"}.get(suffix, "CSV file"))
+    check_regular_file(path, {".mat": ".mat file", ".parquet": "Parquet file", ".json": "JSON file"}.get(suffix, "CSV file"))
     if suffix == ".mat":
         from scipy.io import loadmat
         try:
@@ -263,7 +263,54 @@ def read_columns(path: str | Path) -> dict:
                 units[f.name] = u
         out["_units"] = units
         return out
+    if suffix == ".json":
+        return _read_json_columns(path)
     return read_csv_columns(path)
+
+
+def _read_json_columns(path) -> dict:
+    """The columns of digtwin's own JSON export (``{"samples": {name: [...]}, "units":
+    {name: unit}}``, as trajectory.json holds them)."""
+    from .errors import ParameterError
+    try:
+        tree = json.loads(Path(path).read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ParameterError(f"JSON file {str(path)!r} is not UTF-8 text") from None
+    except ValueError as exc:
+        raise ParameterError(f"JSON file {str(path)!r} is not valid JSON: {exc}") from None
+    samples = tree.get("samples") if isinstance(tree, dict) else None
+    if not isinstance(samples, dict) or not samples:
+        raise ParameterError(f"JSON file {str(path)!r} has no 'samples' table of columns (as digtwin's "
+                             "trajectory.json has)")
+    out = {}
+    for name, col in samples.items():
+        if not isinstance(col, list) or any(v is None or isinstance(v, (bool, str, dict, list)) for v in col):
+            raise ParameterError(f"JSON file {str(path)!r}: samples.{name} must be a list of numbers")
+        out[name] = np.asarray(col, float)
+    units = tree.get("units", {})
+    out["_units"] = {k: v for k, v in units.items() if isinstance(v, str)} if isinstance(units, dict) else {}
+    return out
+
+
+def write_ros2_trajectory(path: str | Path, traj, rate: float = 100.0,
+                          joint_names=("horizontal_piston", "tilt_piston")) -> Path:
+    """The trajectory as a ROS 2 ``trajectory_msgs/msg/JointTrajectory`` in YAML (what
+    ``ros2 topic pub --once /arm/joint_trajectory trajectory_msgs/msg/JointTrajectory
+    "$(cat trajectory_ros2.yaml)"`` sends): two prismatic joints, positions [m],
+    velocities [m/s], accelerations [m/s^2], every 1/rate s and at the end."""
+    s = traj.sample(rate)
+    lines = ["header:", "  stamp: {sec: 0, nanosec: 0}", "  frame_id: ''",
+             "joint_names: [" + ", ".join(joint_names) + "]", "points:"]
+    for i in range(s["t"].size):
+        t = float(s["t"][i] - s["t"][0])
+        sec = int(np.floor(t))
+        nsec = min(int(round((t - sec) * 1e9)), 999_999_999)
+        lines += [f"- positions: [{s['xp'][i]:.9g}, {s['xm'][i]:.9g}]",
+                  f"  velocities: [{s['vp'][i]:.9g}, {s['vm'][i]:.9g}]",
+                  f"  accelerations: [{s['ap'][i]:.9g}, {s['am'][i]:.9g}]",
+                  "  effort: []",
+                  f"  time_from_start: {{sec: {sec}, nanosec: {nsec}}}"]
+    return write_text(path, "\n".join(lines) + "\n")
 
 
 def read_record(path: str | Path, columns, *, required=(), what: str = "record") -> dict:

@@ -42,7 +42,7 @@ from .plant.params import (S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H, S_P2T, S_PSI, S_X
 from .statics import dynamic_masses, static_forces
 
 __all__ = ["TransferModel", "transfer_model", "friction_slopes", "holding_spools", "Linearisation",
-           "linearise", "ACTUATOR_STATES", "HOLD"]
+           "linearise", "linearise_along", "ACTUATOR_STATES", "HOLD"]
 
 
 def _f(dp, dp0):
@@ -109,6 +109,22 @@ class TransferModel:
         """Complex x/xv at angular frequencies `w` [rad/s]."""
         s = 1j * np.asarray(w, float)
         return self.c3 / (((self.c4 * s + self.c5) * s + 1.0) * s + self.c0)
+
+    def coefficients(self) -> dict:
+        """Numerators and denominators (highest power first, SI) of x/xv and Pl/xv."""
+        return {"position": {"num": [self.c3], "den": self._den()},
+                "pressure": {"num": list(np.array([self.M, self.B, self.K]) * self.c3 / self.area),
+                             "den": self._den()}}
+
+    def to_control(self, output: str = "position"):
+        """x/xv (``output="position"``, m per unit spool) or Pl/xv (``"pressure"``, Pa per
+        unit spool) as a python-control TransferFunction (``pip install digtwin[control]``)."""
+        ct = _control()
+        if output not in ("position", "pressure"):
+            raise ParameterError(f"output = {output!r} must be 'position' or 'pressure'")
+        c = self.coefficients()[output]
+        return ct.tf(c["num"], c["den"], inputs="spool", outputs=output,
+                     name=f"{self.actuator}_{output}")
 
 
 def _factor(c4, c5, c0):
@@ -276,6 +292,7 @@ class Linearisation:
     C: np.ndarray
     y0: np.ndarray
     friction: str = "presliding"
+    t: float | None = None          #: the instant of a trajectory it was taken at (None: at rest)
 
     def modes(self):
         """Oscillatory modes as a list of dicts: w0 [rad/s], damping [-], and the
@@ -297,6 +314,23 @@ class Linearisation:
         if not ms:
             raise ParameterError(f"no oscillatory mode of the {actuator} actuator at this operating point")
         return ms[0]
+
+    @property
+    def D(self) -> np.ndarray:
+        """The feedthrough: none (2 x 2 zeros)."""
+        return np.zeros((self.C.shape[0], self.B.shape[1]))
+
+    def to_control(self):
+        """dz/dt = A z + B u, y = C z as a python-control StateSpace (inputs: the two
+        spools, outputs: the two pistons [m]; ``pip install digtwin[control]``)."""
+        ct = _control()
+        return ct.ss(self.A, self.B, self.C, self.D, inputs=["spool_h", "spool_t"], outputs=["xp", "xm"])
+
+    def as_dict(self) -> dict:
+        """A, B, C, D (lists of rows, SI) and the operating point."""
+        return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(), "D": self.D.tolist(),
+                "inputs": ["spool_h", "spool_t"], "outputs": ["xp [m]", "xm [m]"], "friction": self.friction,
+                "t": self.t}
 
     def frequency_response(self, w):
         """Complex piston/spool responses, shape (len(w), 2, 2) [m per unit spool]."""
@@ -323,7 +357,6 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
         (for the smooth law, its slope (2/pi) eps Fc, a regularisation). An actuator without
     Coulomb friction has no seals that stick: its friction is viscous either way.
     """
-    from .plant.model import mechanism, plant_rhs, plant_rhs_lugre
     from .simulate import _formulation, initial_state
     form = _formulation(formulation)
     if formulation != "two-chamber":
@@ -346,7 +379,43 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
             raise ParameterError(f"spool = {spool!r} must be two openings in [-1, 1] or {HOLD!r}")
         spool = holding_spools(rig, xp, xm, load_mass)
     y0[S_XVH], y0[S_XVT] = spool
-    P = pack(rig, load_mass)
+    return _linearise_at(rig, y0, pack(rig, load_mass), form, red, lugre, friction)
+
+
+def linearise_along(rig, result, times=None, *, every: float = 0.5) -> list[Linearisation]:
+    """State-space models of the nonlinear plant along a simulated run: at each of
+    `times` [s] (default every `every` s of the run) the plant linearised about the
+    recorded state (moving, loaded, the spools where they were), inputs the spools.
+    The friction is the rig's own law there (sliding or not). ``result``: a
+    :class:`digtwin.simulate.SimulationResult` of `rig`'s two-chamber model."""
+    from ._args import real, require_rig
+    from .simulate import _formulation
+    require_rig(rig)
+    if result.settings.get("formulation") != "two-chamber":
+        raise ParameterError("linearise_along needs a run of the two-chamber formulation")
+    t = result.t
+    if times is None:
+        every = real(every, "every", "s", 0.0, None, open_lo=True)
+        times = np.arange(t[0], t[-1] + 1e-12, every)
+    times = np.atleast_1d(np.asarray(times, float))
+    if times.size == 0 or not np.all(np.isfinite(times)) or times.min() < t[0] - 1e-9 or times.max() > t[-1] + 1e-9:
+        raise ParameterError(f"times must be finite instants within the run [{t[0]:g}, {t[-1]:g}] s")
+    lugre = uses_lugre(rig)
+    red = _RED_SEALS if lugre else _RED
+    P = pack(rig)
+    form = _formulation("two-chamber")
+    out = []
+    for tk in times:
+        i = int(np.argmin(np.abs(t - tk)))
+        y0 = np.array(result.states[i], float)
+        out.append(_linearise_at(rig, y0, P, form, red, lugre, "law", t=float(t[i])))
+    return out
+
+
+def _linearise_at(rig, y0, P, form, red, lugre, friction, t=None) -> Linearisation:
+    """Central differences of the compiled right-hand side about the state y0 (the
+    spools as inputs), and of the mechanism for the piston outputs."""
+    from .plant.model import mechanism, plant_rhs, plant_rhs_lugre
     dy = np.empty(y0.size)
     rhs = plant_rhs_lugre if lugre else plant_rhs
 
@@ -376,4 +445,14 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
         a = mechanism(yp[S_X1], yp[S_PSI], 0.0, 0.0, P)
         b = mechanism(ym[S_X1], ym[S_PSI], 0.0, 0.0, P)
         Cm[:, j] = [(a[0] - b[0]) / 2e-7, (a[1] - b[1]) / 2e-7]
-    return Linearisation(A, B, Cm, y0, friction)
+    return Linearisation(A, B, Cm, y0, friction, t)
+
+
+def _control():
+    """python-control, or an error that says how to get it."""
+    try:
+        import control
+    except ImportError:
+        raise ParameterError("python-control is not installed: pip install 'digtwin[control]' "
+                             "(or pip install control)") from None
+    return control

@@ -147,15 +147,15 @@ def figure_bode(models, linearisation=None, w=None, title=""):
     fig, (am, ap) = plt.subplots(2, 1, figsize=(6.5, 5.5), sharex=True)
     for m in models:
         H = m.frequency_response(w)
-        am.loglog(w, np.abs(H), lw=1.5, label=f"(2.26) {m.actuator}: w0 = {m.w0:.0f} rad/s, "
-                                               f"beta = {m.beta:.3f}")
+        am.semilogx(w, 20 * np.log10(np.abs(H)), lw=1.5, label=f"(2.26) {m.actuator}: w0 = {m.w0:.0f} rad/s, "
+                                                             f"beta = {m.beta:.3f}")
         ap.semilogx(w, np.degrees(np.unwrap(np.angle(H))), lw=1.5)
         if linearisation is not None:
             k = 0 if m.actuator == "horizontal" else 1
             Hl = linearisation.frequency_response(w)[:, k, k]
-            am.loglog(w, np.abs(Hl), "--", lw=1.0, color="k", label=f"linearised model, {m.actuator}")
+            am.semilogx(w, 20 * np.log10(np.abs(Hl)), "--", lw=1.0, color="k", label=f"linearised model, {m.actuator}")
             ap.semilogx(w, np.degrees(np.unwrap(np.angle(Hl))), "--", lw=1.0, color="k")
-    am.set_ylabel("|x / xv| [m per unit spool]")
+    am.set_ylabel("|x / xv| [dB re 1 m per unit spool]")
     ap.set_ylabel("phase [deg]")
     ap.set_xlabel("angular frequency [rad/s]")
     am.legend(fontsize=7)
@@ -284,21 +284,34 @@ def figure_frf(frf, fit=None, physical=None, title=""):
     fig, (am, ap, ac) = plt.subplots(3, 1, figsize=(6.5, 7.5), sharex=True,
                                      gridspec_kw={"height_ratios": [3, 2, 1]})
     w, H = frf.w, frf.H
-    good = np.isfinite(H) & (frf.coherence > 0)
-    band = 1.96 * np.nan_to_num(frf.rel_std, nan=0.0, posinf=0.0)
-    am.fill_between(w[good], (np.abs(H) * np.exp(-band))[good], (np.abs(H) * np.exp(band))[good],
-                    color="tab:blue", alpha=0.2, label="95 % band")
-    am.loglog(w[good], np.abs(H[good]), ".", ms=3, color="tab:blue", label="measured (G_wy / G_wu)")
-    ap.semilogx(w[good], np.degrees(np.angle(H[good])), ".", ms=3, color="tab:blue")
+    good = np.isfinite(H) & (np.abs(H) > 0) & (w > 0)
+    # the 95 % band where the estimate means something: coherence >= 0.5 and a relative
+    # standard deviation below 1 (the band is then within +-17 dB); elsewhere it explodes
+    rel = np.asarray(frf.rel_std, float)
+    coherent = good & (frf.coherence >= 0.5) & np.isfinite(rel) & (rel < 1.0)
+    db = np.full(w.shape, np.nan)
+    db[good] = 20 * np.log10(np.abs(H[good]))
+    half = np.where(coherent, 20 / np.log(10) * 1.96 * np.where(coherent, rel, 0.0), np.nan)
+    am.fill_between(w, db - half, db + half, where=coherent, color="tab:blue", alpha=0.2,
+                    label="95 % band (coherence >= 0.5)")
+    am.semilogx(w[good], db[good], ".", ms=3, color="0.65", label="measured, incoherent")
+    am.semilogx(w[coherent], db[coherent], ".", ms=3, color="tab:blue", label="measured (G_wy / G_wu)")
+    ap.semilogx(w[coherent], np.degrees(np.unwrap(np.angle(H[coherent]))), ".", ms=3, color="tab:blue")
+    ref = [db[coherent] if coherent.any() else db[good]]
     for model, style, label in ((fit, "-", "fitted (2.26)"), (physical, "--", "physical")):
         if model is None:
             continue
         Hm = model.frequency_response(w[good])
-        am.loglog(w[good], np.abs(Hm), style, color="k", lw=1.2, label=label)
-        ap.semilogx(w[good], np.degrees(np.angle(Hm)), style, color="k", lw=1.2)
+        mdb = 20 * np.log10(np.abs(Hm))
+        am.semilogx(w[good], mdb, style, color="k", lw=1.2, label=label)
+        ap.semilogx(w[good], np.degrees(np.unwrap(np.angle(Hm))), style, color="k", lw=1.2)
+        ref.append(mdb)
+    vals = np.concatenate([r[np.isfinite(r)] for r in ref])
+    if vals.size:                            # axes set by the data, not by the band's tails
+        am.set_ylim(vals.min() - 5, vals.max() + 5)
     ac.semilogx(w, frf.coherence, color="tab:green")
     ac.axhline(0.9, color="tab:red", ls=":", lw=0.8)
-    am.set_ylabel("|x / i| [m/A]")
+    am.set_ylabel("|x / i| [dB re 1 m/A]")
     ap.set_ylabel("phase [deg]")
     ac.set_ylabel("coherence")
     ac.set_xlabel("angular frequency [rad/s]")

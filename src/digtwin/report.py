@@ -73,8 +73,27 @@ the horizontal transducer (0-10 V to &plusmn;10 V) would give: with
 depends on the tilt speeds of a dig task the seed lost (App. G); see docs/model.md, "The
 P-controlled dig task against both of the seed's tables".</p>
 {warn}<h2>This run</h2><table>{fact_rows}</table>
-<h2>Figures</h2>{figs}"""
+<h2>Figures</h2>{figs}{provenance_html(summary.get("provenance"))}"""
     return _page("digtwin dig report", body)
+
+
+def provenance_html(prov: dict | None) -> str:
+    """The run's provenance as a table: command, rig (file, overrides), task, versions."""
+    if not prov:
+        return ""
+    rig, task = prov.get("rig") or {}, prov.get("task") or {}
+    rows = [("command", f"<code>{html.escape(prov.get('command', ''))}</code>"),
+            ("run id", html.escape(str(prov.get("run_id")))),
+            ("rig", html.escape(f"{rig.get('name', '-')}" + (f" from {rig['file']}" if rig.get("file") else "")
+                                + (f", overrides {', '.join(rig['overrides'])}" if rig.get("overrides") else "")
+                                + " (resolved: rig.toml)" if rig else "-")),
+            ("task", html.escape(f"{task.get('name')} from {task.get('file')} (resolved: task.toml)" if task else "-")),
+            ("digtwin", html.escape(f"{prov.get('version')} (git {prov.get('git') or 'not a checkout'})")),
+            ("libraries", html.escape(f"Python {prov.get('python')}, NumPy {prov.get('numpy')}, SciPy "
+                                      f"{prov.get('scipy')}, numba {prov.get('numba')}; {prov.get('platform')}"))]
+    cells = "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in rows)
+    return (f"<h2>Provenance</h2><table>{cells}</table><p>Run it again: <code>digtwin ... --rig rig.toml "
+            "--task task.toml</code> from this folder's files; run.json has the times.</p>")
 
 
 def _warnings_html(summary: dict) -> str:
@@ -88,7 +107,8 @@ def _warnings_html(summary: dict) -> str:
 
 
 
-def identify_report_html(rows: list[dict], figures: list[tuple[Path, str]], notes: list[str]) -> str:
+def identify_report_html(rows: list[dict], figures: list[tuple[Path, str]], notes: list[str],
+                         provenance: dict | None = None) -> str:
     """HTML text of an identification report. `rows`: parameter, shown estimate and
     interval (edge units), model value and error (simulated records) as strings;
     `notes`: the estimators' summary lines."""
@@ -109,5 +129,5 @@ The bulk modulus is the mean of the FRF estimates, the Coulomb friction the brea
 the seed.</p>
 <table>{head}{body_rows}</table>
 <h2>Per experiment</h2><ul>{lines}</ul>
-<h2>Figures</h2>{figs}"""
+<h2>Figures</h2>{figs}{provenance_html(provenance)}"""
     return _page("digtwin identification report", body)

@@ -37,7 +37,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from . import units
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["Rig", "Geometry", "Environment", "Masses", "Supply", "Cylinder", "Valve",
            "Friction", "Sensor", "Actuator", "Controller",
@@ -298,13 +298,13 @@ class Rig:
         """A new rig with some values replaced; see :func:`load_rig` for the value forms
         (a bare number is SI: ``rig.with_overrides(rig.values())`` is the same rig)."""
         if not isinstance(overrides, Mapping):
-            raise ParameterError(f"overrides = {overrides!r} must be a mapping {{dotted name: value}}, "
+            raise ParameterTypeError(f"overrides = {overrides!r:.60} must be a mapping {{dotted name: value}}, "
                                  "e.g. {'supply.pressure': 7e6}")
         flat = self.values()
         sources = dict(self.sources)
         for key, raw in overrides.items():
             if not isinstance(key, str):
-                raise ParameterError(f"overrides: key {key!r} must be a dotted parameter name (a string)")
+                raise ParameterTypeError(f"overrides: key {key!r} must be a dotted parameter name (a string)")
             spec = _spec(key)
             flat[key] = _convert(spec, raw, where="override", bare=spec.si)
             sources[key] = _source_of(raw, source)
@@ -397,7 +397,7 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
                                  f" (with an optional unit): {exc}") from None
         unit = unit_in or unit
     if not _is_number(value):
-        raise ParameterError(f"rig parameter {spec.name} = {value!r} has the wrong type "
+        raise ParameterTypeError(f"rig parameter {spec.name} = {value!r:.60} has the wrong type "
                              f"{type(value).__name__}: must be a number in {spec.edge}")
     unit = unit or spec.edge
     if not units.known(unit):
@@ -559,7 +559,7 @@ def load_rig(path: str | Path | None = None, overrides: Mapping[str, Any] | None
     """
     rig = default_rig()
     if path is not None and not isinstance(path, (str, Path)) or isinstance(path, bool):
-        raise ParameterError(f"path = {path!r} must be a rig file's path (str or pathlib.Path) or None")
+        raise ParameterTypeError(f"path = {path!r:.60} must be a rig file's path (str or pathlib.Path) or None")
     if path is not None:
         rig = _from_tree(_read_toml(path, "rig file"), str(path), rig)
     if overrides:

@@ -34,14 +34,19 @@ UNITS: dict[str, tuple[float, str]] = {
     "mm": (MM, "m"),
     "um": (1e-6, "m"),
     "in": (0.0254, "m"),
+    "ft": (0.3048, "m"),
     # area
     "m^2": (1.0, "m^2"),
     "cm^2": (1e-4, "m^2"),
     "mm^2": (1e-6, "m^2"),
+    "in^2": (0.0254 ** 2, "m^2"),
     # volume
     "m^3": (1.0, "m^3"),
     "l": (1e-3, "m^3"),
     "cm^3": (1e-6, "m^3"),
+    "ml": (1e-6, "m^3"),
+    "in^3": (0.0254 ** 3, "m^3"),
+    "gal": (3.785411784e-3, "m^3"),
     # mass, inertia
     "kg": (1.0, "kg"),
     "g": (1e-3, "kg"),
@@ -65,6 +70,7 @@ UNITS: dict[str, tuple[float, str]] = {
     # force, pressure
     "N": (1.0, "N"),
     "kN": (1e3, "N"),
+    "lbf": (4.4482216152605, "N"),
     "N*s/m": (1.0, "N*s/m"),
     "s/m": (1.0, "s/m"),
     "N/m": (1.0, "N/m"),
@@ -81,6 +87,8 @@ UNITS: dict[str, tuple[float, str]] = {
     "l/min": (LPM, "m^3/s"),
     "l/s": (1e-3, "m^3/s"),
     "cm^3/s": (1e-6, "m^3/s"),
+    "l/h": (1e-3 / 3600.0, "m^3/s"),
+    "gal/min": (3.785411784e-3 / 60.0, "m^3/s"),
     "m^3/(s*Pa)": (1.0, "m^3/(s*Pa)"),
     "(l/min)/bar": (LPM / BAR, "m^3/(s*Pa)"),
     # electrical chain of the controller
@@ -108,7 +116,8 @@ _ALIASES = {"L": "l", "lpm": "l/min", "L/min": "l/min", "L/s": "l/s", "sec": "s"
             "µs": "us", "μs": "us", "µm": "um", "μm": "um", "µA": "uA", "μA": "uA", "micron": "um",
             "cc/s": "cm^3/s", "ccm": "cm^3", "cm3": "cm^3", "m3": "m^3", "m2": "m^2", "cm2": "cm^2",
             "mm2": "mm^2", "m3/s": "m^3/s", "Ns/m": "N*s/m", "kgm^2": "kg*m^2", "kg m^2": "kg*m^2",
-            "rad/sec": "rad/s", "degree": "deg", "degrees": "deg", "°": "deg", "1": "-", "": "-"}
+            "rad/sec": "rad/s", "cc": "cm^3", "mL": "ml", "gpm": "gal/min", "GPM": "gal/min",
+            "in2": "in^2", "in3": "in^3", "degree": "deg", "degrees": "deg", "°": "deg", "1": "-", "": "-"}
 
 
 def normalise(unit: str) -> str:

@@ -35,7 +35,8 @@ def plan(rig, task, method: str = "optimal", **kwargs):
     from .task import Task
     require_rig(rig)
     if not isinstance(task, Task):
-        raise ParameterError(f"task = {task!r:.60} must be a digtwin Task (from digtwin.load_task or "
+        from ..errors import ParameterTypeError
+        raise ParameterTypeError(f"task = {task!r:.60} must be a digtwin Task (from digtwin.load_task or "
                              "digtwin.task_from_setpoints)")
     try:
         planner = PLANNERS[method]
