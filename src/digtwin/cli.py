@@ -968,6 +968,16 @@ def _dig_cycles(args, rig, task, soil):
     _emit(args, summary, "\n".join(lines))
 
 
+def _cmd_export_fmu(args):
+    from .fmu import export_fmu
+    rig = _rig(args)
+    path = export_fmu(rig, Path(args.out) / "rig.fmu", inputs=args.inputs)
+    names = "i_h, i_t [A]" if args.inputs == "currents" else "xp_ref, xm_ref [m]"
+    _emit(args, {"fmu": str(path), "inputs": args.inputs},
+          f"FMI 2.0 co-simulation FMU of {rig.name}: inputs {names}; outputs xp, xm, vp, vm, p1_h, p2_h, p1_t, "
+          f"p2_t, x_L, y_L (SI); every rig parameter a parameter\nwrote {path}")
+
+
 def _cmd_gui(args):
     from .gui import run_gui
     rig = _rig(args)
@@ -1203,6 +1213,17 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     bench.set_defaults(func=_cmd_bench)
+
+    ex = sub.add_parser("export", help="the rig for other tools: an FMI 2.0 co-simulation FMU")
+    exs = ex.add_subparsers(dest="export_command", required=True, parser_class=_Parser)
+    fm = exs.add_parser("fmu", help="an FMI 2.0 co-simulation FMU of the rig (for Simulink, Dymola, "
+                        "OpenModelica, FMPy...): inputs the valve currents or the piston references")
+    fm.add_argument("--inputs", choices=("currents", "references"), default="currents",
+                    help="currents: the two valve currents [A] drive the plant; references: piston references [m] "
+                         "with the rig's P controller inside")
+    fm.add_argument("--out", default="out/fmu", help="output folder (rig.fmu, rig.toml, ...)")
+    _rig_options(fm)
+    fm.set_defaults(func=_cmd_export_fmu)
 
     demo = sub.add_parser("demo", help="the rig at a glance: its summary and the workspace figure "
                           "(make demo runs 'digtwin dig')")

@@ -40,7 +40,7 @@ from .reference import as_reference
 from .statics import holding_check, static_forces
 from .units import BAR, MM
 
-__all__ = ["simulate", "SimulationResult", "initial_state", "holding_openings", "INTEGRATORS", "METHODS"]
+__all__ = ["simulate", "SimulationResult", "PlantStepper", "initial_state", "holding_openings", "INTEGRATORS", "METHODS"]
 
 
 #: integrators by name
@@ -709,6 +709,106 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
                 "controller": controller.describe(rig),
                 "soil": None if soil is None else soil.describe()}
     return _assemble(rig, ref, out_t, out_y, out_i, P, form, settings, stats)
+
+
+class PlantStepper:
+    """The plant (or the closed loop) advanced one communication step at a time, its
+    state kept between steps: what a co-simulation master (an FMU importer, a ROS node)
+    drives. The same compiled kernel and plant as :func:`simulate`.
+
+    Parameters
+    ----------
+    rig : Rig
+    inputs : {"currents", "references"}
+        "currents": the two valve currents [A] drive the plant directly (held over each
+        step, limited to the rated current); "references": piston references [m] go
+        to `controller` (default the rig's P controller) inside.
+    initial : (xp, xm), optional
+        piston positions at rest to start from [m]; default the start pose (4.17).
+    method, rtol : as in :func:`simulate`; default Bogacki-Shampine 3(2), rtol 1e-6.
+
+    ``step(h, u1, u2)`` advances by h [s]; ``outputs()`` gives the pistons, their
+    velocities, the four chamber pressures and the end-effector (SI).
+    """
+
+    OUTPUTS = ("xp", "xm", "vp", "vm", "p1_h", "p2_h", "p1_t", "p2_t", "x_L", "y_L")
+
+    def __init__(self, rig, inputs: str = "currents", controller: Controller | None = None, *,
+                 initial=None, method: str = "bogacki-shampine", rtol: float | None = None):
+        from .kinematics import start_pose
+        require_rig(rig)
+        if inputs not in ("currents", "references"):
+            raise ParameterError(f"inputs = {inputs!r} must be 'currents' or 'references'")
+        if method not in METHODS:
+            raise ParameterError(f"method = {method!r} is not known: choose one of "
+                                 + ", ".join(repr(k) for k in METHODS))
+        if inputs == "currents":
+            if controller is not None:
+                raise ParameterError("inputs = 'currents' drives the valves directly: no controller")
+            controller = PController(kp_horizontal=0.0, kp_tilt=0.0, sample_time=0.0)
+        controller = PController() if controller is None else controller
+        if not isinstance(controller, Controller):
+            raise ParameterError("controller must be a digtwin.control.Controller")
+        self.rig, self.inputs, self.controller = rig, inputs, controller
+        self.Ts = controller.sample_time(rig)
+        self._P = pack(rig)
+        self._C = np.asarray(controller.parameters(rig), float)
+        self._code = controller.code
+        self._form = _formulation("two-chamber")
+        xp0, xm0 = start_pose(rig) if initial is None else initial
+        self.y = initial_state(rig, float(xp0), float(xm0))
+        self.t = 0.0
+        self._mcode, rdef = METHODS[method]
+        self._rtol = rdef if rtol is None else float(rtol)
+        if not (np.isfinite(self._rtol) and 0 < self._rtol < 1):
+            raise ParameterError(f"rtol = {rtol!r} must be a relative tolerance in (0, 1)")
+        self._atol = self._rtol * _state_scale(rig)
+        self._h = 1e-5
+        self._kernel = _integrate_lugre if uses_lugre(rig) else _integrate
+        self._rec = (np.empty(2), np.empty((2, self.y.size)), np.empty((2, 6)))
+        self._info = np.zeros(6)
+
+    def step(self, h: float, u1: float, u2: float) -> None:
+        """Advance by `h` [s] with the inputs (currents [A] or references [m]) held."""
+        h = float(h)
+        if not (np.isfinite(h) and h > 0):
+            raise ParameterError(f"step size h = {h!r} s must be > 0")
+        u = np.array([u1, u2], float)
+        if not np.all(np.isfinite(u)):
+            raise ParameterError(f"inputs = ({u1!r}, {u2!r}) must be finite")
+        xp, xm = _pistons(self.y, self._P)[:2]
+        table = np.zeros((2, 8))
+        if self.inputs == "currents":
+            table[:, 0], table[:, 1], table[:, 6], table[:, 7] = xp, xm, u[0], u[1]
+        else:
+            table[:, 0], table[:, 1] = u
+        cont = self.Ts == 0
+        if cont:
+            n, T = 1, h
+        else:
+            n = int(round(h / self.Ts))
+            if n < 1 or abs(n * self.Ts - h) > 1e-9 * h:
+                raise ParameterError(f"step size h = {h:g} s must be a multiple of the controller period "
+                                     f"{self.Ts:g} s")
+            T = self.Ts
+        out_t, out_y, out_i = self._rec
+        info = self._info
+        info[:] = 0.0
+        self._kernel(self.y, self.t, n, T, n, self._P, self._form, self._C, self._code, table, self.t, h,
+                     cont, self._mcode, self._rtol, self._atol, min(self._h, T), 1000 * n, out_t, out_y, out_i,
+                     0, info)
+        if info[0] != 0:
+            _fail(info[1], self.y, {1: "step size underflow", 2: "non-finite state",
+                                    3: "too many steps"}[int(info[0])])
+        self._h = info[5] if info[5] > 0 else self._h
+        self.t += h
+
+    def outputs(self) -> dict:
+        """``{name: value}`` for :attr:`OUTPUTS` at the current time (SI)."""
+        o = _outputs(self.y[None, :], self._P, self._form)[0]
+        y = self.y
+        return {"xp": o[0], "xm": o[1], "vp": o[2], "vm": o[3], "p1_h": y[S_P1H], "p2_h": y[S_P2H],
+                "p1_t": y[S_P1T], "p2_t": y[S_P2T], "x_L": o[4], "y_L": o[5]}
 
 
 def _holding_warnings(rig, ref, load_mass) -> list[str]:

@@ -1,0 +1,84 @@
+"""The FMU, simulated by FMPy (an independent FMI importer), against digtwin simulate on
+the same input."""
+
+import numpy as np
+import pytest
+
+import digtwin
+from digtwin.control import PController
+from digtwin.reference import Reference
+from digtwin.simulate import simulate
+
+fmpy = pytest.importorskip("fmpy")
+pytest.importorskip("pythonfmu")
+
+
+def _fmu(tmp_path, capsys, *extra):
+    from digtwin.cli import main
+    assert main(["export", "fmu", "--out", str(tmp_path / "f"), *extra]) == 0
+    capsys.readouterr()
+    return str(tmp_path / "f" / "rig.fmu")
+
+
+def test_fmu_with_currents_matches_simulate(tmp_path, capsys):
+    path = _fmu(tmp_path, capsys)
+    md = fmpy.read_model_description(path)
+    assert md.fmiVersion == "2.0" and md.coSimulation is not None
+    causal = {v.name: v.causality for v in md.modelVariables}
+    assert causal["i_h"] == causal["i_t"] == "input"
+    assert all(causal[n] == "output" for n in ("xp", "xm", "vp", "vm", "p1_h", "p2_h", "p1_t", "p2_t", "x_L", "y_L"))
+    assert causal["tilt_valve_nominal_flow"] == "parameter"
+    T = 1.5
+    t = np.arange(0.0, T + 1e-9, 1e-3)
+    ih = 0.01 * np.sin(2 * np.pi * 1.5 * t)
+    it = np.where(t >= 0.3, -0.006, 0.0)
+    sig = np.zeros(t.size, dtype=[("time", float), ("i_h", float), ("i_t", float)])
+    sig["time"], sig["i_h"], sig["i_t"] = t, ih, it
+    out = fmpy.simulate_fmu(path, stop_time=T, step_size=1e-3, input=sig, output_interval=1e-3,
+                            output=["xp", "xm", "p1_h", "p2_t", "y_L"])
+    rig = digtwin.load_rig()
+    xp0, xm0 = digtwin.start_pose(rig)
+    ref = Reference.step(rig, xp0=xp0, xm0=xm0, duration=T)
+    r = simulate(rig, ref.with_injection(wh=ih, wt=it), PController(kp_horizontal=0.0, kp_tilt=0.0),
+                 initial=(xp0, xm0), method="bogacki-shampine")
+    n = min(out.size, r.t.size)
+    assert np.ptp(r.xm) > 0.05, "the test moves the pistons"
+    np.testing.assert_allclose(out["time"][:n], r.t[:n], atol=1e-12)
+    # the same kernel, the same held inputs: equal to round-off
+    assert np.max(np.abs(out["xp"][:n] - r.xp[:n])) < 1e-9
+    assert np.max(np.abs(out["xm"][:n] - r.xm[:n])) < 1e-9
+    assert np.max(np.abs(out["p1_h"][:n] - r.p1_h[:n])) < 1.0          # Pa
+    assert np.max(np.abs(out["y_L"][:n] - r.y_L[:n])) < 1e-9
+
+
+def test_fmu_parameters_change_the_plant(tmp_path, capsys):
+    """A parameter set by the importer reaches the model: a heavier load sinks faster."""
+    path = _fmu(tmp_path, capsys)
+    runs = [fmpy.simulate_fmu(path, stop_time=0.5, step_size=1e-3, output=["xm"],
+                              start_values={} if m is None else {"masses_load_mass": m}) for m in (None, 20.0)]
+    rig = digtwin.load_rig(overrides={"masses.load_mass": 20.0})
+    xp0, xm0 = digtwin.start_pose(rig)
+    from digtwin.simulate import PlantStepper
+    st = PlantStepper(rig)
+    for _ in range(500):
+        st.step(1e-3, 0.0, 0.0)
+    assert runs[1]["xm"][-1] == pytest.approx(st.outputs()["xm"], abs=1e-9)
+    assert runs[1]["xm"][-1] != pytest.approx(runs[0]["xm"][-1], abs=1e-7)
+
+
+def test_fmu_with_the_controller_inside(tmp_path, capsys):
+    path = _fmu(tmp_path, capsys, "--inputs", "references")
+    rig = digtwin.load_rig()
+    xp0, xm0 = digtwin.start_pose(rig)
+    T = 1.0
+    sig = np.array([(0.0, xp0, xm0), (0.2, xp0, xm0), (0.2, xp0 + 0.02, xm0 - 0.01), (T, xp0 + 0.02, xm0 - 0.01)],
+                   dtype=[("time", float), ("xp_ref", float), ("xm_ref", float)])
+    out = fmpy.simulate_fmu(path, stop_time=T, step_size=1e-3, input=sig, output=["xp", "xm"], output_interval=1e-3)
+    t = np.arange(0.0, T + 1e-9, 1e-3)
+    ref = Reference.from_arrays(rig, t, np.where(t >= 0.2, xp0 + 0.02, xp0), np.where(t >= 0.2, xm0 - 0.01, xm0),
+                                np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), dt=1e-3)
+    r = simulate(rig, ref, PController(), initial=(xp0, xm0), method="bogacki-shampine")
+    n = min(out.size, r.t.size)
+    assert abs(out["xp"][n - 1] - (xp0 + 0.02)) < 0.01           # the P loop brings it near the reference
+    assert np.max(np.abs(out["xp"][:n] - r.xp[:n])) < 1e-9
+    assert np.max(np.abs(out["xm"][:n] - r.xm[:n])) < 1e-9
