@@ -108,7 +108,7 @@ def test_bad_input_exit_2_one_line(capsys, argv, words):
 def test_console_script_exit_code_without_traceback(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[masses]\nbeam_mass = \"heavy\"\n")
-    proc = subprocess.run([sys.executable, "-m", "digtwin.cli", "rig", "show", "--rig", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "digtwin", "rig", "show", "--rig", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "masses.beam_mass" in proc.stderr

@@ -268,17 +268,15 @@ def test_robustness_marks_failed_runs(tmp_path, monkeypatch):
     where its errors would be: never a NaN row."""
     import csv
     from digtwin.tasks import robustness as rb
-    from digtwin.errors import SimulationError
     mod = sys.modules["digtwin.simulate"]
-    real = mod.simulate
-    calls = {"n": 0}
+    real = mod.simulate_batch
 
-    def flaky(*a, **k):
-        calls["n"] += 1                   # the nominal run, then the three sampled rigs
-        if calls["n"] == 4:
-            raise SimulationError("simulation failed at t = 1.0 s (non-finite state)")
-        return real(*a, **k)
-    monkeypatch.setattr(mod, "simulate", flaky)
+    def flaky(*a, **k):                   # the third sampled rig's run fails
+        out = real(*a, **k)
+        out["data"][2, 0], out["data"][2, 2:] = 2, np.nan
+        out["status"][2], out["reasons"][2] = "non-finite state", "simulation failed at t = 1.0 s (non-finite state)"
+        return out
+    monkeypatch.setattr(mod, "simulate_batch", flaky)
     res = rb.run_robustness(digtwin.load_rig(), runs=3, seed=1)
     cols, rows = res.rows()
     from digtwin.io import write_rows_csv
@@ -298,7 +296,8 @@ def test_api_numbers_are_si_and_round_trip():
     assert digtwin.load_rig(overrides={"supply.pressure": np.float32(6e6)}).supply.pressure == pytest.approx(6e6)
     assert digtwin.load_rig(overrides={"masses.load_mass": np.int64(3)}).masses.load_mass == 3.0
     # the command line keeps the edge units of 'rig show'
-    assert digtwin.cli._rig(digtwin.cli.build_parser().parse_args(
+    from digtwin.cli._common import _rig
+    assert _rig(digtwin.cli.build_parser().parse_args(
         ["rig", "show", "--set", "supply.pressure=60"])).supply.pressure == pytest.approx(6e6)
 
 

@@ -14,7 +14,9 @@ from digtwin.tasks.robustness import (_correlation_ratio, default_spreads, parse
 def test_no_spread_reproduces_the_nominal_run(rig):
     r = run_robustness(rig, spreads={"supply.bulk_modulus": (0.0, "")}, runs=3)
     nominal = [np.max(np.abs(r.nominal.error_p)), np.max(np.abs(r.nominal.error_m))]
-    np.testing.assert_array_equal(r.errors, np.tile(nominal, (3, 1)))
+    # the batch kernel runs the same steps; the compiler may fuse a multiply-add
+    # differently inside it (fast-math 'contract'): equal to 1e-12 m, not to the bit
+    np.testing.assert_allclose(r.errors, np.tile(nominal, (3, 1)), rtol=0, atol=1e-12)
 
 
 def test_sampling_is_seeded_and_lognormal(rig):

@@ -274,6 +274,16 @@ class Rig:
     controller: Controller
     sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
+    # -- pickling (to other processes and machines): the read-only sources as a dict
+    def __getstate__(self):
+        state = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        state["sources"] = dict(self.sources)
+        return state
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            object.__setattr__(self, k, MappingProxyType(dict(v)) if k == "sources" else v)
+
     # -- access by dotted name
     def get(self, name: str):
         """The SI value of the parameter `name` (dotted)."""

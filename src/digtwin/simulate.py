@@ -23,7 +23,7 @@ import time
 import warnings
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .control import C_LEAD, Controller, PController, control_law
 from ._args import require_rig
@@ -40,7 +40,7 @@ from .reference import as_reference
 from .statics import holding_check, static_forces
 from .units import BAR, MM
 
-__all__ = ["simulate", "SimulationResult", "PlantStepper", "initial_state", "holding_openings", "INTEGRATORS", "METHODS"]
+__all__ = ["simulate", "simulate_batch", "BATCH_COLUMNS", "SimulationResult", "PlantStepper", "initial_state", "holding_openings", "INTEGRATORS", "METHODS"]
 
 
 #: integrators by name
@@ -877,3 +877,169 @@ def _run_scipy(rhs_eval, y0, t0, n_int, T, rec_every, P, form, C, code, ref, con
 
 def _assemble(rig, ref, t, Y, I, P, form, settings, stats) -> SimulationResult:
     return SimulationResult(t, Y, I, rig, P, form, settings, stats)
+
+
+# ---------------------------------------------------------------- many runs at once
+#: columns of the per-run summary of :func:`simulate_batch`
+BATCH_COLUMNS = ("status", "t_end", "max_error_p", "max_error_m", "rms_error_p", "rms_error_m",
+                 "energy_supply", "peak_p1_h", "peak_p2_h", "peak_p1_t", "peak_p2_t",
+                 "min_p1_h", "min_p2_h", "min_p1_t", "min_p2_t", "nsteps")
+#: what a run's status code means
+BATCH_STATUS = {0: "ok", 1: "step size underflow", 2: "non-finite state", 3: "too many steps",
+                4: "could not start"}
+
+
+@njit(cache=True, parallel=True)
+def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, rtol, Atol, h0, form, out):
+    """Each run r from Y0[r] with parameters Ps[r], controller Cs[r] and reference
+    refs[r or 0]; only the summary (BATCH_COLUMNS) is kept, in out[r]. Parallel over runs."""
+    R = Y0.shape[0]
+    ns = Y0.shape[1]
+    for r in prange(R):
+        y = Y0[r].copy()
+        P = Ps[r]
+        C = Cs[r]
+        ir = np.int64(r) * np.int64(refs.shape[0] > 1)      # r, or 0 for a shared reference
+        ref = refs[ir]
+        atol = Atol[r]
+        out_t = np.empty(chunk + 1)
+        out_y = np.empty((chunk + 1, ns))
+        out_i = np.empty((chunk + 1, 6))
+        info = np.zeros(6)
+        cur = np.zeros(2)
+        rowbuf = np.zeros(12)
+        xp, xm = _control(t0, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
+        e0p = rowbuf[0] - xp
+        e0m = rowbuf[1] - xm
+        emp, emm = abs(e0p), abs(e0m)
+        s2p, s2m = e0p * e0p, e0m * e0m
+        cnt = 1
+        pk = np.empty(4)
+        mn = np.empty(4)
+        for j in range(4):
+            pk[j] = y[S_P1H + j]
+            mn[j] = y[S_P1H + j]
+        w0 = y[S_WSUP]
+        done = 0
+        h = h0
+        status = 0
+        while done < n_int:
+            n = min(chunk, n_int - done)
+            info[0] = 0.0
+            rec = _integrate(y, t0 + done * T, n, T, 1, P, form, C, code, ref, r0, rdt, cont, method,
+                             rtol, atol, h, 1000 * n, out_t, out_y, out_i, 0, info)
+            for k in range(rec):
+                ep = out_i[k, 2] - out_i[k, 4]
+                em = out_i[k, 3] - out_i[k, 5]
+                emp = max(emp, abs(ep))
+                emm = max(emm, abs(em))
+                s2p += ep * ep
+                s2m += em * em
+                cnt += 1
+                for j in range(4):
+                    pk[j] = max(pk[j], out_y[k, S_P1H + j])
+                    mn[j] = min(mn[j], out_y[k, S_P1H + j])
+            if info[0] != 0:
+                status = int(info[0])
+                break
+            h = info[5]
+            done += n
+        out[r, 0] = status
+        out[r, 1] = info[1] if status != 0 else t0 + n_int * T
+        out[r, 2] = emp
+        out[r, 3] = emm
+        out[r, 4] = math.sqrt(s2p / cnt)
+        out[r, 5] = math.sqrt(s2m / cnt)
+        out[r, 6] = y[S_WSUP] - w0
+        for j in range(4):
+            out[r, 7 + j] = pk[j]
+            out[r, 11 + j] = mn[j]
+        out[r, 15] = info[3]
+
+
+_batch_lugre = variant(_batch, "_batch_lugre", _integrate=_integrate_lugre, _control=_control)
+
+
+def simulate_batch(rigs, reference, controller: Controller | None = None, *, rtol: float | None = None,
+                   method: str = "heun-euler", chunk_s: float = 1.0, initial=None, soil=None) -> dict:
+    """Many closed-loop runs of one reference in one compiled call, parallel over the runs
+    (numba ``prange``, one run per thread at a time), keeping only each run's summary.
+
+    Every run is the run :func:`simulate` makes of its rig (the same kernel, steps and
+    initial equilibrium), without the record: the result is ``{"columns":
+    BATCH_COLUMNS, "data": (len(rigs), len(columns)) array, "status": [text per run],
+    "reasons": [why a run failed, or ""]}``
+    with the max and RMS tracking errors [m] (at the 1 kHz samples), the energy drawn
+    from the supply [J], the peak and minimum chamber pressures [Pa] and a status (0
+    ok; otherwise the integrator's failure at ``t_end``). Two-chamber formulation, a
+    sampled controller without online adaptation; the rigs' friction laws must agree
+    (smooth or LuGre)."""
+    from ._args import require_rig
+    rigs = list(rigs)
+    if not rigs:
+        raise ParameterError("rigs must hold at least one Rig")
+    for k, r in enumerate(rigs):
+        require_rig(r, f"rigs[{k}]")
+    if method not in METHODS:
+        raise ParameterError(f"method = {method!r} is not known: choose one of " + ", ".join(map(repr, METHODS)))
+    lugre = {uses_lugre(r) for r in rigs}
+    if len(lugre) > 1:
+        raise ParameterError("simulate_batch: the rigs mix friction laws (smooth and LuGre): batch them apart")
+    controller = PController() if controller is None else controller
+    if not isinstance(controller, Controller):
+        raise ParameterError("controller must be a digtwin.control.Controller")
+    if controller.adapt_period > 0:
+        raise ParameterError(f"simulate_batch: the {controller.name} controller adapts online between periods: "
+                             "run it with simulate()")
+    base = as_reference(rigs[0], reference)
+    Ts = controller.sample_time(rigs[0])
+    if Ts <= 0:
+        raise ParameterError("simulate_batch needs a sampled controller (sample_time > 0)")
+    mcode, rdef = METHODS[method]
+    rtol = rdef if rtol is None else float(rtol)
+    if not (np.isfinite(rtol) and 0 < rtol < 1):
+        raise ParameterError(f"rtol = {rtol!r} must be a relative tolerance in (0, 1)")
+    form = _formulation("two-chamber")
+    refs, Y0, Ps, Cs, At = [], [], [], [], []
+    reasons = [""] * len(rigs)
+    soil = None if soil is None else soil.validate()
+    for k, r in enumerate(rigs):
+        ref = base
+        try:
+            inj = controller.injection(r, base)
+            if inj is not None:
+                inj = np.asarray(inj, float)
+                ref = base.with_injection(wh=base.table[:, 6] + inj[:, 0], wt=base.table[:, 7] + inj[:, 1])
+            P = pack(r, soil=soil)
+            C = np.asarray(controller.parameters(r), float)
+            if initial is None:
+                xp0, xm0 = _equilibrium(r, ref, "two-chamber", P, form, C, controller.code)
+            else:
+                xp0, xm0 = initial
+            y0 = initial_state(r, xp0, xm0)
+        except (ParameterError, UnreachableError) as exc:
+            reasons[k] = f"could not start: {exc}"
+            r, ref = rigs[0], base
+            P, C, y0 = pack(r, soil=soil), np.asarray(controller.parameters(r), float), None
+            y0 = initial_state(r, *_equilibrium(r, base, "two-chamber", P, form, C, controller.code))
+        Y0.append(y0)
+        Ps.append(P)
+        Cs.append(C)
+        At.append(rtol * _state_scale(r))
+        refs.append(ref.table)
+    shared = all(t is refs[0] or np.array_equal(t, refs[0]) for t in refs[1:])
+    table = np.ascontiguousarray(np.stack(refs[:1] if shared else refs))
+    n_int = int(round(base.duration / Ts))
+    chunk = max(1, int(round(chunk_s / Ts)))
+    out = np.zeros((len(rigs), len(BATCH_COLUMNS)))
+    kernel = _batch_lugre if lugre.pop() else _batch
+    kernel(np.stack(Y0), np.stack(Ps), np.stack(Cs), controller.code, table, base.t0, base.dt, False, base.t0,
+           Ts, n_int, chunk, mcode, rtol, np.stack(At), min(Ts, 1e-4), form, out)
+    for k, why in enumerate(reasons):
+        if why:
+            out[k, 0] = 4
+            out[k, 2:] = np.nan
+        elif out[k, 0] != 0:
+            reasons[k] = f"simulation failed at t = {out[k, 1]:.6f} s ({BATCH_STATUS[int(out[k, 0])]})"
+    return {"columns": BATCH_COLUMNS, "data": out, "status": [BATCH_STATUS[int(s)] for s in out[:, 0]],
+            "reasons": reasons}

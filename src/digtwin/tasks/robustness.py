@@ -200,7 +200,21 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     worse_than_first, worse_beyond = [], []
     # what the position sensors resolve: one quantisation step (none without sensor noise)
     resolution = np.asarray(sensor_noise.step, float) if sensor_noise is not None else np.zeros(2)
+    batch = None
+    if not multi and getattr(ctl, "adapt_period", 0) <= 0:
+        from ..simulate import simulate_batch
+        batch = simulate_batch(rigs, traj, ctl, soil=soil)       # every run at once, parallel over them
+        if progress is not None:
+            progress(1.0)
     for i, r in enumerate(rigs):
+        if batch is not None:
+            d = batch["data"][i]
+            if batch["reasons"][i]:
+                failures.append({"run": i, "error": batch["reasons"][i]})
+            else:
+                errors[i] = d[2], d[3]
+                rms[i] = d[4], d[5]
+            continue
         try:
             if multi:
                 from .cycles import run_cycles

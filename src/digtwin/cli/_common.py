@@ -1,0 +1,250 @@
+"""The command line: Helpers every command uses: the parser with one-line errors, option types and
+quantities, the rig and the task from the options, printing, provenance."""
+
+from __future__ import annotations
+
+__all__ = ['_Formatter', '_Parser', '_UsageError', '_int_type', '_float_type', '_SEED', '_quantity', '_scalar', '_overrides', '_rig', '_provenance', '_run_id', '_command_line', '_write_summary', '_emit', '_print', '_staged', '_rig_options', '_progress_bar', '_pair', '_task', '_soil', '_task_options', '_cycle_options', '_sensor_noise', '_existing_toml']
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import units
+from ..errors import DigtwinError
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help that shows every option's default (where it is not already in its text)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and exit code 2, and defaults in the help."""
+
+    def __init__(self, *a, **k):
+        k.setdefault("formatter_class", _Formatter)
+        super().__init__(*a, **k)
+
+    def error(self, message):  # noqa: D401 - argparse API
+        sys.stderr.write(f"digtwin: error: {message}\n")
+        raise SystemExit(2)
+
+
+class _UsageError(DigtwinError, ValueError):
+    pass
+
+
+# ---------------------------------------------------------------- helpers
+def _int_type(lo: int, hi: int | None = None, what: str = "a whole number"):
+    """An argparse type: a whole number in [lo, hi], else a one-line usage error."""
+    def parse(text):
+        try:
+            v = int(text, 10)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in [{lo}, {'...' if hi is None else hi}]")
+        return v
+    return parse
+
+
+def _float_type(lo: float, hi: float, what: str):
+    def parse(text):
+        try:
+            v = float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number ({what})") from None
+        if not (np.isfinite(v) and lo <= v <= hi):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in [{lo:g}, {hi:g}]")
+        return v
+    return parse
+
+
+_SEED = _int_type(0, 2 ** 63 - 1, "a seed (a whole number >= 0)")
+
+
+def _quantity(text: str, si: str, name: str) -> np.ndarray:
+    """Parse ``0.02``, ``"20 mm"`` or a comma list ``0.02,0.1`` into SI floats."""
+    out = []
+    for item in text.split(","):
+        try:
+            value, unit = units.parse_quantity(item)
+        except ValueError as exc:
+            raise _UsageError(f"--{name} = {item.strip()!r} is not a number with an optional unit "
+                              f"({si} by default): {exc}") from None
+        unit = unit or si
+        if not units.compatible(unit, si):
+            raise _UsageError(f"--{name} = {item.strip()!r}: unit {unit!r} does not convert to {si}")
+        out.append(units.to_si(value, unit))
+    arr = np.asarray(out, float)
+    if not np.all(np.isfinite(arr)):
+        raise _UsageError(f"--{name} = {text!r} is not finite")
+    return arr if arr.size > 1 else arr[0]
+
+
+def _scalar(text: str, si: str, name: str) -> float:
+    """One quantity (not a comma list) in SI."""
+    v = np.atleast_1d(_quantity(text, si, name))
+    if v.size != 1:
+        raise _UsageError(f"--{name} = {text!r} must be one value, not a list")
+    return float(v[0])
+
+
+def _overrides(pairs) -> dict:
+    out = {}
+    for pair in pairs or ():
+        if "=" not in pair:
+            raise _UsageError(f"--set {pair!r} must be KEY=VALUE, e.g. tilt.valve.nominal_flow=19")
+        key, value = pair.split("=", 1)
+        out[key.strip()] = {"value": value.strip()}       # a table: a bare number is in the edge unit
+    return out
+
+
+def _rig(args):
+    from ..rig import load_rig
+    rig = load_rig(getattr(args, "rig", None), _overrides(getattr(args, "set", None)))
+    args._rig_obj = rig                     # for the output set's rig.toml
+    return rig
+
+
+def _provenance(args) -> dict:
+    """What made this run: the command, the rig and its overrides, the task, the
+    versions (summary.json and the reports show it; run.json adds the times)."""
+    from ..provenance import environment
+    rig = getattr(args, "_rig_obj", None)
+    task = getattr(args, "_task_obj", None)
+    out = {"command": _command_line(args), "run_id": _run_id(),
+           "rig": None if rig is None else {"name": rig.name, "file": getattr(args, "rig", None),
+                                            "overrides": list(getattr(args, "set", None) or []),
+                                            "resolved": "rig.toml"},
+           "task": None if task is None else {"name": task.name, "file": getattr(args, "_task_file", None),
+                                              "resolved": "task.toml"},
+           "seed": getattr(args, "seed", None)}
+    out.update(environment())
+    return out
+
+
+def _run_id() -> str:
+    from ..outputset import run_id
+    return run_id()
+
+
+def _command_line(args) -> str:
+    import shlex
+    argv = sys.argv[1:] if getattr(args, "_argv", None) is None else args._argv
+    return " ".join(["digtwin", *(shlex.quote(a) for a in argv)])
+
+
+def _write_summary(args, path, data):
+    """summary.json (or plan.json, ...) with the run's provenance."""
+    from ..io import write_json
+    return write_json(path, {**data, "provenance": _provenance(args)})
+
+
+def _emit(args, data: dict, text: str) -> None:
+    """Print the command's result; with an output set open, held until the set is in
+    place, its staged paths shown as where the files end up."""
+    if getattr(args, "_oset", None) is not None:
+        args._pending = (data, text)
+        return
+    _print(args, data, text)
+
+
+def _print(args, data, text, oset=None) -> None:
+    from ..io import dumps_json
+    out = dumps_json(data) if getattr(args, "json", False) else text.rstrip() + "\n"
+    if oset is not None:
+        for staged, final in oset.renames():
+            out = out.replace(str(staged), str(final))
+    sys.stdout.write(out)
+
+
+def _staged(args, path) -> Path:
+    """Where to write a file outside --out (--write-rig, --learned) so that it lands with the set."""
+    oset = getattr(args, "_oset", None)
+    return Path(path) if oset is None else oset.external(path)
+
+
+def _rig_options(p):
+    p.add_argument("--rig", metavar="FILE", help="rig TOML file read on top of the default rig")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append",
+                   help="override one rig value by dotted name (edge unit, or 'VALUE UNIT'); repeatable")
+    p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+
+
+def _progress_bar(desc: str):
+    """A tqdm bar on stderr that appears only for runs longer than a second."""
+    from tqdm import tqdm
+    bar = tqdm(total=100, desc=desc, unit="%", delay=1.0, leave=False, file=sys.stderr,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+
+    def update(fraction):
+        bar.update(int(100 * fraction) - bar.n)
+    return bar, update
+
+
+def _pair(text, name):
+    v = np.atleast_1d(_quantity(text, "m", name))
+    if v.size != 2:
+        raise _UsageError(f"--{name} = {text!r} must be two positions XP,XM")
+    return float(v[0]), float(v[1])
+
+
+def _existing_toml(path: Path, what: str) -> dict:
+    """The TOML tree of `path` to merge new entries into ({} if there is no such file)."""
+    from ..rig import _read_toml
+    return _read_toml(path, what) if path.exists() else {}
+
+
+def _task(args, rig):
+    from importlib import resources
+    from ..io import load_task
+    given = getattr(args, "task_option", None)
+    if given is not None:
+        if args.task is not None:
+            raise _UsageError(f"give the task once: {args.task!r} or --task {given!r}")
+        args.task = given
+    path = args.task or str(resources.files("digtwin").joinpath("data/dig_task.toml"))
+    task = load_task(path, rig)
+    args._task_obj, args._task_file = task, args.task or "(the shipped dig task)"
+    return task
+
+
+def _soil(args, task):
+    """--soil: None, or the task's [soil] (the default soil if the task has none)."""
+    if args.soil == "none":
+        return None
+    from ..plant.soil import Soil
+    return task.soil if task.soil is not None else Soil.default()
+
+
+def _task_options(p, task_help: str, out_help: str, out_default):
+    """A task file, the planner and an output folder (plan, gui), and the rig options."""
+    p.add_argument("task", nargs="?", help=task_help)
+    p.add_argument("--task", dest="task_option", metavar="FILE", help="the task file, as an option (as dig takes it)")
+    p.add_argument("--method", choices=("thesis", "optimal"), default="optimal",
+                   help="optimal: minimum time under velocity, acceleration and jerk limits; thesis: the seed's "
+                        "generator (a quintic time map per section)")
+    p.add_argument("--out", default=out_default, help=out_help)
+    _rig_options(p)
+
+
+def _cycle_options(p):
+    p.add_argument("--cycles", type=_int_type(1, 10000, "a number of cycles"), default=1, help="dig cycles in a row on the same rig (default 1)")
+    p.add_argument("--sensor-noise", action="store_true",
+                   help="position sensors with noise (5 um rms) and 16-bit quantisation, in the loop")
+    p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation"), default=0.2,
+                   help="with soil and --cycles: the cycle-to-cycle variation of its cohesion and density "
+                        "(default 0.2: +-20 %%)")
+
+
+def _sensor_noise(args):
+    from ..tasks.cycles import SensorNoise
+    return SensorNoise() if args.sensor_noise else None

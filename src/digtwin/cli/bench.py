@@ -1,0 +1,69 @@
+"""The command line: bench."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+from ._common import (_emit)
+
+
+def _cmd_bench(args):
+    from ..bench import BENCHMARKS
+    from ..io import write_json
+    names = list(BENCHMARKS) if args.name == "all" else [args.name]
+    results = {}
+    for name in names:
+        kwargs = {}
+        if name == "sim" and args.quick:
+            kwargs = {"repeats": 3, "scipy_seconds": 4.0}
+        results[name] = BENCHMARKS[name](progress=lambda m: sys.stderr.write(f"bench {name}: {m}\n"),
+                                         **kwargs)
+        path = write_json(Path(args.out) / f"{name}.json", results[name])
+        results[name]["file"] = str(path)
+    lines = []
+    for name, r in results.items():
+        if name == "sim":
+            c, sc = r["compiled"], r["scipy"]
+            lines += [f"sim: 40 s dig-like run at {r['run']['controller_rate_Hz']:.0f} Hz, {r['run']['integrator']}",
+                      f"  compiled: {c['wall_s_median'] * 1e3:.1f} ms -> {c['realtime_factor_median']:.0f}x real time "
+                      f"(best {c['realtime_factor_best']:.0f}x; kernel alone {c['kernel_realtime_factor_median']:.0f}x)",
+                      f"  scipy reference: {sc['realtime_factor']:.2f}x real time over {sc['simulated_s']:.0f} s; "
+                      f"compiled / scipy = {r['ratio_compiled_over_scipy']:.0f}",
+                      f"  max piston difference compiled vs scipy: {r['max_piston_difference_m'] * 1e3:.2e} mm",
+                      f"  compile: {r['compile']['first_run_empty_cache_s']:.1f} s from an empty cache, "
+                      f"{r['compile']['first_run_with_cache_s']:.2f} s with the cache",
+                      f"  memory: {r['memory']['peak_traced_MB']:.1f} MB peak",
+                      f"  wrote {r['file']}"]
+        if name == "plan":
+            lines += ["plan: the dig task, default limits",
+                      f"  thesis {r['thesis']['duration_s']:.2f} s, optimal {r['optimal']['duration_s']:.2f} s "
+                      f"({100 * r['optimal_shorter_than_thesis']:.1f} % shorter)",
+                      f"  TOPP-RA (velocity + acceleration only) {r['toppra']['duration_s']:.2f} s; optimal is "
+                      f"{100 * r['optimal_longer_than_toppra']:.2f} % longer while holding the jerk limit, "
+                      f"{100 * r['optimal_nojerk_longer_than_toppra']:.1f} % with a jerk limit that cannot bind",
+                      f"  compute: optimal {r['optimal']['compute_s_median'] * 1e3:.1f} ms, thesis "
+                      f"{r['thesis']['compute_s_median'] * 1e3:.1f} ms, TOPP-RA "
+                      f"{r['toppra']['compute_s_median'] * 1e3:.1f} ms (optimal / TOPP-RA "
+                      f"{r['compute_ratio_optimal_over_toppra']:.1f})",
+                      f"  wrote {r['file']}"]
+        if name == "identify":
+            lines += ["identify: closed-loop FRF of the tilt actuator, 60 s at 1 kHz, 20 dB",
+                      f"  estimate + fit: {r['estimate_and_fit_s_median'] * 1e3:.1f} ms; the virtual experiment "
+                      f"(two 60 s closed-loop runs): {r['experiment_s_median']:.2f} s "
+                      f"({r['experiment_realtime_factor']:.0f}x real time)",
+                      f"  breakaway tests (16 ramps, {r['breakaway']['record_s']:.0f} s, LuGre plant): "
+                      f"{r['breakaway']['experiment_s_median']:.2f} s "
+                      f"({r['breakaway']['experiment_realtime_factor']:.0f}x real time); estimate "
+                      f"{r['breakaway']['estimate_s_median'] * 1e3:.1f} ms",
+                      f"  wrote {r['file']}"]
+        if name == "learn":
+            lines += [f"learn: the dig cycle ({r['cycle_s']:.2f} s, {r['samples']} samples per axis)",
+                      f"  ILC update {r['ilc_update_s_median'] * 1e3:.1f} ms against the cycle's simulation "
+                      f"{r['simulation_s_median'] * 1e3:.1f} ms: {r['ilc_update_per_simulation']:.2f} of it",
+                      f"  online adaptation adds {100 * r['adaptation_overhead_per_simulation']:.0f} % to the simulation "
+                      f"({r['adaptive_simulation_s_median'] * 1e3:.1f} ms); ILC design "
+                      f"{r['design_s_median'] * 1e3:.1f} ms, once per session",
+                      f"  wrote {r['file']}"]
+    _emit(args, results, "\n".join(lines))

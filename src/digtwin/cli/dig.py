@@ -1,0 +1,172 @@
+"""The command line: dig (one cycle or many) and robustness."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+from ._common import (_UsageError, _emit, _progress_bar, _provenance, _rig, _sensor_noise, _soil, _staged, _task, _write_summary)
+
+
+def _cmd_robustness(args):
+    from ..io import write_rows_csv
+    from ..plots import figure_robustness, save_figure
+    from ..rig import _read_toml
+    from ..tasks.robustness import parse_spreads, run_robustness
+    rig = _rig(args)
+    task = _task(args, rig)
+    spreads = parse_spreads(_read_toml(args.spread, "uncertainty file")) if args.spread else None
+    soil = _soil(args, task)
+    bar, update = _progress_bar("robustness")
+    try:
+        res = run_robustness(rig, task, spreads=spreads, runs=args.runs, seed=args.seed, planner=args.planner,
+                             controller=args.controller, soil=soil, cycles=args.cycles,
+                             sensor_noise=_sensor_noise(args), soil_variation=args.soil_variation,
+                             progress=update)
+    finally:
+        bar.close()
+    s = res.summary
+    files = []
+    if args.out:
+        out = Path(args.out)
+        cols, rows = res.rows()
+        files.append(write_rows_csv(out / "runs.csv", cols, rows, {c: ("m" if c.startswith(("max", "rms")) else "-")
+                                                                   for c in cols if c not in ("status", "reason")}))
+        files += save_figure(figure_robustness(res), out / "robustness")
+        if s.get("per_cycle"):
+            from ..plots import figure_robustness_cycles
+            files += save_figure(figure_robustness_cycles(s), out / "robustness_cycles")
+        files.append(_write_summary(args, out / "robustness.json", s))
+        s["files"] = [str(f) for f in files]
+    lines = [f"robustness of task {s['task']} ({s['planner']} planner, {s['controller']['name']} controller "
+             f"designed on the nominal rig), {s['runs']} rigs, seed {s['seed']}:"]
+    for a in ("horizontal", "tilt"):
+        m = {k: ("-" if v is None else f"{v:.2f}") for k, v in s["max_error"][a].items()}
+        lines.append(f"  {a}: max |error| nominal {s['nominal'][a]['max_error_mm']:.2f} mm; over the rigs median "
+                     f"{m['median_mm']} mm, 95 % {m['p95_mm']} mm, worst {m['max_mm']} mm")
+    for pc in s.get("per_cycle", []):
+        m = pc["max_error"]
+        ct = pc["cycle_time_s"]
+        span = f", up to {ct['max']:.2f} s" if ct["max"] > ct["median"] + 0.005 else ""
+        lines.append(f"  cycle {pc['cycle']:3d} ({ct['median']:.2f} s{span}): horizontal 95 % "
+                     f"{m['horizontal']['p95_mm']:.3f} mm, worst {m['horizontal']['max_mm']:.3f} mm; tilt 95 % "
+                     f"{m['tilt']['p95_mm']:.3f} mm, worst {m['tilt']['max_mm']:.3f} mm")
+    if s.get("per_cycle"):
+        lines.append(f"  runs with a later cycle worse than the first: {len(s['runs_with_a_cycle_worse_than_the_first'])}"
+                     + (f" ({len(s['runs_with_a_cycle_worse_than_the_first_by_more_than_the_sensor_step'])} by more than"
+                        " the sensor's step)" if args.sensor_noise else ""))
+    known = [e for e in s["sensitivity"] if any(e[a]["index"] is not None for a in ("horizontal", "tilt"))]
+    if not known:
+        lines.append("  what drives it: too few runs to tell (20 or more are needed)")
+    else:
+        lines.append("  what drives it (share of the max error's spread each parameter explains, "
+                     "horizontal / tilt):")
+    for e in known[:4]:
+        idx = [e[a]["index"] for a in ("horizontal", "tilt")]
+        lines.append(f"    {e['parameter']:36s} " + " / ".join("  -  " if r is None else f"{r:.2f}" for r in idx))
+    if s["failures"]:
+        lines.append(f"  {len(s['failures'])} runs failed numerically (see robustness.json)")
+    if files:
+        lines.append("wrote " + ", ".join(str(f) for f in files))
+    _emit(args, s, "\n".join(lines))
+
+
+def _dig_cycles(args, rig, task, soil):
+    """dig --cycles N: the cycle repeated on the rig, each cycle's errors, the learning."""
+    from ..io import export_series, export_trajectory, read_learned, write_learned
+    from ..plots import figure_cycles, figure_simulation, save_figure
+    from ..simulate import SERIES_UNITS
+    from ..tasks.cycles import run_cycles
+    if args.learned and args.controller != "ilc":
+        raise _UsageError("--learned goes with --controller ilc")
+    if args.formulation != "two-chamber":
+        raise _UsageError("--cycles runs the two-chamber model")
+    learned = None
+    if args.learned and Path(args.learned).exists():
+        learned = read_learned(args.learned)
+    bar, update = _progress_bar("dig cycles")
+    try:
+        res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
+                         soil_variation=args.soil_variation, sensor_noise=_sensor_noise(args), learned=learned,
+                         progress=update)
+    finally:
+        bar.close()
+    out = Path(args.out)
+    files = export_trajectory(res.trajectory, out)
+    names, data = res.simulation.table()
+    files += export_series(out, "simulation", names, data, SERIES_UNITS)
+    files += save_figure(figure_cycles(res.cycles, title=f"{args.controller} controller, {args.cycles} cycles"),
+                         out / "cycles")
+    files += save_figure(figure_simulation(res.simulation), out / "pistons")
+    summary = {"task": task.name, "planner": args.planner, "controller": {"name": args.controller},
+               "cycles": args.cycles, "per_cycle": res.cycles, "warnings": res.warnings,
+               "ilc_design": None if res.design is None else res.design.as_dict(),
+               "cycle_time_s": res.cycles[-1]["cycle_time_s"],
+               "tracking": {a: res.cycles[-1][a] for a in ("horizontal", "tilt")}}
+    if args.learned and res.learned is not None:
+        files.append(write_learned(_staged(args, args.learned), res.learned, {"rig": rig.name, "task": task.name,
+                                                               "cycles": args.cycles}))
+    files.append(_write_summary(args, out / "summary.json", summary))
+    lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"
+             f"{', sensor noise' if args.sensor_noise else ''}):"]
+    for c in res.cycles:
+        lines.append(f"  cycle {c['cycle']:3d}: {c['cycle_time_s']:.2f} s, max |error| horizontal "
+                     f"{c['horizontal']['max_error_mm']:.3f} mm, tilt {c['tilt']['max_error_mm']:.3f} mm "
+                     f"(rms {c['horizontal']['rms_error_mm']:.3f} / {c['tilt']['rms_error_mm']:.3f} mm)"
+                     + (" re-planned" if c["replanned"] else ""))
+    for w in res.warnings:
+        lines.append(f"  note: {w}")
+    lines.append("wrote " + ", ".join(str(f) for f in files))
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, "\n".join(lines))
+
+
+def _cmd_dig(args):
+    from ..io import export_series, export_trajectory, write_text
+    from ..plots import figure_dig_path, figure_plan_profiles, figure_simulation, figure_soil, save_figure
+    from ..report import dig_report_html
+    from ..simulate import SERIES_UNITS
+    from ..tasks import run_dig
+    rig = _rig(args)
+    task = _task(args, rig)
+    soil = _soil(args, task)
+    if args.cycles != 1 or args.controller == "ilc" or args.learned or args.sensor_noise:
+        return _dig_cycles(args, rig, task, soil)
+    bar, update = _progress_bar("dig")
+    try:
+        res = run_dig(rig, task, planner=args.planner, controller=args.controller,
+                      formulation=args.formulation, soil=soil, progress=update)
+    finally:
+        bar.close()
+    out = Path(args.out)
+    files = export_trajectory(res.trajectory, out)
+    names, data = res.simulation.table()
+    files += export_series(out, "simulation", names, data, SERIES_UNITS)
+    figs = [(save_figure(figure_dig_path(rig, res.trajectory, res.simulation,
+                                         ground=None if soil is None else soil.ground), out / "path")[0],
+             "End-effector path over the workspace: generated (dashed) and executed (seed figures 6.1/6.3)."),
+            (save_figure(figure_simulation(res.simulation), out / "pistons")[0],
+             "Piston positions against their references, tracking errors, chamber pressures and "
+             "hydraulic forces (seed figures 6.2/6.4)."),
+            (save_figure(figure_plan_profiles(res.trajectory), out / "profiles")[0],
+             "Planned piston position, velocity, acceleration and jerk with their limits (seed 5.5/5.6).")]
+    if soil is not None:
+        figs.append((save_figure(figure_soil(res.simulation), out / "soil")[0],
+                     "Soil force on the bucket and the load in it."))
+    files += [f for f, _ in figs]
+    files.append(write_text(out / "report.html", dig_report_html({**res.summary, "provenance": _provenance(args)}, figs)))
+    files.append(_write_summary(args, out / "summary.json", res.summary))
+    s = res.summary
+    tr = s["tracking"]
+    text = (f"dig cycle ({s['planner']} planner, {s['controller']['name']} controller, {s['formulation']} model"
+            f"{', soil' if soil is not None else ''}): {s['cycle_time_s']:.2f} s\n"
+            f"  max |error|: horizontal {tr['horizontal']['max_error_mm']:.2f} mm "
+            f"({tr['horizontal']['max_error_pct_stroke']:.2f} % of stroke), tilt {tr['tilt']['max_error_mm']:.2f} mm "
+            f"({tr['tilt']['max_error_pct_stroke']:.2f} %); seed (P control): model 36 mm / 10 mm, rig 18 mm / 14 mm\n"
+            f"  end-effector: {s['max_end_effector_tracking_error_mm']:.2f} mm max; energy from the supply "
+            f"{s['energy_supply_J']:.0f} J; bucket fill {s['bucket_fill_kg']:.2f} kg\n"
+            f"  report: {out / 'report.html'}")
+    for w in s.get("warnings", []):
+        text += f"\n  warning: {w}"
+    s = dict(s, files=[str(f) for f in files])
+    _emit(args, s, text)

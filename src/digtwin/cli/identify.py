@@ -1,0 +1,248 @@
+"""The command line: identify: one experiment or all of them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import units
+from ._common import (_UsageError, _emit, _existing_toml, _pair, _progress_bar, _provenance, _rig, _scalar, _staged, _write_summary)
+
+
+def _ad_text(ad) -> str:
+    """The Anderson-Darling result for a summary line (SciPy interpolates its p-value in
+    tables from 1 % to 15 %, so it reads 'p >= 0.15' above them)."""
+    if not ad:
+        return ""
+    p = "p >= 0.15" if ad["p_value"] >= 0.15 else f"p = {ad['p_value']:.3f}"
+    return f"; Anderson-Darling {p} ({'normal' if ad['normal'] else 'not normal'})"
+
+
+def _identify_record(args, rig, kind, act, source):
+    """A record: the virtual experiment (source None) or a file's columns in SI."""
+    from ..identify import COLUMNS
+    from ..identify.workflow import OPTIONAL_COLUMNS, run_experiment
+    from ..io import read_record
+    if source is None:
+        return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed)
+    need = [c for c in COLUMNS[kind] if c not in OPTIONAL_COLUMNS[kind]]
+    return read_record(source, COLUMNS[kind], required=need, what=f"{kind} record")
+
+
+def _frf_options(args, kind):
+    """--delay, --fit-valve, --hold, --at for an FRF record (refused for the others)."""
+    given = [o for o, v in (("--delay", args.delay), ("--fit-valve", args.fit_valve), ("--hold", args.hold),
+                            ("--at", args.at)) if v not in (None, False)]
+    if kind != "frf":
+        if given:
+            raise _UsageError(f"{given[0]} applies to the FRF, not to a {kind} record")
+        return {}
+    delay = None
+    if args.delay is not None:
+        delay = "estimate" if args.delay.strip() == "estimate" else _scalar(args.delay, "s", "delay")
+        if delay != "estimate" and delay < 0:
+            raise _UsageError(f"--delay = {args.delay!r} must be a time >= 0 s or 'estimate'")
+    hold = None
+    if args.hold is not None:
+        hold = _scalar(args.hold, "s", "hold")
+        if not hold > 0:
+            raise _UsageError(f"--hold = {args.hold!r} must be a time > 0 s")
+    at = None if args.at is None else _pair(args.at, "at")
+    return {"delay": delay, "fit_valve": bool(args.fit_valve), "hold": hold, "at": at}
+
+
+def _estimate_text(r) -> str:
+    """The summary lines of one experiment's result."""
+    res, act = r.result, r.actuator
+    if r.kind == "frf":
+        fit = res["fit"]
+        text = (f"{act} FRF: w0 = {fit.w0_:.2f} rad/s [{fit.w0_ci_[0]:.2f}, {fit.w0_ci_[1]:.2f}], "
+                f"beta = {fit.beta_:.4f} [{fit.beta_ci_[0]:.4f}, {fit.beta_ci_[1]:.4f}], c3 = {fit.c3_:.4g} m/s, "
+                f"c4 = {fit.c4_:.4g} s^2, c5 = {fit.c5_:.4g} s (95 %)")
+        if fit.delay_ > 0 or fit.delay_ci_ is not None:
+            text += f"; delay {fit.delay_ * 1e3:.2f} ms"
+        if fit.fit_valve:
+            text += f"; valve wn {fit.valve_wn_:.0f} rad/s"
+        text += (f"\n  bulk modulus {res['bulk_modulus_Pa'] / 1e9:.4f} GPa [{res['bulk_modulus_ci_Pa'][0] / 1e9:.4f}, "
+                 f"{res['bulk_modulus_ci_Pa'][1] / 1e9:.4f}] at xp = {res['pose_m'][0] * 1e3:.0f} mm, "
+                 f"xm = {res['pose_m'][1] * 1e3:.0f} mm; chi2_red {fit.chi2_red_:.2f}")
+        if r.model:
+            text += (f"\n  the model's own: w0 = {r.model['w0_rad_s']:.2f} rad/s, beta = {r.model['beta']:.4f}, "
+                     f"E = {r.model['bulk_modulus_Pa'] / 1e9:.4f} GPa")
+    elif r.kind == "friction":
+        text = (f"{act} friction: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
+                f"{res['coulomb_ci_N'][1]:.2f}], Cv = {res['viscous_N_s_m']:.1f} N s/m "
+                f"[{res['viscous_ci_N_s_m'][0]:.1f}, {res['viscous_ci_N_s_m'][1]:.1f}] (95 %)")
+        text += _ad_text(res.get("anderson_darling"))
+    elif r.kind == "breakaway":
+        text = (f"{act} breakaway: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
+                f"{res['coulomb_ci_N'][1]:.2f}] (95 %) from {len(res['pairs'])} ramp pairs")
+        text += _ad_text(res.get("anderson_darling"))
+    else:
+        q = res["nominal_flow_m3_s"]
+        text = (f"{act} flow gain: qN = {units.from_si(q, 'l/min'):.3f} l/min "
+                f"[{units.from_si(res['nominal_flow_ci_m3_s'][0], 'l/min'):.3f}, "
+                f"{units.from_si(res['nominal_flow_ci_m3_s'][1], 'l/min'):.3f}] (95 %), max speed "
+                f"{res['max_velocity_m_s'] * 1e3:.1f} mm/s at {units.from_si(res['load_pressure_Pa'], 'bar'):.2f} bar")
+    if r.kind != "frf" and r.model:
+        from ..rig import field_specs
+        specs = field_specs()
+        text += "\n  the model's own: " + ", ".join(
+            f"{e.parameter.split('.')[-1]} {units.from_si(e.model, specs[e.parameter].edge):.6g} "
+            f"{specs[e.parameter].edge}" for e in r.estimates)
+    for w in r.warnings:
+        text += f"\n  warning: {w}"
+    return text
+
+
+def _identify_figures(rig, r, out: Path) -> list:
+    from .. import identify as idf
+    from ..plots import figure_breakaway, figure_frf, figure_friction, save_figure
+    act = r.actuator
+    if r.kind == "frf":
+        return save_figure(figure_frf(r.result["frf"], r.result["fit"],
+                                      idf.physical_response(rig, act, tuple(r.result["pose_m"]),
+                                                            hold=r.result["hold_s"]),
+                                      title=f"{act} actuator, closed-loop FRF"), out / f"frf_{act}")
+    if r.kind == "friction":
+        return save_figure(figure_friction(r.result, title=f"{act} actuator friction"), out / f"friction_{act}")
+    if r.kind == "breakaway":
+        return save_figure(figure_breakaway(r.record, r.result, rig.actuator(act).cylinder.area,
+                                            title=f"{act} actuator, breakaway tests"), out / f"breakaway_{act}")
+    return []
+
+
+def _write_record(out: Path, kind: str, act: str, data: dict) -> Path:
+    from ..identify import COLUMNS
+    from ..io import write_csv
+    cols = [c for c in COLUMNS[kind] if c in data]
+    return write_csv(out / f"{kind}_{act}.csv", cols, np.column_stack([data[c] for c in cols]),
+                     COLUMNS[kind])
+
+
+def _write_identified(args, overrides, spreads):
+    """--write-rig and --write-spread: merge the estimates into the files; (files, text)."""
+    from ..io import write_toml
+    from ..rig import merge_overrides
+    files, text = [], ""
+    if args.write_rig:
+        path = Path(args.write_rig)
+        tree = merge_overrides(_existing_toml(path, "rig file"), overrides, where=str(path))
+        files.append(write_toml(_staged(args, path), tree))
+        text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
+    if args.write_spread:
+        from ..tasks.robustness import parse_spreads
+        path = Path(args.write_spread)
+        tree = _existing_toml(path, "uncertainty file")
+        tree.setdefault("spread", {}).update(spreads)
+        parse_spreads(tree)                 # it must load: checked before it is written
+        files.append(write_toml(_staged(args, path), tree))
+        text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
+    return files, text
+
+
+def _check_identify_args(args):
+    if bool(args.simulate) == bool(args.from_csv):
+        raise _UsageError("give either --simulate or --from-csv FILE")
+    if args.snr is not None:
+        if not args.simulate:
+            raise _UsageError("--snr sets the simulated sensor noise: it goes with --simulate")
+        if not (np.isfinite(args.snr) and args.snr > 0):
+            raise _UsageError(f"--snr = {args.snr!r} dB must be > 0 (the signal-to-noise ratio of the "
+                              "simulated sensors; leave it out for the experiment's default)")
+
+
+def _cmd_identify(args):
+    from ..identify.workflow import identify_record
+    rig = _rig(args)
+    _check_identify_args(args)
+    out = Path(args.out) if args.out else None
+    if args.experiment == "all":
+        return _identify_all(args, rig, out)
+    kind, act = args.experiment, args.actuator
+    if act is None:
+        raise _UsageError(f"identify {kind} needs --actuator horizontal|tilt")
+    opts = _frf_options(args, kind)
+    data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
+    r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)
+    text = _estimate_text(r)
+    files = []
+    if out is not None:
+        if args.simulate:
+            files.append(_write_record(out, kind, act, data))
+        files += _identify_figures(rig, r, out)
+    more, note = _write_identified(args, r.to_overrides(), r.spread_entries())
+    files += more
+    text += note
+    summary = r.summary()
+    if out is not None:
+        files.append(_write_summary(args, out / f"identify_{kind}_{act}.json", summary))
+    if files:
+        text += "\nwrote " + ", ".join(str(f) for f in files)
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, text)
+
+
+def _identify_all(args, rig, out):
+    """Every experiment on the actuators (chapter 4 in one go), see
+    :func:`digtwin.identify.workflow.identify_all`."""
+    from ..identify.workflow import KINDS, identify_all
+    for o, v in (("--delay", args.delay), ("--fit-valve", args.fit_valve), ("--hold", args.hold), ("--at", args.at)):
+        if v not in (None, False):
+            raise _UsageError(f"{o} applies to one FRF record: use 'identify frf'")
+    acts = [args.actuator] if args.actuator else ["horizontal", "tilt"]
+    folder = None if args.simulate else Path(args.from_csv)
+    if folder is not None and not folder.is_dir():
+        raise _UsageError(f"identify all --from {str(folder)!r}: give the folder holding "
+                          "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv (as --out writes them)")
+    records, files, lines = {}, [], []
+    bar, update = _progress_bar("identify all")
+    try:
+        todo = [(act, kind) for act in acts for kind in KINDS]
+        for n, (act, kind) in enumerate(todo):
+            src = None if folder is None else folder / f"{kind}_{act}.csv"
+            if src is not None and not src.exists():
+                lines.append(f"{act} {kind}: no record {src.name}, skipped")
+                continue
+            records[(kind, act)] = _identify_record(args, rig, kind, act, src)
+            update(0.8 * (n + 1) / len(todo))
+        res = identify_all(rig, records, simulated=bool(args.simulate))
+        update(1.0)
+    finally:
+        bar.close()
+    for key, r in res.results.items():
+        lines.append(_estimate_text(r))
+        if out is not None:
+            if args.simulate:
+                files.append(_write_record(out, r.kind, r.actuator, r.record))
+            files += _identify_figures(rig, r, out)
+    more, note = _write_identified(args, res.to_overrides(), res.spread_entries())
+    files += more
+    summary = res.summary()
+    if out is not None:
+        files.append(_write_summary(args, out / "identify_all.json", summary))
+    head = "identified (95 % intervals)" + (", against the model's own values:" if args.simulate else ":")
+    rows = [head]
+    from ..rig import field_specs
+    specs = field_specs()
+    shown = []
+    for r in res.table():
+        unit = "GPa" if r["parameter"] == "supply.bulk_modulus" else specs[r["parameter"]].edge
+        e, lo, hi = (units.from_si(v, unit) for v in (r["estimate"], *r["ci95"]))
+        extra = (f"   model {units.from_si(r['model'], unit):.5g}, {r['error_pct']:+.2f} %"
+                 if r.get("error_pct") is not None else "")
+        rows.append(f"  {r['parameter']:30s} {e:9.5g} {unit:7s} [{lo:.5g}, {hi:.5g}]{extra}")
+        shown.append({"parameter": r["parameter"], "estimate": f"{e:.5g} {unit}", "interval": f"[{lo:.5g}, {hi:.5g}]",
+                      **({"model": f"{units.from_si(r['model'], unit):.5g}", "error": f"{r['error_pct']:+.2f} %"}
+                         if r.get("error_pct") is not None else {})})
+    if out is not None:
+        from ..io import write_text
+        from ..report import identify_report_html
+        figs = [(Path(f), Path(f).stem.replace("_", ", ")) for f in files if str(f).endswith(".png")]
+        files.append(write_text(out / "report.html", identify_report_html(shown, figs, lines, _provenance(args))))
+    text = "\n".join(lines + rows) + note
+    if files:
+        text += "\nwrote " + ", ".join(str(f) for f in files)
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, text)

@@ -1,0 +1,118 @@
+"""The command line: simulate, linear, export fmu."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+from .. import units
+from ._common import (_UsageError, _emit, _pair, _progress_bar, _rig, _scalar, _write_summary)
+
+
+def _reference_from_args(args, rig):
+    from ..kinematics import start_pose
+    from ..reference import Reference
+    if args.reference and args.step:
+        raise _UsageError("give either REFERENCE.csv or --step, not both")
+    if args.reference:
+        from ..io import read_record
+        si = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2", "am": "m/s^2"}
+        conv = read_record(args.reference, si, required=("t", "xp", "xm"), what="reference")
+        return Reference.from_arrays(rig, conv["t"], conv["xp"], conv["xm"], conv.get("vp"),
+                                     conv.get("vm"), conv.get("ap"), conv.get("am"))
+    if not args.step:
+        raise _UsageError("give a REFERENCE.csv (columns t, xp, xm) or --step")
+    xp0, xm0 = start_pose(rig) if args.start is None else _pair(args.start, "start")
+    xp1, xm1 = (xp0, xm0) if args.to is None else _pair(args.to, "to")
+    duration = _scalar(args.duration, "s", "duration")
+    t_step = _scalar(args.t_step, "s", "t-step")
+    if not duration > 0:
+        raise _UsageError(f"--duration = {args.duration!r} must be a time > 0 s")
+    if not 0 <= t_step <= duration:
+        raise _UsageError(f"--t-step = {args.t_step!r} must be a time in [0, --duration = {duration:g}] s")
+    return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
+
+
+def _cmd_simulate(args):
+    from ..control import make_controller
+    from ..io import export_series
+    from ..plots import figure_simulation, save_figure
+    from ..simulate import SERIES_UNITS, simulate
+    rig = _rig(args)
+    ref = _reference_from_args(args, rig)
+    ctl = make_controller(args.controller, sample_time=None if args.sample_time is None
+                          else _scalar(args.sample_time, "s", "sample-time"))
+    bar, update = _progress_bar("simulate")
+    try:
+        res = simulate(rig, ref, ctl, integrator=args.integrator, formulation=args.formulation,
+                       progress=update)
+    finally:
+        bar.close()
+    summary = {"summary": res.summary(), "settings": res.settings, "stats": res.stats}
+    files = []
+    if args.out:
+        out = Path(args.out)
+        names, data = res.table()
+        files += export_series(out, "simulation", names, data, SERIES_UNITS)
+        files += save_figure(figure_simulation(res), out / "simulation")
+        files.append(_write_summary(args, out / "summary.json", summary))
+    s = summary["summary"]
+    text = (f"simulated {s['duration_s']:.3f} s in {res.stats['wall_s'] * 1e3:.1f} ms "
+            f"({s['duration_s'] / max(res.stats['wall_s'], 1e-12):.0f}x real time, {args.integrator})\n"
+            f"max |error|: horizontal {s['horizontal']['max_error_mm']:.2f} mm "
+            f"({s['horizontal']['max_error_pct_stroke']:.2f} % of stroke), tilt "
+            f"{s['tilt']['max_error_mm']:.2f} mm ({s['tilt']['max_error_pct_stroke']:.2f} %)\n"
+            f"energy drawn from the supply: {s['energy_supply_J']:.1f} J")
+    for w in s.get("warnings", []):
+        text += f"\nwarning: {w}"
+    if files:
+        text += "\nwrote " + ", ".join(str(f) for f in files)
+    summary["files"] = [str(f) for f in files]
+    _emit(args, summary, text)
+
+
+def _cmd_linear(args):
+    from ..linear import linearise, transfer_model
+    from ..plots import figure_bode, save_figure
+    rig = _rig(args)
+    xp = rig.horizontal.cylinder.stroke / 2 if args.xp is None else _scalar(args.xp, "m", "xp")
+    xm = rig.tilt.cylinder.stroke / 2 if args.xm is None else _scalar(args.xm, "m", "xm")
+    tm = transfer_model(rig, args.actuator, xp, xm)
+    lin = linearise(rig, xp, xm)
+    mode = lin.mode(args.actuator)
+    data = {"actuator": args.actuator, "xp_m": xp, "xm_m": xm,
+            "c3_m_per_s": tm.c3, "c4_s2": tm.c4, "c5_s": tm.c5, "c0": tm.c0, "c6_Pa_s": tm.c6,
+            "w0_rad_s": tm.w0, "beta": tm.beta, "pole_rad_s": tm.pole, "regime": tm.regime,
+            "seal_stiffness_N_m": tm.K, "kq_m3_s": tm.kq, "kc_m3_s_Pa": tm.kc,
+            "friction_slope_N_s_m": tm.B, "dynamic_mass_kg": tm.M, "effective_volume_m3": tm.Ve,
+            "linearised_w0_rad_s": mode["w0"], "linearised_damping": mode["damping"],
+            "transfer_functions": tm.coefficients(),
+            "state_space": {**lin.as_dict(), "states": "x1 [m], psi [rad], dx1 [m/s], dpsi [rad/s], p1_h, p2_h, "
+                                                      "p1_t, p2_t [Pa] (and the seals' bristles z_h, z_t [m])"}}
+    text = (f"{args.actuator} actuator at xp = {xp / units.MM:.1f} mm, xm = {xm / units.MM:.1f} mm:\n"
+            f"  x/xv = c3 / (c4 s^3 + c5 s^2 + s + c0): c3 = {tm.c3:.4g} m/s, c4 = {tm.c4:.4g} s^2, "
+            f"c5 = {tm.c5:.4g} s, c0 = {tm.c0:.4g} ((2.26) with the seals in presliding; c0 = 0 sliding)\n"
+            f"  Pl/xv: c6 = {tm.c6:.4g} Pa s\n"
+            f"  w0 = {tm.w0:.1f} rad/s, beta = {tm.beta:.3f}, slow pole {tm.pole:.2f} rad/s "
+            f"(dynamic mass {tm.M:.1f} kg, seal stiffness {tm.K:.3g} N/m)\n"
+            f"  numerical linearisation of the nonlinear model: w0 = {mode['w0']:.1f} rad/s, "
+            f"damping {mode['damping']:.3f}")
+    if args.out:
+        out = Path(args.out)
+        files = save_figure(figure_bode([tm], lin, title=f"{args.actuator} actuator, xp = "
+                                                           f"{xp / units.MM:.0f} mm, xm = {xm / units.MM:.0f} mm"),
+                            out / f"bode_{args.actuator}")
+        files.append(_write_summary(args, out / f"linear_{args.actuator}.json", data))
+        data["files"] = [str(f) for f in files]
+        text += "\nwrote " + ", ".join(data["files"])
+    _emit(args, data, text)
+
+
+def _cmd_export_fmu(args):
+    from ..fmu import export_fmu
+    rig = _rig(args)
+    path = export_fmu(rig, Path(args.out) / "rig.fmu", inputs=args.inputs)
+    names = "i_h, i_t [A]" if args.inputs == "currents" else "xp_ref, xm_ref [m]"
+    _emit(args, {"fmu": str(path), "inputs": args.inputs},
+          f"FMI 2.0 co-simulation FMU of {rig.name}: inputs {names}; outputs xp, xm, vp, vm, p1_h, p2_h, p1_t, "
+          f"p2_t, x_L, y_L (SI); every rig parameter a parameter\nwrote {path}")
