@@ -174,3 +174,57 @@ def test_the_window_survives_garbage_collection(rig, tmp_path):
     assert s.simulation is not None
     click(tb.buttons["Save"].ax)
     assert (tmp_path / "gui" / "task.toml").exists()
+
+
+XVFB_SCRIPT = r'''
+import gc, sys
+import matplotlib
+matplotlib.use("TkAgg")
+import matplotlib.pyplot as plt
+from matplotlib.backend_bases import MouseEvent
+import digtwin
+from digtwin.gui import ToolboxGUI, ToolboxSession
+ToolboxGUI(ToolboxSession(digtwin.load_rig()), sys.argv[1])       # no reference kept, as run_gui
+fig = plt.gcf()
+fig.canvas.draw()
+gc.collect()
+tb = fig._digtwin_toolbox
+n = len(tb.s.setpoints)
+px, py = tb.ax.transData.transform((0.95, -0.15))
+fig.canvas.callbacks.process("button_press_event", MouseEvent("button_press_event", fig.canvas, px, py, button=1))
+gc.collect()
+for name in ("button_press_event", "button_release_event"):
+    bx, by = tb.buttons["Save"].ax.transAxes.transform((0.5, 0.5))
+    fig.canvas.callbacks.process(name, MouseEvent(name, fig.canvas, bx, by, button=1))
+    gc.collect()
+fig.canvas.flush_events()
+print(len(tb.s.setpoints) - n, fig.canvas.manager.get_window_title())
+plt.close("all")
+'''
+
+
+def test_the_real_window_under_a_virtual_display(tmp_path):
+    """The Tk window itself (TkAgg) on an Xvfb display: an edit and Save after forced
+    collections. Skipped where Xvfb is not installed."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import time
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip("Xvfb is not installed")
+    display = ":97"
+    server = subprocess.Popen([xvfb, display, "-screen", "0", "1600x1000x24"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)
+        env = dict(os.environ, DISPLAY=display, MPLBACKEND="TkAgg")
+        r = subprocess.run([sys.executable, "-c", XVFB_SCRIPT, str(tmp_path / "gui")], env=env,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        added, title = r.stdout.strip().split(" ", 1)
+        assert added == "1" and "digtwin" in title
+        assert (tmp_path / "gui" / "task.toml").exists()
+    finally:
+        server.kill()

@@ -259,4 +259,71 @@ def bench_learn(*, repeats: int = 7, progress=None) -> dict:
 
 
 #: benchmarks by name
-BENCHMARKS = {"sim": bench_sim, "plan": bench_plan, "identify": bench_identify, "learn": bench_learn}
+def bench_sweep(*, points: int = 96, progress=None) -> dict:
+    """Dig cycles per hour on this machine: a sweep of `points` design points that share
+    one plan (bucket load and supply pressure: the simulation is the work), through
+    ``run_sweep`` on a Dask LocalCluster of 1 and of 2 worker processes, against the
+    serial per-run path (``simulate`` run by run, full records) and the batch kernel
+    alone (``simulate_batch`` on one thread), all in the same run."""
+    import tomllib
+    from importlib import resources
+    import numba
+    import numpy as np
+    from .control import FeedforwardController
+    from .rig import load_rig
+    from .simulate import simulate, simulate_batch
+    from .tasks import default_dig_task
+    from .tasks.sweep import grid_points, run_sweep
+    from .trajectory import plan
+    note = progress or (lambda m: None)
+    rig = load_rig()
+    tree = tomllib.loads(resources.files("digtwin").joinpath("data/dig_task.toml").read_text())
+    n_load = max(1, points // 8)
+    pts = grid_points({"masses.load_mass": np.linspace(0.0, 3.0, n_load), "supply.pressure": np.linspace(6e6, 8e6, 8)})
+    traj = plan(rig, default_dig_task(rig))
+    cycle = traj.duration
+    ctl = FeedforwardController()
+    rigs = [rig.with_overrides({k: {"value": v, "unit": "Pa" if k == "supply.pressure" else "kg"} for k, v in p.items()})
+            for p in pts]
+    out = {"points": len(pts), "cycle_s": cycle, "cores": os.cpu_count()}
+    note("serial per-run path (simulate, full records)")
+    simulate(rigs[0], traj, ctl)
+    t0 = time.perf_counter()
+    for r in rigs[:16]:
+        simulate(r, traj, ctl)
+    per = (time.perf_counter() - t0) / 16
+    out["serial_per_run_s"] = per
+    note("the batch kernel alone, one thread")
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        simulate_batch(rigs[:2], traj, ctl)
+        t0 = time.perf_counter()
+        simulate_batch(rigs, traj, ctl)
+        kern = (time.perf_counter() - t0) / len(rigs)
+    finally:
+        numba.set_num_threads(threads)
+    out["kernel_per_cycle_one_core_s"] = kern
+    from distributed import Client, LocalCluster
+    for workers in (1, 2):
+        note(f"sweep on a LocalCluster of {workers} worker(s)")
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
+                Client(cl) as client:
+            run_sweep(rig, tree, pts[:2 * workers], client=client, chunk=1)        # warm the workers
+            t0 = time.perf_counter()
+            res = run_sweep(rig, tree, pts, client=client, chunk=max(1, len(pts) // (2 * workers)))
+            wall = time.perf_counter() - t0
+        assert all(r["status"] == "ok" for r in res["rows"])
+        out[f"sweep_{workers}_workers_s"] = wall
+        out[f"sweep_{workers}_workers_cycles_per_hour"] = 3600.0 * len(pts) / wall
+    out["serial_cycles_per_hour"] = 3600.0 / per
+    out["kernel_cycles_per_hour_per_core"] = 3600.0 / kern
+    out["scaling_1_to_2_workers"] = out["sweep_1_workers_s"] / out["sweep_2_workers_s"]
+    out["sweep_2_workers_over_serial"] = out["sweep_2_workers_cycles_per_hour"] / out["serial_cycles_per_hour"]
+    out["sweep_2_workers_over_kernel_one_core"] = (out["sweep_2_workers_cycles_per_hour"]
+                                                    / out["kernel_cycles_per_hour_per_core"])
+    return out
+
+
+BENCHMARKS = {"sim": bench_sim, "plan": bench_plan, "identify": bench_identify, "learn": bench_learn,
+              "sweep": bench_sweep}

@@ -19,7 +19,8 @@ os.umask(_UMASK)
 
 __all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "write_json", "to_jsonable", "write_toml", "write_csv", "write_rows_csv",
            "write_mat", "write_parquet", "read_csv_columns", "read_columns", "read_record",
-           "check_regular_file", "export_series", "write_learned", "read_learned", "write_ros2_trajectory"]
+           "check_regular_file", "export_series", "write_learned", "read_learned", "write_ros2_trajectory",
+           "write_rows_parquet", "read_rows_parquet"]
 
 
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
@@ -434,3 +435,43 @@ def export_trajectory(traj, out_dir: str | Path, rate: float = 1000.0, stem: str
     mat["ref"] = np.column_stack([s["t"], s["xp"], s["xm"]])
     paths.append(write_mat(out_dir / f"{stem}.mat", mat))
     return paths
+
+
+def write_rows_parquet(path: str | Path, rows: list[dict], columns: list[str], metadata: dict | None = None,
+                       units: dict | None = None) -> Path:
+    """Rows (dicts) as one Parquet file, atomically: text columns as strings, the others
+    as float64 (None -> null, never NaN; ``point`` as int64); `metadata` (JSON) in the
+    file's key-value metadata under "digtwin", each column's unit in its field metadata."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    text = {"status", "reason", "warning"}
+    arrays, fields = [], []
+    for c in columns:
+        vals = [r.get(c) for r in rows]
+        if c in text:
+            typ = pa.string()
+            vals = ["" if v is None else str(v) for v in vals]
+        elif c == "point":
+            typ = pa.int64()
+        else:
+            typ = pa.float64()
+            vals = [None if v is None or not math.isfinite(float(v)) else float(v) for v in vals]
+        arrays.append(pa.array(vals, type=typ))
+        meta = {"unit": units[c]} if units and c in units else None
+        fields.append(pa.field(c, typ, metadata=meta))
+    schema = pa.schema(fields, metadata={"digtwin": json.dumps(metadata or {})})
+    table = pa.Table.from_arrays(arrays, schema=schema)
+    return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def read_rows_parquet(path: str | Path) -> tuple[list[dict], dict]:
+    """The rows and the "digtwin" metadata of a file :func:`write_rows_parquet` wrote."""
+    import pyarrow.parquet as pq
+    from .errors import ParameterError
+    check_regular_file(path, "Parquet file")
+    try:
+        table = pq.read_table(path)
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"Parquet file {str(path)!r} cannot be read: {exc}") from None
+    meta = json.loads((table.schema.metadata or {}).get(b"digtwin", b"{}").decode() or "{}")
+    return table.to_pylist(), meta

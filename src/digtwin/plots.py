@@ -455,3 +455,52 @@ def figure_robustness_cycles(summary):
     ax.set_title(f"{summary['runs']} rigs, {summary['controller']['name']} controller", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def figure_sweep(rows, params, title=""):
+    """A sweep's results: the Pareto front of cycle time against max tracking error
+    (colour: energy from the supply), and each parameter's effect on the error and the
+    cycle time. `rows`: the sweep's row dicts (SI); failed rows are left out."""
+    plt = _plt()
+    ok = [r for r in rows if r.get("status") == "ok"]
+    fig = plt.figure(figsize=(11.0, 4.2 + 2.2 * ((len(params) + 1) // 2)))
+    gs = fig.add_gridspec(1 + (len(params) + 1) // 2, 2)
+    ax = fig.add_subplot(gs[0, 0])
+    if ok:
+        ct = np.array([r["cycle_time_s"] for r in ok])
+        err = np.array([max(r["max_error_p_m"], r["max_error_m_m"]) for r in ok]) * 1e3
+        en = np.array([r["energy_J"] for r in ok])
+        sc = ax.scatter(ct, err, c=en, cmap="viridis", s=14)
+        fig.colorbar(sc, ax=ax, label="energy from the supply [J]")
+        order = np.lexsort((err, ct))
+        front, best = [], np.inf
+        for i in order:                      # non-dominated: no point both faster and more accurate
+            if err[i] < best:
+                front.append(i)
+                best = err[i]
+        ax.plot(ct[front], err[front], "r-", lw=1.2, label="Pareto front")
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    ax.set_xlabel("cycle time [s]")
+    ax.set_ylabel("max |tracking error| [mm]")
+    ax.set_title(f"{title}: {len(ok)} of {len(rows)} points ran", fontsize=9)
+    ax2 = fig.add_subplot(gs[0, 1])
+    if ok:
+        ax2.scatter(ct, en, s=12, color="tab:orange")
+    ax2.set_xlabel("cycle time [s]")
+    ax2.set_ylabel("energy from the supply [J]")
+    for k, p in enumerate(params):
+        a = fig.add_subplot(gs[1 + k // 2, k % 2])
+        if ok:
+            x = np.array([r[p] for r in ok])
+            a.plot(x, np.array([r["max_error_p_m"] for r in ok]) * 1e3, "o", ms=3, label="horizontal")
+            a.plot(x, np.array([r["max_error_m_m"] for r in ok]) * 1e3, "s", ms=3, label="tilt")
+            a.set_yscale("log")
+            b = a.twinx()
+            b.plot(x, [r["cycle_time_s"] for r in ok], "k.", ms=3)
+            b.set_ylabel("cycle time [s]", fontsize=8)
+            a.legend(fontsize=6, loc="upper left")
+        a.set_xlabel(f"{p} [SI]", fontsize=8)
+        a.set_ylabel("max |error| [mm]", fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -8,7 +8,7 @@ import base64
 import html
 from pathlib import Path
 
-__all__ = ["dig_report_html", "identify_report_html"]
+__all__ = ["dig_report_html", "identify_report_html", "sweep_report_html", "provenance_html"]
 
 _STYLE = """body { font-family: sans-serif; max-width: 1000px; margin: 2em auto; color: #222; }
 table { border-collapse: collapse; margin: 1em 0; }
@@ -131,3 +131,28 @@ the seed.</p>
 <h2>Per experiment</h2><ul>{lines}</ul>
 <h2>Figures</h2>{figs}{provenance_html(provenance)}"""
     return _page("digtwin identification report", body)
+
+
+def sweep_report_html(summary: dict, rows: list[dict], params: list[str], figures) -> str:
+    """HTML of a sweep: what was swept, how many points ran, the ten most accurate
+    points and the figure."""
+    ok = sorted((r for r in rows if r.get("status") == "ok"),
+                key=lambda r: max(r["max_error_p_m"], r["max_error_m_m"]))[:10]
+    head = "".join(f"<th>{html.escape(p)}</th>" for p in params)
+    body = "".join("<tr>" + "".join(f"<td>{r[p]:.5g}</td>" for p in params)
+                   + f"<td>{r['cycle_time_s']:.3f}</td><td>{r['max_error_p_m'] * 1e3:.4f}</td>"
+                     f"<td>{r['max_error_m_m'] * 1e3:.4f}</td><td>{r['energy_J']:.0f}</td>"
+                     f"<td>{html.escape(r.get('warning') or '')}</td></tr>" for r in ok)
+    failed = [r for r in rows if r.get("status") != "ok"]
+    fail = "".join(f"<li>point {r['point']}: {html.escape(r.get('reason', ''))}</li>" for r in failed[:20])
+    figs = "".join(_img(p, c) for p, c in figures)
+    page = f"""<h1>Design sweep: {html.escape(', '.join(params))}</h1>
+<p>{summary['rows']} points ({summary['computed']} computed in this run, {summary['skipped']} taken from the
+earlier run in this folder), {summary['failed']} failed; {html.escape(summary['planner'])} planner,
+{html.escape(summary['controller'])} controller designed on each point's own rig. SI units.</p>
+<h2>The most accurate points</h2>
+<table><tr>{head}<th>cycle [s]</th><th>max |e| horizontal [mm]</th><th>max |e| tilt [mm]</th>
+<th>energy [J]</th><th>warning</th></tr>{body}</table>
+{'<h2>Failed points</h2><ul>' + fail + '</ul>' if failed else ''}
+<h2>Figures</h2>{figs}{provenance_html(summary.get("provenance"))}"""
+    return _page("digtwin sweep report", page)

@@ -34,7 +34,8 @@ def _open_output_set(args):
     """The command's output set: its --out folder (staged, swapped in at the end) and the
     files it writes elsewhere; None for a command that writes nothing."""
     from ..outputset import OutputSet, check_output_folder
-    out = getattr(args, "out", None) if args.command != "gui" else None
+    # gui saves its own sets; sweep saves its rows as they come (an interrupted sweep resumes)
+    out = getattr(args, "out", None) if args.command not in ("gui", "sweep") else None
     external = [getattr(args, o, None) for o in ("write_rig", "write_spread", "learned")]
     if out is None and not any(external):
         return None
@@ -46,10 +47,12 @@ def _open_output_set(args):
     return oset
 
 
-def _interrupted(sig_name: str, code: int) -> int:
+def _interrupted(sig_name: str, code: int, note: str = "") -> int:
     from ..outputset import OutputSet
     s = OutputSet.current
-    where = ""
+    where = note
+    if note:
+        s = None
     if s is not None and s.target is not None:
         where = f": {s.target} " + ("holds the complete new set" if s.committed else "left as it was")
     elif s is not None and s._external:
@@ -68,6 +71,7 @@ def main(argv=None) -> int:
     from ..outputset import OutputSet
     OutputSet.current = None
     oset = None
+    args = None
     started = _now()
     try:
         parser = build_parser()
@@ -90,10 +94,10 @@ def main(argv=None) -> int:
                 _print(args, *pending, oset=oset)
     except KeyboardInterrupt:
         _abort(oset)
-        return _interrupted("SIGINT", 130)
+        return _interrupted("SIGINT", 130, getattr(args, "_interrupt_note", "") if args is not None else "")
     except _Terminated:
         _abort(oset)
-        return _interrupted("SIGTERM", 143)
+        return _interrupted("SIGTERM", 143, getattr(args, "_interrupt_note", "") if args is not None else "")
     except (DigtwinError, ValueError) as exc:
         _abort(oset)
         sys.stderr.write(f"digtwin: error: {_one_line(exc)}{_left(oset)}\n")

@@ -58,6 +58,16 @@ def _cmd_bench(args):
                       f"({r['breakaway']['experiment_realtime_factor']:.0f}x real time); estimate "
                       f"{r['breakaway']['estimate_s_median'] * 1e3:.1f} ms",
                       f"  wrote {r['file']}"]
+        if name == "sweep":
+            lines += [f"sweep: {r['points']} dig cycles ({r['cycle_s']:.2f} s each) sharing one plan, {r['cores']} cores",
+                      f"  sweep --workers 2: {r['sweep_2_workers_cycles_per_hour']:,.0f} cycles/hour "
+                      f"(1 worker: {r['sweep_1_workers_cycles_per_hour']:,.0f}; scaling 1 -> 2 workers "
+                      f"{r['scaling_1_to_2_workers']:.2f}x)",
+                      f"  serial per-run path (simulate, full records): {r['serial_cycles_per_hour']:,.0f} cycles/hour; "
+                      f"the sweep is {r['sweep_2_workers_over_serial']:.1f}x that",
+                      f"  batch kernel alone, one core: {r['kernel_cycles_per_hour_per_core']:,.0f} cycles/hour "
+                      f"({r['kernel_per_cycle_one_core_s'] * 1e3:.1f} ms per cycle)",
+                      f"  wrote {r['file']}"]
         if name == "learn":
             lines += [f"learn: the dig cycle ({r['cycle_s']:.2f} s, {r['samples']} samples per axis)",
                       f"  ILC update {r['ilc_update_s_median'] * 1e3:.1f} ms against the cycle's simulation "

@@ -12,6 +12,7 @@ from .planning import _cmd_gui, _cmd_plan
 from .dig import _cmd_dig, _cmd_robustness
 from .identify import _cmd_identify
 from .bench import _cmd_bench
+from .sweep import _cmd_sweep
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     rb = sub.add_parser("robustness", help="Monte Carlo: the task on rigs drawn from the parameters' "
                         "uncertainty, the error distribution and what drives it")
     rb.add_argument("--task", help="task TOML file (default: the shipped dig task)")
-    rb.add_argument("--runs", type=_int_type(1, 1000000, "a number of runs"), default=100,
+    rb.add_argument("--runs", type=_int_type(2, 1000000, "a number of runs"), default=100,
                     help="number of sampled rigs (default 100)")
     rb.add_argument("--seed", type=_SEED, default=0, help="seed of the sampling (default 0)")
     rb.add_argument("--spread", metavar="FILE", help="uncertainty TOML ([spread] name = rel_sd); default "
@@ -170,9 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
     ide.set_defaults(func=_cmd_identify)
 
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
-    bench.add_argument("name", choices=("sim", "plan", "identify", "learn", "all"),
+    bench.add_argument("name", choices=("sim", "plan", "identify", "learn", "sweep", "all"),
                        help="sim: the closed loop against SciPy; plan: the planners against TOPP-RA; identify: "
-                            "FRF and friction estimation; learn: ILC and adaptation per cycle; all")
+                            "FRF and friction estimation; learn: ILC and adaptation per cycle; sweep: dig cycles per hour "
+                            "through sweep on Dask; all")
     bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
     bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")
@@ -188,6 +190,33 @@ def build_parser() -> argparse.ArgumentParser:
     fm.add_argument("--out", default="out/fmu", help="output folder (rig.fmu, rig.toml, ...)")
     _rig_options(fm)
     fm.set_defaults(func=_cmd_export_fmu)
+
+    sw = sub.add_parser("sweep", help="a design sweep: the task planned and run at every point of a grid or a "
+                        "Latin hypercube over rig parameters and task limits; Parquet rows, figures, a report; "
+                        "resumable; serial or on Dask")
+    sw.add_argument("--set", metavar="KEY=START:STOP:N", action="append",
+                    help="a grid axis: N values from START to STOP (units as 'rig show' lists them, or with a "
+                         "unit: 'supply.pressure=50 bar:90 bar:5'); KEY=VALUE without a range is a fixed override; "
+                         "repeatable; task limits as limits.horizontal.velocity etc.")
+    sw.add_argument("--lhs", type=_int_type(1, 10 ** 8, "a number of points"),
+                    help="a Latin hypercube of N points over the --range options instead of a grid")
+    sw.add_argument("--range", metavar="KEY=LO:HI", action="append", help="with --lhs: a parameter's range")
+    sw.add_argument("--seed", type=_SEED, default=0, help="seed of the Latin hypercube")
+    sw.add_argument("--task", metavar="FILE", help="task TOML file (default: the shipped dig task)")
+    sw.add_argument("--planner", choices=("optimal", "thesis"), default="optimal",
+                    help="optimal: minimum time under the limits; thesis: the seed's generator")
+    sw.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward",
+                    help="designed on each point's own rig")
+    sw.add_argument("--workers", type=_int_type(1, 1024, "a number of worker processes"),
+                    help="run on a Dask LocalCluster of N worker processes")
+    sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster")
+    sw.add_argument("--chunk", type=_int_type(1, 100000, "a number of points"), default=16,
+                    help="points per task sent to a worker (amortises the scheduler's overhead)")
+    sw.add_argument("--out", default="out/sweep", help="output folder (sweep.parquet, figures, report.html); "
+                    "the same sweep into the same folder computes only the missing rows")
+    sw.add_argument("--rig", metavar="FILE", help="rig TOML file read on top of the default rig")
+    sw.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+    sw.set_defaults(func=_cmd_sweep)
 
     demo = sub.add_parser("demo", help="the rig at a glance: its summary and the workspace figure "
                           "(make demo runs 'digtwin dig')")

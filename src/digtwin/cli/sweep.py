@@ -1,0 +1,190 @@
+"""The command line: sweep (a grid or a Latin hypercube of design points, resumable,
+serial or on Dask)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .. import units
+from ._common import _UsageError, _emit, _rig, _write_summary
+
+_FIXED_NOTE = "(a KEY=VALUE without a range is a fixed override of the rig)"
+
+
+def _axis_values(name: str, text: str):
+    """START:STOP:N (units as --set; a bare number in the unit 'rig show' lists)."""
+    from ..tasks.sweep import sweep_parameter
+    p = sweep_parameter(name)
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise _UsageError(f"--set {name}={text!r} must be START:STOP:N, e.g. {name}=10:30:5")
+    lo, hi = (_value(p, v, f"--set {name}") for v in parts[:2])
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise _UsageError(f"--set {name}={text!r}: N = {parts[2]!r} must be a whole number >= 1") from None
+    if n < 1:
+        raise _UsageError(f"--set {name}={text!r}: N = {n} must be >= 1")
+    import numpy as np
+    return list(np.linspace(lo, hi, n)) if n > 1 else [lo]
+
+
+def _value(p, text: str, where: str) -> float:
+    import math
+    try:
+        v, unit = units.parse_quantity(text)
+    except ValueError as exc:
+        raise _UsageError(f"{where}: {text.strip()!r} is not a number with an optional unit: {exc}") from None
+    unit = unit or p.edge
+    if not units.compatible(unit, p.si):
+        raise _UsageError(f"{where}: unit {unit!r} does not convert to {p.si}")
+    v = float(units.to_si(v, unit))
+    if not math.isfinite(v):
+        raise _UsageError(f"{where}: {text.strip()!r} is not finite")
+    return v
+
+
+def _spec(args):
+    """(points, swept names, fixed overrides) from --set, --lhs and --range."""
+    from ..tasks.sweep import grid_points, lhs_points, sweep_parameter
+    axes, fixed = {}, []
+    for pair in args.set or ():
+        if "=" not in pair:
+            raise _UsageError(f"--set {pair!r} must be KEY=START:STOP:N or KEY=VALUE {_FIXED_NOTE}")
+        key, val = (s.strip() for s in pair.split("=", 1))
+        if ":" in val:
+            if key in axes:
+                raise _UsageError(f"--set {key} is given twice")
+            axes[key] = _axis_values(key, val)
+        else:
+            fixed.append(pair)
+    ranges = {}
+    for pair in args.range or ():
+        if "=" not in pair or pair.split("=", 1)[1].count(":") != 1:
+            raise _UsageError(f"--range {pair!r} must be KEY=LO:HI")
+        key, val = (s.strip() for s in pair.split("=", 1))
+        p = sweep_parameter(key)
+        lo, hi = (_value(p, v, f"--range {key}") for v in val.split(":"))
+        ranges[key] = (lo, hi)
+    if args.lhs is not None:
+        if not ranges:
+            raise _UsageError("--lhs N samples over the --range KEY=LO:HI options: give at least one")
+        if axes:
+            raise _UsageError("give either a grid (--set KEY=START:STOP:N) or --lhs N with --range, not both")
+        points = lhs_points(ranges, args.lhs, seed=args.seed)
+        names = list(ranges)
+    else:
+        if ranges:
+            raise _UsageError("--range goes with --lhs N")
+        if not axes:
+            raise _UsageError("nothing to sweep: give --set KEY=START:STOP:N (a grid) or --lhs N --range KEY=LO:HI")
+        points = grid_points(axes)
+        names = list(axes)
+    return points, names, fixed
+
+
+def _cmd_sweep(args):
+    from importlib import resources
+    from ..io import read_rows_parquet, write_rows_parquet, write_text
+    from ..outputset import check_output_folder
+    from ..plots import figure_sweep, save_figure
+    from ..report import sweep_report_html
+    from ..tasks.sweep import METRICS, run_sweep, sweep_key, sweep_parameter
+    from ._common import _progress_bar
+    points, names, fixed = _spec(args)
+    args.set = fixed
+    rig = _rig(args)
+    task_file = args.task or str(resources.files("digtwin").joinpath("data/dig_task.toml"))
+    from ..rig import _read_toml
+    tree = _read_toml(task_file, "task file")
+    from ..trajectory.task import task_from_dict
+    args._task_obj, args._task_file = task_from_dict(rig, tree, Path(task_file).stem), args.task or "(the shipped dig task)"
+    key = sweep_key(rig, tree, points, args.planner, args.controller)
+    out = check_output_folder(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "sweep.parquet"
+    columns = ["point", *names, *METRICS, "status", "reason", "warning"]
+    unit_of = {n: sweep_parameter(n).si for n in names}
+    unit_of.update({m: m.rsplit("_", 1)[1] for m in METRICS})
+    rows = {}
+    if path.exists():
+        old, meta = read_rows_parquet(path)
+        if meta.get("key") != key:
+            raise _UsageError(f"--out {str(out)!r} holds another sweep (different points, rig, task or controller): "
+                              "give another folder, or delete its sweep.parquet to start again")
+        rows = {int(r["point"]): r for r in old}
+    meta = {"key": key, "parameters": names, "points": len(points), "planner": args.planner,
+            "controller": args.controller, "rig": rig.name, "task": args._task_file}
+    state = {"pending": 0}
+
+    def flush():
+        write_rows_parquet(path, [rows[i] for i in sorted(rows)], columns, meta, unit_of)
+        state["pending"] = 0
+
+    def on_rows(new):
+        import time
+        for r in new:
+            rows[int(r["point"])] = r
+        state["pending"] += len(new)
+        if time.perf_counter() - state.setdefault("last", 0.0) > 2.0:
+            flush()
+            state["last"] = time.perf_counter()
+
+    client = cluster = None
+    bar, update = _progress_bar("sweep")
+    try:
+        if args.workers or args.scheduler:
+            client, cluster = _dask_client(args)
+        res = run_sweep(rig, tree, points, planner=args.planner, controller=args.controller, done=set(rows),
+                        chunk=args.chunk, client=client, on_rows=on_rows,
+                        progress=lambda d, t: update(d / t if t else 1.0))
+    finally:
+        bar.close()
+        if state["pending"]:
+            flush()
+        args._interrupt_note = (f": {path} holds {len(rows)} of {len(points)} rows, each complete; run the same "
+                                "command again to resume")
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    flush()
+    all_rows = [rows[i] for i in sorted(rows)]
+    files = [path]
+    files += save_figure(figure_sweep(all_rows, names, title="sweep"), out / "sweep")
+    failed = sum(r["status"] != "ok" for r in all_rows)
+    summary = {**meta, "rows": len(all_rows), "computed": len(res["rows"]), "skipped": res["skipped"],
+               "failed": failed, "files": []}
+    files.append(write_text(out / "report.html", sweep_report_html(summary, all_rows, names,
+                                                                   [(out / "sweep.png", "the sweep")])))
+    files.append(_write_summary(args, out / "sweep.json", summary))
+    from ..outputset import write_manifest
+    write_manifest(out, command=" ".join(["digtwin", *sys.argv[1:]]))
+    summary["files"] = [str(f) for f in files]
+    ok = [r for r in all_rows if r["status"] == "ok"]
+    best = min(ok, key=lambda r: max(r["max_error_p_m"], r["max_error_m_m"]), default=None)
+    text = (f"sweep of {', '.join(names)}: {len(points)} points, {len(res['rows'])} computed, {res['skipped']} "
+            f"skipped (already in {path}), {failed} failed")
+    if best is not None:
+        text += ("\n  most accurate: " + ", ".join(f"{n} = {best[n]:.4g}" for n in names)
+                 + f" -> max |error| {max(best['max_error_p_m'], best['max_error_m_m']) * 1e3:.3f} mm, "
+                   f"cycle {best['cycle_time_s']:.2f} s")
+    text += "\nwrote " + ", ".join(str(f) for f in files)
+    _emit(args, summary, text)
+
+
+def _dask_client(args):
+    """A Client on a LocalCluster of --workers processes, or on --scheduler."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise _UsageError("--workers and --scheduler need dask.distributed: pip install 'digtwin[dask]'") from None
+    if args.scheduler:
+        try:
+            client = Client(args.scheduler, timeout=10)
+        except OSError as exc:
+            raise _UsageError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from None
+        return client, None
+    cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster), cluster

@@ -1,0 +1,222 @@
+"""Design sweeps: the dig task planned and run at every point of a grid or a Latin
+hypercube over rig parameters (``tilt.valve.nominal_flow``, ``supply.pressure``,
+``masses.load_mass``, ``controller.kp_tilt``, ...) and task limits
+(``limits.horizontal.velocity``, ...), each point with its controller designed on its
+own rig and its task re-planned where the point changes the limits (a bigger valve is a
+faster plan). Every point is a row: its parameters, the cycle time, the max and RMS
+tracking errors, the energy drawn from the supply, the peak and minimum chamber
+pressures, a status and the reason of a failure; never a NaN row.
+
+Points run in chunks (:func:`run_chunk`): the points of a chunk that share a plan go
+through :func:`digtwin.simulate.simulate_batch` in one compiled call. Chunks run here
+one after the other, or on a Dask cluster (:func:`run_sweep` with a
+``distributed.Client``), each worker running whole chunks; a chunk whose worker dies is
+run again by the scheduler, and rows are keyed by their point number, so nothing is
+lost or counted twice.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DigtwinError, ParameterError
+
+__all__ = ["SweepParameter", "sweep_parameter", "grid_points", "lhs_points", "run_chunk", "run_sweep",
+           "METRICS", "sweep_key"]
+
+#: the summary of each point (SI), in row order after its parameters
+METRICS = ("cycle_time_s", "max_error_p_m", "max_error_m_m", "rms_error_p_m", "rms_error_m_m",
+           "energy_J", "peak_pressure_Pa", "min_pressure_Pa")
+
+_LIMIT_UNITS = {"min": "m", "max": "m", "velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3"}
+
+
+@dataclass(frozen=True)
+class SweepParameter:
+    """A swept quantity: a rig parameter (``kind`` "rig") or a task limit ("limit"),
+    its SI unit and the unit it is given in at the edges."""
+
+    name: str
+    kind: str
+    si: str
+    edge: str
+
+
+def sweep_parameter(name: str) -> SweepParameter:
+    """The swept quantity `name`, or ParameterError naming the nearest known one."""
+    from ..rig import _spec
+    if not isinstance(name, str):
+        raise ParameterError(f"sweep parameter {name!r} must be a dotted name")
+    parts = name.split(".")
+    if parts[0] == "limits":
+        if len(parts) != 3 or parts[1] not in ("horizontal", "tilt") or parts[2] not in _LIMIT_UNITS:
+            raise ParameterError(f"sweep parameter {name!r}: a task limit is limits.(horizontal|tilt)."
+                                 f"({'|'.join(_LIMIT_UNITS)})")
+        u = _LIMIT_UNITS[parts[2]]
+        return SweepParameter(name, "limit", u, u)
+    spec = _spec(name)
+    if spec.choices is not None:
+        raise ParameterError(f"sweep parameter {name!r} is a choice ({spec.allowed()}), not a number to sweep")
+    return SweepParameter(name, "rig", spec.si, spec.edge)
+
+
+def grid_points(axes: dict) -> list[dict]:
+    """Every combination of `axes` ``{name: SI values}``, the first name varying slowest."""
+    names = list(axes)
+    for n in names:
+        sweep_parameter(n)
+    mesh = np.meshgrid(*[np.asarray(axes[n], float) for n in names], indexing="ij")
+    flat = [m.ravel() for m in mesh]
+    return [{n: float(f[i]) for n, f in zip(names, flat)} for i in range(flat[0].size if flat else 0)]
+
+
+def lhs_points(ranges: dict, n: int, seed: int = 0) -> list[dict]:
+    """`n` points of a Latin hypercube (scipy.stats.qmc, seeded) over `ranges`
+    ``{name: (lo, hi)}`` (SI): each parameter's range cut into n strata, one point in each."""
+    from scipy.stats import qmc
+    names = list(ranges)
+    for name in names:
+        sweep_parameter(name)
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise ParameterError(f"lhs n = {n!r} must be a whole number >= 1")
+    lo = np.array([ranges[k][0] for k in names], float)
+    hi = np.array([ranges[k][1] for k in names], float)
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+        raise ParameterError("every --range must be LO:HI with LO < HI, both finite")
+    u = qmc.LatinHypercube(d=len(names), seed=seed).random(int(n))
+    x = qmc.scale(u, lo, hi)
+    return [{k: float(x[i, j]) for j, k in enumerate(names)} for i in range(int(n))]
+
+
+def sweep_key(rig, task_tree: dict, points: list[dict], planner: str, controller: str) -> str:
+    """A digest of what the rows depend on: resuming adds rows only to the same sweep."""
+    h = hashlib.sha256()
+    h.update(json.dumps({k: (v if isinstance(v, str) else repr(float(v))) for k, v in rig.values().items()},
+                        sort_keys=True).encode())
+    h.update(json.dumps(task_tree, sort_keys=True, default=str).encode())
+    h.update(json.dumps(points, sort_keys=True).encode())
+    h.update(f"{planner}/{controller}".encode())
+    return h.hexdigest()[:16]
+
+
+def _point_task_tree(task_tree: dict, point: dict) -> dict:
+    tree = copy.deepcopy(task_tree)
+    for name, v in point.items():
+        if name.startswith("limits."):
+            _, axis, key = name.split(".")
+            tree.setdefault("limits", {}).setdefault(axis, {})[key] = {"value": float(v), "unit": _LIMIT_UNITS[key]}
+    return tree
+
+
+def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", controller: str = "feedforward",
+              threads: int | None = None) -> list:
+    """Rows for `points` ``[(index, {name: SI value}), ...]``: each point's rig and task,
+    its plan (shared between the points that plan alike), the closed loop through the
+    batch kernel. A point that cannot be made (a rig out of range, a plan that breaks a
+    limit, a run that fails) is a row with status "failed" and its reason. `threads`: the
+    batch kernel's threads in this call (1 on a cluster worker, whose processes are the
+    parallelism; numba's setting is per thread, so it is made here, where the chunk runs)."""
+    if threads is not None:
+        import numba
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    from ..control import make_controller
+    from ..simulate import BATCH_COLUMNS, simulate_batch
+    from ..trajectory import plan
+    from ..trajectory.task import task_from_dict
+    rows, groups, plans = {}, {}, {}
+    col = {c: i for i, c in enumerate(BATCH_COLUMNS)}
+    for idx, point in points:
+        row = {"point": int(idx), **{k: float(v) for k, v in point.items()}}
+        try:
+            over = {k: {"value": float(v), "unit": sweep_parameter(k).si} for k, v in point.items()
+                    if not k.startswith("limits.")}
+            prig = rig.with_overrides(over, source="sweep point") if over else rig
+            task = task_from_dict(prig, _point_task_tree(task_tree, point), "sweep")
+            key = (task.limits.position.tobytes(), task.limits.velocity.tobytes(), task.limits.acceleration.tobytes(),
+                   task.limits.jerk.tobytes(), task.pistons.tobytes(), planner)
+            if key not in plans:
+                plans[key] = plan(prig, task, method=planner)
+            from .dig import setpoint_holding_check
+            row["warning"] = "; ".join(setpoint_holding_check(prig, task))
+            groups.setdefault(key, []).append((idx, prig, row))
+        except DigtwinError as exc:
+            rows[idx] = {**row, **{m: None for m in METRICS}, "status": "failed", "reason": _one_line(exc),
+                         "warning": ""}
+    ctl = make_controller(controller)
+    for key, members in groups.items():
+        traj = plans[key]
+        try:
+            b = simulate_batch([m[1] for m in members], traj, ctl)
+        except DigtwinError as exc:
+            for idx, _, row in members:
+                rows[idx] = {**row, **{m: None for m in METRICS}, "status": "failed", "reason": _one_line(exc)}
+            continue
+        for (idx, _, row), d, why in zip(members, b["data"], b["reasons"]):
+            if why:
+                rows[idx] = {**row, **{m: None for m in METRICS}, "status": "failed", "reason": why}
+                continue
+            rows[idx] = {**row, "cycle_time_s": float(traj.duration),
+                         "max_error_p_m": float(d[col["max_error_p"]]), "max_error_m_m": float(d[col["max_error_m"]]),
+                         "rms_error_p_m": float(d[col["rms_error_p"]]), "rms_error_m_m": float(d[col["rms_error_m"]]),
+                         "energy_J": float(d[col["energy_supply"]]),
+                         "peak_pressure_Pa": float(max(d[col[c]] for c in ("peak_p1_h", "peak_p2_h", "peak_p1_t", "peak_p2_t"))),
+                         "min_pressure_Pa": float(min(d[col[c]] for c in ("min_p1_h", "min_p2_h", "min_p1_t", "min_p2_t"))),
+                         "status": "ok", "reason": ""}
+    return [rows[idx] for idx, _ in points]
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
+
+
+def _chunks(items: list, size: int) -> list:
+    return [items[i:i + size] for i in range(0, len(items), size)]
+
+
+def run_sweep(rig, task_tree: dict, points: list[dict], *, planner: str = "optimal",
+              controller: str = "feedforward", done=(), chunk: int = 16, client=None, on_rows=None,
+              progress=None) -> dict:
+    """Run every point of `points` whose index is not in `done`, in chunks of `chunk`
+    points; here (``client`` None) or on a Dask cluster (a ``distributed.Client``).
+    `on_rows(rows)` gets each finished chunk's rows (to write them as they come);
+    `progress(done, total)` the count. Returns ``{"rows": [...], "skipped": n}``."""
+    from ..control import make_controller
+    make_controller(controller)                   # a bad name fails before anything runs
+    if planner not in ("optimal", "thesis"):
+        raise ParameterError(f"planner = {planner!r} must be 'optimal' or 'thesis'")
+    if not isinstance(chunk, int) or chunk < 1:
+        raise ParameterError(f"chunk = {chunk!r} must be a whole number >= 1")
+    done = set(int(i) for i in done)
+    todo = [(i, p) for i, p in enumerate(points) if i not in done]
+    total, finished, out = len(todo), 0, []
+    parts = _chunks(todo, chunk)
+    if progress is not None:
+        progress(0, total)
+    if client is None:
+        for part in parts:
+            rows = run_chunk(rig, task_tree, part, planner, controller)
+            out += rows
+            finished += len(rows)
+            if on_rows is not None:
+                on_rows(rows)
+            if progress is not None:
+                progress(finished, total)
+    else:
+        from distributed import as_completed
+        futures = [client.submit(run_chunk, rig, task_tree, part, planner, controller, 1, pure=False)
+                   for part in parts]
+        for fut in as_completed(futures):
+            rows = fut.result()
+            out += rows
+            finished += len(rows)
+            if on_rows is not None:
+                on_rows(rows)
+            if progress is not None:
+                progress(finished, total)
+    out.sort(key=lambda r: r["point"])
+    return {"rows": out, "skipped": len(points) - total}
