@@ -11,8 +11,13 @@ class Terminated(BaseException):
     """SIGTERM, raised where the process is, so that every staged file is cleaned up."""
 
 
+_SEEN = []
+
+
 def on_sigterm(signum, frame):
-    raise Terminated()
+    if not _SEEN:             # once: a second signal must not cut the answer to the first short
+        _SEEN.append(signum)
+        raise Terminated()
 
 
 def main() -> int:
@@ -21,7 +26,7 @@ def main() -> int:
     stage = "while starting: nothing written"
     try:
         from digtwin.cli import main as cli_main
-        stage = "as it ended: its output is complete"
+        stage = "as it ended"
         code = cli_main()
         _quiet()
         return code

@@ -139,10 +139,13 @@ def test_external_files_land_with_the_set(tmp_path, capsys, monkeypatch):
     _no_strays(tmp_path)
 
 
-def _interrupt(cmd, delay, sig, cwd):
+def _interrupt(cmd, delay, sig, cwd, again=None):
     p = subprocess.Popen([str(CLI), *cmd], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
     p.send_signal(sig)
+    if again is not None:                    # a second signal before the first is answered
+        time.sleep(again[1])
+        p.send_signal(again[0])
     out, err = p.communicate(timeout=120)
     return p.returncode, out, err
 
@@ -158,10 +161,11 @@ def test_interrupted_runs_leave_the_old_set_or_the_new_one(tmp_path):
     t0 = time.perf_counter()
     assert subprocess.run([str(CLI), *env_cmds[1]], cwd=tmp_path, capture_output=True).returncode == 0
     span = time.perf_counter() - t0
-    for k in range(8):
+    for k in range(10):
         old = json.loads((tmp_path / "out/x" / MANIFEST).read_text())["run_id"]
         sig = (signal.SIGINT, signal.SIGTERM)[k % 2]
-        code, out, err = _interrupt(env_cmds[k % 2], rng.uniform(0.05, 1.1) * span, sig, tmp_path)
+        again = (rng.choice((signal.SIGINT, signal.SIGTERM)), rng.uniform(0.0, 0.005)) if k >= 6 else None
+        code, out, err = _interrupt(env_cmds[k % 2], rng.uniform(0.05, 1.1) * span, sig, tmp_path, again)
         assert "Traceback" not in err, err
         if code == 0:
             assert err.strip() == "" or "interrupted" in err
@@ -405,3 +409,75 @@ def test_generated_cli_input_is_a_result_or_one_line(k, text, capsys, monkeypatc
         assert "nan" not in out.lower().replace("nan_", "") and " inf" not in out
     else:
         assert code == 2 and len(err.strip().splitlines()) == 1, err
+
+
+# ---------------------------------------------------------------- a fresh hostile corpus's finds
+def test_a_fresh_corpus_finds_one_line_answers(tmp_path, capsys):
+    """Cases a fresh hostile tester found (written apart from the package): each is now
+    one line naming what is wrong."""
+    (tmp_path / "fake.mat").write_text("not MATLAB")
+    (tmp_path / "deep.toml").write_text("x = " + "[" * 20000 + "]" * 20000 + "\n")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    pq.write_table(pa.table({"t": [[0.0], [1.0]], "xp": [0.02, 0.02], "xm": [0.142, 0.142]}), tmp_path / "list.parquet")
+    lim = tmp_path / "fast.toml"
+    lim.write_text('[limits.horizontal]\nvelocity = { value = 100, unit = "m/s" }\n[[setpoints]]\nx = 0.75\ny = 0.0\n'
+                   'kind = "static"\n[[setpoints]]\nx = 0.8\ny = -0.1\nkind = "static"\n')
+    jerk = tmp_path / "jerk.toml"
+    jerk.write_text(lim.read_text().replace('velocity = { value = 100, unit = "m/s" }',
+                                            'jerk = { value = 1e-6, unit = "m/s^3" }'))
+    flow = tmp_path / "flow.csv"
+    flow.write_text("t [s],x [m],dp [bar]\n" + "".join(f"{0.01 * i},{0.1 + 0.0005 * i},80\n" for i in range(200)))
+    cases = [
+        (["simulate", str(tmp_path / "fake.mat")], ["fake.mat", "MATLAB"]),
+        (["rig", "show", "--rig", str(tmp_path / "deep.toml")], ["nests too deeply"]),
+        (["simulate", str(tmp_path / "list.parquet")], ["list.parquet", "'t'", "not a column of numbers"]),
+        (["plan", str(lim)], ["horizontal.velocity", "out of range"]),
+        (["plan", str(jerk)], ["horizontal.jerk", "out of range"]),
+        (["simulate", "--step", "--duration", "2", "--sample-time", "1e-9"], ["sample_time", "1e-05"]),
+        (["simulate", "--step", "--duration", "2", "--sample-time", "0.0007"], ["--sample-time", "output_rate"]),
+        (["identify", "flow", "--actuator", "tilt", "--from-csv", str(flow)], ["80 bar", "supply"]),
+        (["identify", "flow", "--actuator", "horizontal", "--simulate", "--set", "masses.load_mass=10000"],
+         ["beyond what the supply gives"]),
+        (["identify", "frf", "--actuator", "tilt", "--simulate", "--at", "0,0"], ["--at", "--from-csv"]),
+    ]
+    for argv, words in cases:
+        code, _, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        for w in words:
+            assert w in err, (argv, err)
+    code, out, _ = _run(["kinematics", "backward", "--x", "0.9", "--y=-0.2,-0.1,0"], capsys)
+    assert code == 0 and out.count("L = (0.9000") == 3, "every point printed"
+    code, out, _ = _run(["linear", "--actuator", "tilt", "--set", "masses.load_mass=5000", "--json"], capsys)
+    assert code == 0 and any("cannot hold" in w for w in json.loads(out)["warnings"])
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda r, tr: r.get(None), ["name", "None"]),
+    (lambda r, tr: digtwin.start_pose(None), ["rig", "None"]),
+    (lambda r, tr: digtwin.load_rig(overrides={"masses.load_mass": 10 ** 400}), ["masses.load_mass", "too large"]),
+    (lambda r, tr: digtwin.plan(r, digtwin.tasks.default_dig_task(r), bogus=1), ["bogus"]),
+    (lambda r, tr: tr.at_time(np.nan), ["t = nan", "outside"]),
+    (lambda r, tr: tr.at_time(1.0, 1.5), ["order"]),
+    (lambda r, tr: digtwin.simulate(r, tr, soil="clay"), ["soil", "clay"]),
+    (lambda r, tr: digtwin.simulate(r, tr, initial="start"), ["initial"]),
+    (lambda r, tr: digtwin.forward(r, np.array([0.1 + 0.5j]), 0.1), ["complex"]),
+    (lambda r, tr: digtwin.natural_frequency(digtwin.load_rig(overrides={"tilt.cylinder.dead_volume_1": 0}),
+                                             "tilt", 0.2, 0.0), ["no oil"]),
+])
+def test_a_fresh_corpus_api_cases(call, words):
+    rig = digtwin.load_rig()
+    traj = digtwin.plan(rig, digtwin.tasks.default_dig_task(rig))
+    with pytest.raises(DigtwinError) as info:
+        call(rig, traj)
+    for w in words:
+        assert w in str(info.value), str(info.value)
+
+
+def test_api_strings_carry_units_everywhere():
+    rig = digtwin.load_rig()
+    assert digtwin.forward(rig, "20 mm", "142 mm") == pytest.approx(digtwin.forward(rig, 0.02, 0.142))
+    assert digtwin.static_forces(rig, 0.2, 0.142, "2 kg") == pytest.approx(digtwin.static_forces(rig, 0.2, 0.142, 2.0))
+    task = digtwin.task_from_setpoints(rig, [{"x": "750 mm", "y": 0, "kind": "static"},
+                                             {"x": 0.8, "y": "-100 mm", "kind": "static"}])
+    assert task.setpoints[0].x == pytest.approx(0.75) and task.setpoints[1].y == pytest.approx(-0.1)

@@ -81,8 +81,10 @@ def test_sweep_cli_writes_resumes_and_refuses_another_sweep(tmp_path, capsys):
 
 
 def _serial(tmp_path, capsys, *extra):
-    assert main(["sweep", *GRID, *extra, "--out", str(tmp_path / "serial")]) == 0
-    capsys.readouterr()
+    """The serial rows, from a process of their own (as the workers are)."""
+    r = subprocess.run([str(CLI), "sweep", *GRID, *extra, "--out", str(tmp_path / "serial")], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
     return read_rows_parquet(tmp_path / "serial" / "sweep.parquet")[0]
 
 
@@ -156,8 +158,9 @@ def test_a_scheduler_and_workers_as_processes_survive_a_killed_worker(tmp_path, 
         rows = read_rows_parquet(path)[0]
         assert killed_with < 60, "the worker died mid-sweep"
         assert [r["point"] for r in rows] == list(range(60)) and all(r["status"] == "ok" for r in rows)
-        assert main(["sweep", *big, "--out", str(tmp_path / "killed_serial")]) == 0
-        capsys.readouterr()
+        r = subprocess.run([str(CLI), "sweep", *big, "--out", str(tmp_path / "killed_serial")], capture_output=True,
+                           text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
         _same(rows, read_rows_parquet(tmp_path / "killed_serial" / "sweep.parquet")[0])
     finally:
         for q in procs:

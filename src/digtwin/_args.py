@@ -7,13 +7,23 @@ import numpy as np
 
 from .errors import ParameterError, ParameterTypeError
 
-__all__ = ["require_rig", "real_array", "real", "load_mass"]
+__all__ = ["require_rig", "real_array", "real", "load_mass", "whole"]
+
+
+def whole(value, name: str, lo: int, hi: int | None = None) -> int:
+    """A whole number in [lo, hi] (not a bool, not a float)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ParameterTypeError(f"{name} = {_show(value)} must be a whole number")
+    v = int(value)
+    if v < lo or (hi is not None and v > hi):
+        raise ParameterError(f"{name} = {v} is out of range [{lo}, {'...' if hi is None else hi}]")
+    return v
 
 
 def require_rig(rig, name: str = "rig"):
-    """`rig` must be a :class:`digtwin.rig.Rig` (from :func:`digtwin.load_rig`)."""
-    from .rig import Rig
-    if not isinstance(rig, Rig):
+    """`rig` must be a :class:`digtwin.rig.Rig` (from :func:`digtwin.load_rig`): known by
+    the mark the class carries, so that this module (below rig.py) imports nothing above it."""
+    if not getattr(type(rig), "_digtwin_rig", False):
         raise ParameterTypeError(f"{name} = {_show(rig)} must be a digtwin Rig (from digtwin.load_rig())")
     return rig
 
@@ -24,13 +34,25 @@ def _show(value) -> str:
 
 
 def real_array(value, name: str, unit: str) -> np.ndarray:
-    """`value` as a float array: a number, a NumPy scalar or an array-like of numbers
-    (not None, text or bools)."""
-    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+    """`value` as a float array [SI]: a number, a NumPy scalar, an array-like of numbers,
+    or a string with a unit ("20 mm"; without one it is `unit`, SI). Not None, bools or
+    complex numbers."""
+    if isinstance(value, str):
+        from . import units
+        try:
+            v, u = units.parse_quantity(value)
+        except ValueError as exc:
+            raise ParameterTypeError(f"{name} = {_show(value)} is not a number with an optional unit: {exc}") from None
+        if u is not None and not units.compatible(u, unit):
+            raise ParameterError(f"{name} = {_show(value)}: unit {u!r} does not convert to {unit}")
+        return np.asarray(units.to_si(v, u) if u else v, dtype=float)
+    if value is None or isinstance(value, (bytes, bool, np.bool_)):
         raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
+    if np.iscomplexobj(value):
+        raise ParameterTypeError(f"{name} = {_show(value)} is complex: it must be real [{unit}]")
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]") from None
     if arr.dtype.kind != "f":
         raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
@@ -58,6 +80,5 @@ def load_mass(rig, value) -> float:
     parameter ``masses.load_mass``'s range."""
     if value is None:
         return rig.masses.load_mass
-    from .rig import field_specs
-    spec = field_specs()["masses.load_mass"]
-    return real(value, "load_mass", "kg", spec.lo, spec.hi)
+    lo, hi = rig.allowed_range("masses.load_mass")
+    return real(value, "load_mass", "kg", lo, hi)

@@ -48,6 +48,10 @@ C_KPL = 29        # load-pressure feedback gain [A/Pa] 29, 30; its offsets Pl0 [
 NC = 40
 
 
+#: the shortest controller period a run takes [s]: 100 kHz, far past the rig's 1 kHz
+MIN_SAMPLE_TIME = 1e-5
+
+
 class Controller:
     """Base class of the controllers; see the module docstring for the contract."""
 
@@ -56,8 +60,12 @@ class Controller:
     adapt_period = 0.0
 
     def __init__(self, sample_time: float | None = None):
-        if sample_time is not None and not (np.isfinite(sample_time) and sample_time >= 0):
-            raise ParameterError(f"controller sample_time = {sample_time!r} s must be >= 0 (0 = continuous)")
+        if sample_time is not None:
+            from ._args import real
+            sample_time = real(sample_time, "controller sample_time", "s", 0.0, 1.0)
+            if 0.0 < sample_time < MIN_SAMPLE_TIME:
+                raise ParameterError(f"controller sample_time = {sample_time:g} s must be 0 (continuous) or at least "
+                                     f"{MIN_SAMPLE_TIME:g} s (a {1 / MIN_SAMPLE_TIME / 1e3:g} kHz controller)")
         self._sample_time = sample_time
 
     def sample_time(self, rig) -> float:
@@ -103,9 +111,9 @@ class PController(Controller):
     def __init__(self, kp_horizontal: float | None = None, kp_tilt: float | None = None,
                  sample_time: float | None = None):
         super().__init__(sample_time)
-        for n, v in (("kp_horizontal", kp_horizontal), ("kp_tilt", kp_tilt)):
-            if v is not None and not (np.isfinite(v) and v >= 0):
-                raise ParameterError(f"controller {n} = {v!r} V/V must be a finite number >= 0")
+        from ._args import real
+        kp_horizontal, kp_tilt = (None if v is None else real(v, f"controller {n}", "V/V", 0.0, 1e6)
+                                  for n, v in (("kp_horizontal", kp_horizontal), ("kp_tilt", kp_tilt)))
         self.kp = (kp_horizontal, kp_tilt)
 
     def gains(self, rig):

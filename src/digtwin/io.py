@@ -23,6 +23,10 @@ __all__ = ["load_task", "export_trajectory", "atomic_write", "write_text", "writ
            "write_rows_parquet", "read_rows_parquet"]
 
 
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
     """Call ``writer(tmp_path)`` to produce the file, then rename it to `path`."""
     path = Path(path)
@@ -221,9 +225,12 @@ def read_columns(path: str | Path) -> dict:
         from scipy.io import loadmat
         try:
             raw = loadmat(path, squeeze_me=True, struct_as_record=False)
-        except (OSError, ValueError, NotImplementedError) as exc:
-            raise ParameterError(f".mat file {str(path)!r} cannot be read: {exc}") from None
+        except Exception as exc:          # noqa: BLE001 - scipy raises its own MatReadError, TypeError, ...
+            raise ParameterError(f".mat file {str(path)!r} cannot be read as MATLAB data: {_one_line(exc)}") from None
         raw = {k: v for k, v in raw.items() if not k.startswith("__")}
+        for k, v in raw.items():
+            if np.iscomplexobj(v):
+                raise ParameterError(f".mat file {str(path)!r}: variable {k!r} is complex; a record is real numbers")
         structs = [v for v in raw.values() if hasattr(v, "_fieldnames")]
         if len(structs) == 1 and not any(isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind == "f"
                                          for v in raw.values()):
@@ -255,7 +262,13 @@ def read_columns(path: str | Path) -> dict:
             table = pq.read_table(path)
         except (OSError, ValueError) as exc:
             raise ParameterError(f"Parquet file {str(path)!r} cannot be read: {exc}") from None
-        out = {n: table.column(n).to_numpy().astype(float) for n in table.column_names}
+        out = {}
+        for n in table.column_names:
+            try:
+                out[n] = np.asarray(table.column(n).to_numpy(zero_copy_only=False), dtype=float)
+            except (TypeError, ValueError, ArithmeticError):
+                raise ParameterError(f"Parquet file {str(path)!r}: column {n!r} is not a column of numbers "
+                                     f"(its type is {table.schema.field(n).type})") from None
         units = {}
         for f in table.schema:
             meta = f.metadata or {}

@@ -97,7 +97,8 @@ def _broadcast(a, b, na: str, nb: str):
 
 
 def check_strokes(rig, xp, xm, what: str = "pistons") -> None:
-    """Raise UnreachableError unless 0 <= xp <= Sp and 0 <= xm <= Sm everywhere."""
+    """Raise UnreachableError unless 0 <= xp <= Sp and 0 <= xm <= Sm everywhere; returns
+    (xp, xm) as broadcast float arrays (SI; a string may carry a unit)."""
     require_rig(rig)
     xp, xm = _broadcast(real_array(xp, "xp", "m"), real_array(xm, "xm", "m"), "xp", "xm")
     n = xp.size
@@ -109,6 +110,7 @@ def check_strokes(rig, xp, xm, what: str = "pistons") -> None:
             raise UnreachableError(
                 f"{what}{_index_text(n, i)} (xp={_at(xp, i):.6g}, xm={_at(xm, i):.6g}) m: "
                 f"{name} = {_at(val, i):.6g} m is outside its stroke [0, {stroke:g}] m")
+    return xp, xm
 
 
 def configuration(rig, xp, xm):
@@ -116,8 +118,8 @@ def configuration(rig, xp, xm):
 
     Raises UnreachableError when the pistons are outside their strokes.
     """
-    check_strokes(rig, xp, xm)
-    return _configuration(rig, np.asarray(xp, float), np.asarray(xm, float))
+    xp, xm = check_strokes(rig, xp, xm)
+    return _configuration(rig, xp, xm)
 
 
 def _configuration(rig, xp, xm):
@@ -174,8 +176,7 @@ def joint_jacobian(rig, x1, psi):
 
 def forward_pose(rig, xp, xm) -> Pose:
     """Piston positions -> the full :class:`Pose`. Raises UnreachableError outside the strokes."""
-    check_strokes(rig, xp, xm)
-    xp, xm = np.broadcast_arrays(np.asarray(xp, float), np.asarray(xm, float))
+    xp, xm = check_strokes(rig, xp, xm)
     x1, psi = configuration(rig, xp, xm)
     l, l1, l3, alpha, d, x1max, x20 = mechanism_constants(rig)
     B = np.stack([-x1, np.zeros_like(x1)], axis=-1)
@@ -262,7 +263,7 @@ def start_pose(rig):
     lies straight above A, i.e. x1 = l1, so xp = x1_max - l1 (3.9). Raises
     ParameterError when that pose is outside the strokes.
     """
-    from .errors import ParameterError
+    require_rig(rig)
     g = rig.geometry
     xp = g.x1_max - g.tilt_pin_distance
     if not (-_TOL <= xp <= rig.horizontal.cylinder.stroke + _TOL):

@@ -39,14 +39,11 @@ import numpy as np
 from .errors import ParameterError
 from .plant.params import (S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H, S_P2T, S_PSI, S_X1, S_XVH,
                            S_XVT, S_ZH, S_ZT, pack, port_coefficient, uses_lugre)
+from .operating import _f, holding_spools  # noqa: F401 - holding_spools is part of this module's API
 from .statics import dynamic_masses, static_forces
 
 __all__ = ["TransferModel", "transfer_model", "friction_slopes", "holding_spools", "Linearisation",
            "linearise", "linearise_along", "ACTUATOR_STATES", "HOLD"]
-
-
-def _f(dp, dp0):
-    return dp / np.sqrt(np.sqrt(dp * dp + dp0 * dp0))
 
 
 def _df(dp, dp0):
@@ -173,26 +170,6 @@ def friction_slopes(rig, actuator: str, velocity: float = 0.0):
 HOLD = "hold"
 
 
-def holding_spools(rig, xp, xm, load_mass: float | None = None):
-    """The spool openings ``(xv_h, xv_t)`` that hold a pose at rest: with leakage a loaded
-    cylinder needs its valve open just enough to feed the leak, Cip Pl = K xv f(Delta)
-    with p1 + p2 = Ps + Pr and Delta = (Ps - Pr - |Pl|) / 2 across each metering land
-    (0 without leakage or load). Its flow-pressure coefficient there damps the actuator."""
-    fh, ft = static_forces(rig, xp, xm, load_mass)
-    ps, pr = rig.supply.pressure, rig.supply.return_pressure
-    out = []
-    for F, act in ((fh, rig.horizontal), (ft, rig.tilt)):
-        pl = F / act.cylinder.area
-        leak = act.cylinder.leakage * pl
-        if leak == 0.0:
-            out.append(0.0)
-            continue
-        drop = max(0.5 * (ps - pr - abs(pl)), 1.0)
-        xv = leak / (port_coefficient(act.valve) * _f(drop, act.valve.transition_pressure))
-        out.append(float(np.clip(xv, -1.0, 1.0)))
-    return tuple(out)
-
-
 def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None = None, *,
                    spool=HOLD, velocity: float = 0.0, side: str = "mean",
                    load_mass: float | None = None) -> TransferModel:
@@ -212,9 +189,11 @@ def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None
     .. math:: \frac{x}{x_v} = \frac{k_q A}{\frac{V_e M}{E} s^3 + (K_{ce} M + \frac{V_e B}{E}) s^2
               + (A^2 + K_{ce} B + \frac{V_e K}{E}) s + K_{ce} K}
     """
+    from ._args import real, require_rig
+    require_rig(rig)
     act = rig.actuator(actuator)
-    xp = rig.horizontal.cylinder.stroke / 2 if xp is None else float(xp)
-    xm = rig.tilt.cylinder.stroke / 2 if xm is None else float(xm)
+    xp = rig.horizontal.cylinder.stroke / 2 if xp is None else real(xp, "xp", "m")
+    xm = rig.tilt.cylinder.stroke / 2 if xm is None else real(xm, "xm", "m")
     if side not in ("mean", "+", "-"):
         raise ParameterError(f"side = {side!r} must be 'mean', '+' or '-'")
     cyl, valve = act.cylinder, act.valve
@@ -357,7 +336,7 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
         (for the smooth law, its slope (2/pi) eps Fc, a regularisation). An actuator without
     Coulomb friction has no seals that stick: its friction is viscous either way.
     """
-    from .simulate import _formulation, initial_state
+    from .operating import formulation_code as _formulation, initial_state
     form = _formulation(formulation)
     if formulation != "two-chamber":
         raise ParameterError("linearise supports formulation = 'two-chamber'")
@@ -389,7 +368,7 @@ def linearise_along(rig, result, times=None, *, every: float = 0.5) -> list[Line
     The friction is the rig's own law there (sliding or not). ``result``: a
     :class:`digtwin.simulate.SimulationResult` of `rig`'s two-chamber model."""
     from ._args import real, require_rig
-    from .simulate import _formulation
+    from .operating import formulation_code as _formulation
     require_rig(rig)
     if result.settings.get("formulation") != "two-chamber":
         raise ParameterError("linearise_along needs a run of the two-chamber formulation")

@@ -215,6 +215,7 @@ class OutputSet:
             self.target.parent.mkdir(parents=True, exist_ok=True)
             _recover(self.target)
             self.dir = self.target.parent / f".{self.target.name}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+            OutputSet.current = self          # first: an error making the folder names the target
             self.dir.mkdir()
         OutputSet.current = self
         return self

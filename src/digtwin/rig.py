@@ -274,6 +274,15 @@ class Rig:
     controller: Controller
     sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
+    #: what digtwin._args.require_rig looks for
+    _digtwin_rig = True
+
+    @staticmethod
+    def allowed_range(name: str) -> tuple:
+        """The range ``(lo, hi)`` [SI] a parameter may take (None: open)."""
+        spec = _spec(name)
+        return spec.lo, spec.hi
+
     # -- pickling (to other processes and machines): the read-only sources as a dict
     def __getstate__(self):
         state = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -350,6 +359,9 @@ class Rig:
 
 # ---------------------------------------------------------------- loading
 def _spec(name: str) -> FieldSpec:
+    if not isinstance(name, str):
+        raise ParameterTypeError(f"rig parameter name {name!r:.60} must be a dotted name (a string), e.g. "
+                                 "'tilt.valve.nominal_flow'")
     try:
         return _SPECS[name]
     except KeyError:
@@ -405,6 +417,9 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         except ValueError as exc:
             raise ParameterError(f"rig parameter {spec.name} = {raw!r} is not a number"
                                  f" (with an optional unit): {exc}") from None
+        if unit_in and isinstance(raw, Mapping) and raw.get("unit") and units.normalise(raw["unit"]) != units.normalise(unit_in):
+            raise ParameterError(f"rig parameter {spec.name} in {where}: value {raw['value']!r} carries the unit "
+                                 f"{unit_in!r} and 'unit' says {raw['unit']!r}: give the unit once")
         unit = unit_in or unit
     if not _is_number(value):
         raise ParameterTypeError(f"rig parameter {spec.name} = {value!r:.60} has the wrong type "
@@ -416,7 +431,10 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
     if not units.compatible(unit, spec.si):
         raise ParameterError(f"rig parameter {spec.name}: unit {unit!r} does not convert to "
                              f"{spec.si}; use {spec.edge}")
-    return float(units.to_si(float(value), unit))
+    try:
+        return float(units.to_si(float(value), unit))
+    except OverflowError:
+        raise ParameterError(f"rig parameter {spec.name} = {value!r:.40} is too large to be a number") from None
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -29,19 +29,23 @@ from .control import C_LEAD, Controller, PController, control_law
 from ._args import require_rig
 from .budget import check_allocation
 from .errors import ParameterError, PhysicsWarning, SimulationError, UnreachableError
-from .kinematics import configuration
 from ._jit import variant
 from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs, plant_rhs_lugre
-from .plant.params import (FORMULATIONS, NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
+from .plant.params import (NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
                            S_P2H, S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH,
                            S_XVT, pack, state_count, uses_lugre)
 from .plant.params import state_scale as _state_scale
 from .reference import as_reference
-from .statics import holding_check, static_forces
+from .operating import formulation_code as _formulation, holding_openings, initial_state
+from .statics import holding_check
 from .units import BAR, MM
 
 __all__ = ["simulate", "simulate_batch", "BATCH_COLUMNS", "SimulationResult", "PlantStepper", "initial_state", "holding_openings", "INTEGRATORS", "METHODS"]
 
+
+#: the most controller periods (or output intervals) one run may take: 2e8, a 55 h run
+#: at 1 kHz, or about an hour of computing
+MAX_INTERVALS = 2e8
 
 #: integrators by name
 INTEGRATORS = ("compiled", "scipy")
@@ -303,55 +307,6 @@ def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
 
 
 # ---------------------------------------------------------------- initial state
-def holding_openings(rig, xp: float, xm: float, formulation: str = "two-chamber",
-                     load_mass: float | None = None):
-    """The spool openings ``(xv_h, xv_t)`` that hold (xp, xm) at rest: a loaded cylinder
-    that leaks needs its valve open just enough to feed the leak (0 without either); in
-    the two-chamber model :func:`digtwin.linear.holding_spools`, in the seed's (2.10)
-    qN xv sqrt(1 - Pl/Ps) = Cip Pl."""
-    from .linear import holding_spools
-    form = _formulation(formulation)
-    if form == 0:
-        return holding_spools(rig, xp, xm, load_mass)
-    out = []
-    ps = rig.supply.pressure
-    for f, act in zip(static_forces(rig, xp, xm, load_mass), (rig.horizontal, rig.tilt)):
-        pl = f / act.cylinder.area
-        qn = act.valve.nominal_flow * np.sqrt((ps - rig.supply.return_pressure) / act.valve.rated_pressure_drop)
-        xv = act.cylinder.leakage * pl / (qn * np.sqrt(max(1.0 - abs(pl) / ps, 1e-6)))
-        out.append(float(np.clip(xv, -1.0, 1.0)))
-    return tuple(out)
-
-
-def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
-                  load_mass: float | None = None, spools=None) -> np.ndarray:
-    """A consistent initial state: at rest at (xp, xm), chamber pressures that hold the
-    pose statically, symmetric about (Ps + Pr)/2, the spools open just enough to feed
-    the leakage under that load (:func:`holding_openings`; or `spools`), and, with LuGre
-    friction, relaxed bristles: the pressures alone hold the pose."""
-    form = _formulation(formulation)
-    x1, psi = configuration(rig, xp, xm)
-    fh, ft = static_forces(rig, xp, xm, load_mass)
-    y = np.zeros(state_count(rig))
-    xv = holding_openings(rig, xp, xm, formulation, load_mass) if spools is None else spools
-    y[S_XVH], y[S_XVT] = xv
-    y[S_X1] = x1
-    y[S_PSI] = psi
-    y[S_LOAD] = rig.masses.load_mass if load_mass is None else float(load_mass)
-    mid = 0.5 * (rig.supply.pressure + rig.supply.return_pressure)
-    span = rig.supply.pressure - rig.supply.return_pressure
-    for f, act, i1 in ((fh, rig.horizontal, S_P1H), (ft, rig.tilt, S_P1T)):
-        # a load the supply cannot hold starts from the most it can: one chamber at the
-        # supply, the other at the return (see holding_check); it sinks from there
-        dp = float(np.clip(f / act.cylinder.area, -span, span))
-        if form == 0:
-            y[i1] = mid + 0.5 * dp
-            y[i1 + 1] = mid - 0.5 * dp
-        else:
-            y[i1] = dp
-    return y
-
-
 def _equilibrium(rig, ref, formulation, P, form, C, code):
     """Pistons at rest where the controller, given the reference's first row, commands
     the openings that hold them (see `initial` of :func:`simulate`): two fixed-point
@@ -371,14 +326,6 @@ def _equilibrium(rig, ref, formulation, P, form, C, code):
             if gain > 0 and abs(cur[k]) < C[C_IRATED + k]:
                 x[k] = float(np.clip(x[k] - (hold[k] - cur[k] / C[C_IRATED + k]) / gain, 0.0, strokes[k]))
     return float(x[0]), float(x[1])
-
-
-def _formulation(name: str) -> int:
-    try:
-        return FORMULATIONS[name]
-    except KeyError:
-        raise ParameterError(f"formulation = {name!r} is not known: choose one of "
-                             + ", ".join(repr(k) for k in FORMULATIONS)) from None
 
 
 # ---------------------------------------------------------------- result
@@ -494,7 +441,7 @@ class SimulationResult:
         dt = np.diff(t, prepend=t[0]) if t.size > 1 else np.zeros(1)
         dur = max(float(t[-1] - t[0]), 1e-300)
         sup = self.rig.supply
-        floor = sup.cavitation_pressure + sup.cavitation_knee
+        floor = sup.cavitation_pressure + min(sup.cavitation_knee, 0.1e5)   # at the floor: within a knee, 0.1 bar at most
         names = {"p1_h": "horizontal chamber 1", "p2_h": "horizontal chamber 2",
                  "p1_t": "tilt chamber 1", "p2_t": "tilt chamber 2"}
         cav, above, warn = {}, {}, list(self.settings.get("warnings", []))
@@ -605,7 +552,21 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
             raise ParameterError(f"controller injection must be a finite ({ref.table.shape[0]}, 2) array of currents")
         ref = ref.with_injection(wh=ref.table[:, 6] + inj[:, 0], wt=ref.table[:, 7] + inj[:, 1])
     t0 = ref.t0
-    t_end = ref.t0 + ref.duration if t_end is None else float(t_end)
+    from ._args import real, whole
+    t_end = ref.t0 + ref.duration if t_end is None else real(t_end, "t_end", "s")
+    output_rate = real(output_rate, "output_rate", "Hz", 0.0, None, open_lo=True)
+    if rtol is not None:
+        rtol = real(rtol, "rtol", "-")
+    if max_steps is not None:
+        max_steps = whole(max_steps, "max_steps", 1)
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress = {progress!r:.40} must be a callable progress(fraction), or None")
+    if soil is not None and not hasattr(soil, "validate"):
+        raise ParameterError(f"soil = {soil!r:.40} must be a digtwin.plant.soil.Soil (e.g. Soil.default()) or None")
+    if initial is not None:
+        if isinstance(initial, (str, bytes)) or not hasattr(initial, "__len__") or len(initial) != 2:
+            raise ParameterError(f"initial = {initial!r:.40} must be the two piston positions (xp, xm) [m]")
+        initial = (real(initial[0], "initial xp", "m"), real(initial[1], "initial xm", "m"))
     if not (np.isfinite(t_end) and t_end > t0):
         raise ParameterError(f"t_end = {t_end!r} s must be after the reference's start {t0:g} s")
     if not (np.isfinite(output_rate) and output_rate > 0):
@@ -614,13 +575,18 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     if Ts > 0:
         rec_every = int(round(dt_out / Ts))
         if rec_every < 1 or abs(rec_every * Ts - dt_out) > 1e-9 * dt_out:
-            raise ParameterError(f"output_rate = {output_rate:g} Hz must divide the controller rate "
-                                 f"{1 / Ts:g} Hz")
+            raise ParameterError(f"the controller's sample time {Ts:g} s (controller.sample_time, --sample-time) "
+                                 f"must divide the output interval {dt_out:g} s (output_rate = {output_rate:g} Hz): "
+                                 "e.g. 1 ms, 0.5 ms or 0.1 ms")
         T = Ts
     else:
         rec_every = 1
         T = dt_out
     n_int = int(round((t_end - t0) / T))
+    if n_int > MAX_INTERVALS:
+        raise ParameterError(f"a {t_end - t0:.4g} s run at a {T:g} s controller period is {n_int:.3g} periods, over "
+                             f"the {MAX_INTERVALS:.0e} a run may take (hours of computing): shorten the run or "
+                             "lengthen the controller's sample time")
     if n_int < 1:
         raise ParameterError(f"the run lasts {t_end - t0:.3g} s, shorter than one "
                              f"{'controller period' if Ts > 0 else 'output interval'} ({T:g} s): "
@@ -629,7 +595,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         raise ParameterError(f"rtol = {rtol!r} must be a relative tolerance in (0, 1), e.g. 1e-6")
     check_allocation(n_int / rec_every + 1, state_count(rig) + 7 + len(SERIES_UNITS),
                      f"a {t_end - t0:.4g} s run recorded at {output_rate:g} Hz",
-                     "shorten the run (t_end, --duration) or lower output_rate")
+                     "shorten the run (its reference, t_end) or record it at a lower output_rate")
     P = pack(rig, soil=None if soil is None else soil.validate())
     C = controller.parameters(rig)
     code = controller.code

@@ -78,6 +78,11 @@ def hydraulic_stiffness(rig, actuator: str, x):
     """Oil spring stiffness of a cylinder at piston position x, E A^2 (1/V1 + 1/V2) [N/m]
     (4.5 with the dead volumes)."""
     cyl, V1, V2 = _chambers(rig, actuator, np.asarray(x, float))
+    if not (np.all(V1 > 0) and np.all(V2 > 0)):
+        from .errors import ParameterError
+        raise ParameterError(f"the {actuator} cylinder holds no oil in a chamber at x = {np.min(x) * 1e3:.1f} mm "
+                             f"({actuator}.cylinder.dead_volume_1/2 = {cyl.dead_volume_1 * 1e3:g} / "
+                             f"{cyl.dead_volume_2 * 1e3:g} l): its oil spring is infinitely stiff there")
     return _out(rig.supply.bulk_modulus * cyl.area ** 2 * (1.0 / V1 + 1.0 / V2))
 
 
@@ -100,6 +105,8 @@ def thesis_natural_frequency(rig, actuator: str, mass: float):
 
 def max_speeds(rig):
     """No-load piston speeds at full valve opening, qN / A, ``(horizontal, tilt)`` [m/s]."""
+    from ._args import require_rig
+    require_rig(rig)
     return rig.horizontal.max_speed, rig.tilt.max_speed
 
 

@@ -16,14 +16,19 @@ from .parser import build_parser
 __all__ = ["main", "build_parser", "rig_summary"]
 
 
-try:
-    from digtwin_launch import Terminated as _Terminated, on_sigterm as _on_sigterm
-except ImportError:            # pragma: no cover - the package without its launcher
-    class _Terminated(BaseException):
-        """SIGTERM, raised where the process is (so every staged file is cleaned up)."""
+class _Terminated(BaseException):
+    """SIGTERM, raised where the process is (so every staged file is cleaned up)."""
 
-    def _on_sigterm(signum, frame):
-        raise _Terminated()
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _ours_to_replace(handler) -> bool:
+    """Whether main may install its SIGTERM handler over `handler`: the default, its own,
+    or the launcher's (which covers the imports before main runs)."""
+    import signal
+    return handler in (signal.SIG_DFL, None, _on_sigterm) or getattr(handler, "__module__", "") == "digtwin_launch"
 
 
 #: commands whose --out folder keeps the old set's files the new run does not rewrite
@@ -57,8 +62,47 @@ def _interrupted(sig_name: str, code: int, note: str = "") -> int:
         where = f": {s.target} " + ("holds the complete new set" if s.committed else "left as it was")
     elif s is not None and s._external:
         where = ": " + ", ".join(str(f) for _, f in s._external) + (" written" if s.committed else " left as they were")
-    sys.stderr.write(f"digtwin: interrupted ({sig_name}){where}\n")
+    _say(f"digtwin: interrupted ({sig_name}){where}")
     return code
+
+
+#: signals received during this command (a handler may be interrupted inside a finalizer,
+#: where Python swallows its exception: the record keeps it)
+_PENDING: list = []
+
+
+def _on_signal(signum, frame):
+    """Record the signal, hold back any further one (a second Ctrl-C must not cut the
+    clean-up short; main releases them when it is done) and raise."""
+    import signal
+    first = not _PENDING
+    _PENDING.append(signum)
+    _hold_signals()
+    if first:                 # a second signal, delivered before the first was answered, is only noted
+        raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated()
+
+
+def _record_only(signum, frame):
+    _PENDING.append(signum)
+
+
+def check_interrupt() -> None:
+    """Raise the interruption a finalizer swallowed (called at the safe points: progress
+    updates, before an output set is committed)."""
+    import signal
+    if _PENDING:
+        raise KeyboardInterrupt() if _PENDING[0] == signal.SIGINT else _Terminated()
+
+
+def _unraisable(hook):
+    """sys.unraisablehook that keeps an interruption raised in a finalizer off stderr (it is
+    in _PENDING and raised again at the next safe point)."""
+    def quiet(info):
+        if isinstance(info.exc_value, (KeyboardInterrupt, _Terminated)) or (
+                info.exc_type is not None and issubclass(info.exc_type, (KeyboardInterrupt, _Terminated))):
+            return
+        hook(info)
+    return quiet
 
 
 def main(argv=None) -> int:
@@ -66,59 +110,107 @@ def main(argv=None) -> int:
     import signal
     import warnings
     warnings.simplefilter("ignore")           # answers are lines of their own, never stray warnings
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if signal.getsignal(signal.SIGTERM) in (
-        signal.SIG_DFL, None, _on_sigterm) else None
+    _PENDING.clear()
+    handlers = {}
+    for sig, default in ((signal.SIGTERM, None), (signal.SIGINT, signal.default_int_handler)):
+        h = signal.getsignal(sig)
+        if _ours_to_replace(h) or h is default or h is _on_signal:
+            handlers[sig] = signal.signal(sig, _on_signal)
+    hook = sys.unraisablehook
+    sys.unraisablehook = _unraisable(hook)
     from ..outputset import OutputSet
     OutputSet.current = None
     oset = None
     args = None
     started = _now()
     try:
-        parser = build_parser()
         try:
-            args = parser.parse_args(argv)
-        except SystemExit as exc:          # --help, --version, or a usage error (already printed)
-            return exc.code if isinstance(exc.code, int) else 2
-        args._argv = None if argv is None else list(argv)
-        args._oset = None
-        oset = _open_output_set(args)
-        args._oset = oset
-        args.func(args)
-        if oset is not None:
-            if oset.dir is not None and args.command != "bench":
-                _write_provenance(args, oset.dir, started)
+            parser = build_parser()
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as exc:          # --help, --version, or a usage error (already printed)
+                return exc.code if isinstance(exc.code, int) else 2
+            args._argv = None if argv is None else list(argv)
             args._oset = None
-            oset.__exit__(None, None, None)
-            pending = getattr(args, "_pending", None)
-            if pending is not None:
-                _print(args, *pending, oset=oset)
-    except KeyboardInterrupt:
-        _abort(oset)
-        return _interrupted("SIGINT", 130, getattr(args, "_interrupt_note", "") if args is not None else "")
-    except _Terminated:
-        _abort(oset)
-        return _interrupted("SIGTERM", 143, getattr(args, "_interrupt_note", "") if args is not None else "")
-    except (DigtwinError, ValueError) as exc:
-        _abort(oset)
-        sys.stderr.write(f"digtwin: error: {_one_line(exc)}{_left(oset)}\n")
-        return 2
-    except OSError as exc:
-        _abort(oset)
-        sys.stderr.write(f"digtwin: error: {_os_error(exc)}{_left(oset)}\n")
-        return 2
-    except MemoryError:
-        _abort(oset)
-        sys.stderr.write(f"digtwin: error: out of memory{_left(oset)}; shorten the run or lower its rate\n")
-        return 2
-    except Exception as exc:            # a bug: still one line, and nothing half-written
-        _abort(oset)
-        sys.stderr.write(f"digtwin: internal error: {type(exc).__name__}: {_one_line(exc)}{_left(oset)}; "
-                         "please report it with the command line\n")
-        return 2
+            oset = _open_output_set(args)
+            args._oset = oset
+            args.func(args)
+            check_interrupt()
+            if oset is not None:
+                if oset.dir is not None and args.command != "bench":
+                    _write_provenance(args, oset.dir, started)
+                check_interrupt()
+                args._oset = None
+                oset.__exit__(None, None, None)
+                pending = getattr(args, "_pending", None)
+                if pending is not None:
+                    _print(args, *pending, oset=oset)
+            return 0
+        except BaseException as exc:        # no signal may cut the clean-up short
+            _hold_signals()
+            return _failed(exc, oset, args)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-    return 0
+        _release_signals(handlers)
+        sys.unraisablehook = hook
+
+
+def _hold_signals() -> None:
+    import signal
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
+def _release_signals(handlers) -> None:
+    """Unblock, with every handler only recording (a signal held back is answered already),
+    then put the earlier handlers back."""
+    import signal
+    for sig in handlers:
+        signal.signal(sig, _record_only)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    for sig, h in handlers.items():
+        signal.signal(sig, h if h is not None else signal.SIG_DFL)
+
+
+def _failed(exc, oset, args) -> int:
+    """The one line and the exit code of a command that did not finish; its output set
+    removed (the folder left as it was)."""
+    note = getattr(args, "_interrupt_note", "") if args is not None else ""
+    if isinstance(exc, KeyboardInterrupt):
+        _abort(oset)
+        return _interrupted("SIGINT", 130, note)
+    if isinstance(exc, _Terminated):
+        _abort(oset)
+        return _interrupted("SIGTERM", 143, note)
+    if isinstance(exc, SystemExit):
+        _abort(oset)
+        return exc.code if isinstance(exc.code, int) else 2
+    _abort(oset)
+    if _PENDING:                              # the failure came from an interruption
+        import signal
+        return _interrupted("SIGINT" if _PENDING[0] == signal.SIGINT else "SIGTERM",
+                            130 if _PENDING[0] == signal.SIGINT else 143, note)
+    if isinstance(exc, (DigtwinError, ValueError)):
+        line = f"digtwin: error: {_one_line(exc)}{_left(oset)}"
+    elif isinstance(exc, OSError):
+        line = f"digtwin: error: {_os_error(exc)}{_left(oset)}"
+    elif isinstance(exc, MemoryError):
+        line = f"digtwin: error: out of memory{_left(oset)}; shorten the run or lower its rate"
+    elif isinstance(exc, RecursionError):
+        line = f"digtwin: error: an input nests too deeply to be read{_left(oset)}"
+    else:                                     # a bug: still one line, and nothing half-written
+        line = (f"digtwin: internal error: {type(exc).__name__}: {_one_line(exc)}{_left(oset)}; "
+                "please report it with the command line")
+    _say(line)
+    return 2
+
+
+def _say(line: str) -> None:
+    try:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def _now():
@@ -172,6 +264,10 @@ def _os_error(exc: OSError) -> str:
     if name is not None and s is not None:
         for staged, final in s.renames():
             name = str(name).replace(str(staged), str(final))
+            if Path(name).parent == staged.parent and staged.name in Path(name).name:
+                name = str(final)             # a temporary file of the staged one
+    if name is not None and ".staging-" in str(name):
+        name = str(name).split(".staging-")[0].rstrip(".") or name
     hint = {errno.ENOSPC: ": free space on that disk, or give --out on another one",
             errno.EACCES: ": no permission; choose a folder you can write",
             errno.EROFS: ": the file system is read-only; choose another folder",

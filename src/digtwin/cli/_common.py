@@ -3,7 +3,7 @@ quantities, the rig and the task from the options, printing, provenance."""
 
 from __future__ import annotations
 
-__all__ = ['_Formatter', '_Parser', '_UsageError', '_int_type', '_float_type', '_SEED', '_quantity', '_scalar', '_overrides', '_rig', '_provenance', '_run_id', '_command_line', '_write_summary', '_emit', '_print', '_staged', '_rig_options', '_progress_bar', '_pair', '_task', '_soil', '_task_options', '_cycle_options', '_sensor_noise', '_existing_toml']
+__all__ = ['_soil_variation', '_Formatter', '_Parser', '_UsageError', '_int_type', '_float_type', '_SEED', '_quantity', '_scalar', '_overrides', '_rig', '_provenance', '_run_id', '_command_line', '_write_summary', '_emit', '_print', '_staged', '_rig_options', '_progress_bar', '_pair', '_task', '_soil', '_task_options', '_cycle_options', '_sensor_noise', '_existing_toml']
 
 import argparse
 import sys
@@ -163,6 +163,9 @@ def _print(args, data, text, oset=None) -> None:
     if oset is not None:
         for staged, final in oset.renames():
             out = out.replace(str(staged), str(final))
+    if sys.stdout is None or getattr(sys.stdout, "closed", False):
+        raise _UsageError("standard output is closed: there is nowhere to print the result"
+                          + (" (the files are written)" if oset is not None and oset.committed else ""))
     sys.stdout.write(out)
 
 
@@ -180,13 +183,19 @@ def _rig_options(p):
 
 
 def _progress_bar(desc: str):
-    """A tqdm bar on stderr that appears only for runs longer than a second."""
+    """A tqdm bar on stderr, for runs longer than a second and only on a terminal (a log
+    or a pipe gets the one-line answer alone); each update is also a point where an
+    interruption a finalizer swallowed is raised again."""
     from tqdm import tqdm
-    bar = tqdm(total=100, desc=desc, unit="%", delay=1.0, leave=False, file=sys.stderr,
+    from . import check_interrupt
+    tty = getattr(sys.stderr, "isatty", lambda: False)()
+    bar = tqdm(total=100, desc=desc, unit="%", delay=1.0, leave=False, file=sys.stderr, disable=not tty,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
 
     def update(fraction):
-        bar.update(int(100 * fraction) - bar.n)
+        check_interrupt()
+        if not bar.disable:
+            bar.update(int(100 * fraction) - bar.n)
     return bar, update
 
 
@@ -240,9 +249,19 @@ def _cycle_options(p):
     p.add_argument("--cycles", type=_int_type(1, 10000, "a number of cycles"), default=1, help="dig cycles in a row on the same rig (default 1)")
     p.add_argument("--sensor-noise", action="store_true",
                    help="position sensors with noise (5 um rms) and 16-bit quantisation, in the loop")
-    p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation"), default=0.2,
+    p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation"), default=None,
                    help="with soil and --cycles: the cycle-to-cycle variation of its cohesion and density "
                         "(default 0.2: +-20 %%)")
+
+
+def _soil_variation(args) -> float:
+    """--soil-variation (default 0.2), refused where nothing varies from cycle to cycle."""
+    if args.soil_variation is None:
+        return 0.2
+    if args.cycles < 2 or args.soil == "none":
+        raise _UsageError(f"--soil-variation {args.soil_variation:g} varies the soil from one cycle to the next: it "
+                          "goes with --cycles N (N >= 2) and --soil fee")
+    return args.soil_variation
 
 
 def _sensor_noise(args):

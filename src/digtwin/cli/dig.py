@@ -5,7 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from ._common import (_UsageError, _emit, _progress_bar, _provenance, _rig, _sensor_noise, _soil, _staged, _task, _write_summary)
+from ._common import (_soil_variation, _UsageError, _emit, _progress_bar, _provenance, _rig, _sensor_noise, _soil, _staged, _task, _write_summary)
+
+
+def _export_run(res, out: Path) -> list:
+    """The planned trajectory and the closed-loop record of a dig run (CSV, .mat, Parquet)."""
+    from ..io import export_series, export_trajectory
+    from ..simulate import SERIES_UNITS
+    names, data = res.simulation.table()
+    return export_trajectory(res.trajectory, out) + export_series(out, "simulation", names, data, SERIES_UNITS)
 
 
 def _cmd_robustness(args):
@@ -21,7 +29,7 @@ def _cmd_robustness(args):
     try:
         res = run_robustness(rig, task, spreads=spreads, runs=args.runs, seed=args.seed, planner=args.planner,
                              controller=args.controller, soil=soil, cycles=args.cycles,
-                             sensor_noise=_sensor_noise(args), soil_variation=args.soil_variation,
+                             sensor_noise=_sensor_noise(args), soil_variation=_soil_variation(args),
                              progress=update)
     finally:
         bar.close()
@@ -31,7 +39,7 @@ def _cmd_robustness(args):
         out = Path(args.out)
         cols, rows = res.rows()
         files.append(write_rows_csv(out / "runs.csv", cols, rows, {c: ("m" if c.startswith(("max", "rms")) else "-")
-                                                                   for c in cols if c not in ("status", "reason")}))
+                                                                   for c in cols if c not in ("status", "reason", "warning")}))
         files += save_figure(figure_robustness(res), out / "robustness")
         if s.get("per_cycle"):
             from ..plots import figure_robustness_cycles
@@ -64,6 +72,8 @@ def _cmd_robustness(args):
     for e in known[:4]:
         idx = [e[a]["index"] for a in ("horizontal", "tilt")]
         lines.append(f"    {e['parameter']:36s} " + " / ".join("  -  " if r is None else f"{r:.2f}" for r in idx))
+    for w in s.get("warnings", []):
+        lines.append(f"  warning: {w}")
     if s["failures"]:
         lines.append(f"  {len(s['failures'])} runs failed numerically (see robustness.json)")
     if files:
@@ -73,9 +83,8 @@ def _cmd_robustness(args):
 
 def _dig_cycles(args, rig, task, soil):
     """dig --cycles N: the cycle repeated on the rig, each cycle's errors, the learning."""
-    from ..io import export_series, export_trajectory, read_learned, write_learned
+    from ..io import read_learned, write_learned
     from ..plots import figure_cycles, figure_simulation, save_figure
-    from ..simulate import SERIES_UNITS
     from ..tasks.cycles import run_cycles
     if args.learned and args.controller != "ilc":
         raise _UsageError("--learned goes with --controller ilc")
@@ -87,14 +96,12 @@ def _dig_cycles(args, rig, task, soil):
     bar, update = _progress_bar("dig cycles")
     try:
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
-                         soil_variation=args.soil_variation, sensor_noise=_sensor_noise(args), learned=learned,
+                         soil_variation=_soil_variation(args), sensor_noise=_sensor_noise(args), learned=learned,
                          progress=update)
     finally:
         bar.close()
     out = Path(args.out)
-    files = export_trajectory(res.trajectory, out)
-    names, data = res.simulation.table()
-    files += export_series(out, "simulation", names, data, SERIES_UNITS)
+    files = _export_run(res, out)
     files += save_figure(figure_cycles(res.cycles, title=f"{args.controller} controller, {args.cycles} cycles"),
                          out / "cycles")
     files += save_figure(figure_simulation(res.simulation), out / "pistons")
@@ -122,16 +129,17 @@ def _dig_cycles(args, rig, task, soil):
 
 
 def _cmd_dig(args):
-    from ..io import export_series, export_trajectory, write_text
+    from ..io import write_text
     from ..plots import figure_dig_path, figure_plan_profiles, figure_simulation, figure_soil, save_figure
     from ..report import dig_report_html
-    from ..simulate import SERIES_UNITS
     from ..tasks import run_dig
     rig = _rig(args)
     task = _task(args, rig)
     soil = _soil(args, task)
     if args.cycles != 1 or args.controller == "ilc" or args.learned or args.sensor_noise:
         return _dig_cycles(args, rig, task, soil)
+    if args.soil_variation is not None:
+        _soil_variation(args)                 # refused: one cycle has nothing to vary
     bar, update = _progress_bar("dig")
     try:
         res = run_dig(rig, task, planner=args.planner, controller=args.controller,
@@ -139,9 +147,7 @@ def _cmd_dig(args):
     finally:
         bar.close()
     out = Path(args.out)
-    files = export_trajectory(res.trajectory, out)
-    names, data = res.simulation.table()
-    files += export_series(out, "simulation", names, data, SERIES_UNITS)
+    files = _export_run(res, out)
     figs = [(save_figure(figure_dig_path(rig, res.trajectory, res.simulation,
                                          ground=None if soil is None else soil.ground), out / "path")[0],
              "End-effector path over the workspace: generated (dashed) and executed (seed figures 6.1/6.3)."),

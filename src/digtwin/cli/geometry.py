@@ -68,7 +68,8 @@ def _cmd_forward(args):
     text = "\n".join(
         f"xp = {a / units.MM:8.2f} mm, xm = {b / units.MM:8.2f} mm -> L = ({x:.4f}, {y:.4f}) m, "
         f"beam {ba / units.DEG:+.2f} deg above horizontal, tilt actuator {ph / units.DEG:+.2f} deg from vertical"
-        for a, b, x, y, ba, ph in zip(*(np.atleast_1d(v) for v in (p.xp, p.xm, p.x, p.y, p.beam_angle, p.phi))))
+        for a, b, x, y, ba, ph in zip(*np.broadcast_arrays(*(np.atleast_1d(v) for v in (p.xp, p.xm, p.x, p.y,
+                                                                                           p.beam_angle, p.phi)))))
     _emit(args, data, text)
 
 
@@ -80,7 +81,7 @@ def _cmd_backward(args):
     xp, xm = backward(rig, x, y)
     data = {"x_m": x, "y_m": y, "xp_m": xp, "xm_m": xm}
     text = "\n".join(f"L = ({a:.4f}, {b:.4f}) m -> xp = {c / units.MM:.3f} mm, xm = {d / units.MM:.3f} mm"
-                     for a, b, c, d in zip(*(np.atleast_1d(v) for v in (x, y, xp, xm))))
+                     for a, b, c, d in zip(*np.broadcast_arrays(*(np.atleast_1d(v) for v in (x, y, xp, xm)))))
     _emit(args, data, text)
 
 
@@ -109,7 +110,7 @@ def _cmd_statics(args):
         f"xp = {a / units.MM:.2f} mm, xm = {b / units.MM:.2f} mm: F_horizontal = {c:.1f} N "
         f"({units.from_si(c / rig.horizontal.cylinder.area, 'bar'):.2f} bar), F_tilt = {d:.1f} N "
         f"({units.from_si(d / rig.tilt.cylinder.area, 'bar'):.2f} bar); dynamic masses {e:.1f} kg, {f:.1f} kg"
-        for a, b, c, d, e, f in zip(*(np.atleast_1d(v) for v in (xp, xm, fh, ft, Mp, Mm))))
+        for a, b, c, d, e, f in zip(*np.broadcast_arrays(*(np.atleast_1d(v) for v in (xp, xm, fh, ft, Mp, Mm)))))
     _emit(args, data, text)
 
 

@@ -145,6 +145,15 @@ def _write_identified(args, overrides, spreads):
 def _check_identify_args(args):
     if bool(args.simulate) == bool(args.from_csv):
         raise _UsageError("give either --simulate or --from-csv FILE")
+    for o, v in (("--write-rig", args.write_rig), ("--write-spread", args.write_spread)):
+        if v is not None and not v.strip():
+            raise _UsageError(f"{o} = {v!r}: give a file name")
+    if args.write_rig and args.write_spread and Path(args.write_rig).resolve() == Path(args.write_spread).resolve():
+        raise _UsageError(f"--write-rig and --write-spread name the same file {args.write_rig!r}: a rig file and an "
+                          "uncertainty file are two files")
+    if args.simulate and args.at is not None:
+        raise _UsageError("--at names the pose a measured record was taken at: the virtual experiment runs at "
+                          "the rig's start pose, so --at goes with --from-csv")
     if args.snr is not None:
         if not args.simulate:
             raise _UsageError("--snr sets the simulated sensor noise: it goes with --simulate")

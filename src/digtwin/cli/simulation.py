@@ -97,6 +97,14 @@ def _cmd_linear(args):
             f"(dynamic mass {tm.M:.1f} kg, seal stiffness {tm.K:.3g} N/m)\n"
             f"  numerical linearisation of the nonlinear model: w0 = {mode['w0']:.1f} rad/s, "
             f"damping {mode['damping']:.3f}")
+    from ..statics import holding_check
+    warn = holding_check(rig, xp, xm)
+    if tm.c3 <= 0:
+        warn.append(f"the flow gain there is not positive (c3 = {tm.c3:.4g} m/s): the valve cannot move the "
+                    "piston against this load; the linear model describes no working actuator")
+    data["warnings"] = warn
+    for w in warn:
+        text += f"\n  warning: {w}"
     if args.out:
         out = Path(args.out)
         files = save_figure(figure_bode([tm], lin, title=f"{args.actuator} actuator, xp = "

@@ -226,16 +226,31 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
     else:
         res = identify_flow(rig, cols, actuator)
         warnings = list(res.get("warnings", []))
+        span = rig.supply.pressure - rig.supply.return_pressure
+        pl = float(res["load_pressure_Pa"])
+        if not abs(pl) < span:
+            raise ParameterError(f"the flow record of the {actuator} actuator moves against a load pressure of "
+                                 f"{pl / 1e5:.4g} bar, beyond what the supply gives ({span / 1e5:.4g} bar): no flow "
+                                 "gain follows from it (check the record's dp unit, or the rig's supply.pressure)")
         if simulated:
             model = {"nominal_flow_m3_s": act.valve.nominal_flow}
         ests.append(Estimate(f"{actuator}.valve.nominal_flow", res["nominal_flow_m3_s"],
                              tuple(res["nominal_flow_ci_m3_s"]),
                              "identified: maximum velocity at full opening (4.2)",
                              act.valve.nominal_flow if simulated else None))
+    from ..rig import field_specs
+    specs = field_specs()
     for e in ests:
         if not (np.isfinite(e.value) and e.value > 0):
             raise ParameterError(f"the {kind} record of the {actuator} actuator gives {e.parameter} = "
                                  f"{e.value:.6g}: not a physical value, nothing is written")
+        spec = specs.get(e.parameter)
+        if spec is not None:
+            try:
+                spec.check(e.value)
+            except ParameterError as exc:
+                raise ParameterError(f"the {kind} record of the {actuator} actuator gives an estimate outside the "
+                                     f"parameter's range: {exc}") from None
     return IdentifyResult(kind, actuator, res, ests, model, warnings, cols)
 
 

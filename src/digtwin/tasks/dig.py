@@ -54,7 +54,14 @@ def setpoint_holding_check(rig, task) -> list[str]:
     number and coordinates."""
     from ..statics import holding_check
     labels = [f"setpoint {i + 1} ({sp.x:.3f}, {sp.y:.3f}) m" for i, sp in enumerate(task.setpoints)]
-    return holding_check(rig, task.pistons[:, 0], task.pistons[:, 1], labels=labels)
+    out = holding_check(rig, task.pistons[:, 0], task.pistons[:, 1], labels=labels)
+    for k, a in enumerate(("horizontal", "tilt")):           # limits the valves cannot deliver
+        v, vmax = float(task.limits.velocity[k]), rig.actuator(a).max_speed
+        if v > vmax:
+            out.append(f"the task's {a} velocity limit {v:.3g} m/s is above what the {a} valve delivers "
+                       f"({vmax:.3g} m/s, qN/A without load): the plan asks for more than the valve can give, "
+                       "the valve will saturate and the piston lag")
+    return out
 
 
 def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Controller = "feedforward",

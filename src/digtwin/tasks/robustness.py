@@ -104,11 +104,12 @@ class RobustnessResult:
         (empty cells), never NaN."""
         cols, data = self.table()
         why = {f["run"]: f["error"] for f in self.summary.get("failures", [])}
+        held = getattr(self, "held", None) or [[] for _ in data]
         out = []
         for i, row in enumerate(data):
             vals = [None if not np.isfinite(v) else (int(v) if j == 0 else float(v)) for j, v in enumerate(row)]
-            out.append(vals + (["failed", why[i]] if i in why else ["ok", ""]))
-        return cols + ["status", "reason"], out
+            out.append(vals + (["failed", why[i]] if i in why else ["ok", ""]) + ["; ".join(held[i])])
+        return cols + ["status", "reason", "warning"], out
 
 
 def _correlation_ratio(x, y, bins: int = 10) -> float:
@@ -200,6 +201,8 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     worse_than_first, worse_beyond = [], []
     # what the position sensors resolve: one quantisation step (none without sensor noise)
     resolution = np.asarray(sensor_noise.step, float) if sensor_noise is not None else np.zeros(2)
+    from .dig import setpoint_holding_check
+    held = [setpoint_holding_check(r, task) for r in rigs]      # what each sampled rig cannot hold or deliver
     batch = None
     if not multi and getattr(ctl, "adapt_period", 0) <= 0:
         from ..simulate import simulate_batch
@@ -247,6 +250,9 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         "max_error": {a: _stats(errors[:, k]) for k, a in enumerate(("horizontal", "tilt"))},
         "rms_error": {a: _stats(rms[:, k]) for k, a in enumerate(("horizontal", "tilt"))},
         "failures": failures,
+        "warnings": setpoint_holding_check(rig, task) + (
+            [f"{sum(bool(h) for h in held)} of {runs} sampled rigs cannot hold the load or deliver the task's speed "
+             "at some setpoint (see runs.csv, column warning)"] if any(held) else []),
         "not_varied": [n for n in names if rig.get(n) == 0.0],
         "log_error_sd": log_spread,
         "sensitivity": sens,
@@ -262,5 +268,6 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         summary["runs_with_a_cycle_worse_than_the_first"] = worse_than_first
         summary["runs_with_a_cycle_worse_than_the_first_by_more_than_the_sensor_step"] = worse_beyond
     res = RobustnessResult(summary, names, factors, errors, rms, traj, nominal)
+    res.held = held
     res.per_cycle = per_cycle if multi else None
     return res

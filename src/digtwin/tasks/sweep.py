@@ -198,25 +198,18 @@ def run_sweep(rig, task_tree: dict, points: list[dict], *, planner: str = "optim
     if progress is not None:
         progress(0, total)
     if client is None:
-        for part in parts:
-            rows = run_chunk(rig, task_tree, part, planner, controller)
-            out += rows
-            finished += len(rows)
-            if on_rows is not None:
-                on_rows(rows)
-            if progress is not None:
-                progress(finished, total)
+        results = (run_chunk(rig, task_tree, part, planner, controller) for part in parts)
     else:
         from distributed import as_completed
         futures = [client.submit(run_chunk, rig, task_tree, part, planner, controller, 1, pure=False)
                    for part in parts]
-        for fut in as_completed(futures):
-            rows = fut.result()
-            out += rows
-            finished += len(rows)
-            if on_rows is not None:
-                on_rows(rows)
-            if progress is not None:
-                progress(finished, total)
+        results = (fut.result() for fut in as_completed(futures))
+    for rows in results:                  # each chunk's rows as it finishes
+        out += rows
+        finished += len(rows)
+        if on_rows is not None:
+            on_rows(rows)
+        if progress is not None:
+            progress(finished, total)
     out.sort(key=lambda r: r["point"])
     return {"rows": out, "skipped": len(points) - total}

@@ -38,9 +38,17 @@ def plan(rig, task, method: str = "optimal", **kwargs):
         from ..errors import ParameterTypeError
         raise ParameterTypeError(f"task = {task!r:.60} must be a digtwin Task (from digtwin.load_task or "
                              "digtwin.task_from_setpoints)")
+    if not isinstance(method, str):
+        raise ParameterError(f"method = {method!r:.60} must be one of " + ", ".join(repr(k) for k in PLANNERS))
     try:
         planner = PLANNERS[method]
     except KeyError:
         raise ParameterError(f"method = {method!r} is not known: choose one of "
                              + ", ".join(repr(k) for k in PLANNERS)) from None
+    import inspect
+    known = [p for p in inspect.signature(planner).parameters if p not in ("rig", "task")]
+    bad = sorted(set(kwargs) - set(known))
+    if bad:
+        raise ParameterError(f"plan(..., {bad[0]}=...) is not an option of the {method} planner"
+                             + (f": it takes {', '.join(known)}" if known else ": it takes none"))
     return planner(rig, task, **kwargs)

@@ -177,6 +177,12 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
         if isinstance(sp, Setpoint):
             sps.append(sp)
             continue
+        if isinstance(sp, Mapping):             # {"x": ..., "y": ..., "kind": ..., "path": ...}, as in a task file
+            extra = set(sp) - {"x", "y", "kind", "path"}
+            if extra or not {"x", "y", "kind"} <= set(sp):
+                raise ParameterError(f"setpoint {i} = {sp!r:.60} must have x, y, kind (and path): "
+                                     + (f"unknown {sorted(extra)[0]!r}" if extra else "x, y or kind missing"))
+            sp = (sp["x"], sp["y"], sp["kind"], sp.get("path", "spline"))
         if isinstance(sp, (str, bytes)) or not hasattr(sp, "__len__") or not 3 <= len(sp) <= 4:
             raise ParameterError(f"setpoint {i} = {sp!r:.60} must be (x, y, kind[, path])")
         kind = sp[2]
@@ -291,6 +297,12 @@ def _soil(tree):
     return Soil(**kwargs).validate()
 
 
+#: the span of task limits a plan accepts, as factors of the rig's default limits: a
+#: velocity up to 100 times (the valves give 1.25 times it), acceleration and jerk far
+#: beyond (1e4, 1e6 times: "a limit that cannot bind" is a use)
+LIMIT_SPAN = {"velocity": (1e-3, 1e2), "acceleration": (1e-3, 1e4), "jerk": (1e-3, 1e6)}
+
+
 def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
     from ..kinematics import backward
     if len(sps) < 2:
@@ -298,11 +310,34 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
     if not sps[0].static or not sps[-1].static:
         which = 0 if not sps[0].static else len(sps) - 1
         raise ParameterError(f"setpoint {which} is dynamic: the first and last setpoints must be static")
+    if not isinstance(lim, Limits):
+        raise ParameterError(f"limits = {lim!r:.60} must be a digtwin Limits")
+    for name_, shape in (("position", (2, 2)), ("velocity", (2,)), ("acceleration", (2,)), ("jerk", (2,))):
+        try:
+            arr = np.asarray(getattr(lim, name_), dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"limits.{name_} = {getattr(lim, name_)!r:.60} must be numbers, shape {shape} "
+                                 "(horizontal, tilt)") from None
+        if arr.shape != shape:
+            raise ParameterError(f"limits.{name_} has shape {arr.shape}: it must be {shape} (horizontal, tilt)")
+    lim = Limits(*(np.asarray(getattr(lim, f), dtype=float).copy()
+                   for f in ("position", "velocity", "acceleration", "jerk")))
+    base = default_limits(rig)
+    units = {"velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3"}
     for k, a in enumerate(_AXES):
         for name_, arr in (("velocity", lim.velocity), ("acceleration", lim.acceleration), ("jerk", lim.jerk)):
             v = float(arr[k])
             if not (np.isfinite(v) and v > 0):
                 raise ParameterError(f"limit {a}.{name_} = {v!r} must be a finite number > 0")
+            # a plan is made for this rig: limits a thousand times off its own are a typo or a unit
+            ref = float(getattr(base, name_)[k])
+            span = LIMIT_SPAN[name_]
+            lo_ok, hi_ok = span[0] * ref, span[1] * ref
+            if not lo_ok <= v <= hi_ok:
+                raise ParameterError(f"limit {a}.{name_} = {v:g} {units[name_]} is out of range [{lo_ok:.3g}, "
+                                     f"{hi_ok:.3g}] {units[name_]} ({span[0]:g} to {span[1]:g} times "
+                                     f"this rig's default {ref:.3g}: the valves deliver {rig.actuator(a).max_speed:.3g} "
+                                     "m/s at most)")
         lo, hi = (float(v) for v in lim.position[k])
         stroke = rig.actuator(a).cylinder.stroke
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi <= stroke):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import PlanningError
+from ..errors import ParameterError, PlanningError
 from .piecewise import PiecewisePoly
 
 __all__ = ["Trajectory", "check_trajectory", "position_violation", "utilisation", "ORDERS"]
@@ -74,8 +74,17 @@ class Trajectory:
         return self.poly.duration
 
     def at_time(self, t, order: int = 0):
-        """Piston positions (order 0) or derivatives at times `t`, shape (len(t), 2)."""
-        return self.poly(t, order)
+        """Piston positions (order 0) or derivatives (1 velocity, 2 acceleration, 3 jerk) at
+        times `t` [s] within the trajectory, shape (len(t), 2)."""
+        from .._args import real_array, whole
+        order = whole(order, "order", 0, 3)
+        tt = real_array(t, "t", "s")
+        t0, t1 = self.poly.breaks[0], self.poly.breaks[-1]
+        bad = ~np.isfinite(tt) | (tt < t0 - 1e-9) | (tt > t1 + 1e-9)
+        if np.any(bad):
+            v = float(np.atleast_1d(tt)[np.flatnonzero(np.atleast_1d(bad))[0]])
+            raise ParameterError(f"t = {v!r} s is outside the trajectory [{t0:g}, {t1:g}] s")
+        return self.poly(np.clip(tt, t0, t1), order)
 
     def sample(self, rate: float = 1000.0) -> dict:
         """Samples at `rate` [Hz]: t, xp, xm, vp, vm, ap, am, jp, jm [SI], and L (x, y)."""
