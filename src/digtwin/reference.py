@@ -91,8 +91,17 @@ class Reference:
         Raises ParameterError on NaN, a non-increasing time column, fewer than two
         samples, or positions outside the strokes.
         """
-        t = np.asarray(t, float)
-        cols = {"xp": xp, "xm": xm, "vp": vp, "vm": vm, "ap": ap, "am": am, "wh": wh, "wt": wt}
+        from ._args import real, real_array, require_rig
+        require_rig(rig)
+        t = real_array(t, "reference t", "s")
+        if xp is None or xm is None:
+            raise ParameterError("a reference needs xp and xm (the piston positions [m])")
+        if dt is not None:
+            dt = real(dt, "dt", "s", 0.0, None, open_lo=True)
+        units_of = {"xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2", "am": "m/s^2", "wh": "A", "wt": "A"}
+        cols = {k: (None if v is None else real_array(v, f"reference column {k}", units_of[k]))
+                for k, v in (("xp", xp), ("xm", xm), ("vp", vp), ("vm", vm), ("ap", ap), ("am", am), ("wh", wh),
+                             ("wt", wt))}
         if t.ndim != 1 or t.size < 2:
             raise ParameterError(f"reference time column has {t.size} samples: at least 2 are needed")
         arrays = {}
@@ -127,6 +136,9 @@ class Reference:
         check_allocation((t[-1] - t[0]) / dt + 1, 10, f"the reference ({t[-1] - t[0]:.4g} s resampled every {dt:.3g} s)",
                          "give a reference with fewer, evenly spaced rows")
         n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
+        if n < 2:
+            raise ParameterError(f"reference sample spacing dt = {dt:g} s is longer than the reference "
+                                 f"({t[-1] - t[0]:g} s): give a dt that fits at least twice")
         tu = t[0] + dt * np.arange(n)
         uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=1e-9 * dt)
 
@@ -178,8 +190,11 @@ class Reference:
         durations : sequence of float [s], one per move (len(pistons) - 1)
         dwell : float [s], rest at each pose after arriving
         """
-        pts = np.asarray(pistons, float)
-        durs = np.asarray(durations, float)
+        from ._args import real, real_array
+        pts = real_array(pistons, "pistons", "m")
+        durs = real_array(durations, "durations", "s")
+        dwell = real(dwell, "dwell", "s", 0.0)
+        dt = real(dt, "dt", "s", 0.0, None, open_lo=True)
         if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
             raise ParameterError("pistons must be at least two (xp, xm) poses")
         if durs.shape != (pts.shape[0] - 1,) or not np.all(np.isfinite(durs) & (durs > 0)):

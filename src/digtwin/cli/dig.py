@@ -110,6 +110,9 @@ def _dig_cycles(args, rig, task, soil):
                "ilc_design": None if res.design is None else res.design.as_dict(),
                "cycle_time_s": res.cycles[-1]["cycle_time_s"],
                "tracking": {a: res.cycles[-1][a] for a in ("horizontal", "tilt")}}
+    if args.learned and res.learned is None:
+        res.warnings.append(f"nothing was learned to write to {args.learned} (learning needs a cycle whose error it "
+                            "can act on: give --cycles 2 or more)")
     if args.learned and res.learned is not None:
         files.append(write_learned(_staged(args, args.learned), res.learned, {"rig": rig.name, "task": task.name,
                                                                "cycles": args.cycles}))

@@ -49,6 +49,8 @@ def _cmd_plan(args):
         u = traj.utilisation[name]
         text += (f"\n  {name}: horizontal {100 * u['horizontal']['utilisation']:.1f} %, "
                  f"tilt {100 * u['tilt']['utilisation']:.1f} % of the limit")
+    for n in traj.info.get("notes", []):
+        text += f"\n  note: {n}"
     if args.out:
         text += "\nwrote " + ", ".join(summary["files"])
     _emit(args, summary, text)

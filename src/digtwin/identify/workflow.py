@@ -125,8 +125,11 @@ def _plain(obj):
 def run_experiment(rig, kind: str, actuator: str, *, snr_db: float | None = None, seed: int = 0) -> dict:
     """The virtual experiment `kind` on the model (see :mod:`digtwin.identify.experiments`),
     at its default signal-to-noise ratio unless `snr_db` [dB] (> 0) is given."""
+    from .._args import require_rig, whole
+    require_rig(rig)
     _kind(kind)
     rig.actuator(actuator)
+    seed = whole(seed, "seed", 0)
     if snr_db is not None and not (isinstance(snr_db, (int, float)) and np.isfinite(snr_db) and snr_db > 0):
         raise ParameterError(f"snr_db = {snr_db!r} must be a signal-to-noise ratio > 0 dB (None: the "
                              "experiment's default)")
@@ -189,6 +192,10 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
         (default: from the record).
     """
     from . import (frf_model_values, identify_breakaway, identify_flow, identify_frf, identify_friction)
+    from .._args import require_rig
+    require_rig(rig)
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"data = {data!r:.60} must be a record: a mapping of column names to arrays (SI)")
     _kind(kind)
     act = rig.actuator(actuator)
     if kind != "frf" and (delay is not None or fit_valve or hold is not None or at is not None):
@@ -288,9 +295,15 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
 
     Raises ParameterError when `records` is empty: no record, no estimate.
     """
+    if not isinstance(records, Mapping):
+        raise ParameterError(f"records = {records!r:.60} must be a mapping {{(kind, actuator): record}}")
     if not records:
         raise ParameterError("identify all: no records (give the folder that holds "
                              "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv)")
+    for key in records:
+        if not (isinstance(key, tuple) and len(key) == 2 and key[0] in KINDS and key[1] in ("horizontal", "tilt")):
+            raise ParameterError(f"records key {key!r:.40} must be a pair (kind, actuator): kind one of "
+                                 f"{', '.join(KINDS)}, actuator 'horizontal' or 'tilt'")
     order = sorted(records, key=lambda ka: (("horizontal", "tilt").index(ka[1]), KINDS.index(ka[0])))
     results, merged, e_frf = {}, {}, []
     for kind, act in order:

@@ -204,6 +204,12 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     correction = learned if learning else None
     rng = np.random.default_rng(seed)
     traj = plan(design, task, method=planner)
+    if learned is not None:
+        t0l, dtl, tab = learned
+        lo, hi = max(t0l, 0.0), min(t0l + dtl * (np.asarray(tab).shape[0] - 1), traj.duration)
+        if hi - lo < 0.5 * traj.duration:
+            raise ParameterError(f"the learned feedforward covers {max(hi - lo, 0.0):.3g} s of this {traj.duration:.2f} s "
+                                 "cycle: it was learned on another task or timing; start without it")
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning

@@ -51,4 +51,9 @@ def plan(rig, task, method: str = "optimal", **kwargs):
     if bad:
         raise ParameterError(f"plan(..., {bad[0]}=...) is not an option of the {method} planner"
                              + (f": it takes {', '.join(known)}" if known else ": it takes none"))
-    return planner(rig, task, **kwargs)
+    traj = planner(rig, task, **kwargs)
+    if method == "optimal" and task.end_time is not None:
+        traj.info.setdefault("notes", []).append(
+            f"the task's end_time = {task.end_time:g} s is the seed's method's first guess of a section's time; the "
+            f"optimal planner makes the fastest plan within the limits ({traj.duration:.3f} s) and does not use it")
+    return traj
