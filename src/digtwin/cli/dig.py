@@ -74,6 +74,9 @@ def _cmd_robustness(args):
         lines.append(f"    {e['parameter']:36s} " + " / ".join("  -  " if r is None else f"{r:.2f}" for r in idx))
     for w in s.get("warnings", []):
         lines.append(f"  warning: {w}")
+    if s.get("not_varied"):
+        lines.append("  not varied (their nominal value is 0, so a relative spread moves nothing): "
+                     + ", ".join(s["not_varied"]))
     if s["failures"]:
         lines.append(f"  {len(s['failures'])} runs failed numerically (see robustness.json)")
     if files:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 
 from .. import units
+from ..errors import DigtwinError
 from ._common import (_UsageError, _emit, _pair, _progress_bar, _rig, _scalar, _write_summary)
 
 
@@ -79,7 +80,12 @@ def _cmd_linear(args):
     xm = rig.tilt.cylinder.stroke / 2 if args.xm is None else _scalar(args.xm, "m", "xm")
     tm = transfer_model(rig, args.actuator, xp, xm)
     lin = linearise(rig, xp, xm)
-    mode = lin.mode(args.actuator)
+    try:
+        mode = lin.mode(args.actuator)
+    except DigtwinError as exc:
+        raise _UsageError(f"{exc} (xp = {xp * 1e3:.1f} mm, xm = {xm * 1e3:.1f} mm; at or near an end "
+                          "stop the stop holds the piston and there is no hydraulic mode: choose --xp/--xm inside the "
+                          "strokes)") from None
     data = {"actuator": args.actuator, "xp_m": xp, "xm_m": xm,
             "c3_m_per_s": tm.c3, "c4_s2": tm.c4, "c5_s": tm.c5, "c0": tm.c0, "c6_Pa_s": tm.c6,
             "w0_rad_s": tm.w0, "beta": tm.beta, "pole_rad_s": tm.pole, "regime": tm.regime,
