@@ -212,6 +212,9 @@ def test_holding_check_flags_exactly_the_forces_beyond_the_supply(load, xp, xm):
         f = static_forces(rig, xp, xm, load)
     except digtwin.UnreachableError:
         return
+    # the seed's areas and supply: 10.7 cm^2 and 13.5 cm^2 at 70 bar hold at most 7490 N and 9450 N
+    assert holding_force(rig, "horizontal") == pytest.approx(10.7e-4 * 70e5, rel=1e-3)
+    assert holding_force(rig, "tilt") == pytest.approx(13.5e-4 * 70e5, rel=1e-3)
     msgs = holding_check(rig, xp, xm, load)
     for name, force in zip(("horizontal", "tilt"), f):
         flagged = any(f"the {name} cylinder" in m for m in msgs)

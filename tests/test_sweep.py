@@ -147,15 +147,16 @@ def test_a_scheduler_and_workers_as_processes_survive_a_killed_worker(tmp_path, 
         big = ["--set", "tilt.valve.nominal_flow=12:30:30", "--set", "masses.load_mass=0:4:2"]
         p = subprocess.Popen([str(CLI), "sweep", *big, "--scheduler", address, "--chunk", "1", "--out",
                               str(tmp_path / "killed")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        path = tmp_path / "killed" / "sweep.parquet"
+        partial = tmp_path / ".killed.sweep-rows.parquet"
         t0 = time.perf_counter()
-        while not path.exists() and time.perf_counter() - t0 < 120:      # the first rows are in
+        while not partial.exists() and time.perf_counter() - t0 < 120:      # the first rows are in
             time.sleep(0.05)
         os.killpg(workers[0].pid, signal.SIGKILL)
-        killed_with = len(read_rows_parquet(path)[0])
+        killed_with = len(read_rows_parquet(partial)[0])
         out, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
-        rows = read_rows_parquet(path)[0]
+        rows = read_rows_parquet(tmp_path / "killed" / "sweep.parquet")[0]
+        assert not partial.exists(), "the rows of the sweep under way go once the set is in place"
         assert killed_with < 60, "the worker died mid-sweep"
         assert [r["point"] for r in rows] == list(range(60)) and all(r["status"] == "ok" for r in rows)
         r = subprocess.run([str(CLI), "sweep", *big, "--out", str(tmp_path / "killed_serial")], capture_output=True,
@@ -175,22 +176,25 @@ def test_an_interrupted_sweep_keeps_its_complete_rows_and_resumes(tmp_path):
     cmd = [str(CLI), "sweep", "--set", "tilt.valve.nominal_flow=12:30:40", "--set", "masses.load_mass=0:3:2",
            "--chunk", "4", "--out", str(tmp_path / "s")]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    path = tmp_path / "s" / "sweep.parquet"
+    partial = tmp_path / ".s.sweep-rows.parquet"
     t0 = time.perf_counter()
-    while not path.exists() and time.perf_counter() - t0 < 120:
+    while not partial.exists() and time.perf_counter() - t0 < 120:
         time.sleep(0.2)
     time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=120)
     if p.returncode == 0:
         pytest.skip("the sweep finished before the interrupt")
-    assert p.returncode == 130 and len(err.strip().splitlines()[-1:]) == 1 and "resume" in err, err
+    assert p.returncode == 130 and len(err.strip().splitlines()) == 1 and "resume" in err, err
     assert "Traceback" not in err
-    rows, _ = read_rows_parquet(path)
+    assert not (tmp_path / "s").exists(), "the folder is left as it was (there was none): no half set"
+    rows, _ = read_rows_parquet(partial)
     assert 0 < len(rows) < 80 and len({r["point"] for r in rows}) == len(rows)
     assert all(r["status"] == "ok" and r["max_error_m_m"] is not None for r in rows), "no partial row"
     done = len(rows)
     r2 = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r2.returncode == 0, r2.stderr
     assert f"{80 - done} computed, {done} skipped" in r2.stdout
-    assert len(read_rows_parquet(path)[0]) == 80
+    assert len(read_rows_parquet(tmp_path / "s" / "sweep.parquet")[0]) == 80 and not partial.exists()
+    from digtwin.outputset import verify
+    assert verify(tmp_path / "s")["complete"]

@@ -36,7 +36,7 @@ from pathlib import Path
 
 from .errors import ParameterError
 
-__all__ = ["OutputSet", "check_output_folder", "verify", "MANIFEST", "run_id", "write_manifest"]
+__all__ = ["OutputSet", "check_output_folder", "verify", "MANIFEST", "run_id"]
 
 #: the manifest's file name inside a set
 MANIFEST = "manifest.json"
@@ -326,18 +326,3 @@ class OutputSet:
             self.abort()
         return False
 
-
-def write_manifest(folder, command: str = "") -> Path:
-    """The manifest of a folder written in place (``digtwin sweep``, whose rows are saved
-    as they come so that an interrupted sweep resumes): every file in it, written last."""
-    folder = Path(folder)
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.name != MANIFEST
-                   and not (p.name.startswith(".") and p.name.endswith(".tmp")))
-    tree = {"format": _FORMAT, "version": 1, "run_id": _RUN_ID, "command": command,
-            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "files": [{"name": p.name, "size": p.stat().st_size, "sha256": _sha256(p)} for p in files],
-            "foreign": [], "external": []}
-    tmp = folder / (MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(tree, indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, folder / MANIFEST)
-    return folder / MANIFEST

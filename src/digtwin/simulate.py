@@ -436,7 +436,7 @@ class SimulationResult:
         load drives oil back into the supply), and the share of the run each valve was
         fully open (saturated). Thesis formulation: the time its load pressure was
         beyond Ps - Pr."""
-        s = self.series
+        s = self._series            # the recorded series: no derived outputs are computed for this
         t = s["t"]
         dt = np.diff(t, prepend=t[0]) if t.size > 1 else np.zeros(1)
         dur = max(float(t[-1] - t[0]), 1e-300)
@@ -463,8 +463,8 @@ class SimulationResult:
                     warn.append(f"{label} was above the supply pressure for {above[k]:.3g} s: the load drives oil "
                                 "back through the valve")
         sat = {}
-        for k, a in (("spool_h", "horizontal"), ("spool_t", "tilt")):
-            sat[a] = float(np.sum(dt[np.abs(s[k]) >= 0.999])) / dur
+        for k, a in ((S_XVH, "horizontal"), (S_XVT, "tilt")):
+            sat[a] = float(np.sum(dt[np.abs(self.states[:, k]) >= 0.999])) / dur      # the opening is clipped at 1
             if sat[a] >= 0.1:
                 warn.append(f"{a} valve saturated (fully open) {100 * sat[a]:.0f} % of the run")
         return {"cavitation_s": cav, "above_supply_s": above, "valve_saturated_fraction": sat, "warnings": warn}
@@ -784,10 +784,10 @@ def _holding_warnings(rig, ref, load_mass) -> list[str]:
     t = ref.t0 + ref.dt * idx
     xp = np.clip(ref.table[idx, 0], 0.0, rig.horizontal.cylinder.stroke)
     xm = np.clip(ref.table[idx, 1], 0.0, rig.tilt.cylinder.stroke)
-    labels = [f"t = {a:.3f} s of the reference (xp = {b * 1e3:.1f} mm, xm = {c * 1e3:.1f} mm)"
-              for a, b, c in zip(t, xp, xm)]
+    def label(i):
+        return f"t = {t[i]:.3f} s of the reference (xp = {xp[i] * 1e3:.1f} mm, xm = {xm[i] * 1e3:.1f} mm)"
     try:
-        return holding_check(rig, xp, xm, load_mass, labels)
+        return holding_check(rig, xp, xm, load_mass, label)
     except UnreachableError:
         return []
 
@@ -984,28 +984,31 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
                 xp0, xm0 = initial
             y0 = initial_state(r, xp0, xm0)
         except (ParameterError, UnreachableError) as exc:
-            reasons[k] = f"could not start: {exc}"
-            r, ref = rigs[0], base
-            P, C, y0 = pack(r, soil=soil), np.asarray(controller.parameters(r), float), None
-            y0 = initial_state(r, *_equilibrium(r, base, "two-chamber", P, form, C, controller.code))
+            reasons[k] = f"could not start: {exc}"          # not run: its row says why
+            continue
         Y0.append(y0)
         Ps.append(P)
         Cs.append(C)
         At.append(rtol * _state_scale(r))
         refs.append(ref.table)
-    shared = all(t is refs[0] or np.array_equal(t, refs[0]) for t in refs[1:])
-    table = np.ascontiguousarray(np.stack(refs[:1] if shared else refs))
     n_int = int(round(base.duration / Ts))
+    if n_int > MAX_INTERVALS:
+        raise ParameterError(f"a {base.duration:.4g} s run at a {Ts:g} s controller period is {n_int:.3g} periods, "
+                             f"over the {MAX_INTERVALS:.0e} a run may take: shorten the reference")
     chunk = max(1, int(round(chunk_s / Ts)))
-    out = np.zeros((len(rigs), len(BATCH_COLUMNS)))
-    kernel = _batch_lugre if lugre.pop() else _batch
-    kernel(np.stack(Y0), np.stack(Ps), np.stack(Cs), controller.code, table, base.t0, base.dt, False, base.t0,
-           Ts, n_int, chunk, mcode, rtol, np.stack(At), min(Ts, 1e-4), form, out)
-    for k, why in enumerate(reasons):
-        if why:
-            out[k, 0] = 4
-            out[k, 2:] = np.nan
-        elif out[k, 0] != 0:
+    out = np.full((len(rigs), len(BATCH_COLUMNS)), np.nan)
+    out[:, 0] = 4
+    started = [k for k, why in enumerate(reasons) if not why]
+    if started:
+        shared = all(t is refs[0] or np.array_equal(t, refs[0]) for t in refs[1:])
+        table = np.ascontiguousarray(np.stack(refs[:1] if shared else refs))
+        ran = np.zeros((len(started), len(BATCH_COLUMNS)))
+        kernel = _batch_lugre if lugre.pop() else _batch
+        kernel(np.stack(Y0), np.stack(Ps), np.stack(Cs), controller.code, table, base.t0, base.dt, False, base.t0,
+               Ts, n_int, chunk, mcode, rtol, np.stack(At), min(Ts, 1e-4), form, ran)
+        out[started] = ran
+    for k in started:
+        if out[k, 0] != 0:
             reasons[k] = f"simulation failed at t = {out[k, 1]:.6f} s ({BATCH_STATUS[int(out[k, 0])]})"
     return {"columns": BATCH_COLUMNS, "data": out, "status": [BATCH_STATUS[int(s)] for s in out[:, 0]],
             "reasons": reasons}

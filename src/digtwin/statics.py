@@ -122,7 +122,8 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
     """Where the supply cannot hold the load: one line per actuator, at the first pose
     (of the arrays `xp`, `xm`) whose static force exceeds :func:`holding_force`, naming
     the pose (``labels[i]``, default its piston positions), the force needed and the
-    force available. Empty when every pose can be held."""
+    force available. Empty when every pose can be held. `labels`: a list, or a function
+    of the pose's index (built only for the pose reported)."""
     xp = np.atleast_1d(np.asarray(xp, float))
     xm = np.atleast_1d(np.asarray(xm, float))
     fh, ft = (np.atleast_1d(f) for f in static_forces(rig, xp, xm, load_mass))
@@ -133,8 +134,10 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
         if over.size == 0:
             continue
         i = int(over[np.argmax(np.abs(f[over]))]) if labels is None else int(over[0])
-        where = (labels[i] if labels is not None
-                 else f"xp = {xp[i] * 1e3:.1f} mm, xm = {xm[i] * 1e3:.1f} mm")
+        if labels is None:
+            where = f"xp = {xp[i] * 1e3:.1f} mm, xm = {xm[i] * 1e3:.1f} mm"
+        else:
+            where = labels(i) if callable(labels) else labels[i]
         more = f" ({over.size} of {f.size} poses)" if f.size > 1 else ""
         out.append(f"the supply cannot hold the load: at {where} the {name} cylinder needs {abs(f[i]):.0f} N, "
                    f"the supply gives at most {cap:.0f} N ({rig.supply.pressure / 1e5:.0f} bar over "

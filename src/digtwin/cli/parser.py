@@ -15,6 +15,20 @@ from .bench import _cmd_bench
 from .sweep import _cmd_sweep
 
 
+def _planner_option(p):
+    p.add_argument("--planner", choices=("optimal", "thesis"), default="optimal",
+                   help="optimal: minimum time under the limits; thesis: the seed's generator")
+
+
+def _planner_and_controller(p):
+    """--planner and --controller of the dig cycle (dig, robustness)."""
+    _planner_option(p)
+    p.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback", "adaptive", "ilc"),
+                   default="feedforward", help="feedforward (the model's flow law inverted, with the P loop), p (the "
+                   "seed's), pressure-feedback, adaptive (feedforward with online flow-gain and leak estimates), ilc "
+                   "(adaptive, then learning across --cycles)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
     p = _Parser(prog="digtwin", description="Digital twin and motion planner for electro-hydraulic "
@@ -102,11 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--seed", type=_SEED, default=0, help="seed of the sampling (default 0)")
     rb.add_argument("--spread", metavar="FILE", help="uncertainty TOML ([spread] name = rel_sd); default "
                     "the shipped one (data/uncertainty.toml)")
-    rb.add_argument("--planner", choices=("optimal", "thesis"), default="optimal",
-                    help="optimal: minimum time under the limits; thesis: the seed's generator")
-    rb.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback", "adaptive", "ilc"),
-                    default="feedforward", help="controller: feedforward (default), p (the seed's), pressure-feedback, adaptive (feedforward with "
-                         "online flow-gain estimates), ilc (adaptive, then learning across --cycles)")
+    _planner_and_controller(rb)
     _cycle_options(rb)
     rb.add_argument("--soil", choices=("none", "fee"), default="none",
                     help="none: digging in air; fee: the Fundamental Earthmoving Equation with the task's [soil]")
@@ -122,11 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     dg = sub.add_parser("dig", help="the autonomous dig cycle end to end: plan, simulate, report")
     dg.add_argument("--out", default="out/dig", help="output folder")
     dg.add_argument("--task", help="task TOML file (default: the shipped dig task)")
-    dg.add_argument("--planner", choices=("optimal", "thesis"), default="optimal",
-                    help="optimal: minimum time under the limits; thesis: the seed's generator")
-    dg.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback", "adaptive", "ilc"),
-                    default="feedforward", help="controller: feedforward (default), p (the seed's), pressure-feedback, adaptive (feedforward with "
-                         "online flow-gain estimates), ilc (adaptive, then learning across --cycles)")
+    _planner_and_controller(dg)
     _cycle_options(dg)
     dg.add_argument("--learned", metavar="FILE", help="ilc: start from the learned feedforward in FILE (if it "
                     "exists) and write what was learned back to it")
@@ -203,8 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--range", metavar="KEY=LO:HI", action="append", help="with --lhs: a parameter's range")
     sw.add_argument("--seed", type=_SEED, default=0, help="seed of the Latin hypercube")
     sw.add_argument("--task", metavar="FILE", help="task TOML file (default: the shipped dig task)")
-    sw.add_argument("--planner", choices=("optimal", "thesis"), default="optimal",
-                    help="optimal: minimum time under the limits; thesis: the seed's generator")
+    _planner_option(sw)
     sw.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward",
                     help="designed on each point's own rig")
     sw.add_argument("--workers", type=_int_type(1, 1024, "a number of worker processes"),

@@ -3,11 +3,10 @@ serial or on Dask)."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from .. import units
-from ._common import _UsageError, _emit, _rig, _write_summary
+from ._common import _UsageError, _command_line, _emit, _rig, _write_summary
 
 _FIXED_NOTE = "(a KEY=VALUE without a range is a fixed override of the rig)"
 
@@ -87,7 +86,7 @@ def _spec(args):
 def _cmd_sweep(args):
     from importlib import resources
     from ..io import read_rows_parquet, write_rows_parquet, write_text
-    from ..outputset import check_output_folder
+    from ..outputset import OutputSet, check_output_folder
     from ..plots import figure_sweep, save_figure
     from ..report import sweep_report_html
     from ..tasks.sweep import METRICS, run_sweep, sweep_key, sweep_parameter
@@ -102,24 +101,28 @@ def _cmd_sweep(args):
     args._task_obj, args._task_file = task_from_dict(rig, tree, Path(task_file).stem), args.task or "(the shipped dig task)"
     key = sweep_key(rig, tree, points, args.planner, args.controller)
     out = check_output_folder(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     path = out / "sweep.parquet"
+    # the rows of a sweep under way live beside the folder (the folder keeps its complete
+    # set until the new one is whole); the next run of the same sweep resumes from them
+    partial = out.parent / f".{out.name}.sweep-rows.parquet"
     columns = ["point", *names, *METRICS, "status", "reason", "warning"]
     unit_of = {n: sweep_parameter(n).si for n in names}
     unit_of.update({m: m.rsplit("_", 1)[1] for m in METRICS})
     rows = {}
-    if path.exists():
-        old, meta = read_rows_parquet(path)
-        if meta.get("key") != key:
-            raise _UsageError(f"--out {str(out)!r} holds another sweep (different points, rig, task or controller): "
-                              "give another folder, or delete its sweep.parquet to start again")
-        rows = {int(r["point"]): r for r in old}
+    for src in (path, partial):
+        if src.exists():
+            old, meta = read_rows_parquet(src)
+            if meta.get("key") != key:
+                raise _UsageError(f"--out {str(out)!r} holds another sweep (different points, rig, task or "
+                                  f"controller): give another folder, or delete {src} to start again")
+            rows.update({int(r["point"]): r for r in old})
     meta = {"key": key, "parameters": names, "points": len(points), "planner": args.planner,
             "controller": args.controller, "rig": rig.name, "task": args._task_file}
-    state = {"pending": 0}
+    state = {"pending": 0, "last": 0.0}
 
     def flush():
-        write_rows_parquet(path, [rows[i] for i in sorted(rows)], columns, meta, unit_of)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_rows_parquet(partial, [rows[i] for i in sorted(rows)], columns, meta, unit_of)
         state["pending"] = 0
 
     def on_rows(new):
@@ -127,7 +130,7 @@ def _cmd_sweep(args):
         for r in new:
             rows[int(r["point"])] = r
         state["pending"] += len(new)
-        if time.perf_counter() - state.setdefault("last", 0.0) > 2.0:
+        if time.perf_counter() - state["last"] > 2.0:
             flush()
             state["last"] = time.perf_counter()
 
@@ -143,29 +146,30 @@ def _cmd_sweep(args):
         bar.close()
         if state["pending"]:
             flush()
-        args._interrupt_note = (f": {path} holds {len(rows)} of {len(points)} rows, each complete; run the same "
-                                "command again to resume")
+        args._interrupt_note = (f": {out} left as it was; {len(rows)} of {len(points)} rows, each complete, are kept "
+                                f"in {partial}: run the same command again to resume")
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-    flush()
     all_rows = [rows[i] for i in sorted(rows)]
-    files = [path]
-    files += save_figure(figure_sweep(all_rows, names, title="sweep"), out / "sweep")
     failed = sum(r["status"] != "ok" for r in all_rows)
     summary = {**meta, "rows": len(all_rows), "computed": len(res["rows"]), "skipped": res["skipped"],
                "failed": failed, "files": []}
-    files.append(write_text(out / "report.html", sweep_report_html(summary, all_rows, names,
-                                                                   [(out / "sweep.png", "the sweep")])))
-    files.append(_write_summary(args, out / "sweep.json", summary))
-    from ..outputset import write_manifest
-    write_manifest(out, command=" ".join(["digtwin", *sys.argv[1:]]))
+    with OutputSet(out, command=_command_line(args), keep=True) as oset:   # the folder's new set, whole
+        d = oset.dir
+        files = [write_rows_parquet(d / "sweep.parquet", all_rows, columns, meta, unit_of)]
+        files += save_figure(figure_sweep(all_rows, names, title="sweep"), d / "sweep")
+        files.append(write_text(d / "report.html", sweep_report_html(summary, all_rows, names,
+                                                                     [(d / "sweep.png", "the sweep")])))
+        files.append(_write_summary(args, d / "sweep.json", summary))
+    partial.unlink(missing_ok=True)
+    files = [oset.shown(f) for f in files]
     summary["files"] = [str(f) for f in files]
     ok = [r for r in all_rows if r["status"] == "ok"]
     best = min(ok, key=lambda r: max(r["max_error_p_m"], r["max_error_m_m"]), default=None)
     text = (f"sweep of {', '.join(names)}: {len(points)} points, {len(res['rows'])} computed, {res['skipped']} "
-            f"skipped (already in {path}), {failed} failed")
+            f"skipped (computed by an earlier run), {failed} failed")
     if best is not None:
         text += ("\n  most accurate: " + ", ".join(f"{n} = {best[n]:.4g}" for n in names)
                  + f" -> max |error| {max(best['max_error_p_m'], best['max_error_m_m']) * 1e3:.3f} mm, "
