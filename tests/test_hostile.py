@@ -484,3 +484,22 @@ def test_api_strings_carry_units_everywhere():
     task = digtwin.task_from_setpoints(rig, [{"x": "750 mm", "y": 0, "kind": "static"},
                                              {"x": 0.8, "y": "-100 mm", "kind": "static"}])
     assert task.setpoints[0].x == pytest.approx(0.75) and task.setpoints[1].y == pytest.approx(-0.1)
+
+
+def test_identification_records_are_held_to_the_budget_and_a_wild_delay_is_named(tmp_path, capsys, monkeypatch):
+    # a record that would not fit the budget once read: named with its size, before reading
+    rec = tmp_path / "frf_tilt.csv"
+    rows = np.column_stack([np.arange(4000) * 2e-3, np.zeros(4000), np.zeros(4000), np.zeros(4000)])
+    np.savetxt(rec, rows, delimiter=",", header="t [s],w [A],u [A],y [m]", comments="")
+    monkeypatch.setenv("DIGTWIN_MEMORY_BUDGET", "16 KiB")
+    code, _, err = _run(["identify", "frf", "--actuator", "tilt", "--from-csv", str(rec)], capsys)
+    _one_line_error(code, err)
+    assert "frf_tilt.csv" in err and "DIGTWIN_MEMORY_BUDGET" in err
+    from digtwin.identify.workflow import check_record
+    with pytest.raises(DigtwinError, match="budget"):
+        check_record("frf", {c: np.zeros(4000) for c in ("t", "w", "u", "y")})
+    monkeypatch.delenv("DIGTWIN_MEMORY_BUDGET")
+    # a declared loop delay of half a second: the fit cannot converge, said without a NaN
+    code, _, err = _run(["identify", "frf", "--actuator", "tilt", "--simulate", "--delay", "0.5"], capsys)
+    _one_line_error(code, err)
+    assert "500 ms" in err and "nan" not in err.lower()

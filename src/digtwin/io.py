@@ -208,6 +208,19 @@ def read_csv_columns(path: str | Path) -> dict:
     return out
 
 
+def _check_file_budget(path, kind: str, text: bool) -> None:
+    """Refuse a table file whose numbers would not fit the memory budget once read: a
+    text file holds at most one number per 4 bytes of its size in practice (``1.5,``),
+    a binary one one per 8 (doubles); read and converted, each takes 8 bytes, twice."""
+    from .budget import check_allocation
+    try:
+        size = os.stat(path).st_size
+    except OSError:
+        return                      # the reader says why it cannot open it
+    check_allocation(2.0 * size / (4.0 if text else 8.0), 1, f"{kind} {str(path)!r} ({size / 2 ** 20:.4g} MiB)",
+                     "split the record, or raise DIGTWIN_MEMORY_BUDGET")
+
+
 def read_columns(path: str | Path) -> dict:
     """Read a table of named columns from CSV (see :func:`read_csv_columns`), MATLAB
     ``.mat`` or Parquet, by the file's suffix: ``{name: array, "_units": {name: unit}}``.
@@ -220,7 +233,9 @@ def read_columns(path: str | Path) -> dict:
     """
     from .errors import ParameterError
     suffix = Path(path).suffix.lower()
-    check_regular_file(path, {".mat": ".mat file", ".parquet": "Parquet file", ".json": "JSON file"}.get(suffix, "CSV file"))
+    kind = {".mat": ".mat file", ".parquet": "Parquet file", ".json": "JSON file"}.get(suffix, "CSV file")
+    check_regular_file(path, kind)
+    _check_file_budget(path, kind, text=suffix not in (".mat", ".parquet"))
     if suffix == ".mat":
         from scipy.io import loadmat
         try:

@@ -340,6 +340,13 @@ class TransferFunctionFit:
                 self.interval_method_ = f"jackknife over {k} segments"
                 self._quantile = stats.t.ppf(0.975, k - 1)
         g, w0, beta, a, wn, tau = self._unpack(best.x, w_lo, tref)
+        if not (np.isfinite([g, w0, beta, a, wn, tau]).all() and np.isfinite(best.cost) and w0 > 0
+                and 1.0 + 2.0 * a * beta / w0 > 0):
+            told = (f" with the declared delay {tau * 1e3:.4g} ms (a loop delay is some ms; "
+                    f"'estimate' fits it)") if isinstance(self.delay, (int, float)) and self.delay else ""
+            raise ParameterError(f"the FRF fit over [{w.min():.3g}, {w.max():.3g}] rad/s does not converge"
+                                 f"{told} (the best fit has a negative c4, or none at all): no natural "
+                                 "frequency or damping from this record")
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
         # a parameter the record does not determine: said so, its interval bounded
         self._undetermined = [name for name, v in zip(("gain", "w0", "beta"), se[:3]) if v > 0.5]
@@ -536,6 +543,8 @@ def bulk_modulus(fit: TransferFunctionFit, *, mass: float, area: float, V1: floa
 
     def solve(c4):
         E = Ve * (mass - K * c4) / ((area ** 2 + leakage * damping) * c4)
+        if not c4 > 0:
+            raise ParameterError(f"the fitted c4 = {c4:.4g} s^2 is not positive: no bulk modulus explains it")
         if not E > 0:
             raise ParameterError(f"the fitted w0 = {1 / np.sqrt(c4):.4g} rad/s is below what the seal "
                                  f"stiffness {K:.4g} N/m alone gives with the mass {mass:.4g} kg: no "

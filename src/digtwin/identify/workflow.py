@@ -162,6 +162,10 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record") -> d
             raise ParameterError(f"{where}: column {c} must be one-dimensional, it has shape {a.shape}")
         if n is None:
             n = a.size
+            from ..budget import check_allocation
+            # the columns and the estimators' working copies (segments, spectra, fits)
+            check_allocation(n, len(COLUMNS[kind]) + 16, f"{where} ({n} samples)",
+                             "shorten or decimate the record, or raise DIGTWIN_MEMORY_BUDGET")
         elif a.size != n:
             raise ParameterError(f"{where}: column {c} has {a.size} samples, t has {n}")
         bad = np.flatnonzero(~np.isfinite(a))
