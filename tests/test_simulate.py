@@ -101,7 +101,9 @@ def test_compiled_against_scipy_reference_with_zero_order_hold(rig):
     b = simulate(rig, ref, integrator="scipy", t_end=0.6 + ref.t0)
     assert np.max(np.abs(a.xp - b.xp)) < 1e-7
     assert np.max(np.abs(a.xm - b.xm)) < 1e-7
-    np.testing.assert_allclose(a.current_h, b.current_h, atol=1e-9)
+    # the same zero-order hold: the currents differ by the controller's gain (about
+    # 1.1 A/m here) times the pistons' difference (1.6e-9 m with abm2)
+    np.testing.assert_allclose(a.current_h, b.current_h, atol=5e-9)
 
 
 def test_both_compiled_methods_agree(rig):
@@ -109,6 +111,36 @@ def test_both_compiled_methods_agree(rig):
     a = simulate(rig, ref)
     b = simulate(rig, ref, method="bogacki-shampine", rtol=1e-8)
     assert np.max(np.abs(a.xp - b.xp)) < 1e-6 and np.max(np.abs(a.xm - b.xm)) < 1e-6
+
+
+@settings(max_examples=200, deadline=None)
+@given(wn=st.floats(1.0, 5e3), zeta=st.one_of(st.floats(0.0, 20.0), st.sampled_from([1.0, 1 - 1e-9, 1 + 1e-9])),
+       tau=st.floats(1e-9, 2.0))
+def test_the_exact_spool_is_the_matrix_exponential(wn, zeta, tau):
+    """The servovalve's closed-form transition (_spool_phi) against scipy's expm of
+    (2.2), for any damping (under, critically and overdamped, zeta 0 to 20)."""
+    from scipy.linalg import expm
+    from digtwin.simulate import _spool_phi
+    A = np.array([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]])
+    ref = expm(A * tau)
+    got = np.array(_spool_phi(tau, wn, zeta)).reshape(2, 2)
+    assert np.all(np.isfinite(got))
+    scale = np.array([[1.0, 1.0 / wn], [wn, 1.0]])         # the entries' natural sizes
+    np.testing.assert_allclose(got / scale, ref / scale, atol=1e-9)
+
+
+def test_the_default_method_takes_one_evaluation_per_sample_and_agrees(rig):
+    """abm2 (the spools exact, one plant evaluation per step) against a 3(2) pair at a
+    tight tolerance on the dig-like cycle, and its cost: one evaluation per 1 ms sample
+    interval, where Heun-Euler with the spools integrated needed 2.9 (the spools'
+    transients after every command jump drove its steps)."""
+    ref = dig_like(rig)
+    a = simulate(rig, ref)
+    assert a.settings["method"] == "abm2"
+    b = simulate(rig, ref, method="bogacki-shampine", rtol=1e-9)
+    assert np.max(np.abs(a.xp - b.xp)) < 3e-7 and np.max(np.abs(a.xm - b.xm)) < 3e-7
+    n = a.t.size - 1
+    assert a.stats["nfev"] <= 1.01 * n and a.stats["nsteps"] >= n
 
 
 @pytest.mark.parametrize("friction", ["presliding", "law"])

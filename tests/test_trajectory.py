@@ -261,7 +261,9 @@ def test_task_file_round_trip(rig, data):
     from digtwin.trajectory import Task, task_from_dict, task_to_dict
     task = _random_task(rig, data)
     paths = [data.draw(st.sampled_from(["spline", "line"]), label=f"p{i}") for i in range(len(task.setpoints))]
-    sps = [type(sp)(sp.x, sp.y, sp.static, p) for sp, p in zip(task.setpoints, paths)]
+    blend = [0.0 if sp.static else data.draw(st.sampled_from([0.0, 0.005, 0.0123]), label=f"b{i}")
+             for i, sp in enumerate(task.setpoints)]
+    sps = [type(sp)(sp.x, sp.y, sp.static, p, b) for sp, p, b in zip(task.setpoints, paths, blend)]
     end = data.draw(st.one_of(st.none(), st.floats(1.0, 100.0)), label="end")
     task = Task(task.name, tuple(sps), task.limits.replace(velocity=task.limits.velocity * 0.7),
                 task.pistons, end)
@@ -279,3 +281,121 @@ def test_task_file_round_trip_keeps_the_soil(rig):
     task = default_dig_task(rig)
     back = task_from_dict(rig, tomllib.loads(tomli_w.dumps(task_to_dict(task))))
     assert back.soil == task.soil and back.setpoints == task.setpoints
+
+
+# ---------------------------------------------------------------- corners and blends
+def _corner_task(rig, angle_deg, l1, l2, blend, start=(0.80, -0.05)):
+    """Two straight lines meeting at a dynamic setpoint, turning by angle_deg."""
+    a = np.array(start)
+    u1 = np.array([1.0, 0.0])
+    th = np.radians(angle_deg)
+    u2 = np.array([np.cos(th), -np.sin(th)])
+    c = a + l1 * u1
+    b = c + l2 * u2
+    return task_from_setpoints(rig, [(a[0], a[1], "static"), (c[0], c[1], "dynamic", "line", blend),
+                                     (b[0], b[1], "static", "line")])
+
+
+def _min_distance(traj, i, rate=10000.0):
+    """An independent check of a blend: the end-effector sampled at 10 kHz by the
+    trajectory's own sample() (forward kinematics), its least distance to setpoint i."""
+    s = traj.sample(rate)
+    sp = traj.task.setpoints[i]
+    return float(np.min(np.hypot(s["x"] - sp.x, s["y"] - sp.y)))
+
+
+def test_two_lines_at_an_angle_are_a_corner_passed_at_rest(rig):
+    """The bug of issue 14: a joint between two straight lines was not a corner. Now it
+    is one (passed at rest, exactly), and a collinear joint is not."""
+    from digtwin.trajectory.path import section_path
+    task = _corner_task(rig, 90.0, 0.2, 0.15, 0.0)
+    tr = plan(rig, task)
+    assert tr.info["stops_at_corners"] == [1] and tr.info["blends"] == []
+    v = tr.at_time([tr.setpoint_times[1]], 1)[0]
+    assert np.max(np.abs(v)) < 1e-9
+    pts = np.array([[0.8, -0.05], [0.9, -0.05], [1.0, -0.05]])
+    pis = np.array(digtwin.backward(rig, pts[:, 0], pts[:, 1])).T
+    assert section_path(rig, pts, pis, ["line", "line"]).corners == ()
+
+
+def test_a_blended_corner_stays_within_its_tolerance_and_is_smooth(rig):
+    from digtwin.trajectory.path import section_path
+    task = _corner_task(rig, 90.0, 0.2, 0.2, 0.01)
+    pts = np.array([[sp.x, sp.y] for sp in task.setpoints])
+    path = section_path(rig, pts, task.pistons, ["line", "line"], [0.0, 0.01, 0.0])
+    assert path.corners == ()
+    tol, dev, k_in, k_out = path.blends[1]
+    assert tol == 0.01 and dev == pytest.approx(0.01, rel=1e-9)
+    # C1 in k where the curve meets the lines (as the lines' own Hermite pieces are)
+    for k in (k_in, k_out):
+        for order in (0, 1):
+            lo, hi = path.poly(np.array([k - 1e-9, k + 1e-9]), order)
+            assert np.allclose(lo, hi, rtol=1e-6, atol=1e-8), (k, order)
+    tr = plan(rig, task)
+    (b,) = tr.info["blends"]
+    assert b["rounded"] and b["deviation_m"] <= 0.01 + 1e-9
+    d = _min_distance(tr, 1)
+    assert 0.0099 <= d <= 0.01 + 1e-9                    # rounded, and by no more than allowed
+    assert tr.info["stops_at_corners"] == []
+    assert np.max(np.abs(tr.at_time([b["t_s"]], 1))) > 1e-3        # passed at speed
+    stop = plan(rig, _corner_task(rig, 90.0, 0.2, 0.2, 0.0))
+    assert tr.duration < stop.duration
+
+
+@settings(max_examples=15, deadline=None)
+@given(angle=st.floats(10.0, 160.0), l1=st.floats(0.06, 0.2), l2=st.floats(0.06, 0.18),
+       blend=st.sampled_from([0.0005, 0.002, 0.005, 0.02, 0.05]))
+def test_blends_on_random_corners(rig, angle, l1, l2, blend):
+    """Random corners: every limit holds (checked at 10 kHz, apart from the planner's own
+    exact check), the path passes the corner within its blend, and never slower than
+    stopping there."""
+    try:
+        task = _corner_task(rig, angle, l1, l2, blend)
+        stop = plan(rig, _corner_task(rig, angle, l1, l2, 0.0))
+    except (UnreachableError, PlanningError) as exc:
+        assume(False)                       # outside the workspace or the piston limits
+        raise exc
+    tr = plan(rig, task)
+    for name, order in (("velocity", 1), ("acceleration", 2), ("jerk", 3)):
+        assert np.all(dense_max(tr, order, 10000.0) <= getattr(task.limits, name) * (1 + 1e-6)), name
+    assert _min_distance(tr, 1) <= blend + 1e-9
+    assert tr.duration <= stop.duration * (1 + 1e-12)
+
+
+def test_blend_in_task_files(rig, tmp_path):
+    text = """
+blend = "4 mm"
+[[setpoints]]
+x = 0.80
+y = -0.05
+kind = "static"
+[[setpoints]]
+x = 1.00
+y = -0.05
+kind = "dynamic"
+path = "line"
+[[setpoints]]
+x = 1.00
+y = -0.20
+kind = "dynamic"
+path = "line"
+blend = { value = 12, unit = "mm" }
+[[setpoints]]
+x = 0.85
+y = -0.20
+kind = "static"
+path = "line"
+"""
+    f = tmp_path / "t.toml"
+    f.write_text(text)
+    task = digtwin.load_task(str(f), rig)
+    assert [sp.blend for sp in task.setpoints] == [0.0, 0.004, 0.012, 0.0]
+    tr = plan(rig, task)
+    assert [b["setpoint"] for b in tr.info["blends"]] == [1, 2]
+    assert all(b["deviation_m"] <= task.setpoints[b["setpoint"]].blend + 1e-9 for b in tr.info["blends"])
+    f.write_text(text.replace('kind = "static"\npath = "line"', 'kind = "static"\npath = "line"\nblend = 0.01'))
+    with pytest.raises(ParameterError, match="static.*blend"):
+        digtwin.load_task(str(f), rig)
+    f.write_text(text.replace('"4 mm"', '"-4 mm"'))
+    with pytest.raises(ParameterError, match="blend"):
+        digtwin.load_task(str(f), rig)

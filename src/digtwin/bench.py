@@ -109,9 +109,11 @@ def bench_sim(*, repeats: int = 7, scipy_seconds: float | None = None, progress=
     return out
 
 
-def toppra_duration(rig, task, grid: int = 100):
+def toppra_duration(rig, task, grid: int = 100, blends: bool = False):
     """TOPP-RA's velocity + acceleration time-optimal duration on the task's path
-    (the same joint-space spline per section; rest to rest), and its compute time."""
+    (the same joint-space path per section, rest to rest, and at rest at every corner
+    of it: TOPP-RA needs a path with a continuous tangent), and its compute time.
+    `blends`: on the path with the task's corners rounded, as the optimal planner's."""
     import logging
 
     import numpy as np
@@ -134,12 +136,16 @@ def toppra_duration(rig, task, grid: int = 100):
     t0 = time.perf_counter()
     for a, b in task.sections:
         m = b - a
-        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], [sp.path for sp in task.setpoints[a + 1:b + 1]])
-        ss = np.linspace(0, m, 200 * m + 1)
-        p = toppra.SplineInterpolator(ss, path.poly(ss))
-        inst = algo.TOPPRA([constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
-                           p, gridpoints=np.linspace(0, m, grid * m + 1), parametrizer="ParametrizeConstAccel")
-        total += inst.compute_trajectory(0, 0).duration
+        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], [sp.path for sp in task.setpoints[a + 1:b + 1]],
+                            [sp.blend if blends else 0.0 for sp in task.setpoints[a:b + 1]])
+        stops = [0] + list(path.corners) + [m]
+        for k0, k1 in zip(stops[:-1], stops[1:]):
+            ss = np.linspace(k0, k1, 200 * (k1 - k0) + 1)
+            p = toppra.SplineInterpolator(ss, path.poly(ss))
+            inst = algo.TOPPRA([constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
+                               p, gridpoints=np.linspace(k0, k1, grid * (k1 - k0) + 1),
+                               parametrizer="ParametrizeConstAccel")
+            total += inst.compute_trajectory(0, 0).duration
     return total, time.perf_counter() - t0
 
 
@@ -171,6 +177,7 @@ def bench_plan(*, repeats: int = 7, progress=None) -> dict:
         times["toppra"].append(time.perf_counter() - t0)
     nj = plan(rig, nojerk, "optimal")
     med = {k: statistics.median(v) for k, v in times.items()}
+    corners = _bench_corners(rig)
     return {
         "benchmark": "plan",
         "thesis": {"duration_s": th.duration, "compute_s_median": med["thesis"], "active": th.active},
@@ -182,8 +189,45 @@ def bench_plan(*, repeats: int = 7, progress=None) -> dict:
         "optimal_longer_than_toppra": op.duration / d_tp - 1,
         "optimal_nojerk_longer_than_toppra": nj.duration / d_tp - 1,
         "compute_ratio_optimal_over_toppra": med["optimal"] / med["toppra"],
+        "corners": corners,
         "targets": {"shorter_than_thesis_min": 0.40, "longer_than_toppra_max": 0.03, "compute_s_max": 0.05},
     }
+
+
+def _corner_tasks(rig):
+    """Tasks of straight lines meeting at dynamic setpoints: a right-angle L and a
+    zigzag of 49 lines, each with no blend and with 5 and 20 mm."""
+    import numpy as np
+    from .trajectory.task import task_from_setpoints
+    out = {}
+    for blend in (0.0, 0.005, 0.02):
+        out[f"L, blend {blend * 1e3:g} mm"] = task_from_setpoints(
+            rig, [(0.80, -0.02, "static"), (1.00, -0.02, "dynamic", "line", blend), (1.00, -0.22, "static", "line")])
+        xs = np.linspace(0.78, 1.02, 50)
+        ys = np.where(np.arange(50) % 2 == 0, -0.05, -0.12)
+        sps = ([(xs[0], ys[0], "static")] + [(xs[i], ys[i], "dynamic", "line", blend) for i in range(1, 49)]
+               + [(xs[49], ys[49], "static", "line")])
+        out[f"zigzag of 49 lines, blend {blend * 1e3:g} mm"] = task_from_setpoints(rig, sps)
+    return out
+
+
+def _bench_corners(rig) -> dict:
+    """The optimal planner on corner tasks against TOPP-RA, which stops at every corner
+    (and, for reference, TOPP-RA on the optimal planner's rounded path)."""
+    from .trajectory import plan
+    res = {}
+    for name, task in _corner_tasks(rig).items():
+        t0 = time.perf_counter()
+        tr = plan(rig, task, "optimal")
+        wall = time.perf_counter() - t0
+        tp, _ = toppra_duration(rig, task)
+        tpb, _ = toppra_duration(rig, task, blends=True)
+        b = tr.info["blends"]
+        res[name] = {"duration_s": tr.duration, "compute_s": wall, "toppra_stopping_s": tp, "toppra_rounded_s": tpb,
+                     "corners_rounded": sum(x["rounded"] for x in b), "corners_stopped": len(tr.info["stops_at_corners"]),
+                     "max_deviation_m": max([x["deviation_m"] for x in b] or [0.0]),
+                     "over_toppra_stopping": tr.duration / tp - 1}
+    return res
 
 
 def _timed(times: list, fn, *args, **kwargs):
@@ -259,7 +303,7 @@ def bench_learn(*, repeats: int = 7, progress=None) -> dict:
 
 
 #: benchmarks by name
-def bench_sweep(*, points: int = 96, progress=None) -> dict:
+def bench_sweep(*, points: int = 384, progress=None) -> dict:
     """Dig cycles per hour on this machine: a sweep of `points` design points that share
     one plan (bucket load and supply pressure: the simulation is the work), through
     ``run_sweep`` on a Dask LocalCluster of 1 and of 2 worker processes, against the
@@ -311,7 +355,7 @@ def bench_sweep(*, points: int = 96, progress=None) -> dict:
                 Client(cl) as client:
             run_sweep(rig, tree, pts[:2 * workers], client=client, chunk=1)        # warm the workers
             t0 = time.perf_counter()
-            res = run_sweep(rig, tree, pts, client=client, chunk=max(1, len(pts) // (2 * workers)))
+            res = run_sweep(rig, tree, pts, client=client, chunk=max(1, len(pts) // (4 * workers)))
             wall = time.perf_counter() - t0
         assert all(r["status"] == "ok" for r in res["rows"])
         out[f"sweep_{workers}_workers_s"] = wall

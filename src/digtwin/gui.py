@@ -162,7 +162,7 @@ class ToolboxSession:
         self._reachable(x, y)
         sp = self.setpoints[i]
         new = list(self.setpoints)
-        new[i] = Setpoint(float(x), float(y), sp.static, sp.path)
+        new[i] = Setpoint(float(x), float(y), sp.static, sp.path, sp.blend)
         return self._edit(new)
 
     def delete(self, i: int) -> bool:
@@ -172,7 +172,7 @@ class ToolboxSession:
         new = [sp for k, sp in enumerate(self.setpoints) if k != i]
         for k in (0, -1):
             s = new[k]
-            new[k] = Setpoint(s.x, s.y, True, s.path)
+            new[k] = Setpoint(s.x, s.y, True, s.path)          # static: no blend
         return self._edit(new)
 
     def toggle_kind(self, i: int) -> bool:
@@ -181,7 +181,7 @@ class ToolboxSession:
             raise ParameterError(f"setpoint {i} is an end of the task: it must stay static")
         sp = self.setpoints[i]
         new = list(self.setpoints)
-        new[i] = Setpoint(sp.x, sp.y, not sp.static, sp.path)
+        new[i] = Setpoint(sp.x, sp.y, not sp.static, sp.path, 0.0 if not sp.static else sp.blend)
         return self._edit(new)
 
     def toggle_path(self, i: int) -> bool:
@@ -190,7 +190,7 @@ class ToolboxSession:
             raise ParameterError("setpoint 0 starts the task: no segment arrives there")
         sp = self.setpoints[i]
         new = list(self.setpoints)
-        new[i] = Setpoint(sp.x, sp.y, sp.static, "line" if sp.path == "spline" else "spline")
+        new[i] = Setpoint(sp.x, sp.y, sp.static, "line" if sp.path == "spline" else "spline", sp.blend)
         return self._edit(new)
 
     def undo(self) -> bool:

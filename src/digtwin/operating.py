@@ -20,12 +20,13 @@ def _f(dp, dp0):
     return dp / np.sqrt(np.sqrt(dp * dp + dp0 * dp0))
 
 
-def holding_spools(rig, xp, xm, load_mass: float | None = None):
+def holding_spools(rig, xp, xm, load_mass: float | None = None, forces=None):
     """The spool openings ``(xv_h, xv_t)`` that hold a pose at rest: with leakage a loaded
     cylinder needs its valve open just enough to feed the leak, Cip Pl = K xv f(Delta)
     with p1 + p2 = Ps + Pr and Delta = (Ps - Pr - |Pl|) / 2 across each metering land
-    (0 without leakage or load). Its flow-pressure coefficient there damps the actuator."""
-    fh, ft = static_forces(rig, xp, xm, load_mass)
+    (0 without leakage or load). Its flow-pressure coefficient there damps the actuator.
+    `forces`: the static forces at the pose, when the caller has them."""
+    fh, ft = static_forces(rig, xp, xm, load_mass) if forces is None else forces
     ps, pr = rig.supply.pressure, rig.supply.return_pressure
     out = []
     for F, act in ((fh, rig.horizontal), (ft, rig.tilt)):
@@ -41,17 +42,19 @@ def holding_spools(rig, xp, xm, load_mass: float | None = None):
 
 
 def holding_openings(rig, xp: float, xm: float, formulation: str = "two-chamber",
-                     load_mass: float | None = None):
+                     load_mass: float | None = None, forces=None):
     """The spool openings ``(xv_h, xv_t)`` that hold (xp, xm) at rest: a loaded cylinder
     that leaks needs its valve open just enough to feed the leak (0 without either); in
     the two-chamber model :func:`digtwin.linear.holding_spools`, in the seed's (2.10)
     qN xv sqrt(1 - Pl/Ps) = Cip Pl."""
     form = formulation_code(formulation)
+    if forces is None:
+        forces = static_forces(rig, xp, xm, load_mass)
     if form == 0:
-        return holding_spools(rig, xp, xm, load_mass)
+        return holding_spools(rig, xp, xm, load_mass, forces)
     out = []
     ps = rig.supply.pressure
-    for f, act in zip(static_forces(rig, xp, xm, load_mass), (rig.horizontal, rig.tilt)):
+    for f, act in zip(forces, (rig.horizontal, rig.tilt)):
         pl = f / act.cylinder.area
         qn = act.valve.nominal_flow * np.sqrt((ps - rig.supply.return_pressure) / act.valve.rated_pressure_drop)
         xv = act.cylinder.leakage * pl / (qn * np.sqrt(max(1.0 - abs(pl) / ps, 1e-6)))
@@ -69,7 +72,7 @@ def initial_state(rig, xp: float, xm: float, formulation: str = "two-chamber",
     x1, psi = configuration(rig, xp, xm)
     fh, ft = static_forces(rig, xp, xm, load_mass)
     y = np.zeros(state_count(rig))
-    xv = holding_openings(rig, xp, xm, formulation, load_mass) if spools is None else spools
+    xv = holding_openings(rig, xp, xm, formulation, load_mass, (fh, ft)) if spools is None else spools
     y[S_XVH], y[S_XVT] = xv
     y[S_X1] = x1
     y[S_PSI] = psi

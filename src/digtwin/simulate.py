@@ -2,12 +2,17 @@
 
 Two integrators behind one API (:func:`simulate`):
 
-* ``"compiled"`` (default): an embedded explicit Runge-Kutta pair with error
-  control, compiled with numba, no Python in the inner loop: Heun-Euler 2(1)
-  (default; two evaluations per step) or Bogacki-Shampine 3(2) (three, its last
-  stage carried over the valve-command jump since the plant is affine in its
-  inputs). With a sampled controller (zero-order hold) steps end at every sample
-  instant, where the command jumps; each sample interval is usually one step.
+* ``"compiled"`` (default): explicit methods with error control, compiled with
+  numba, no Python in the inner loop. With a sampled controller (zero-order hold)
+  steps end at every sample instant, where the command jumps, and the two
+  servovalves are solved exactly over each step (:func:`_spool_phi`: linear, their
+  command held), so the steps are for the chambers and the mechanics alone:
+  ``"abm2"`` (default; Adams-Bashforth 2 predictor, trapezoidal corrector, PEC: one
+  evaluation per step, the derivative carried across the sample instant since the
+  chambers see the spools, not the commands), ``"heun-euler"`` (2(1), two
+  evaluations) or ``"bogacki-shampine"`` (3(2), three, the spools integrated with
+  the rest, its last stage carried over the command jump since the plant is affine
+  in its inputs). Each sample interval is usually one step.
 * ``"scipy"``: :func:`scipy.integrate.solve_ivp` (Radau by default) on the same
   compiled right-hand side, as the reference.
 
@@ -31,7 +36,7 @@ from .budget import check_allocation
 from .errors import ParameterError, PhysicsWarning, SimulationError, UnreachableError
 from ._jit import variant
 from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs, plant_rhs_lugre
-from .plant.params import (NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
+from .plant.params import (A_WN, A_ZETA, G_PCAV, OFF_H, OFF_T, NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
                            S_P2H, S_P2T, S_PSI, S_WFRIC, S_WHYD, S_WSTOP, S_WSUP, S_X1, S_XVH,
                            S_XVT, pack, state_count, uses_lugre)
 from .plant.params import state_scale as _state_scale
@@ -111,8 +116,54 @@ def _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, dy):
     plant_rhs(t, y, cur[0] / C[6], cur[1] / C[7], P, form, 0.0, 0.0, dy)
 
 
+@njit(cache=True, inline="always")
+def _quantise(h):
+    """A step size with 4 significant bits (rounded down, within 6 %): the error norm's
+    last bits, which the compiler may sum in a different order in another caller of the
+    kernel (fast-math reassociation), then cannot change the steps, so simulate and the
+    batch kernel take the same ones and agree to rounding."""
+    m, e = math.frexp(h)
+    return math.ldexp(math.floor(m * 32.0) / 32.0, e)
+
+
+@njit(cache=True, fastmath=_FM, inline="always")
+def _spool_phi(tau, wn, zeta):
+    """The servovalve's (2.2) solved exactly over tau [s] at a held command u: the
+    transition matrix ``(a11, a12, a21, a22)`` of (xv - u, vv), any damping (written
+    without cosh/sinh overflow for an overdamped spool, and smooth through zeta = 1)."""
+    sig = zeta * wn
+    d = zeta * zeta - 1.0
+    if d < 0.0:
+        om = wn * math.sqrt(-d)
+        x = om * tau
+        E = math.exp(-sig * tau)
+        if x > 1e-6:
+            c = E * math.cos(x)
+            sw = E * math.sin(x) / om
+        else:
+            c = E * (1.0 - 0.5 * x * x)
+            sw = E * tau * (1.0 - x * x / 6.0)
+    else:
+        om = wn * math.sqrt(d)
+        x = om * tau
+        if x > 1e-6:
+            ep = math.exp((om - sig) * tau)
+            em = math.exp(-(om + sig) * tau)
+            c = 0.5 * (ep + em)
+            sw = 0.5 * (ep - em) / om
+        else:
+            E = math.exp(-sig * tau)
+            c = E * (1.0 + 0.5 * x * x)
+            sw = E * tau * (1.0 + x * x / 6.0)
+    return c + sig * sw, sw, -wn * wn * sw, c - sig * sw
+
+
+#: length of a kernel's `info` array: status, time, counters, last step, then the
+#: multistep history (a flag, the last step, two derivatives of up to 19 states)
+INFO_LEN = 8 + 2 * NSTATE_LUGRE
+
 #: methods of the compiled integrator -> kernel code, default rtol
-METHODS = {"heun-euler": (0, 1e-4), "bogacki-shampine": (1, 1e-6)}
+METHODS = {"heun-euler": (0, 1e-4), "bogacki-shampine": (1, 1e-6), "abm2": (2, 1e-4)}
 
 # Bogacki-Shampine 3(2), first same as last (stages at c = 0, 1/2, 3/4, 1)
 _B1, _B2, _B3 = 2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0
@@ -124,14 +175,21 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                rtol, atol, h0, max_steps, out_t, out_y, out_i, rec0, info):
     """Integrate `n_int` intervals of length T from (t0, y) in place with an embedded
     explicit Runge-Kutta pair and error control (rms norm over the dynamic states):
-    method 0 Heun-Euler 2(1), 1 Bogacki-Shampine 3(2).
+    method 0 Heun-Euler 2(1), 1 Bogacki-Shampine 3(2), 2 Adams-Bashforth 2 / trapezoid
+    (PEC; with `cont` it runs as 0).
 
     At each interval start a sampled controller sets new valve commands. For the
     first-same-as-last Bogacki-Shampine pair the last stage carries over the jump
     with :func:`input_step`, since the plant is affine in its inputs.
+    With a sampled controller (not `cont`) methods 0 and 2 take the two servovalve
+    spools exactly (:func:`_spool_phi`: linear, their command held), so their steps
+    and their error control are for the chambers and the mechanics alone; method 2
+    carries the derivative at the predicted point to the next step, across samples
+    too (the spools' rows, the only ones a new command changes, are not used).
     Records every `rec_every`-th interval end into out_* from row `rec0`.
-    info: [status, t_fail, nfev, nsteps, nreject, h_last]; status 0 ok,
-    1 step size underflow, 2 non-finite state, 3 more than `max_steps` steps.
+    info: [status, t_fail, nfev, nsteps, nreject, h_last, history...]; status 0 ok,
+    1 step size underflow, 2 non-finite state, 3 more than `max_steps` steps; with
+    INFO_LEN entries method 2 keeps its history there between calls (zeros: none).
     """
     ns = _NS               # a compile-time constant: 17, or 19 with the LuGre bristle states
     nerr = NDYN + ns - NSTATE   # the bristle states are error-controlled too
@@ -147,6 +205,8 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
     nsteps = 0
     nrej = 0
     rec = rec0
+    if method == 2 and cont:
+        method = 0                # a continuous controller: the spools are not linear in time
     order = 2 if method == 0 else 3          # order of the higher member of the pair
     expo = -1.0 / order
     grow_lim = (0.9 / 5.0) ** order
@@ -156,13 +216,106 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
     if method == 1:
         _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k1)
         nfev += 1
+    exact = method != 1 and not cont
+    restart = False
+    fprev = np.empty(ns)
+    hprev = 0.0
+    have_prev = False
+    if method == 2 and not cont and info.shape[0] >= INFO_LEN and info[6] > 0.5:
+        # the multistep history the last call left: the run goes on as if in one call
+        have_k1 = True
+        have_prev = info[6] > 1.5
+        hprev = info[7]
+        for j in range(ns):
+            k1[j] = info[8 + j]
+            fprev[j] = info[8 + ns + j]
+    wnh = P[OFF_H + A_WN]
+    zh = P[OFF_H + A_ZETA]
+    wnt = P[OFF_T + A_WN]
+    zt = P[OFF_T + A_ZETA]
+    # the spools' transition over a whole period, the usual step
+    h11, h12, h21, h22 = _spool_phi(T, wnh, zh)
+    t11, t12, t21, t22 = _spool_phi(T, wnt, zt)
+    if exact:
+        nerr = 8 + ns - NSTATE
     for k in range(n_int):
         t_end = t0 + (k + 1) * T
-        have_k1 = False
+        t_start = t
+        # the multistep pair carries f(t, y) over the sample: the spools' rows, the only
+        # ones the new command changes, are not used
+        have_k1 = have_k1 and method == 2
+        uh = cur[0] / C[6]
+        ut = cur[1] / C[7]
+        eh0 = y[S_XVH] - uh
+        vh0 = y[S_XVH + 1]
+        et0 = y[S_XVT] - ut
+        vt0 = y[S_XVT + 1]
         while t < t_end - 1e-13 * T:
             if h > t_end - t:
                 h = t_end - t
-            if method == 0:
+            if exact:
+                # Heun (method 0) or the Adams-Bashforth 2 / trapezoid pair in PEC mode
+                # (method 2) on the chambers and the mechanics, the spools exact at t + h
+                if not have_k1:
+                    plant_rhs(t, y, uh, ut, P, form, 0.0, 0.0, k1)
+                    nfev += 1
+                multi = method == 2 and have_prev
+                tau = t + h - t_start
+                if abs(tau - T) <= 1e-12 * T:
+                    a11, a12, a21, a22 = h11, h12, h21, h22
+                    b11, b12, b21, b22 = t11, t12, t21, t22
+                else:
+                    a11, a12, a21, a22 = _spool_phi(tau, wnh, zh)
+                    b11, b12, b21, b22 = _spool_phi(tau, wnt, zt)
+                if multi:
+                    w = h / hprev
+                    for j in range(ns):
+                        k3[j] = y[j] + h * ((1.0 + 0.5 * w) * k1[j] - 0.5 * w * fprev[j])
+                    # the trapezoid's local error from the two: -(h^3/12) y''' =
+                    # -(yc - yp) w / (3 (w + 1)) for AB2 with the step ratio w
+                    ce = w / (3.0 * (w + 1.0))
+                    order = 3
+                else:
+                    for j in range(ns):
+                        k3[j] = y[j] + h * k1[j]
+                    ce = 1.0          # Heun against its Euler predictor
+                    order = 2
+                expo = -1.0 / order
+                grow_lim = (0.9 / 5.0) ** order
+                xvh = uh + a11 * eh0 + a12 * vh0
+                vvh = a21 * eh0 + a22 * vh0
+                xvt = ut + b11 * et0 + b12 * vt0
+                vvt = b21 * et0 + b22 * vt0
+                k3[S_XVH] = xvh
+                k3[S_XVH + 1] = vvh
+                k3[S_XVT] = xvt
+                k3[S_XVT + 1] = vvt
+                plant_rhs(t + h, k3, uh, ut, P, form, 0.0, 0.0, k2)
+                nfev += 1
+                err = 0.0
+                for j in range(ns):
+                    yt[j] = y[j] + 0.5 * h * (k1[j] + k2[j])
+                yt[S_XVH] = xvh
+                yt[S_XVH + 1] = vvh
+                yt[S_XVT] = xvt
+                yt[S_XVT + 1] = vvt
+                for j in range(4):
+                    r = ce * (yt[j] - k3[j]) / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
+                    err += r * r
+                # oil holds no tension: a step that takes a chamber below the cavitation
+                # floor (the choked rate goes to 0 there) is too long; it is retried
+                # shorter from a fresh derivative, the carried one being from above
+                if form == 0:
+                    for j in range(S_P1H, S_P1H + 4):
+                        if yt[j] < P[G_PCAV] and yt[j] < y[j]:
+                            restart = True
+                for j in range(S_P1H, NDYN):
+                    r = ce * (yt[j] - k3[j]) / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
+                    err += r * r
+                for j in range(NSTATE, ns):
+                    r = ce * (yt[j] - k3[j]) / (atol[j] + rtol * max(abs(y[j]), abs(yt[j])))
+                    err += r * r
+            elif method == 0:
                 # Heun (2nd order), error against its Euler predictor (1st order)
                 if not have_k1:
                     if cont:
@@ -214,28 +367,41 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
             err = math.sqrt(err / nerr)
             if not finite or not math.isfinite(err):
                 err = 1e10
+            elif restart:
+                err = max(err, 4.0)
             if err <= 1.0:
                 t += h
                 for j in range(ns):
                     y[j] = yt[j]
                 if method == 0:
                     have_k1 = False
+                elif method == 2:
+                    # PEC: the derivative at the predicted point is the next step's
+                    for j in range(ns):
+                        fprev[j] = k1[j]
+                        k1[j] = k2[j]
+                    hprev = h
+                    have_prev = True
+                    have_k1 = True
                 else:
                     for j in range(ns):
                         k1[j] = k4[j]
                 nsteps += 1
                 if err < grow_lim:
-                    h *= 5.0     # (avoids a pow when the step is capped by the sample anyway)
+                    h = _quantise(h * 5.0)     # (avoids a pow when the sample caps the step anyway)
                 else:
-                    h *= min(5.0, 0.9 * err ** expo)
+                    h = _quantise(h * min(5.0, 0.9 * err ** expo))
                 if nsteps + nrej > max_steps:
                     _finish(info, 3, t, nfev, nsteps, nrej, h)
                     return rec
             else:
                 nrej += 1
-                if method == 0:
-                    have_k1 = True       # k1 = f(t, y) is still valid
-                h *= max(0.1, 0.9 * err ** expo)
+                if method != 1:
+                    have_k1 = not restart    # k1 = f(t, y) is still valid
+                if restart:
+                    have_prev = False
+                    restart = False
+                h = _quantise(h * max(0.1, 0.9 * err ** expo))
                 if h < 1e-12 or nsteps + nrej > max_steps:
                     _finish(info, 3 if h >= 1e-12 else (1 if finite else 2), t, nfev, nsteps, nrej, h)
                     return rec
@@ -258,6 +424,12 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
             out_i[rec, 5] = xm
             rec += 1
     _finish(info, 0, t, nfev, nsteps, nrej, h)
+    if method == 2 and not cont and info.shape[0] >= INFO_LEN:
+        info[6] = (2.0 if have_prev else 1.0) if have_k1 else 0.0
+        info[7] = hprev
+        for j in range(ns):
+            info[8 + j] = k1[j]
+            info[8 + ns + j] = fprev[j]
     return rec
 
 
@@ -321,10 +493,15 @@ def _equilibrium(rig, ref, formulation, P, form, C, code):
             break
         hold = np.array([y[S_XVH], y[S_XVT]])
         cur = _control_eval(ref.t0, y, P, form, C, code, ref.table, ref.t0, ref.dt)[:2]
+        moved = False
         for k in range(2):
             gain = C[C_AMP + k] * C[C_KP + k] * C[C_SENSOR + k] / C[C_IRATED + k]   # spool per metre
             if gain > 0 and abs(cur[k]) < C[C_IRATED + k]:
-                x[k] = float(np.clip(x[k] - (hold[k] - cur[k] / C[C_IRATED + k]) / gain, 0.0, strokes[k]))
+                new = float(np.clip(x[k] - (hold[k] - cur[k] / C[C_IRATED + k]) / gain, 0.0, strokes[k]))
+                moved |= new != x[k]
+                x[k] = new
+        if not moved:          # a fixed point: the state just made is the one at x
+            break
     return float(x[0]), float(x[1])
 
 
@@ -510,8 +687,10 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         reference by the error that opens its valve: 2.3 mm on the tilt at the start
         pose; the feedforward controller feeds the leak itself).
     method : str, optional
-        compiled: "heun-euler" (default, 2(1), rtol 1e-4) or "bogacki-shampine" (3(2),
-        rtol 1e-6); scipy: any solve_ivp method (default "Radau").
+        compiled: "abm2" (default: Adams-Bashforth 2 / trapezoid in PEC mode, the
+        spools exact, one evaluation per step, rtol 1e-4; with a continuous
+        controller Heun-Euler), "heun-euler" (2(1), rtol 1e-4) or "bogacki-shampine"
+        (3(2), rtol 1e-6); scipy: any solve_ivp method (default "Radau").
     soil : digtwin.plant.soil.Soil, optional
         soil-tool interaction at the end-effector (FEE) with a growing bucket load.
     state_scale : array, optional
@@ -621,14 +800,14 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     out_i[0] = _control_eval(t0, y0, P, form, C, code, ref.table, ref.t0, ref.dt)
     wall = time.perf_counter()
     if integrator == "compiled":
-        name = method or "heun-euler"
+        name = method or "abm2"
         if name not in METHODS:
             raise ParameterError(f"method = {name!r} is not known for the compiled integrator: "
                                  "choose one of " + ", ".join(repr(k) for k in METHODS))
         mcode, rtol_default = METHODS[name]
         rtol = rtol_default if rtol is None else float(rtol)
         atol = rtol * scale
-        info = np.zeros(6)
+        info = np.zeros(INFO_LEN)
         kernel = _integrate_lugre if lugre else _integrate
         y = y0.copy()
         h = min(T, 1e-4)
@@ -732,7 +911,7 @@ class PlantStepper:
         self._h = 1e-5
         self._kernel = _integrate_lugre if uses_lugre(rig) else _integrate
         self._rec = (np.empty(2), np.empty((2, self.y.size)), np.empty((2, 6)))
-        self._info = np.zeros(6)
+        self._info = np.zeros(INFO_LEN)
 
     def step(self, h: float, u1: float, u2: float) -> None:
         """Advance by `h` [s] with the inputs (currents [A] or references [m]) held."""
@@ -871,7 +1050,7 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
         out_t = np.empty(chunk + 1)
         out_y = np.empty((chunk + 1, ns))
         out_i = np.empty((chunk + 1, 6))
-        info = np.zeros(6)
+        info = np.zeros(INFO_LEN)
         cur = np.zeros(2)
         rowbuf = np.zeros(12)
         xp, xm = _control(t0, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
@@ -927,7 +1106,7 @@ _batch_lugre = variant(_batch, "_batch_lugre", _integrate=_integrate_lugre, _con
 
 
 def simulate_batch(rigs, reference, controller: Controller | None = None, *, rtol: float | None = None,
-                   method: str = "heun-euler", chunk_s: float = 1.0, initial=None, soil=None) -> dict:
+                   method: str = "abm2", chunk_s: float = 1.0, initial=None, soil=None) -> dict:
     """Many closed-loop runs of one reference in one compiled call, parallel over the runs
     (numba ``prange``, one run per thread at a time), keeping only each run's summary.
 

@@ -43,6 +43,11 @@ def _cmd_bench(args):
                       f"  TOPP-RA (velocity + acceleration only) {r['toppra']['duration_s']:.2f} s; optimal is "
                       f"{100 * r['optimal_longer_than_toppra']:.2f} % longer while holding the jerk limit, "
                       f"{100 * r['optimal_nojerk_longer_than_toppra']:.1f} % with a jerk limit that cannot bind",
+                      *[f"  {name}: {c['duration_s']:.2f} s ({c['corners_rounded']} corners rounded, "
+                        f"{c['corners_stopped']} stopped at, within {c['max_deviation_m'] * 1e3:.3g} mm); TOPP-RA "
+                        f"stopping at the corners {c['toppra_stopping_s']:.2f} s, on the rounded path "
+                        f"{c['toppra_rounded_s']:.2f} s; planned in {c['compute_s'] * 1e3:.0f} ms"
+                        for name, c in r["corners"].items()],
                       f"  compute: optimal {r['optimal']['compute_s_median'] * 1e3:.1f} ms, thesis "
                       f"{r['thesis']['compute_s_median'] * 1e3:.1f} ms, TOPP-RA "
                       f"{r['toppra']['compute_s_median'] * 1e3:.1f} ms (optimal / TOPP-RA "

@@ -128,7 +128,8 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
     from ..simulate import BATCH_COLUMNS, simulate_batch
     from ..trajectory import plan
     from ..trajectory.task import task_from_dict
-    rows, groups, plans = {}, {}, {}
+    from ..trajectory.task import default_limits
+    rows, groups, plans, tasks = {}, {}, {}, {}
     col = {c: i for i, c in enumerate(BATCH_COLUMNS)}
     for idx, point in points:
         row = {"point": int(idx), **{k: float(v) for k, v in point.items()}}
@@ -136,7 +137,16 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
             over = {k: {"value": float(v), "unit": sweep_parameter(k).si} for k, v in point.items()
                     if not k.startswith("limits.")}
             prig = rig.with_overrides(over, source="sweep point") if over else rig
-            task = task_from_dict(prig, _point_task_tree(task_tree, point), "sweep")
+            # a task depends on the rig through its geometry, its cylinders (the
+            # kinematics, the strokes) and its default limits: points alike there share it
+            lim = default_limits(prig)
+            tkey = (tuple(sorted((k, v) for k, v in point.items() if k.startswith("limits."))),
+                    tuple((k, repr(v)) for k, v in prig.values().items()
+                          if k.startswith("geometry.") or ".cylinder." in k),
+                    lim.position.tobytes(), lim.velocity.tobytes(), lim.acceleration.tobytes(), lim.jerk.tobytes())
+            if tkey not in tasks:
+                tasks[tkey] = task_from_dict(prig, _point_task_tree(task_tree, point), "sweep")
+            task = tasks[tkey]
             key = (task.limits.position.tobytes(), task.limits.velocity.tobytes(), task.limits.acceleration.tobytes(),
                    task.limits.jerk.tobytes(), task.pistons.tobytes(), planner)
             if key not in plans:

@@ -29,7 +29,10 @@ acceleration and jerk limits of both pistons.
    discretisation left over, or leaving slack where it was conservative).
 
 Dynamic setpoints are passed at speed; a corner of the path (where a straight
-line meets another segment at an angle) is passed at rest.
+line meets another segment at an angle) is passed at rest, unless it is between
+two lines at a setpoint with a ``blend``: then it is rounded within it (see
+:mod:`digtwin.trajectory.path`), passed at speed, and its deviation verified on
+the final trajectory (``info["blends"]``).
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ from scipy.interpolate import PPoly, make_interp_spline
 from ..errors import PlanningError
 from .path import section_path
 from .piecewise import PiecewisePoly
-from .trajectory import Trajectory, check_trajectory, critical_factor, position_violation, utilisation
+from .trajectory import (Trajectory, blend_deviation, check_trajectory, critical_factor, position_violation,
+                         utilisation)
 
 __all__ = ["plan_optimal", "topp_profile", "GRID_PER_SEGMENT", "SAMPLE_DT"]
 
@@ -221,51 +225,76 @@ def _check_path_limits(poly, limits, a, b, setpoints):
             f"and {j}: {why}")
 
 
+def _plan_pieces(path, lim, grid: int, window: float):
+    """The section's pieces from corner to corner (rest to rest), each timed and scaled:
+    ``[(poly, utilisation, setpoint times within it), ...]`` (times from the piece's start)."""
+    stops = [0] + list(path.corners) + [path.m]
+    out = []
+    for k0, k1 in zip(stops[:-1], stops[1:]):
+        n = grid * (k1 - k0)
+        cap = None
+        for _ in range(_JERK_ITERATIONS):
+            s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
+            t, sp = _smoothed_times(s, x, window, SAMPLE_DT / 5)
+            tt, ss, t_sp = _knots(t, sp, int(k0), int(k1), SAMPLE_DT)
+            sub = _spline_in_time(tt, path.poly(ss))
+            # where the jerk exceeds its limit, slow the path down there and plan again
+            tm = 0.5 * (tt[:-1] + tt[1:])
+            r = np.max(np.abs(sub(tm, 3)) / lim.jerk, axis=1)
+            if r.max() <= 1.0 + 1e-3:
+                break
+            over = r > 1.0
+            factor = np.ones(s.size)
+            half = 0.5 * window
+            for tc, rc in zip(tm[over], r[over]):
+                lo, hi = np.interp([tc - half, tc + half], t, sp)
+                near = (s >= lo) & (s <= hi)
+                factor[near] = np.minimum(factor[near], rc ** (-2.0 / 3.0))
+            base = x if cap is None else np.minimum(x, cap)
+            cap = np.maximum(base * factor, 1e-12)
+        # uniform scaling: the most critical limit exactly active
+        u = utilisation(sub, lim)
+        nu, _, _ = critical_factor(u)
+        out.append((sub.scaled(nu), u, nu, nu * t_sp[1:-1]))
+    return out
+
+
 def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True) -> Trajectory:
-    """Minimum-time timing along the task's path; returns a verified Trajectory."""
+    """Minimum-time timing along the task's path; returns a verified Trajectory.
+
+    A section with rounded corners (blends) is also planned stopping at them, and the
+    faster of the two kept: rounding a corner tightly can take longer than stopping
+    there (``info["blends"]`` says which was used)."""
     t_start = time.perf_counter()
     pts = np.array([[sp.x, sp.y] for sp in task.setpoints])
     kinds = [sp.path for sp in task.setpoints[1:]]
     polys, sections, setpoint_times, utils = [], [], [0.0], []
+    rounded = {}
+    stops_at = []
     t_offset = 0.0
     lim = task.limits
     window = max(MIN_WINDOW, float(np.max(lim.acceleration / lim.jerk)))
     for a, b in task.sections:
-        m = b - a
-        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
+        blend = [sp.blend for sp in task.setpoints[a:b + 1]]
+        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b], blend)
         _check_path_limits(path.poly, task.limits, a, b, task.setpoints)
-        stops = [0] + list(path.corners) + [m]
+        pieces = _plan_pieces(path, lim, grid, window)
+        if path.blends:
+            sharp = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
+            _check_path_limits(sharp.poly, task.limits, a, b, task.setpoints)
+            stopping = _plan_pieces(sharp, lim, grid, window)
+            t_round = sum(p[0].duration for p in pieces)
+            t_stop = sum(p[0].duration for p in stopping)
+            for k, v in path.blends.items():
+                rounded[a + k] = (*v, t_round, t_stop)
+            if t_stop < t_round:
+                path, pieces = sharp, stopping
+        stops_at += [a + int(c) for c in path.corners]
         sec_t0 = t_offset
-        for k0, k1 in zip(stops[:-1], stops[1:]):
-            n = grid * (k1 - k0)
-            cap = None
-            for _ in range(_JERK_ITERATIONS):
-                s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
-                t, sp = _smoothed_times(s, x, window, SAMPLE_DT / 5)
-                tt, ss, t_sp = _knots(t, sp, int(k0), int(k1), SAMPLE_DT)
-                sub = _spline_in_time(tt, path.poly(ss))
-                # where the jerk exceeds its limit, slow the path down there and plan again
-                tm = 0.5 * (tt[:-1] + tt[1:])
-                r = np.max(np.abs(sub(tm, 3)) / lim.jerk, axis=1)
-                if r.max() <= 1.0 + 1e-3:
-                    break
-                over = r > 1.0
-                factor = np.ones(s.size)
-                half = 0.5 * window
-                for tc, rc in zip(tm[over], r[over]):
-                    lo, hi = np.interp([tc - half, tc + half], t, sp)
-                    near = (s >= lo) & (s <= hi)
-                    factor[near] = np.minimum(factor[near], rc ** (-2.0 / 3.0))
-                base = x if cap is None else np.minimum(x, cap)
-                cap = np.maximum(base * factor, 1e-12)
-            t_sp = t_sp[1:-1]
-            # uniform scaling: the most critical limit exactly active
-            u = utilisation(sub, lim)
-            nu, _, _ = critical_factor(u)
-            sub = sub.scaled(nu)
+        for sub, u, nu, t_sp in pieces:
             utils.append(_scaled_utilisation(u, nu, t_offset))
             polys.append(sub.shifted(t_offset))
-            setpoint_times += list(t_offset + nu * t_sp) + [t_offset + sub.duration]
+            setpoint_times += list(t_offset + t_sp) + [t_offset + sub.duration]
             t_offset += sub.duration
         sections.append((sec_t0, t_offset))
     breaks = np.concatenate([polys[0].breaks] + [p.breaks[1:] for p in polys[1:]])
@@ -279,6 +308,16 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
     traj = Trajectory(full, rig, task, "optimal", np.array(setpoint_times), sections,
                       {"limit": name, "piston": axis, "t": util[name][axis]["t"]}, util,
                       time.perf_counter() - t_start, {"grid_per_segment": grid, "jerk_window_s": window})
+    blends = []
+    for i, (tol, dev_path, _, _, t_round, t_stop) in sorted(rounded.items()):
+        dev, t_at = blend_deviation(traj, i)
+        blends.append({"setpoint": i, "tolerance_m": tol, "deviation_m": dev, "path_deviation_m": float(dev_path),
+                       "t_s": t_at, "rounded": bool(t_round <= t_stop), "section_rounded_s": t_round,
+                       "section_stopping_s": t_stop})
+    traj.info["blends"] = blends
+    # the corners passed at rest (two lines at an angle without a blend, a line meeting
+    # a spline, a blend slower than stopping)
+    traj.info["stops_at_corners"] = stops_at
     if check:
         check_trajectory(traj)
     return traj

@@ -7,13 +7,20 @@ Cartesian space between its setpoints, mapped to joint space by the backward
 kinematics and represented by cubic Hermite pieces with the exact joint
 derivatives (inverse Jacobian), accurate to well below a micrometre.
 
-Where two runs meet, the tangent may turn: such a ``corner`` must be passed at
-zero speed, which the optimal planner enforces.
+Where two runs meet, or two straight lines meet at an angle, the tangent turns:
+such a ``corner`` must be passed at zero speed, which the optimal planner
+enforces. A corner between two lines at a dynamic setpoint that allows a
+``blend`` is rounded instead: each line is cut back by the same distance d and a
+quintic Hermite curve in Cartesian space joins the cut points, tangent to both
+lines and with zero curvature where it meets them (C2 in Cartesian space; its
+joint-space Hermite pieces are C1 in k, as the lines' are), d
+the largest for which the curve passes within the blend of the setpoint (and
+at most 45 % of either line). The corner is then passed at speed;
+``blends`` reports each one's deviation from its setpoint.
 """
-
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -24,40 +31,70 @@ __all__ = ["SectionPath", "section_path", "LINE_PIECES"]
 
 #: cubic Hermite pieces per straight-line segment
 LINE_PIECES = 24
+#: cubic Hermite pieces per corner blend
+BLEND_PIECES = 24
 
 
 @dataclass(frozen=True)
 class SectionPath:
     """``poly``: q(k) as a PiecewisePoly in k (2 channels: xp, xm) over [0, m];
-    ``corners``: interior k values (integers) where the tangent turns."""
+    ``corners``: interior k values (integers) where the tangent turns (passed at
+    rest); ``blends``: ``{k: (tolerance, deviation, k_in, k_out)}`` of the rounded
+    corners [m], the curve between k_in and k_out."""
 
     poly: PiecewisePoly
     m: int
     corners: tuple
+    blends: dict = field(default_factory=dict)
 
 
-def _line_pieces(rig, a, b, i, n):
+def _hermite_pieces(rig, X, dX, k):
+    """Cubic Hermite pieces in k of the backward kinematics of a Cartesian curve given
+    at the knots k (n+1,) by its points X (n+1, 2) and derivatives dX/dk (n+1, 2)."""
     from ..kinematics import backward, inverse_jacobian
-    lam = np.linspace(0.0, 1.0, n + 1)
-    X = a[0] + (b[0] - a[0]) * lam
-    Y = a[1] + (b[1] - a[1]) * lam
-    xp, xm = backward(rig, X, Y)
+    xp, xm = backward(rig, X[:, 0], X[:, 1])
     q = np.column_stack([xp, xm])
     Ji = inverse_jacobian(rig, xp, xm)
-    dq = Ji @ np.array([b[0] - a[0], b[1] - a[1]])       # dq/dlambda
-    h = 1.0 / n                                            # dk per piece (k = i + lambda)
-    coeffs = np.empty((n, 4, 2))
-    for p in range(n):
-        q0, q1 = q[p], q[p + 1]
-        d0, d1 = dq[p] * h, dq[p + 1] * h                   # d/dsigma
-        coeffs[p, 0] = q0
-        coeffs[p, 1] = d0
-        coeffs[p, 2] = 3 * (q1 - q0) - 2 * d0 - d1
-        coeffs[p, 3] = 2 * (q0 - q1) + d0 + d1
-    return i + lam, coeffs
+    dq = np.einsum("nij,nj->ni", Ji, dX)                     # dq/dk
+    h = np.diff(k)[:, None]
+    q0, q1, d0, d1 = q[:-1], q[1:], dq[:-1] * h, dq[1:] * h    # d/dsigma
+    coeffs = np.stack([q0, d0, 3 * (q1 - q0) - 2 * d0 - d1, 2 * (q0 - q1) + d0 + d1], axis=1)
+    return k, coeffs
 
 
-def section_path(rig, points, pistons, kinds) -> SectionPath:
+def _blend_curve(C, u_in, u_out, d, L_in, L_out, sigma):
+    """The blend of a corner C between lines of directions u_in, u_out (unit) and
+    lengths L_in, L_out, cut back by d: the quintic Hermite from C - d u_in to
+    C + d u_out with dX/dk of the lines (L u) and no curvature at its ends, at its
+    parameter sigma in [0, 1]; returns (X, dX/dk) with k running over
+    [i - d / L_in, i + d / L_out]."""
+    span = d / L_in + d / L_out                       # its length in k
+    p0, p1 = C - d * u_in, C + d * u_out
+    m0, m1 = span * L_in * u_in, span * L_out * u_out  # dX/dsigma at the ends
+    s = sigma[:, None]
+    h0 = 1 - 10 * s ** 3 + 15 * s ** 4 - 6 * s ** 5
+    h1 = s - 6 * s ** 3 + 8 * s ** 4 - 3 * s ** 5
+    h3 = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    h4 = -4 * s ** 3 + 7 * s ** 4 - 3 * s ** 5
+    g0 = -30 * s ** 2 + 60 * s ** 3 - 30 * s ** 4
+    g1 = 1 - 18 * s ** 2 + 32 * s ** 3 - 15 * s ** 4
+    g4 = -12 * s ** 2 + 28 * s ** 3 - 15 * s ** 4
+    X = h0 * p0 + h1 * m0 + h3 * p1 + h4 * m1
+    dX = (g0 * p0 + g1 * m0 - g0 * p1 + g4 * m1) / span
+    return X, dX
+
+
+def _blend_cut(C, u_in, u_out, tol, L_in, L_out):
+    """The cut-back d whose blend passes within `tol` of C (the deviation is linear in
+    d), at most 45 % of either line; returns (d, deviation)."""
+    sig = np.linspace(0.0, 1.0, 401)
+    X, _ = _blend_curve(np.zeros(2), u_in, u_out, 1.0, L_in, L_out, sig)
+    dev1 = float(np.min(np.hypot(X[:, 0], X[:, 1])))
+    d = min(tol / max(dev1, 1e-12), 0.45 * L_in, 0.45 * L_out)
+    return d, d * dev1
+
+
+def section_path(rig, points, pistons, kinds, blends=None) -> SectionPath:
     """The path of one section.
 
     Parameters
@@ -65,8 +102,23 @@ def section_path(rig, points, pistons, kinds) -> SectionPath:
     points : (m+1, 2) Cartesian setpoints [m]
     pistons : (m+1, 2) the same in joint space [m]
     kinds : m strings, the path of each segment ("spline" or "line")
+    blends : (m+1,) optional, the blend tolerance at each setpoint [m] (0: none); a
+        corner between two lines at an interior setpoint with a blend is rounded
     """
+    points = np.asarray(points, float)
     m = len(kinds)
+    blends = np.zeros(m + 1) if blends is None else np.asarray(blends, float)
+    # the rounded corners: between two lines, with a blend, where the direction turns
+    cut = np.zeros(m + 1)
+    info = {}
+    for i in range(1, m):
+        if kinds[i - 1] == "line" and kinds[i] == "line" and blends[i] > 0:
+            a, c, b = points[i - 1], points[i], points[i + 1]
+            L_in, L_out = np.hypot(*(c - a)), np.hypot(*(b - c))
+            u_in, u_out = (c - a) / L_in, (b - c) / L_out
+            if u_in @ u_out < 1 - 1e-12:
+                cut[i], dev = _blend_cut(c, u_in, u_out, blends[i], L_in, L_out)
+                info[i] = (float(blends[i]), dev, i - cut[i] / L_in, i + cut[i] / L_out)
     breaks = [np.array([0.0])]
     coeffs = []
     corners = []
@@ -84,20 +136,46 @@ def section_path(rig, points, pistons, kinds) -> SectionPath:
             coeffs.append(pp.coeffs)
         else:
             for seg in range(i, j):
-                br, c = _line_pieces(rig, points[seg], points[seg + 1], seg, LINE_PIECES)
+                a, b = points[seg], points[seg + 1]
+                L = np.hypot(*(b - a))
+                u = (b - a) / L
+                if seg in info:                    # the second half of the blend at seg
+                    _, _, k_in, k_out = info[seg]
+                    sig = np.linspace((seg - k_in) / (k_out - k_in), 1.0, BLEND_PIECES // 2 + 1)
+                    X, dX = _blend_curve(a, (a - points[seg - 1]) / np.hypot(*(a - points[seg - 1])), u,
+                                         cut[seg], np.hypot(*(a - points[seg - 1])), L, sig)
+                    br, c = _hermite_pieces(rig, X, dX, k_in + sig * (k_out - k_in))
+                    breaks.append(br[1:])
+                    coeffs.append(c)
+                k0 = seg + cut[seg] / L
+                k1 = seg + 1 - cut[seg + 1] / L
+                lam = np.linspace(k0, k1, LINE_PIECES + 1)
+                X = a + np.outer(lam - seg, b - a)
+                dX = np.tile(b - a, (lam.size, 1))
+                br, c = _hermite_pieces(rig, X, dX, lam)
                 breaks.append(br[1:])
                 coeffs.append(c)
+                if seg + 1 in info:                # the first half of the blend at seg + 1
+                    _, _, k_in, k_out = info[seg + 1]
+                    sig = np.linspace(0.0, (seg + 1 - k_in) / (k_out - k_in), BLEND_PIECES // 2 + 1)
+                    c_next = points[seg + 2]
+                    X, dX = _blend_curve(b, u, (c_next - b) / np.hypot(*(c_next - b)), cut[seg + 1], L,
+                                         np.hypot(*(c_next - b)), sig)
+                    br, c = _hermite_pieces(rig, X, dX, k_in + sig * (k_out - k_in))
+                    breaks.append(br[1:])
+                    coeffs.append(c)
+                if seg > i and seg not in info:
+                    corners.append(seg)            # two lines meet: a corner unless collinear
         if i > 0:
             corners.append(i)
         i = j
     poly = PiecewisePoly(np.concatenate(breaks), np.concatenate(coeffs))
     # a corner is real only where the tangent turns
     real = []
-    for c in corners:
+    for c in sorted(corners):
         d_in = poly(np.array([c - 1e-9]), 1)[0]
         d_out = poly(np.array([c + 1e-9]), 1)[0]
         cosang = d_in @ d_out / (np.linalg.norm(d_in) * np.linalg.norm(d_out) + 1e-300)
         if cosang < 1 - 1e-6 or abs(np.linalg.norm(d_in) - np.linalg.norm(d_out)) > 1e-6 * np.linalg.norm(d_in):
             real.append(c)
-    # line segments: every segment boundary between lines is a corner unless collinear
-    return SectionPath(poly, m, tuple(real))
+    return SectionPath(poly, m, tuple(real), info)

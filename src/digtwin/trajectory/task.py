@@ -16,6 +16,8 @@ The file form (TOML, read by :func:`digtwin.load_task`)::
     y = 0.0
     kind = "static"              # or "dynamic"
     path = "spline"              # the segment arriving here: "spline" or "line"
+    blend = "5 mm"               # optional, dynamic setpoints: a corner may be rounded
+                                 # within 5 mm (or blend = ... at the top for all of them)
     [soil]                       # optional: the ground and the soil (digtwin.plant.soil)
     ground = -0.20               # m
     density = 1600               # kg/m^3
@@ -70,6 +72,10 @@ class Setpoint:
     y: float
     static: bool = False
     path: str = "spline"
+    #: how far [m] the path may pass from a dynamic setpoint where two straight lines
+    #: meet at an angle: the corner is rounded within it and passed at speed (0: the
+    #: corner is passed at rest, exactly)
+    blend: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -160,8 +166,9 @@ def _unknown(key: str, allowed, where: str):
 
 def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str = "task",
                         end_time: float | None = None) -> Task:
-    """Build and validate a task from ``[(x, y, "static"|"dynamic"[, "spline"|"line"]), ...]``
-    or Setpoint objects."""
+    """Build and validate a task from ``[(x, y, "static"|"dynamic"[, "spline"|"line"[,
+    blend]]), ...]``, mappings with those keys, or Setpoint objects (blend [m]: see
+    :class:`Setpoint`)."""
     from .._args import real, require_rig
     require_rig(rig)
     if limits is not None and not isinstance(limits, Limits):
@@ -178,21 +185,22 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
             sps.append(sp)
             continue
         if isinstance(sp, Mapping):             # {"x": ..., "y": ..., "kind": ..., "path": ...}, as in a task file
-            extra = set(sp) - {"x", "y", "kind", "path"}
+            extra = set(sp) - {"x", "y", "kind", "path", "blend"}
             if extra or not {"x", "y", "kind"} <= set(sp):
-                raise ParameterError(f"setpoint {i} = {sp!r:.60} must have x, y, kind (and path): "
+                raise ParameterError(f"setpoint {i} = {sp!r:.60} must have x, y, kind (and path, blend): "
                                      + (f"unknown {sorted(extra)[0]!r}" if extra else "x, y or kind missing"))
-            sp = (sp["x"], sp["y"], sp["kind"], sp.get("path", "spline"))
-        if isinstance(sp, (str, bytes)) or not hasattr(sp, "__len__") or not 3 <= len(sp) <= 4:
-            raise ParameterError(f"setpoint {i} = {sp!r:.60} must be (x, y, kind[, path])")
+            sp = (sp["x"], sp["y"], sp["kind"], sp.get("path", "spline"), sp.get("blend", 0.0))
+        if isinstance(sp, (str, bytes)) or not hasattr(sp, "__len__") or not 3 <= len(sp) <= 5:
+            raise ParameterError(f"setpoint {i} = {sp!r:.60} must be (x, y, kind[, path[, blend]])")
         kind = sp[2]
         if kind not in ("static", "dynamic"):
             raise ParameterError(f"setpoint {i} kind = {kind!r} must be 'static' or 'dynamic'")
         path = sp[3] if len(sp) > 3 else "spline"
         if path not in ("spline", "line"):
             raise ParameterError(f"setpoint {i} path = {path!r} must be 'spline' or 'line'")
+        blend = real(sp[4], f"setpoint {i} blend", "m", 0.0, MAX_BLEND) if len(sp) > 4 else 0.0
         sps.append(Setpoint(real(sp[0], f"setpoint {i} x", "m"), real(sp[1], f"setpoint {i} y", "m"),
-                            kind == "static", path))
+                            kind == "static", path, blend))
     if end_time is not None:
         end_time = real(end_time, "end_time", "s", 0.0, None, open_lo=True)
     return _validate(rig, tuple(sps), limits or default_limits(rig), name, end_time)
@@ -201,7 +209,7 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
 def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     """Build and validate a task from the parsed TOML tree (see the module docstring)."""
     tree = dict(tree)
-    allowed = ("name", "description", "setpoints", "limits", "end_time", "soil")
+    allowed = ("name", "description", "setpoints", "limits", "end_time", "soil", "blend")
     for key in tree:
         if key not in allowed:
             raise _unknown(key, allowed, "")
@@ -227,6 +235,7 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
                 fields["position"][k, 1] = v
             else:
                 fields[key][k] = v
+    default_blend = _number(tree["blend"], "m", "blend") if "blend" in tree else 0.0
     raw = tree.get("setpoints")
     if not isinstance(raw, list):
         raise ParameterError("task needs a list of [[setpoints]] with x, y and kind")
@@ -235,17 +244,21 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
         if not isinstance(sp, Mapping):
             raise ParameterError(f"setpoint {i} must be a table with x, y, kind")
         for key in sp:
-            if key not in ("x", "y", "kind", "path"):
-                raise _unknown(key, ("x", "y", "kind", "path"), f"setpoints[{i}].")
+            if key not in ("x", "y", "kind", "path", "blend"):
+                raise _unknown(key, ("x", "y", "kind", "path", "blend"), f"setpoints[{i}].")
         for key in ("x", "y", "kind"):
             if key not in sp:
                 raise ParameterError(f"setpoint {i} lacks {key!r}")
         kind = sp["kind"]
         if kind not in ("static", "dynamic"):
             raise ParameterError(f"setpoint {i} kind = {kind!r} must be 'static' or 'dynamic'")
+        if "blend" in sp:
+            blend = _number(sp["blend"], "m", f"setpoints[{i}].blend")
+        else:
+            blend = 0.0 if kind == "static" else default_blend
         sps.append(Setpoint(_number(sp["x"], "m", f"setpoints[{i}].x"),
                             _number(sp["y"], "m", f"setpoints[{i}].y"), kind == "static",
-                            sp.get("path", "spline")))
+                            sp.get("path", "spline"), blend))
     end_time = tree.get("end_time")
     if end_time is not None:
         end_time = _number(end_time, "s", "end_time")
@@ -271,7 +284,8 @@ def task_to_dict(task: Task) -> dict:
         tree["soil"] = {key: {"value": float(getattr(task.soil, name)), "unit": si}
                         for key, (name, si) in _SOIL_KEYS.items()}
     tree["setpoints"] = [{"x": {"value": float(sp.x), "unit": "m"}, "y": {"value": float(sp.y), "unit": "m"},
-                          "kind": "static" if sp.static else "dynamic", "path": sp.path}
+                          "kind": "static" if sp.static else "dynamic", "path": sp.path,
+                          **({"blend": {"value": float(sp.blend), "unit": "m"}} if sp.blend else {})}
                          for sp in task.setpoints]
     return tree
 
@@ -296,6 +310,9 @@ def _soil(tree):
         kwargs[name] = _number(val, si, f"soil.{key}")
     return Soil(**kwargs).validate()
 
+
+#: the largest corner blend a setpoint may allow [m]
+MAX_BLEND = 0.5
 
 #: the span of task limits a plan accepts, as factors of the rig's default limits: a
 #: velocity up to 100 times (the valves give 1.25 times it), acceleration and jerk far
@@ -349,6 +366,13 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
             raise ParameterError(f"setpoint {i} path = {sp.path!r} must be 'spline' or 'line'")
         if not (np.isfinite(sp.x) and np.isfinite(sp.y)):
             raise ParameterError(f"setpoint {i} (x={sp.x}, y={sp.y}) m is not finite")
+        b = sp.blend
+        if isinstance(b, bool) or not isinstance(b, (int, float, np.floating, np.integer)) or not (
+                np.isfinite(b) and 0.0 <= b <= MAX_BLEND):
+            raise ParameterError(f"setpoint {i} blend = {b!r} m must be a distance in [0, {MAX_BLEND:g}] m "
+                                 "(how far the path may round a corner there)")
+        if sp.static and b > 0:
+            raise ParameterError(f"setpoint {i} is static (passed at rest, exactly): it takes no blend = {b:g} m")
         try:
             pistons[i] = backward(rig, sp.x, sp.y)
         except UnreachableError as exc:

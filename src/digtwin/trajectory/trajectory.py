@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import ParameterError, PlanningError
 from .piecewise import PiecewisePoly
 
-__all__ = ["Trajectory", "check_trajectory", "position_violation", "utilisation", "ORDERS"]
+__all__ = ["Trajectory", "check_trajectory", "position_violation", "utilisation", "blend_deviation", "ORDERS"]
 
 #: derivative order of each dynamic limit
 ORDERS = {"velocity": 1, "acceleration": 2, "jerk": 3}
@@ -162,9 +162,16 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
             f"line leaves the workspace; insert a setpoint there or move the neighbouring ones apart")
     q = traj.poly(traj.setpoint_times)
     err = np.max(np.abs(q - task.pistons), axis=1)
+    rounded = [i for i, sp in enumerate(task.setpoints) if sp.blend > 0 and 0 < i < len(task.setpoints) - 1]
+    err[rounded] = 0.0                       # checked against their blend below
     i = int(np.argmax(err))
     if err[i] > 1e-6:
         raise PlanningError(f"{traj.method} trajectory misses setpoint {i} by {err[i]:.3g} m (limit 1e-6 m)")
+    for i in rounded:
+        dev, _ = blend_deviation(traj, i)
+        if dev > task.setpoints[i].blend + 1e-9:
+            raise PlanningError(f"{traj.method} trajectory passes setpoint {i} at {dev * 1e3:.4g} mm, beyond its "
+                                f"blend of {task.setpoints[i].blend * 1e3:.4g} mm")
     static = [i for i, sp in enumerate(task.setpoints) if sp.static]
     ts = traj.setpoint_times[static]
     for order, name in ((1, "velocity"), (2, "acceleration")):
@@ -175,6 +182,34 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
         if bad[j] > 1e-6:
             raise PlanningError(f"{traj.method} trajectory has {name} {np.max(v[j]):.3g} at static "
                                 f"setpoint {static[j]}: it must be zero")
+
+
+def blend_deviation(traj: Trajectory, i: int) -> tuple[float, float]:
+    """How close the end-effector passes to setpoint `i` between its neighbours' times:
+    ``(distance [m], t [s])``, the minimum of the forward kinematics of the trajectory
+    (sampled, then refined to 1e-9 s)."""
+    from scipy.optimize import minimize_scalar
+
+    from ..kinematics import forward
+    sp = traj.task.setpoints[i]
+    st = traj.setpoint_times
+    lo_t, hi_t = float(st[max(i - 1, 0)]), float(st[min(i + 1, len(st) - 1)])
+    lo = np.zeros(2)
+    hi = np.array([traj.rig.horizontal.cylinder.stroke, traj.rig.tilt.cylinder.stroke])
+
+    def dist(t):
+        q = np.clip(traj.poly(np.atleast_1d(t)), lo, hi)
+        x, y = forward(traj.rig, q[:, 0], q[:, 1])
+        return np.hypot(np.asarray(x) - sp.x, np.asarray(y) - sp.y)
+
+    t = np.linspace(lo_t, hi_t, 2001)
+    d = dist(t)
+    j = int(np.argmin(d))
+    a, b = t[max(j - 1, 0)], t[min(j + 1, t.size - 1)]
+    if b <= a:
+        return float(d[j]), float(t[j])
+    r = minimize_scalar(lambda v: float(dist(v)[0]), bounds=(a, b), method="bounded", options={"xatol": 1e-9})
+    return (float(r.fun), float(r.x)) if r.fun < d[j] else (float(d[j]), float(t[j]))
 
 
 def _near(traj, t) -> str:
