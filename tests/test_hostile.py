@@ -503,3 +503,83 @@ def test_identification_records_are_held_to_the_budget_and_a_wild_delay_is_named
     code, _, err = _run(["identify", "frf", "--actuator", "tilt", "--simulate", "--delay", "0.5"], capsys)
     _one_line_error(code, err)
     assert "500 ms" in err and "nan" not in err.lower()
+
+
+# ---------------------------------------------------------------- the second corpus's finds
+def test_python_dash_m_holds_signals_from_its_first_instant(tmp_path):
+    """`python -m digtwin` imports the package before its __main__: a signal while it
+    imports is one line and exit 130 / 143 too (it was a traceback, or a bare -15)."""
+    for delay in (0.05, 0.2):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            p = subprocess.Popen([sys.executable, "-m", "digtwin", "plan", "--out", "out/x"], cwd=tmp_path,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            time.sleep(delay)
+            p.send_signal(sig)
+            _, err = p.communicate(timeout=120)
+            if p.returncode == 0:
+                continue                    # (a fast machine: the run had finished)
+            assert p.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], (p.returncode, err)
+            assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+            _no_strays(tmp_path)
+
+
+def test_api_arguments_of_the_second_corpus_are_named(tmp_path):
+    import digtwin.identify as I
+    import digtwin.io as io
+    import digtwin.linear as L
+    import digtwin.outputset as O
+    import digtwin.units as U
+    from digtwin.control import FeedforwardController, make_controller
+    from digtwin.tasks import default_dig_task, run_dig
+    R = digtwin.load_rig()
+    ref = Reference.step(R, xp0=0.02, xm0=0.142, xp1=0.1, xm1=0.2, t_step=0.1, duration=0.3)
+    cases = [
+        (lambda: digtwin.workspace(R, n=0), "n"), (lambda: digtwin.workspace(R, n=2.5), "n"),
+        (lambda: digtwin.workspace(R, limits=(0.3, 0.1, 0, 0.2)), "limits"),
+        (lambda: digtwin.workspace(R, limits=(0, 0.4)), "limits"),
+        (lambda: digtwin.workspace(R).contains("a", 0.0), "x"),
+        (lambda: digtwin.simulate(R, ref, output_rate=0.1), "output_rate"),
+        (lambda: digtwin.simulate(R, ref, integrator="scipy", method="Magic"), "method"),
+        (lambda: digtwin.simulate(R, ref, state_scale="x"), "state_scale"),
+        (lambda: I.frf_experiment(R, "tilt", snr_db=np.nan), "snr_db"),
+        (lambda: I.frf_experiment(R, "tilt", snr_db=-60), "snr_db"),
+        (lambda: I.frf_experiment(R, "tilt", settle=-1), "settle"),
+        (lambda: I.frf_experiment(R, "tilt", seed=-1), "seed"),
+        (lambda: L.transfer_model(R, "tilt", velocity=np.nan), "velocity"),
+        (lambda: L.transfer_model(R, "tilt", velocity=1e3), "velocity"),
+        (lambda: L.linearise(R, xp="x"), "xp"), (lambda: L.linearise(None), "rig"),
+        (lambda: digtwin.load_task(str(tmp_path / "t.toml"), rig="rig"), "rig"),
+        (lambda: run_dig(None), "rig"), (lambda: default_dig_task("rig"), "rig"),
+        (lambda: FeedforwardController(model="x"), "model"),
+        (lambda: make_controller("p", bogus=1), "bogus"),
+        (lambda: Reference.point_to_point(R, [(0.02,), (0.3, 0.2)], [1]), "pistons"),
+        (lambda: I.identify_flow(R, {}, "tilt"), "column"), (lambda: I.identify_flow(R, None, "tilt"), "data"),
+        (lambda: I.identify_frf(R, "frf.csv", "tilt"), "data"),
+        (lambda: O.verify(None), "folder"), (lambda: io.read_columns(None), "path"),
+        (lambda: U.to_si("70", "bar"), "value"), (lambda: U.to_si(70, None), "unit"),
+        (lambda: U.parse_quantity(70), "text"),
+    ]
+    (tmp_path / "t.toml").write_text((Path(digtwin.__file__).parent / "data" / "dig_task.toml").read_text())
+    for fn, word in cases:
+        with pytest.raises(DigtwinError, match=word):
+            fn()
+    with pytest.raises(ValueError, match="finite"):
+        U.parse_quantity("nan bar")
+    with pytest.raises(ValueError, match="finite"):
+        U.parse_quantity("1e999 bar")
+
+
+def test_a_record_beyond_the_stroke_is_refused(tmp_path, capsys, monkeypatch):
+    """A flow record 5 m out on a 0.284 m stroke (mm written as m) gave a flow gain with a
+    zero-width interval; now refused, naming the column, its range and the stroke."""
+    t = np.arange(0.0, 1.0, 1e-3)
+    rows = np.column_stack([t, 5.0 + 0.1 * t, np.full(t.size, 1e5)])
+    f = tmp_path / "flow.csv"
+    np.savetxt(f, rows, delimiter=",", header="t [s],x [m],dp [Pa]", comments="")
+    code, _, err = _run(["identify", "flow", "--actuator", "tilt", "--from-csv", str(f)], capsys)
+    _one_line_error(code, err)
+    assert "column x" in err and "284" in err and "stroke" in err
+    monkeypatch.setenv("DIGTWIN_MEMORY_BUDGET", "2 GiB GiB")
+    code, _, err = _run(["simulate", "--step", "--duration", "1"], capsys)
+    _one_line_error(code, err)
+    assert "DIGTWIN_MEMORY_BUDGET" in err

@@ -51,6 +51,39 @@ def test_piecewise_extrema_are_exact():
         np.testing.assert_allclose(s.max_abs(order)[0], pp.max_abs(order)[0] / 2.0 ** order, rtol=1e-12)
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), m=st.integers(1, 60), deg=st.integers(0, 8), order=st.integers(0, 3),
+       flat=st.booleans())
+def test_extrema_by_branch_and_bound_are_every_piece_s(seed, m, deg, order, flat):
+    """The extrema (roots only where a piece's Bernstein enclosure reaches past the best
+    end value) against an independent brute force: numpy.roots on every piece and
+    channel, the polynomial evaluated by numpy.polyval. Near-degenerate leading
+    coefficients included (`flat`)."""
+    rng = np.random.default_rng(seed)
+    br = np.cumsum(np.r_[0.0, rng.uniform(0.01, 1.0, m)])
+    c = rng.normal(size=(m, deg + 1, 2)) * rng.uniform(0.1, 10.0)
+    if flat:
+        c[:, -1] *= 1e-13
+    pp = PiecewisePoly(br, c)
+    mx, _, mn, _ = pp.extrema(order)
+    best_hi, best_lo = np.full(2, -np.inf), np.full(2, np.inf)
+    dt = np.diff(br)
+    for i in range(m):
+        for ch in range(2):
+            p = np.polynomial.polynomial.Polynomial(c[i, :, ch]).deriv(order) if order <= deg else None
+            vals = [0.0] if p is None else []
+            if p is not None:
+                cand = [0.0, 1.0]
+                if p.degree() >= 2:
+                    r = np.roots(p.deriv().coef[::-1])
+                    cand += [x.real for x in r if abs(x.imag) < 1e-7 and 0 < x.real < 1]
+                vals = [p(x) / dt[i] ** order for x in cand]
+            best_hi[ch] = max(best_hi[ch], max(vals))
+            best_lo[ch] = min(best_lo[ch], min(vals))
+    scale = 1e-9 * (np.abs(best_hi) + np.abs(best_lo) + 1e-12)
+    assert np.all(np.abs(mx - best_hi) <= scale) and np.all(np.abs(mn - best_lo) <= scale)
+
+
 def test_time_map_boundary_conditions():
     k = time_map(4)
     d1 = np.polynomial.polynomial.polyder(k)

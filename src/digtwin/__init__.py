@@ -10,6 +10,12 @@ Public API (SI units throughout):
 * :class:`UnreachableError`, :class:`ParameterError`.
 """
 
+import sys as _sys
+
+if _sys.argv[:1] == ["-m"]:     # ``python -m digtwin``: runpy imports this before __main__
+    import digtwin_launch as _launch
+    _launch.early()             # a signal while importing: one line, exit 130 / 143
+
 import logging as _logging
 
 from .errors import (DigtwinError, ParameterError, ParameterTypeError, PhysicsWarning, PlanningError,

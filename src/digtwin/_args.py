@@ -48,7 +48,11 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
         return np.asarray(units.to_si(v, u) if u else v, dtype=float)
     if value is None or isinstance(value, (bytes, bool, np.bool_)):
         raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
-    if np.iscomplexobj(value):
+    try:
+        complex_ = np.iscomplexobj(value)
+    except (TypeError, ValueError):          # ragged: np.asarray below says so
+        complex_ = False
+    if complex_:
         raise ParameterTypeError(f"{name} = {_show(value)} is complex: it must be real [{unit}]")
     try:
         arr = np.asarray(value, dtype=float)

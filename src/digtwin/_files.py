@@ -9,10 +9,20 @@ from .errors import ParameterError
 __all__ = ["check_regular_file"]
 
 
+def as_path(path, what: str) -> Path:
+    """`path` (a string or a path) as a Path; ParameterTypeError naming `what` otherwise."""
+    import os
+    if isinstance(path, bool) or not isinstance(path, (str, os.PathLike)):
+        from .errors import ParameterTypeError
+        raise ParameterTypeError(f"{what} = {path!r:.60} must be a path (a string or a pathlib.Path)")
+    return Path(path)
+
+
 def check_regular_file(path: str | Path, what: str) -> Path:
     """`path` as a Path if it names a regular file; ParameterError otherwise (missing, a
     folder, a FIFO, a device: reading those would fail or hang)."""
     import stat
+    as_path(path, what)
     path = Path(path)
     try:
         mode = path.stat().st_mode

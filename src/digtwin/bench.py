@@ -303,12 +303,13 @@ def bench_learn(*, repeats: int = 7, progress=None) -> dict:
 
 
 #: benchmarks by name
-def bench_sweep(*, points: int = 384, progress=None) -> dict:
+def bench_sweep(*, points: int = 768, repeats: int = 3, progress=None) -> dict:
     """Dig cycles per hour on this machine: a sweep of `points` design points that share
     one plan (bucket load and supply pressure: the simulation is the work), through
     ``run_sweep`` on a Dask LocalCluster of 1 and of 2 worker processes, against the
     serial per-run path (``simulate`` run by run, full records) and the batch kernel
-    alone (``simulate_batch`` on one thread), all in the same run."""
+    alone (``simulate_batch`` on one thread), all in the same run; the two sweeps
+    alternate `repeats` times and each keeps its best."""
     import tomllib
     from importlib import resources
     import numba
@@ -317,7 +318,7 @@ def bench_sweep(*, points: int = 384, progress=None) -> dict:
     from .rig import load_rig
     from .simulate import simulate, simulate_batch
     from .tasks import default_dig_task
-    from .tasks.sweep import grid_points, run_sweep
+    from .tasks.sweep import grid_points, run_chunk, run_sweep
     from .trajectory import plan
     note = progress or (lambda m: None)
     rig = load_rig()
@@ -348,17 +349,31 @@ def bench_sweep(*, points: int = 384, progress=None) -> dict:
     finally:
         numba.set_num_threads(threads)
     out["kernel_per_cycle_one_core_s"] = kern
+    from contextlib import ExitStack
+
     from distributed import Client, LocalCluster
+    walls = {1: [], 2: []}
+    with ExitStack() as stack:
+        clients = {}
+        for workers in (1, 2):
+            cl = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                  dashboard_address=None))
+            clients[workers] = stack.enter_context(Client(cl))
+            # every worker warm (imports, the compiled kernel loaded) before the clock starts
+            clients[workers].run(run_chunk, rig, tree, list(enumerate(pts[:1])), "optimal", "feedforward", 1)
+        # the two alternate, three times each, and each keeps its best: on a shared machine
+        # the load of others comes and goes, and a slow spell must not fall on one of them
+        for rep in range(repeats):
+            for workers in (1, 2):
+                note(f"sweep on a LocalCluster of {workers} worker(s), run {rep + 1} of {repeats}")
+                t0 = time.perf_counter()
+                res = run_sweep(rig, tree, pts, client=clients[workers], chunk=max(1, len(pts) // (4 * workers)))
+                walls[workers].append(time.perf_counter() - t0)
+                assert all(r["status"] == "ok" for r in res["rows"])
     for workers in (1, 2):
-        note(f"sweep on a LocalCluster of {workers} worker(s)")
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
-                Client(cl) as client:
-            run_sweep(rig, tree, pts[:2 * workers], client=client, chunk=1)        # warm the workers
-            t0 = time.perf_counter()
-            res = run_sweep(rig, tree, pts, client=client, chunk=max(1, len(pts) // (4 * workers)))
-            wall = time.perf_counter() - t0
-        assert all(r["status"] == "ok" for r in res["rows"])
+        wall = min(walls[workers])
         out[f"sweep_{workers}_workers_s"] = wall
+        out[f"sweep_{workers}_workers_s_all"] = walls[workers]
         out[f"sweep_{workers}_workers_cycles_per_hour"] = 3600.0 * len(pts) / wall
     out["serial_cycles_per_hour"] = 3600.0 / per
     out["kernel_cycles_per_hour_per_core"] = 3600.0 / kern

@@ -26,6 +26,8 @@ def memory_budget() -> float:
     if not text:
         return float(_DEFAULT)
     parts = text.replace(",", "").split()
+    if len(parts) > 2:
+        raise ParameterError(f"DIGTWIN_MEMORY_BUDGET = {text!r} is not a size (e.g. 4294967296 or '4 GiB')")
     try:
         value = float(parts[0])
         factor = _UNITS[parts[1].lower()] if len(parts) > 1 else 1

@@ -158,6 +158,9 @@ class FeedforwardController(PController):
 
     def __init__(self, kp_horizontal=None, kp_tilt=None, sample_time=None, model=None):
         super().__init__(kp_horizontal, kp_tilt, sample_time)
+        if model is not None:
+            from ._args import require_rig
+            require_rig(model, "model")
         self.model = model
 
     def parameters(self, rig):
@@ -489,6 +492,12 @@ def make_controller(name: str, **kwargs) -> Controller:
     except KeyError:
         raise ParameterError(f"controller = {name!r} is not known: choose one of "
                              + ", ".join(repr(k) for k in CONTROLLERS)) from None
+    import inspect
+    params = inspect.signature(cls.__init__).parameters
+    for key in kwargs:
+        if key not in params or key == "self":
+            raise ParameterError(f"controller {name!r} takes no option {key!r}: it takes "
+                                 + ", ".join(repr(p) for p in params if p != "self"))
     return cls(**kwargs)
 
 

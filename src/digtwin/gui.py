@@ -401,6 +401,32 @@ class ToolboxGUI:
                          f"{self.out_dir / 'task.toml'})", error=False)
 
 
+class _native_stderr_silenced:
+    """File descriptor 2 sent to /dev/null for the block: what GUI libraries print from C
+    ("XDG_RUNTIME_DIR is invalid ...") while a backend is tried must not reach the
+    terminal beside digtwin's own one line."""
+
+    def __enter__(self):
+        import os
+        import sys
+        try:
+            sys.stderr.flush()
+            self._saved = os.dup(2)
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, 2)
+            os.close(null)
+        except OSError:
+            self._saved = None
+        return self
+
+    def __exit__(self, *exc):
+        import os
+        if self._saved is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+        return False
+
+
 #: interactive backends tried in turn when the default one is not
 _BACKENDS = ("TkAgg", "QtAgg", "MacOSX", "GTK4Agg", "GTK3Agg", "WXAgg")
 
@@ -413,16 +439,17 @@ def run_gui(rig, task: Task | None = None, method: str = "optimal", out_dir="out
     import matplotlib
     from . import plots
     errors = []
-    for name in _BACKENDS:
-        try:
-            matplotlib.use(name, force=True)
-            import matplotlib.pyplot as plt
-            plt.figure().clf()
-            plt.close("all")
-            break
-        except Exception as exc:          # noqa: BLE001 - any backend failure means: try the next
-            errors.append(f"{name}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
-    else:
+    with _native_stderr_silenced():       # Qt, Tk and GTK write their complaints to fd 2 themselves
+        for name in _BACKENDS:
+            try:
+                matplotlib.use(name, force=True)
+                import matplotlib.pyplot as plt
+                plt.figure().clf()
+                plt.close("all")
+                break
+            except Exception as exc:          # noqa: BLE001 - any backend failure means: try the next
+                errors.append(f"{name}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+    if len(errors) == len(_BACKENDS):
         raise ParameterError("digtwin gui needs a display and an interactive matplotlib backend; none "
                              "started (" + "; ".join(errors[:2]) + "); on a desktop without Tk, "
                              "'.venv/bin/pip install PyQt6' gives one")

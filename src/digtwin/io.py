@@ -231,8 +231,9 @@ def read_columns(path: str | Path) -> dict:
     trajectory export, a Simulink From Workspace block's) gives t, xp, xm. Parquet
     units come from the column metadata.
     """
+    from ._files import as_path
     from .errors import ParameterError
-    suffix = Path(path).suffix.lower()
+    suffix = as_path(path, "path").suffix.lower()
     kind = {".mat": ".mat file", ".parquet": "Parquet file", ".json": "JSON file"}.get(suffix, "CSV file")
     check_regular_file(path, kind)
     _check_file_budget(path, kind, text=suffix not in (".mat", ".parquet"))
@@ -355,8 +356,13 @@ def read_record(path: str | Path, columns, *, required=(), what: str = "record")
     Raises ParameterError naming the file and the column: a `required` column missing,
     an unknown unit, a unit of the wrong kind.
     """
+    from collections.abc import Mapping
     from . import units
-    from .errors import ParameterError
+    from .errors import ParameterError, ParameterTypeError
+    if not isinstance(columns, Mapping) or not all(isinstance(k, str) and isinstance(v, str)
+                                                   for k, v in columns.items()):
+        raise ParameterTypeError(f"columns = {columns!r:.60} must map each column name to its SI unit, "
+                                 "e.g. {'t': 's', 'x': 'm'}")
     raw = read_columns(path)
     file_units = raw.pop("_units")
     missing = [c for c in required if c not in raw]

@@ -194,6 +194,8 @@ def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None
     act = rig.actuator(actuator)
     xp = rig.horizontal.cylinder.stroke / 2 if xp is None else real(xp, "xp", "m")
     xm = rig.tilt.cylinder.stroke / 2 if xm is None else real(xm, "xm", "m")
+    vmax = act.max_speed
+    velocity = real(velocity, "velocity", "m/s", -vmax, vmax)     # what the valve can give at no load
     if side not in ("mean", "+", "-"):
         raise ParameterError(f"side = {side!r} must be 'mean', '+' or '-'")
     cyl, valve = act.cylinder, act.valve
@@ -336,7 +338,9 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
         (for the smooth law, its slope (2/pi) eps Fc, a regularisation). An actuator without
     Coulomb friction has no seals that stick: its friction is viscous either way.
     """
+    from ._args import real, require_rig
     from .operating import formulation_code as _formulation, initial_state
+    require_rig(rig)
     form = _formulation(formulation)
     if formulation != "two-chamber":
         raise ParameterError("linearise supports formulation = 'two-chamber'")
@@ -350,8 +354,8 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
             rig = rig.with_overrides(stick, source="linearisation at rest: presliding seals")
     lugre = uses_lugre(rig)
     red = _RED_SEALS if lugre else _RED
-    xp = rig.horizontal.cylinder.stroke / 2 if xp is None else float(xp)
-    xm = rig.tilt.cylinder.stroke / 2 if xm is None else float(xm)
+    xp = rig.horizontal.cylinder.stroke / 2 if xp is None else real(xp, "xp", "m")
+    xm = rig.tilt.cylinder.stroke / 2 if xm is None else real(xm, "xm", "m")
     y0 = initial_state(rig, xp, xm, formulation, load_mass)
     if isinstance(spool, str):
         if spool != HOLD:

@@ -81,7 +81,8 @@ def verify(folder) -> dict:
     """Check an output folder against its manifest: ``{"complete": bool, "reason": str,
     "run_id": ..., "files": [...]}``; complete when every listed file is there with its
     size and hash and nothing but foreign files (listed as such) is beside them."""
-    folder = Path(folder)
+    from ._files import as_path
+    folder = as_path(folder, "folder")
     tree = _read_manifest(folder)
     if tree is None:
         return {"complete": False, "reason": f"{folder} has no digtwin manifest", "run_id": None, "files": []}

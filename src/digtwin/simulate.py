@@ -481,28 +481,32 @@ def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
 # ---------------------------------------------------------------- initial state
 def _equilibrium(rig, ref, formulation, P, form, C, code):
     """Pistons at rest where the controller, given the reference's first row, commands
-    the openings that hold them (see `initial` of :func:`simulate`): two fixed-point
-    steps on the position-feedback part of the law."""
+    the openings that hold them (see `initial` of :func:`simulate`): fixed-point steps
+    on the position-feedback part of the law (at most three) until they move the
+    pistons by less than 0.1 nm. Returns ``(xp, xm, y0)``, y0 the initial state there
+    (None where it could not be made)."""
     from .control import C_AMP, C_IRATED, C_KP, C_SENSOR
     x = np.array([ref.table[0, 0], ref.table[0, 1]], float)
     strokes = (rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke)
+    y = None
     for _ in range(3):
         try:
             y = initial_state(rig, x[0], x[1], formulation)
         except ParameterError:
+            y = None
             break
         hold = np.array([y[S_XVH], y[S_XVT]])
         cur = _control_eval(ref.t0, y, P, form, C, code, ref.table, ref.t0, ref.dt)[:2]
-        moved = False
+        step = np.zeros(2)
         for k in range(2):
             gain = C[C_AMP + k] * C[C_KP + k] * C[C_SENSOR + k] / C[C_IRATED + k]   # spool per metre
             if gain > 0 and abs(cur[k]) < C[C_IRATED + k]:
-                new = float(np.clip(x[k] - (hold[k] - cur[k] / C[C_IRATED + k]) / gain, 0.0, strokes[k]))
-                moved |= new != x[k]
-                x[k] = new
-        if not moved:          # a fixed point: the state just made is the one at x
-            break
-    return float(x[0]), float(x[1])
+                step[k] = float(np.clip(x[k] - (hold[k] - cur[k] / C[C_IRATED + k]) / gain, 0.0, strokes[k])) - x[k]
+        if np.max(np.abs(step)) < 1e-10:          # converged: y is the state at x
+            return float(x[0]), float(x[1]), y
+        x += step
+        y = None
+    return float(x[0]), float(x[1]), y
 
 
 # ---------------------------------------------------------------- result
@@ -770,6 +774,10 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         raise ParameterError(f"the run lasts {t_end - t0:.3g} s, shorter than one "
                              f"{'controller period' if Ts > 0 else 'output interval'} ({T:g} s): "
                              "give a reference (or t_end) at least that long")
+    if n_int // rec_every < 1:
+        raise ParameterError(f"output_rate = {output_rate:g} Hz records no sample after the start of the "
+                             f"{t_end - t0:.4g} s run (its summary would rest on one sample): at least "
+                             f"{1.0 / (t_end - t0):.3g} Hz, e.g. 1000 Hz")
     if rtol is not None and not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ParameterError(f"rtol = {rtol!r} must be a relative tolerance in (0, 1), e.g. 1e-6")
     check_allocation(n_int / rec_every + 1, state_count(rig) + 7 + len(SERIES_UNITS),
@@ -778,16 +786,22 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     P = pack(rig, soil=None if soil is None else soil.validate())
     C = controller.parameters(rig)
     code = controller.code
+    y0 = None
     if initial is None:
-        xp0, xm0 = _equilibrium(rig, ref, formulation, P, form, C, code)
+        xp0, xm0, y0 = _equilibrium(rig, ref, formulation, P, form, C, code)
     else:
         xp0, xm0 = initial
-    y0 = initial_state(rig, xp0, xm0, formulation)
+    if y0 is None:
+        y0 = initial_state(rig, xp0, xm0, formulation)
     holding = _holding_warnings(rig, ref, y0[S_LOAD])
     for w in holding:
         warnings.warn(w, PhysicsWarning, stacklevel=2)
     cont = Ts == 0
-    scale = _state_scale(rig) if state_scale is None else np.asarray(state_scale, float)
+    if state_scale is None:
+        scale = _state_scale(rig)
+    else:
+        from ._args import real_array
+        scale = real_array(state_scale, "state_scale", "-")
     if scale.shape != (state_count(rig),) or not np.all(np.isfinite(scale) & (scale > 0)):
         raise ParameterError(f"state_scale must be {state_count(rig)} positive numbers (one per state)")
     lugre = uses_lugre(rig)
@@ -838,6 +852,10 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
                 progress(done / n_int)
         stats = {"nfev": int(info[2]), "nsteps": int(info[3]), "nreject": int(info[4])}
     else:
+        from scipy.integrate._ivp.ivp import METHODS as _IVP
+        if method is not None and method not in _IVP:
+            raise ParameterError(f"method = {method!r} is not a solve_ivp method: choose one of "
+                                 + ", ".join(repr(k) for k in _IVP))
         rtol = 1e-9 if rtol is None else float(rtol)
         stats = _run_scipy(_rhs_eval_lugre if lugre else _rhs_eval, y0, t0, n_int, T, rec_every, P,
                            form, C, code, ref, cont, rtol, rtol * scale, method or "Radau", out_t,
@@ -1157,11 +1175,13 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
                 ref = base.with_injection(wh=base.table[:, 6] + inj[:, 0], wt=base.table[:, 7] + inj[:, 1])
             P = pack(r, soil=soil)
             C = np.asarray(controller.parameters(r), float)
+            y0 = None
             if initial is None:
-                xp0, xm0 = _equilibrium(r, ref, "two-chamber", P, form, C, controller.code)
+                xp0, xm0, y0 = _equilibrium(r, ref, "two-chamber", P, form, C, controller.code)
             else:
                 xp0, xm0 = initial
-            y0 = initial_state(r, xp0, xm0)
+            if y0 is None:
+                y0 = initial_state(r, xp0, xm0)
         except (ParameterError, UnreachableError) as exc:
             reasons[k] = f"could not start: {exc}"          # not run: its row says why
             continue

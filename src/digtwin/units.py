@@ -124,6 +124,9 @@ def normalise(unit: str) -> str:
     """The canonical spelling of `unit`: spaces and middle dots between factors as ``*``,
     ``²``/``³`` as ``^2``/``^3``, litres as ``l`` (``"N s/m"``, ``"N·s/m"`` -> ``"N*s/m"``;
     ``"L/min"`` -> ``"l/min"``)."""
+    if not isinstance(unit, str):
+        from .errors import ParameterTypeError
+        raise ParameterTypeError(f"unit = {unit!r:.40} must be a string such as 'bar' or 'mm'")
     u = unit.strip()
     u = u.replace("²", "^2").replace("³", "^3").replace("·", "*").replace("⋅", "*")
     u = re.sub(r"\s*\*\s*", "*", u)
@@ -158,25 +161,38 @@ def compatible(unit: str, si_unit: str) -> bool:
     return _lookup(unit)[1] == si_unit
 
 
+def _numeric(value):
+    if value is None or isinstance(value, (str, bytes, bool)):
+        from .errors import ParameterTypeError
+        raise ParameterTypeError(f"value = {value!r:.40} must be a number or an array of numbers")
+    return value
+
+
 def to_si(value, unit: str):
     """Convert `value` (float or array) given in `unit` to SI."""
-    return value * _lookup(unit)[0]
+    return _numeric(value) * _lookup(unit)[0]
 
 
 def from_si(value, unit: str):
     """Convert `value` (float or array) in SI to `unit`."""
-    return value / _lookup(unit)[0]
+    return _numeric(value) / _lookup(unit)[0]
 
 
 def parse_quantity(text: str) -> tuple[float, str | None]:
     """Parse ``"19"`` or ``"19 l/min"`` into ``(19.0, None)`` or ``(19.0, "l/min")``.
 
-    Raises ValueError when the number does not parse or the unit is unknown.
+    Raises ValueError when the number does not parse, is not finite, or the unit is
+    unknown (TypeError, as ParameterTypeError, when `text` is not a string).
     """
+    if not isinstance(text, str):
+        from .errors import ParameterTypeError
+        raise ParameterTypeError(f"text = {text!r:.40} must be a string such as '70 bar'")
     m = _QUANTITY.match(text)
     if m is None:
         raise ValueError(f"{text.strip()!r} does not start with a number")
     value = float(m.group(1))
+    if not math.isfinite(value):
+        raise ValueError(f"{m.group(1).strip()!r} is not finite")
     unit = m.group(2).strip()
     if not unit:
         return value, None

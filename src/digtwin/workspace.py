@@ -40,7 +40,13 @@ class Workspace:
 
     def contains(self, x, y):
         """True where (x, y) [m] is reachable within the limits (exact, via backward kinematics)."""
-        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        from ._args import real_array
+        from .errors import ParameterError
+        x, y = real_array(x, "x", "m"), real_array(y, "y", "m")
+        try:
+            x, y = np.broadcast_arrays(x, y)
+        except ValueError:
+            raise ParameterError(f"x and y have shapes {x.shape} and {y.shape}, which do not broadcast") from None
         out = np.zeros(x.shape, bool)
         xp_lo, xp_hi, xm_lo, xm_hi = self.limits
         flat_x, flat_y, flat_o = x.ravel(), y.ravel(), out.ravel()
@@ -61,11 +67,20 @@ class Workspace:
 def workspace(rig, limits=None, n: int = 200) -> Workspace:
     """The workspace within piston ``limits`` = (xp_lo, xp_hi, xm_lo, xm_hi) [m]
     (default: the full strokes), each boundary sampled at `n` points."""
-    from ._args import require_rig
+    from ._args import real, require_rig, whole
+    from .errors import ParameterError
     require_rig(rig)
+    n = whole(n, "n", 2, 10 ** 7)
+    sp, sm = rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke
     if limits is None:
-        limits = (0.0, rig.horizontal.cylinder.stroke, 0.0, rig.tilt.cylinder.stroke)
-    xp_lo, xp_hi, xm_lo, xm_hi = (float(v) for v in limits)
+        limits = (0.0, sp, 0.0, sm)
+    if isinstance(limits, (str, bytes)) or not hasattr(limits, "__len__") or len(limits) != 4:
+        raise ParameterError(f"limits = {limits!r:.60} must be four piston positions (xp_lo, xp_hi, xm_lo, xm_hi) [m]")
+    xp_lo, xp_hi, xm_lo, xm_hi = (real(v, f"limits[{i}]", "m") for i, v in enumerate(limits))
+    for lo, hi, name, stroke in ((xp_lo, xp_hi, "xp", sp), (xm_lo, xm_hi, "xm", sm)):
+        if not 0.0 <= lo < hi <= stroke + 1e-12:
+            raise ParameterError(f"limits: {name} from {lo:g} to {hi:g} m must satisfy 0 <= lo < hi <= {stroke:g} m "
+                                 "(the stroke)")
     s = np.linspace(0.0, 1.0, n)
     sweeps = {
         "I": (np.full(n, xp_hi), xm_lo + (xm_hi - xm_lo) * s),

@@ -127,6 +127,16 @@ def _fit_like(rig, actuator, fit, pose, w_fit):
     return f.w0_, f.beta_
 
 
+def _checked(rig, kind: str, data, actuator: str) -> dict:
+    """The record's columns, checked (present, finite, of one length, the positions
+    within the strokes): ParameterError naming the column otherwise."""
+    from .._args import require_rig
+    from .workflow import check_record
+    require_rig(rig)
+    rig.actuator(actuator)
+    return check_record(kind, data, "data", rig, actuator)
+
+
 def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_valve: bool = False,
                  hold: float | None = None, pole: bool = True) -> dict:
     """FRF estimate, fit and bulk modulus from an FRF record (columns t, w, u, y; x_other
@@ -145,6 +155,7 @@ def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_v
     """
     import numpy as np
     from ..statics import dynamic_masses
+    data = _checked(rig, "frf", data, actuator)
     act = rig.actuator(actuator)
     frf = estimate_frf(data["t"], data["w"], data["u"], data["y"])
     T = float(np.median(np.diff(np.asarray(data["t"], float)))) if hold is None else float(hold)
@@ -234,6 +245,7 @@ def identify_friction(rig, data: dict, actuator: str) -> dict:
     import numpy as np
     from ..kinematics import start_pose
     from ..statics import dynamic_masses
+    data = _checked(rig, "friction", data, actuator)
     act = rig.actuator(actuator)
     k = 0 if actuator == "horizontal" else 1
     static = _static_load(rig, data, k)
@@ -249,6 +261,7 @@ def identify_breakaway(rig, data: dict, actuator: str) -> dict:
     import numpy as np
     from ..kinematics import start_pose
     from ..statics import dynamic_masses
+    data = _checked(rig, "breakaway", data, actuator)
     act = rig.actuator(actuator)
     k = 0 if actuator == "horizontal" else 1
     static = _static_load(rig, data, k)
@@ -262,6 +275,7 @@ def identify_breakaway(rig, data: dict, actuator: str) -> dict:
 def identify_flow(rig, data: dict, actuator: str, window=None) -> dict:
     """The valve's nominal flow from a full-opening record (t, x, dp)."""
     import numpy as np
+    data = _checked(rig, "flow", data, actuator)
     act = rig.actuator(actuator)
     c = act.cylinder
     x = float(np.clip(np.median(data["x"]), 0.0, c.stroke))

@@ -45,6 +45,17 @@ def _axis(actuator):
     return 0 if actuator == "horizontal" else 1
 
 
+def _begin(rig, actuator, snr_db, seed) -> int:
+    """The arguments every virtual experiment takes, checked; the actuator's index."""
+    from .._args import real, require_rig, whole
+    require_rig(rig)
+    rig.actuator(actuator)
+    if snr_db is not None:       # below 0 dB the noise is stronger than the signal: a use, not a typo
+        real(snr_db, "snr_db", "dB", -40.0, 200.0)
+    whole(seed, "seed", 0)
+    return _axis(actuator)
+
+
 def _noise_std(signal_, snr_db):
     if snr_db is None:
         return 0.0
@@ -87,11 +98,11 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
     """
     from ..errors import ParameterError
     from ..simulate import simulate
-    if not (np.isfinite(amplitude) and amplitude > 0):
-        raise ParameterError(f"amplitude = {amplitude!r} must be > 0 (a fraction of the rated current)")
-    if not (np.isfinite(duration) and duration >= 5.0):
-        raise ParameterError(f"duration = {duration!r} s must be at least 5 s")
-    k = _axis(actuator)
+    from .._args import real
+    amplitude = real(amplitude, "amplitude", "-", 0.0, 1.0, open_lo=True)
+    duration = real(duration, "duration", "s", 5.0)
+    settle = real(settle, "settle", "s", 0.0)
+    k = _begin(rig, actuator, snr_db, seed)
     if presliding:
         rig = _presliding(rig)
     act = rig.actuator(actuator)
@@ -148,7 +159,7 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     level would put millimetres of noise on a run that travels 25 cm), ten times that per
     20 dB less."""
     from ..simulate import simulate
-    k = _axis(actuator)
+    k = _begin(rig, actuator, snr_db, seed)
     rig = _presliding(rig, (actuator,), "friction test: the LuGre law of the same friction")
     act = rig.actuator(actuator)
     xp0, xm0 = start_pose(rig)
@@ -220,7 +231,7 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     p1 - p2). The pressure noise is set by its fluctuation over the steady stretch, the
     position noise as in :func:`velocity_runs` (5 um rms at 40 dB)."""
     from ..simulate import simulate
-    k = _axis(actuator)
+    k = _begin(rig, actuator, snr_db, seed)
     act = rig.actuator(actuator)
     xp0, xm0 = start_pose(rig)
     start = [xp0, xm0]
@@ -274,7 +285,7 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
     if pairs < 1:
         from ..errors import ParameterError
         raise ParameterError(f"pairs = {pairs} must be at least 1")
-    k = _axis(actuator)
+    k = _begin(rig, actuator, snr_db, seed)
     if rig.actuator(actuator).friction.law == "smooth":
         rig = rig.with_overrides({f"{actuator}.friction.law": "lugre"}, source="breakaway test: LuGre law")
     act = rig.actuator(actuator)

@@ -142,10 +142,23 @@ def _kind(kind):
         raise ParameterError(f"experiment = {kind!r} is not known: choose one of " + ", ".join(map(repr, KINDS)))
 
 
-def check_record(kind: str, data: Mapping[str, Any], where: str = "record") -> dict:
+#: the columns of each record that are piston positions: of the actuator, of the other
+_POSITIONS = {"frf": (("y", 0), ("x_other", 1)), "friction": (("x", 0), ("x_other", 1)),
+              "breakaway": (("x", 0), ("x_other", 1)), "flow": (("x", 0),)}
+#: how far a recorded position may lie outside its stroke, as a fraction of it, plus 5 mm:
+#: a logger's offset, a sensor's zero, a piston in its end stop (an independent model's
+#: records reach 19 mm past the tilt's end); beyond, a wrong column or unit
+STROKE_MARGIN = 0.1
+
+
+def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=None,
+                 actuator: str | None = None) -> dict:
     """The record's columns as float arrays, checked: every needed column present, all of
-    one length, finite. Raises ParameterError naming the column."""
+    one length, finite; with `rig` and `actuator`, the positions within the strokes (to
+    a tenth of the stroke and 5 mm). Raises ParameterError naming the column."""
     _kind(kind)
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"{where} = {data!r:.60} must be a record: a mapping of column names to arrays (SI)")
     need = [c for c in COLUMNS[kind] if c not in OPTIONAL_COLUMNS[kind]]
     missing = [c for c in need if c not in data]
     if missing:
@@ -172,6 +185,19 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record") -> d
         if bad.size:
             raise ParameterError(f"{where}: column {c} is not finite at row {int(bad[0])}")
         out[c] = a
+    if rig is not None and actuator is not None:
+        other = "tilt" if actuator == "horizontal" else "horizontal"
+        for c, which in _POSITIONS[kind]:
+            if c not in out:
+                continue
+            name = (actuator, other)[which]
+            stroke = rig.actuator(name).cylinder.stroke
+            lo, hi = float(out[c].min()), float(out[c].max())
+            margin = STROKE_MARGIN * stroke + 0.005
+            if lo < -margin or hi > stroke + margin:
+                raise ParameterError(f"{where}: column {c} (the {name} piston) runs from {lo * 1e3:.4g} to "
+                                     f"{hi * 1e3:.4g} mm, outside its stroke [0, {stroke * 1e3:.4g}] mm: a wrong "
+                                     "column or unit (mm written as m?), or a logger's offset to remove")
     return out
 
 
@@ -204,7 +230,7 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
     act = rig.actuator(actuator)
     if kind != "frf" and (delay is not None or fit_valve or hold is not None or at is not None):
         raise ParameterError(f"delay, fit_valve, hold and at apply to the FRF, not to a {kind} record")
-    cols = check_record(kind, data)
+    cols = check_record(kind, data, rig=rig, actuator=actuator)
     ests, model = [], None
     if kind == "frf":
         res = identify_frf(rig, cols, actuator, pose=at, delay=delay, fit_valve=fit_valve, hold=hold)

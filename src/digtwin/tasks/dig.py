@@ -81,8 +81,10 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
     progress : callable, optional
         ``progress(fraction)``.
     """
+    from .._args import require_rig
     from ..simulate import simulate
     from ..trajectory import plan
+    require_rig(rig)
     task = default_dig_task(rig) if task is None else task
     ctl = make_controller(controller) if isinstance(controller, str) else controller
     traj = plan(rig, task, method=planner)

@@ -141,16 +141,17 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
             # kinematics, the strokes) and its default limits: points alike there share it
             lim = default_limits(prig)
             tkey = (tuple(sorted((k, v) for k, v in point.items() if k.startswith("limits."))),
-                    tuple((k, repr(v)) for k, v in prig.values().items()
-                          if k.startswith("geometry.") or ".cylinder." in k),
+                    prig.geometry, prig.horizontal.cylinder, prig.tilt.cylinder,
                     lim.position.tobytes(), lim.velocity.tobytes(), lim.acceleration.tobytes(), lim.jerk.tobytes())
             if tkey not in tasks:
                 tasks[tkey] = task_from_dict(prig, _point_task_tree(task_tree, point), "sweep")
             task = tasks[tkey]
             key = (task.limits.position.tobytes(), task.limits.velocity.tobytes(), task.limits.acceleration.tobytes(),
-                   task.limits.jerk.tobytes(), task.pistons.tobytes(), planner)
+                   task.limits.jerk.tobytes(), task.pistons.tobytes(), planner, json.dumps(task_tree, sort_keys=True,
+                                                                                      default=str),
+                   prig.geometry, prig.horizontal.cylinder, prig.tilt.cylinder)
             if key not in plans:
-                plans[key] = plan(prig, task, method=planner)
+                plans[key] = _cached_plan(key, prig, task, planner, plan)
             from .dig import setpoint_holding_check
             row["warning"] = "; ".join(setpoint_holding_check(prig, task))
             groups.setdefault(key, []).append((idx, prig, row))
@@ -178,6 +179,20 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
                          "min_pressure_Pa": float(min(d[col[c]] for c in ("min_p1_h", "min_p2_h", "min_p1_t", "min_p2_t"))),
                          "status": "ok", "reason": ""}
     return [rows[idx] for idx, _ in points]
+
+
+#: plans made in this process, kept for the next chunks (a worker runs many chunks of one
+#: sweep, most of them with the same plan): the key holds all a plan depends on
+_PLANS: dict = {}
+_PLANS_KEPT = 32
+
+
+def _cached_plan(key, rig, task, planner, plan):
+    if key not in _PLANS:
+        if len(_PLANS) >= _PLANS_KEPT:
+            _PLANS.pop(next(iter(_PLANS)))
+        _PLANS[key] = plan(rig, task, method=planner)
+    return _PLANS[key]
 
 
 def _one_line(exc) -> str:

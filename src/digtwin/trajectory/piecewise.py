@@ -73,54 +73,75 @@ class PiecewisePoly:
         ``(max (nch,), t_at_max (nch,), min (nch,), t_at_min (nch,))``.
 
         Candidates per piece: its ends and the real roots in (0, 1) of the next
-        derivative (eigenvalues of its companion matrix, all pieces at once).
+        derivative (eigenvalues of its companion matrix). Roots are sought only on the
+        pieces whose Bernstein enclosure (:meth:`bounds`) reaches beyond the best end
+        value: the others cannot hold an extremum (branch and bound; still exact).
         """
         c = self._deriv(order)                           # (m, k, nch)
         m, k, nch = c.shape
         dtp = np.diff(self.breaks)
-        cand = [np.zeros((m, nch)), np.ones((m, nch))]
+        scale_t = (dtp ** order)[:, None]
+        v0 = c[:, 0] / scale_t                           # (m, nch) at sigma = 0
+        v1 = c.sum(axis=1) / scale_t                     # at sigma = 1
+        sig_parts, val_parts, piece_parts = [np.zeros((m, nch)), np.ones((m, nch))], [v0, v1], [np.arange(m)] * 2
         if k >= 3:
-            d = c[:, 1:] * np.arange(1, k)[None, :, None]   # derivative, degree k-2
-            deg = k - 2
-            lead = d[:, -1]
-            scale = np.max(np.abs(d), axis=1) + 1e-300
-            tiny = 1e-13 * scale
-            lead = np.where(np.abs(lead) < tiny, np.where(lead < 0, -tiny, tiny), lead)
-            if deg == 1:
-                roots = (-d[:, 0] / lead)[..., None].astype(complex)
-            elif deg == 2:
-                # quadratic formula, in the stable form
-                b, c0 = d[:, 1], d[:, 0]
-                disc = (b * b - 4 * lead * c0).astype(complex)
-                sq = np.sqrt(disc)
-                qq = -0.5 * (b + np.where(b >= 0, 1, -1) * sq)
-                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                    r1 = qq / lead          # a near-zero lead: a root far outside [0, 1]
-                    r2 = np.where(np.abs(qq) > 0, c0 / np.where(np.abs(qq) > 0, qq, 1), 0)
-                r1 = np.nan_to_num(r1, nan=-1.0, posinf=-1.0, neginf=-1.0)
-                roots = np.stack([r1, r2], axis=-1)
-            else:
-                comp = np.zeros((m, nch, deg, deg))
-                comp[:, :, 1:, :-1] = np.eye(deg - 1)
-                comp[:, :, :, -1] = -(np.moveaxis(d[:, :-1], 1, 2) / lead[..., None])
-                roots = np.linalg.eigvals(comp)          # (m, nch, deg)
-            real = np.abs(roots.imag) < 1e-7
-            r = np.where(real, roots.real, -1.0)
-            r = np.where((r > 0) & (r < 1), r, 0.0)     # out-of-range roots: the piece start
-            cand += [r[:, :, q] for q in range(r.shape[2])]
-        sig = np.stack(cand, axis=-1)                    # (m, nch, ncand)
-        vals = np.zeros_like(sig)
-        cc = np.moveaxis(c, 1, 2)                        # (m, nch, k)
-        for q in range(k - 1, -1, -1):
-            vals = vals * sig + cc[:, :, q][..., None]
-        vals = vals / (dtp ** order)[:, None, None]
-        tt = self.breaks[:-1, None, None] + sig * dtp[:, None, None]
-        flat_v = np.moveaxis(vals, 1, 0).reshape(nch, -1)
-        flat_t = np.moveaxis(tt, 1, 0).reshape(nch, -1)
-        imx = np.argmax(flat_v, axis=1)
-        imn = np.argmin(flat_v, axis=1)
+            emax = np.maximum(v0.max(axis=0), v1.max(axis=0))
+            emin = np.minimum(v0.min(axis=0), v1.min(axis=0))
+            tol = 1e-9 * (np.abs(emax) + np.abs(emin)) + 1e-300
+            lo_b, hi_b = self.bounds(order)
+            sub = np.flatnonzero(np.any((hi_b > emax - tol) | (lo_b < emin + tol), axis=1))
+            if sub.size:
+                r = self._interior_roots(c[sub])             # (s, nch, deg), 0 where none
+                cs = np.moveaxis(c[sub], 1, 2)              # (s, nch, k)
+                vals = np.zeros_like(r)
+                for q in range(k - 1, -1, -1):
+                    vals = vals * r + cs[:, :, q][..., None]
+                vals = vals / scale_t[sub][..., None]
+                for q in range(r.shape[2]):
+                    sig_parts.append(r[:, :, q])
+                    val_parts.append(vals[:, :, q])
+                    piece_parts.append(sub)
+        sig = np.concatenate(sig_parts, axis=0)            # (N, nch)
+        vals = np.concatenate(val_parts, axis=0)
+        piece = np.concatenate(piece_parts)
+        tt = self.breaks[:-1][piece][:, None] + sig * dtp[piece][:, None]
+        imx = np.argmax(vals, axis=0)
+        imn = np.argmin(vals, axis=0)
         ar = np.arange(nch)
-        return flat_v[ar, imx], flat_t[ar, imx], flat_v[ar, imn], flat_t[ar, imn]
+        return vals[imx, ar], tt[imx, ar], vals[imn, ar], tt[imn, ar]
+
+    @staticmethod
+    def _interior_roots(c):
+        """Real roots in (0, 1) of the sigma-derivative of each piece's polynomials `c`
+        (s, k, nch): (s, nch, k - 2), 0 (the piece start, a candidate anyway) where none."""
+        s, k, nch = c.shape
+        d = c[:, 1:] * np.arange(1, k)[None, :, None]   # derivative, degree k-2
+        deg = k - 2
+        lead = d[:, -1]
+        scale = np.max(np.abs(d), axis=1) + 1e-300
+        tiny = 1e-13 * scale
+        lead = np.where(np.abs(lead) < tiny, np.where(lead < 0, -tiny, tiny), lead)
+        if deg == 1:
+            roots = (-d[:, 0] / lead)[..., None].astype(complex)
+        elif deg == 2:
+            # quadratic formula, in the stable form
+            b, c0 = d[:, 1], d[:, 0]
+            disc = (b * b - 4 * lead * c0).astype(complex)
+            sq = np.sqrt(disc)
+            qq = -0.5 * (b + np.where(b >= 0, 1, -1) * sq)
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                r1 = qq / lead          # a near-zero lead: a root far outside [0, 1]
+                r2 = np.where(np.abs(qq) > 0, c0 / np.where(np.abs(qq) > 0, qq, 1), 0)
+            r1 = np.nan_to_num(r1, nan=-1.0, posinf=-1.0, neginf=-1.0)
+            roots = np.stack([r1, r2], axis=-1)
+        else:
+            comp = np.zeros((s, nch, deg, deg))
+            comp[:, :, 1:, :-1] = np.eye(deg - 1)
+            comp[:, :, :, -1] = -(np.moveaxis(d[:, :-1], 1, 2) / lead[..., None])
+            roots = np.linalg.eigvals(comp)          # (s, nch, deg)
+        real = np.abs(roots.imag) < 1e-7
+        r = np.where(real, roots.real, -1.0)
+        return np.where((r > 0) & (r < 1), r, 0.0)
 
     def bounds(self, order: int = 0):
         """Guaranteed enclosure of the `order`-th derivative on every piece, from the

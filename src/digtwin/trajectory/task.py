@@ -208,6 +208,10 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
 
 def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     """Build and validate a task from the parsed TOML tree (see the module docstring)."""
+    from .._args import require_rig
+    require_rig(rig)
+    if not isinstance(tree, Mapping):
+        raise ParameterError(f"task = {tree!r:.60} must be a table (a parsed task file)")
     tree = dict(tree)
     allowed = ("name", "description", "setpoints", "limits", "end_time", "soil", "blend")
     for key in tree:
