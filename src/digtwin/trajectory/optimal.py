@@ -17,7 +17,10 @@ acceleration and jerk limits of both pistons.
    tau = max over pistons of a/j (an FIR jerk limiter, as in motion controllers):
    the distance is unchanged, the acceleration stays within its bound, and a
    step of the path acceleration by a becomes a ramp of slope a/tau = j. A
-   second window of tau/4 makes the jerk continuous. The section takes 1.25 tau
+   second window of tau/4 makes the jerk of the profile continuous (the quintic spline
+   below keeps it so between rest points; at a rest point, where the spline fixes the
+   velocity and the acceleration to zero but not the jerk, the jerk steps from 0 to up
+   to about 31 % of its limit: measured on the dig task). The section takes 1.25 tau
    longer. Where the jerk still exceeds its limit (path curvature, reversals of
    the acceleration), the path speed is capped locally and the profile planned
    again, a few passes.
