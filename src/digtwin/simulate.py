@@ -866,6 +866,8 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     if integrator != "compiled" and not np.all(np.isfinite(out_y)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(out_y), axis=1))[0])
         _fail(out_t[bad], out_y[bad - 1], "non-finite state")
+    if integrator == "compiled" and name == "abm2" and Ts == 0:
+        name = "abm2 (heun-euler: a continuous controller changes the command within a step)"
     settings = {"integrator": integrator, "method": name, "formulation": formulation, "rtol": rtol,
                 "warnings": holding,
                 "sample_time_s": Ts, "output_rate_Hz": output_rate, "t_end_s": t_end,
