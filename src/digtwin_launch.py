@@ -3,9 +3,10 @@ exit 130 / 143 from the first instant, before the package (NumPy, numba, ...) is
 imported, then hands over to :func:`digtwin.cli.main`. A module of its own, outside the
 package, because importing anything inside ``digtwin`` imports the whole API first."""
 
-import os
 import signal
 import sys
+
+from digtwin_early import _die_starting
 
 
 class Terminated(BaseException):
@@ -19,25 +20,6 @@ def on_sigterm(signum, frame):
     if not _SEEN:             # once: a second signal must not cut the answer to the first short
         _SEEN.append(signum)
         raise Terminated()
-
-
-def _die_starting(signum, frame):      # pragma: no cover - exercised in subprocesses
-    """A signal while ``python -m digtwin`` is still importing the package, before
-    :func:`main` runs: nothing has been written, so the process ends here, in one line."""
-    name = "SIGINT" if signum == signal.SIGINT else "SIGTERM"
-    try:
-        sys.stderr.write(f"digtwin: interrupted ({name}) while starting: nothing written\n")
-        sys.stderr.flush()
-    finally:
-        os._exit(130 if signum == signal.SIGINT else 143)
-
-
-def early() -> None:
-    """Called first thing by the package when it is imported by ``python -m digtwin``
-    (runpy imports ``digtwin/__init__`` before ``__main__``): hold the signals from then."""
-    for s in (signal.SIGINT, signal.SIGTERM):
-        if signal.getsignal(s) in (signal.SIG_DFL, signal.default_int_handler):
-            signal.signal(s, _die_starting)
 
 
 def main() -> int:

@@ -13,8 +13,8 @@ Public API (SI units throughout):
 import sys as _sys
 
 if _sys.argv[:1] == ["-m"]:     # ``python -m digtwin``: runpy imports this before __main__
-    import digtwin_launch as _launch
-    _launch.early()             # a signal while importing: one line, exit 130 / 143
+    import digtwin_early as _early
+    _early.early()              # a signal while importing: one line, exit 130 / 143
 
 import logging as _logging
 
