@@ -27,6 +27,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import digtwin
+import digtwin.tasks  # noqa: F401 - the API cases below reach it as digtwin.tasks
 from digtwin.cli import main
 from digtwin.errors import DigtwinError, PhysicsWarning
 from digtwin.outputset import MANIFEST, OutputSet, verify
@@ -437,7 +438,7 @@ def test_a_fresh_corpus_finds_one_line_answers(tmp_path, capsys):
         (["simulate", str(tmp_path / "list.parquet")], ["list.parquet", "'t'", "not a column of numbers"]),
         (["plan", str(lim)], ["horizontal.velocity", "out of range"]),
         (["plan", str(jerk)], ["horizontal.jerk", "out of range"]),
-        (["simulate", "--step", "--duration", "2", "--sample-time", "1e-9"], ["sample_time", "1e-05"]),
+        (["simulate", "--step", "--duration", "2", "--sample-time", "1e-9"], ["--sample-time", "1e-05"]),
         (["simulate", "--step", "--duration", "2", "--sample-time", "0.0007"], ["--sample-time", "output_rate"]),
         (["identify", "flow", "--actuator", "tilt", "--from-csv", str(flow)], ["80 bar", "supply"]),
         (["identify", "flow", "--actuator", "horizontal", "--simulate", "--set", "masses.load_mass=10000"],
@@ -583,3 +584,44 @@ def test_a_record_beyond_the_stroke_is_refused(tmp_path, capsys, monkeypatch):
     code, _, err = _run(["simulate", "--step", "--duration", "1"], capsys)
     _one_line_error(code, err)
     assert "DIGTWIN_MEMORY_BUDGET" in err
+
+
+# ---------------------------------------------------------------- the third corpus's finds
+def test_third_corpus_blends_plan_and_arguments_are_named(tmp_path, capsys):
+    """A valid blended zigzag that the planner's own check refused (its timed trajectory
+    left the blend by a hair) plans, within its blends; API and CLI arguments it found
+    unchecked are named."""
+    import sys as _sys
+    import digtwin.identify as I
+    import digtwin.linear as L
+    import digtwin.trajectory as T
+    from digtwin.tasks import default_dig_task, run_dig
+    S = _sys.modules["digtwin.simulate"]
+    R = digtwin.load_rig()
+    task = digtwin.task_from_setpoints(R, [(0.80, 0.0, "static"), (0.82, -0.10, "dynamic", "line", 0.005),
+                                           (0.84, -0.05, "dynamic", "line", 0.005), (0.86, -0.10, "static", "line")])
+    tr = digtwin.plan(R, task)
+    assert all(b["deviation_m"] <= 0.005 + 1e-9 for b in tr.info["blends"])
+    ref = Reference.step(R, xp0=0.02, xm0=0.142, xp1=0.1, xm1=0.2, t_step=0.1, duration=0.2)
+    cases = [(lambda: S.simulate_batch(R, ref), "rigs"), (lambda: S.simulate_batch([R], ref, chunk_s=np.nan), "chunk_s"),
+             (lambda: S.simulate_batch([R], ref, initial=[1, 2, 3]), "initial"),
+             (lambda: run_dig(R, progress=5), "progress"), (lambda: run_dig(R, planner="fast"), "planner"),
+             (lambda: T.check_trajectory(tr, tol=float("nan")), "tol"), (lambda: T.task_to_dict(None), "task"),
+             (lambda: L.linearise_along(R, None), "result"),
+             (lambda: L.linearise_along(R, digtwin.simulate(R, ref), every=1e-12), "budget"),
+             (lambda: L.transfer_model(R, "tilt", spool=float("nan")), "spool"),
+             (lambda: I.velocity_runs(R, "tilt", speeds=[0.0]), "speeds"),
+             (lambda: I.velocity_runs(R, "tilt", travel=5.0), "travel"),
+             (lambda: I.breakaway_runs(R, "tilt", pairs=1, tau=0), "tau"),
+             (lambda: I.frf_experiment(R, "tilt", duration=5, pose=(5, 5)), "pose"),
+             (lambda: I.identify_friction(R, {"t": [], "x": [], "v_ref": [], "dp": []}, "tilt"), "samples")]
+    for fn, word in cases:
+        with pytest.raises(DigtwinError, match=word):
+            fn()
+    for argv, word in ((["simulate", "--step", "--to", "0.5,0.1"], "--to"),
+                       (["simulate", "--step", "--sample-time", "9e-6"], "--sample-time"),
+                       (["simulate", "--step", "--t-step", "0", "--duration", "1e-4"], "--duration"),
+                       (["dig", "--sensor-noise", "--formulation", "thesis"], "--sensor-noise")):
+        code, _, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        assert word in err, err

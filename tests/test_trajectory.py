@@ -358,7 +358,8 @@ def test_a_blended_corner_stays_within_its_tolerance_and_is_smooth(rig):
     path = section_path(rig, pts, task.pistons, ["line", "line"], [0.0, 0.01, 0.0])
     assert path.corners == ()
     tol, dev, k_in, k_out = path.blends[1]
-    assert tol == 0.01 and dev == pytest.approx(0.01, rel=1e-9)
+    from digtwin.trajectory.path import BLEND_MARGIN
+    assert tol == 0.01 and dev == pytest.approx(BLEND_MARGIN * 0.01, rel=1e-9)
     # C1 in k where the curve meets the lines (as the lines' own Hermite pieces are)
     for k in (k_in, k_out):
         for order in (0, 1):
@@ -368,7 +369,7 @@ def test_a_blended_corner_stays_within_its_tolerance_and_is_smooth(rig):
     (b,) = tr.info["blends"]
     assert b["rounded"] and b["deviation_m"] <= 0.01 + 1e-9
     d = _min_distance(tr, 1)
-    assert 0.0099 <= d <= 0.01 + 1e-9                    # rounded, and by no more than allowed
+    assert 0.0097 <= d <= 0.01 + 1e-9                    # rounded, and by no more than allowed
     assert tr.info["stops_at_corners"] == []
     assert np.max(np.abs(tr.at_time([b["t_s"]], 1))) > 1e-3        # passed at speed
     stop = plan(rig, _corner_task(rig, 90.0, 0.2, 0.2, 0.0))

@@ -203,6 +203,8 @@ def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None
         if spool != HOLD:
             raise ParameterError(f"spool = {spool!r} must be an opening in [-1, 1] or {HOLD!r}")
         spool = holding_spools(rig, xp, xm, load_mass)[0 if actuator == "horizontal" else 1]
+    else:
+        spool = real(spool, "spool", "-", -1.0, 1.0)
     fh, ft = static_forces(rig, xp, xm, load_mass)
     Mp, Mm = dynamic_masses(rig, xp, xm, load_mass)
     F, M, x = (fh, Mp, xp) if actuator == "horizontal" else (ft, Mm, xm)
@@ -372,13 +374,18 @@ def linearise_along(rig, result, times=None, *, every: float = 0.5) -> list[Line
     The friction is the rig's own law there (sliding or not). ``result``: a
     :class:`digtwin.simulate.SimulationResult` of `rig`'s two-chamber model."""
     from ._args import real, require_rig
+    from .budget import check_allocation
     from .operating import formulation_code as _formulation
     require_rig(rig)
+    if not hasattr(result, "settings") or not hasattr(result, "states"):
+        raise ParameterError(f"result = {result!r:.60} must be a digtwin SimulationResult (from digtwin.simulate)")
     if result.settings.get("formulation") != "two-chamber":
         raise ParameterError("linearise_along needs a run of the two-chamber formulation")
     t = result.t
     if times is None:
         every = real(every, "every", "s", 0.0, None, open_lo=True)
+        check_allocation((t[-1] - t[0]) / every + 1, 200, f"linearisations every {every:g} s of a "
+                         f"{t[-1] - t[0]:.4g} s run", "lengthen every, or give the times")
         times = np.arange(t[0], t[-1] + 1e-12, every)
     times = np.atleast_1d(np.asarray(times, float))
     if times.size == 0 or not np.all(np.isfinite(times)) or times.min() < t[0] - 1e-9 or times.max() > t[-1] + 1e-9:

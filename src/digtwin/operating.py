@@ -26,7 +26,14 @@ def holding_spools(rig, xp, xm, load_mass: float | None = None, forces=None):
     with p1 + p2 = Ps + Pr and Delta = (Ps - Pr - |Pl|) / 2 across each metering land
     (0 without leakage or load). Its flow-pressure coefficient there damps the actuator.
     `forces`: the static forces at the pose, when the caller has them."""
-    fh, ft = static_forces(rig, xp, xm, load_mass) if forces is None else forces
+    if forces is None:
+        fh, ft = static_forces(rig, xp, xm, load_mass)
+    else:
+        from ._args import real_array
+        f = real_array(forces, "forces", "N")
+        if f.shape != (2,):
+            raise ParameterError(f"forces = {forces!r:.60} must be the two static piston forces [N]")
+        fh, ft = (float(v) for v in f)
     ps, pr = rig.supply.pressure, rig.supply.return_pressure
     out = []
     for F, act in ((fh, rig.horizontal), (ft, rig.tilt)):

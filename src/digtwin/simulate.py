@@ -1140,7 +1140,19 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
     sampled controller without online adaptation; the rigs' friction laws must agree
     (smooth or LuGre)."""
     from ._args import require_rig
+    from ._args import real, real_array
+    from .rig import Rig
+    if isinstance(rigs, Rig) or not hasattr(rigs, "__iter__") or isinstance(rigs, (str, bytes)):
+        raise ParameterError(f"rigs = {rigs!r:.60} must be a list of Rigs (one Rig: [rig])")
     rigs = list(rigs)
+    chunk_s = real(chunk_s, "chunk_s", "s", 0.0, None, open_lo=True)
+    if initial is not None:
+        ini = real_array(initial, "initial", "m")
+        if ini.shape != (2,):
+            raise ParameterError(f"initial = {initial!r:.60} must be the two piston positions (xp, xm) [m]")
+        initial = (float(ini[0]), float(ini[1]))
+    if soil is not None and not hasattr(soil, "validate"):
+        raise ParameterError(f"soil = {soil!r:.40} must be a digtwin.plant.soil.Soil (e.g. Soil.default()) or None")
     if not rigs:
         raise ParameterError("rigs must hold at least one Rig")
     for k, r in enumerate(rigs):

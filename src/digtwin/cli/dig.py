@@ -92,7 +92,12 @@ def _dig_cycles(args, rig, task, soil):
     if args.learned and args.controller != "ilc":
         raise _UsageError("--learned goes with --controller ilc")
     if args.formulation != "two-chamber":
-        raise _UsageError("--cycles runs the two-chamber model")
+        given = [o for o, on in (("--cycles", args.cycles is not None and args.cycles > 1),
+                                 ("--sensor-noise", getattr(args, "sensor_noise", False)),
+                                 ("--soil-variation", getattr(args, "soil_variation", None)),
+                                 ("--learned", args.learned), ("--controller ilc", args.controller == "ilc")) if on]
+        raise _UsageError(f"{', '.join(given) or '--cycles'} run{'s' if len(given) < 2 else ''} the two-chamber "
+                          f"model, not --formulation {args.formulation}")
     learned = None
     if args.learned and Path(args.learned).exists():
         learned = read_learned(args.learned)

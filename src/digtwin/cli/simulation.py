@@ -25,10 +25,15 @@ def _reference_from_args(args, rig):
         raise _UsageError("give a REFERENCE.csv (columns t, xp, xm) or --step")
     xp0, xm0 = start_pose(rig) if args.start is None else _pair(args.start, "start")
     xp1, xm1 = (xp0, xm0) if args.to is None else _pair(args.to, "to")
+    strokes = (rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke)
+    for opt, pair in (("start", (xp0, xm0)), ("to", (xp1, xm1))):
+        for v, name, stroke in zip(pair, ("xp", "xm"), strokes):
+            if not 0.0 <= v <= stroke:
+                raise _UsageError(f"--{opt}: {name} = {v:g} m is outside the stroke [0, {stroke:g}] m")
     duration = _scalar(args.duration, "s", "duration")
     t_step = _scalar(args.t_step, "s", "t-step")
-    if not duration > 0:
-        raise _UsageError(f"--duration = {args.duration!r} must be a time > 0 s")
+    if not duration >= 0.002:
+        raise _UsageError(f"--duration = {args.duration!r} must be a time of at least 2 ms (two samples)")
     if not 0 <= t_step <= duration:
         raise _UsageError(f"--t-step = {args.t_step!r} must be a time in [0, --duration = {duration:g}] s")
     return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
@@ -41,8 +46,14 @@ def _cmd_simulate(args):
     from ..simulate import SERIES_UNITS, simulate
     rig = _rig(args)
     ref = _reference_from_args(args, rig)
-    ctl = make_controller(args.controller, sample_time=None if args.sample_time is None
-                          else _scalar(args.sample_time, "s", "sample-time"))
+    st = None
+    if args.sample_time is not None:
+        from ..control import MIN_SAMPLE_TIME
+        st = _scalar(args.sample_time, "s", "sample-time")
+        if not (st == 0.0 or MIN_SAMPLE_TIME <= st <= 1.0):
+            raise _UsageError(f"--sample-time = {args.sample_time!r} must be 0 (continuous) or a time in "
+                              f"[{MIN_SAMPLE_TIME:g}, 1] s")
+    ctl = make_controller(args.controller, sample_time=st)
     bar, update = _progress_bar("simulate")
     try:
         res = simulate(rig, ref, ctl, integrator=args.integrator, formulation=args.formulation,

@@ -187,7 +187,7 @@ def _dask_client(args):
     if args.scheduler:
         try:
             client = Client(args.scheduler, timeout=10)
-        except OSError as exc:
+        except (OSError, ValueError, TypeError) as exc:
             raise _UsageError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from None
         return client, None
     cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None)

@@ -158,7 +158,11 @@ def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_v
     data = _checked(rig, "frf", data, actuator)
     act = rig.actuator(actuator)
     frf = estimate_frf(data["t"], data["w"], data["u"], data["y"])
-    T = float(np.median(np.diff(np.asarray(data["t"], float)))) if hold is None else float(hold)
+    if hold is None:
+        T = float(np.median(np.diff(np.asarray(data["t"], float))))
+    else:
+        from .._args import real
+        T = real(hold, "hold", "s", 0.0, 1.0, open_lo=True)
     fit = TransferFunctionFit(act.valve.natural_frequency, act.valve.damping, T, act.valve.rated_current,
                               delay=delay, fit_valve=fit_valve, pole=pole).fit(frf)
     (xp, xm), note = record_pose(rig, data, actuator, "y", pose)

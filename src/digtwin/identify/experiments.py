@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ParameterError
+
 from ..control import PController
 from ..kinematics import start_pose
 from ..reference import Reference
@@ -106,7 +108,15 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
     if presliding:
         rig = _presliding(rig)
     act = rig.actuator(actuator)
-    xp0, xm0 = frf_pose(rig) if pose is None else pose
+    if pose is None:
+        xp0, xm0 = frf_pose(rig)
+    else:
+        from .._args import real_array
+        pp = real_array(pose, "pose", "m")
+        if pp.shape != (2,) or not (0 <= pp[0] <= rig.horizontal.cylinder.stroke
+                                    and 0 <= pp[1] <= rig.tilt.cylinder.stroke):
+            raise ParameterError(f"pose = {pose!r:.60} must be (xp, xm) within the strokes [m]")
+        xp0, xm0 = (float(v) for v in pp)
     rng = np.random.default_rng(seed)
     dt = rig.controller.sample_time or 1e-3
     n0 = int(round(settle / dt))
@@ -169,9 +179,16 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     hi = c.stroke - c.cushion_length - 0.03
     if k == 0:
         lo, hi = max(lo, 0.05), min(hi, 0.30)
-    travel = (hi - lo) if travel is None else float(travel)
+    from .._args import real, real_array, whole
+    travel = (hi - lo) if travel is None else real(travel, "travel", "m", 0.0, hi - lo, open_lo=True)
+    repeats = whole(repeats, "repeats", 1, 1000)
     if speeds is None:                            # 10 % to 70 % of the no-load speed
         speeds = tuple(act.max_speed * f for f in (0.1, 0.2, 0.35, 0.5, 0.7))
+    sp = np.atleast_1d(real_array(speeds, "speeds", "m/s"))
+    if sp.ndim != 1 or sp.size == 0 or not np.all(np.isfinite(sp) & (sp > 0) & (sp <= act.max_speed)):
+        raise ParameterError(f"speeds = {speeds!r:.60} must be piston speeds in (0, {act.max_speed:.3g}] m/s "
+                             "(what the valve gives at no load)")
+    speeds = tuple(float(v) for v in sp)
     rng = np.random.default_rng(seed)
     ts, xs, xos, vs, dps = [], [], [], [], []
     t_off = 0.0
@@ -282,9 +299,12 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
     """
     from ..simulate import simulate
     from ..statics import static_forces
-    if pairs < 1:
-        from ..errors import ParameterError
-        raise ParameterError(f"pairs = {pairs} must be at least 1")
+    from .._args import real, whole
+    pairs = whole(pairs, "pairs", 1, 1000)
+    final_speed = real(final_speed, "final_speed", "m/s", 0.0, None, open_lo=True)
+    tau = real(tau, "tau", "s", 0.0, None, open_lo=True)
+    ramp_time = real(ramp_time, "ramp_time", "s", 0.0, None, open_lo=True)
+    pause = real(pause, "pause", "s", 0.0)
     k = _begin(rig, actuator, snr_db, seed)
     if rig.actuator(actuator).friction.law == "smooth":
         rig = rig.with_overrides({f"{actuator}.friction.law": "lugre"}, source="breakaway test: LuGre law")

@@ -132,6 +132,9 @@ def estimate_frf(t, w, u, y, *, nperseg: int | None = None) -> FRF:
     y = y - np.mean(y)
     if nperseg is None:
         nperseg = int(2 ** np.floor(np.log2(max(64, w.size / _SEGMENTS))))
+    else:
+        from .._args import whole
+        nperseg = whole(nperseg, "nperseg", 16, max(16, int(np.size(w))))
     # the segments' spectra (Hann, 50 % overlap, mean removed: Welch's, as scipy's csd);
     # their means are the estimates, and each segment left out in turn gives the
     # jackknife of the fit's intervals
@@ -538,6 +541,13 @@ def bulk_modulus(fit: TransferFunctionFit, *, mass: float, area: float, V1: floa
     implies, c5 D = Cip M + B Ve / E, is returned as a check.
     Returns ``(E, (E_lo, E_hi), B)`` [Pa, Pa, N s/m], the interval from c4's.
     """
+    from .._args import real
+    if not isinstance(fit, TransferFunctionFit) or not hasattr(fit, "c4_"):
+        raise ParameterError(f"fit = {fit!r:.60} must be a fitted TransferFunctionFit")
+    mass = real(mass, "mass", "kg", 0.0, None, open_lo=True)
+    area = real(area, "area", "m^2", 0.0, None, open_lo=True)
+    V1 = real(V1, "V1", "m^3", 0.0, None, open_lo=True)
+    V2 = real(V2, "V2", "m^3", 0.0, None, open_lo=True)
     Ve = V1 * V2 / (V1 + V2)
     K = float(seal_stiffness)
 

@@ -175,6 +175,8 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
             raise ParameterError(f"{where}: column {c} must be one-dimensional, it has shape {a.shape}")
         if n is None:
             n = a.size
+            if n < 10:
+                raise ParameterError(f"{where}: column {c} has {n} samples: a record needs at least 10")
             from ..budget import check_allocation
             # the columns and the estimators' working copies (segments, spectra, fits)
             check_allocation(n, len(COLUMNS[kind]) + 16, f"{where} ({n} samples)",

@@ -9,6 +9,7 @@ from importlib import resources
 import numpy as np
 
 from ..control import Controller, make_controller
+from ..errors import ParameterError
 from ..units import MM
 
 __all__ = ["run_dig", "DigResult", "default_dig_task", "SEED_RESULTS"]
@@ -85,6 +86,10 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
     from ..simulate import simulate
     from ..trajectory import plan
     require_rig(rig)
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress = {progress!r:.40} must be a callable progress(fraction), or None")
+    if planner not in ("optimal", "thesis"):
+        raise ParameterError(f"planner = {planner!r} is not known: choose 'optimal' or 'thesis'")
     task = default_dig_task(rig) if task is None else task
     ctl = make_controller(controller) if isinstance(controller, str) else controller
     traj = plan(rig, task, method=planner)

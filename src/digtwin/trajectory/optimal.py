@@ -262,7 +262,8 @@ def _plan_pieces(path, lim, grid: int, window: float):
     return out
 
 
-def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True) -> Trajectory:
+def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True,
+                 _stop_in: frozenset = frozenset()) -> Trajectory:
     """Minimum-time timing along the task's path; returns a verified Trajectory.
 
     A section with rounded corners (blends) is also planned stopping at them, and the
@@ -281,6 +282,8 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
         blend = [sp.blend for sp in task.setpoints[a:b + 1]]
         path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b], blend)
         _check_path_limits(path.poly, task.limits, a, b, task.setpoints)
+        if path.blends and (a, b) in _stop_in:        # rounded, it left its blend: stop there
+            path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
         pieces = _plan_pieces(path, lim, grid, window)
         if path.blends:
             sharp = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
@@ -317,6 +320,13 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True)
         blends.append({"setpoint": i, "tolerance_m": tol, "deviation_m": dev, "path_deviation_m": float(dev_path),
                        "t_s": t_at, "rounded": bool(t_round <= t_stop), "section_rounded_s": t_round,
                        "section_stopping_s": t_stop})
+    # a rounded section whose timed trajectory leaves a blend (the spline in time departs
+    # from its path by micrometres) is planned again stopping at its corners
+    strays = {sec for sec in task.sections for bl in blends
+              if sec[0] < bl["setpoint"] < sec[1] and bl["rounded"]
+              and bl["deviation_m"] > task.setpoints[bl["setpoint"]].blend + 1e-9}
+    if strays:
+        return plan_optimal(rig, task, grid=grid, check=check, _stop_in=_stop_in | strays)
     traj.info["blends"] = blends
     # the corners passed at rest (two lines at an angle without a blend, a line meeting
     # a spline, a blend slower than stopping)

@@ -274,6 +274,9 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
 def task_to_dict(task: Task) -> dict:
     """The task as a TOML tree that :func:`task_from_dict` reads back to the same task
     (every number with its unit)."""
+    if not isinstance(task, Task):
+        from ..errors import ParameterTypeError
+        raise ParameterTypeError(f"task = {task!r:.60} must be a digtwin Task (from digtwin.load_task)")
     tree: dict[str, Any] = {"name": task.name}
     if task.end_time is not None:
         tree["end_time"] = {"value": float(task.end_time), "unit": "s"}

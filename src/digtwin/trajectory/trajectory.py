@@ -143,6 +143,11 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
     piston positions within their limits over the whole path; setpoints passed
     within 1e-6 m; zero velocity and acceleration at static setpoints.
     """
+    if not isinstance(traj, Trajectory):
+        from ..errors import ParameterTypeError
+        raise ParameterTypeError(f"traj = {traj!r:.60} must be a digtwin Trajectory (from digtwin.plan)")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not (0.0 <= tol < 1.0):
+        raise ParameterError(f"tol = {tol!r} must be a relative tolerance in [0, 1)")
     task, lim = traj.task, traj.task.limits
     util = traj.utilisation if traj.utilisation is not None else utilisation(traj.poly, lim)
     for name in ORDERS:
