@@ -130,6 +130,7 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
     from ..trajectory.task import task_from_dict
     from ..trajectory.task import default_limits
     rows, groups, plans, tasks = {}, {}, {}, {}
+    tree_key = json.dumps(task_tree, sort_keys=True, default=str)     # once, not per point
     col = {c: i for i, c in enumerate(BATCH_COLUMNS)}
     for idx, point in points:
         row = {"point": int(idx), **{k: float(v) for k, v in point.items()}}
@@ -147,8 +148,7 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
                 tasks[tkey] = task_from_dict(prig, _point_task_tree(task_tree, point), "sweep")
             task = tasks[tkey]
             key = (task.limits.position.tobytes(), task.limits.velocity.tobytes(), task.limits.acceleration.tobytes(),
-                   task.limits.jerk.tobytes(), task.pistons.tobytes(), planner, json.dumps(task_tree, sort_keys=True,
-                                                                                      default=str),
+                   task.limits.jerk.tobytes(), task.pistons.tobytes(), planner, tree_key,
                    prig.geometry, prig.horizontal.cylinder, prig.tilt.cylinder)
             if key not in plans:
                 plans[key] = _cached_plan(key, prig, task, planner, plan)

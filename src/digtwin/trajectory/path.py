@@ -99,6 +99,18 @@ def _blend_cut(C, u_in, u_out, tol, L_in, L_out):
     return d, d * dev1
 
 
+def _blend_half(rig, points, i, d, info_i, second: bool):
+    """Hermite pieces of one half of the blend at corner i (cut back by d): the half
+    before setpoint i (``second`` False) or after it."""
+    _, _, k_in, k_out = info_i
+    a, c, b = points[i - 1], points[i], points[i + 1]
+    L_in, L_out = np.hypot(*(c - a)), np.hypot(*(b - c))
+    mid = (i - k_in) / (k_out - k_in)               # setpoint i's place on the curve
+    sig = np.linspace(mid, 1.0, BLEND_PIECES // 2 + 1) if second else np.linspace(0.0, mid, BLEND_PIECES // 2 + 1)
+    X, dX = _blend_curve(c, (c - a) / L_in, (b - c) / L_out, d, L_in, L_out, sig)
+    return _hermite_pieces(rig, X, dX, k_in + sig * (k_out - k_in))
+
+
 def section_path(rig, points, pistons, kinds, blends=None) -> SectionPath:
     """The path of one section.
 
@@ -145,11 +157,7 @@ def section_path(rig, points, pistons, kinds, blends=None) -> SectionPath:
                 L = np.hypot(*(b - a))
                 u = (b - a) / L
                 if seg in info:                    # the second half of the blend at seg
-                    _, _, k_in, k_out = info[seg]
-                    sig = np.linspace((seg - k_in) / (k_out - k_in), 1.0, BLEND_PIECES // 2 + 1)
-                    X, dX = _blend_curve(a, (a - points[seg - 1]) / np.hypot(*(a - points[seg - 1])), u,
-                                         cut[seg], np.hypot(*(a - points[seg - 1])), L, sig)
-                    br, c = _hermite_pieces(rig, X, dX, k_in + sig * (k_out - k_in))
+                    br, c = _blend_half(rig, points, seg, cut[seg], info[seg], second=True)
                     breaks.append(br[1:])
                     coeffs.append(c)
                 k0 = seg + cut[seg] / L
@@ -161,12 +169,7 @@ def section_path(rig, points, pistons, kinds, blends=None) -> SectionPath:
                 breaks.append(br[1:])
                 coeffs.append(c)
                 if seg + 1 in info:                # the first half of the blend at seg + 1
-                    _, _, k_in, k_out = info[seg + 1]
-                    sig = np.linspace(0.0, (seg + 1 - k_in) / (k_out - k_in), BLEND_PIECES // 2 + 1)
-                    c_next = points[seg + 2]
-                    X, dX = _blend_curve(b, u, (c_next - b) / np.hypot(*(c_next - b)), cut[seg + 1], L,
-                                         np.hypot(*(c_next - b)), sig)
-                    br, c = _hermite_pieces(rig, X, dX, k_in + sig * (k_out - k_in))
+                    br, c = _blend_half(rig, points, seg + 1, cut[seg + 1], info[seg + 1], second=False)
                     breaks.append(br[1:])
                     coeffs.append(c)
                 if seg > i and seg not in info:
