@@ -197,7 +197,7 @@ def test_records_from_mat_and_parquet(tmp_path, capsys):
     capsys.readouterr()
     assert main(["simulate", str(tmp_path / "plan" / "trajectory.mat"), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["summary"]["duration_s"] == pytest.approx(14.43, abs=0.01)
+    assert out["summary"]["duration_s"] == pytest.approx(14.35, abs=0.01)
     write_mat(tmp_path / "bad.mat", {"t": np.arange(5.0), "x": np.arange(4.0)})
     assert main(["identify", "flow", "--actuator", "tilt", "--from", str(tmp_path / "bad.mat")]) == 2
     assert "different lengths" in capsys.readouterr().err

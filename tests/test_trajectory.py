@@ -353,13 +353,15 @@ def test_two_lines_at_an_angle_are_a_corner_passed_at_rest(rig):
 
 def test_a_blended_corner_stays_within_its_tolerance_and_is_smooth(rig):
     from digtwin.trajectory.path import section_path
-    task = _corner_task(rig, 90.0, 0.2, 0.2, 0.01)
+    # 20 mm: at 10 mm the rounded right angle (5.508 s) is slower than stopping there
+    # (5.465 s, each leg a double-S), so the planner stops, as it must
+    task = _corner_task(rig, 90.0, 0.2, 0.2, 0.02)
     pts = np.array([[sp.x, sp.y] for sp in task.setpoints])
-    path = section_path(rig, pts, task.pistons, ["line", "line"], [0.0, 0.01, 0.0])
+    path = section_path(rig, pts, task.pistons, ["line", "line"], [0.0, 0.02, 0.0])
     assert path.corners == ()
     tol, dev, k_in, k_out = path.blends[1]
     from digtwin.trajectory.path import BLEND_MARGIN
-    assert tol == 0.01 and dev == pytest.approx(BLEND_MARGIN * 0.01, rel=1e-9)
+    assert tol == 0.02 and dev == pytest.approx(BLEND_MARGIN * 0.02, rel=1e-9)
     # C1 in k where the curve meets the lines (as the lines' own Hermite pieces are)
     for k in (k_in, k_out):
         for order in (0, 1):
@@ -367,9 +369,9 @@ def test_a_blended_corner_stays_within_its_tolerance_and_is_smooth(rig):
             assert np.allclose(lo, hi, rtol=1e-6, atol=1e-8), (k, order)
     tr = plan(rig, task)
     (b,) = tr.info["blends"]
-    assert b["rounded"] and b["deviation_m"] <= 0.01 + 1e-9
+    assert b["rounded"] and b["deviation_m"] <= 0.02 + 1e-9
     d = _min_distance(tr, 1)
-    assert 0.0097 <= d <= 0.01 + 1e-9                    # rounded, and by no more than allowed
+    assert 0.0194 <= d <= 0.02 + 1e-9                    # rounded, and by no more than allowed
     assert tr.info["stops_at_corners"] == []
     assert np.max(np.abs(tr.at_time([b["t_s"]], 1))) > 1e-3        # passed at speed
     stop = plan(rig, _corner_task(rig, 90.0, 0.2, 0.2, 0.0))

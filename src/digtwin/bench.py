@@ -16,7 +16,7 @@ import tempfile
 import time
 import tracemalloc
 
-__all__ = ["bench_sim", "bench_plan", "bench_identify", "bench_learn", "toppra_duration", "BENCHMARKS"]
+__all__ = ["bench_sim", "bench_plan", "bench_identify", "bench_learn", "toppra_duration", "random_tasks", "BENCHMARKS"]
 
 _FIRST_RUN = """
 import time, sys
@@ -149,9 +149,80 @@ def toppra_duration(rig, task, grid: int = 100, blends: bool = False):
     return total, time.perf_counter() - t0
 
 
-def bench_plan(*, repeats: int = 7, progress=None) -> dict:
+def random_tasks(rig, count: int, seed: int = 0, jerk_scale: float = 1.0) -> list:
+    """`count` smooth random tasks (3 to 9 setpoints within 10-90 % of both strokes,
+    static or dynamic, at least 30 mm apart, spline paths) that the optimal planner can
+    plan (a spline that overshoots the piston limits is drawn again), seeded."""
+    import numpy as np
+
+    from .errors import PlanningError
+    from .kinematics import forward
+    from .trajectory import plan
+    from .trajectory.task import default_limits, task_from_setpoints
+    rng = np.random.default_rng(seed)
+    lim = default_limits(rig)
+    lim = lim.replace(jerk=lim.jerk * jerk_scale)
+    out = []
+    while len(out) < count:
+        n = int(rng.integers(3, 10))
+        u = rng.uniform(0.1, 0.9, (n, 2))
+        q = lim.position[:, 0] + u * (lim.position[:, 1] - lim.position[:, 0])
+        pts = [tuple(float(c) for c in forward(rig, *qq)) for qq in q]
+        if min(np.hypot(*np.subtract(pts[i], pts[i - 1])) for i in range(1, n)) <= 0.03:
+            continue
+        kinds = ["static"] + [str(k) for k in rng.choice(["static", "dynamic"], n - 2)] + ["static"]
+        task = task_from_setpoints(rig, [(x, y, k) for (x, y), k in zip(pts, kinds)], lim)
+        try:
+            plan(rig, task, "optimal", check=False)
+        except PlanningError:
+            continue
+        out.append(task)
+    return out
+
+
+#: grid intervals per path segment of the jerk-limited reference in the benchmark (at
+#: 120 it is up to 0.13 % above its converged value, at 240 within about 0.03 %)
+_REFERENCE_GRID = 240
+
+
+def _bench_third_order(rig, count: int, progress) -> dict:
+    """The optimal planner on smooth random tasks against the jerk-limited reference
+    (CasADi + IPOPT, verified: :mod:`digtwin.trajectory.jerk_reference`) and, with a
+    jerk limit that cannot bind, against TOPP-RA."""
+    import numpy as np
+
+    from .trajectory import plan
+    from .trajectory.jerk_reference import jerk_limited_duration
+    rows = []
+    for i, task in enumerate(random_tasks(rig, count, seed=1)):
+        progress(f"third-order optimality: random task {i + 1} of {count} against the jerk-limited reference")
+        tr = plan(rig, task, "optimal")
+        t0 = time.perf_counter()
+        ref = jerk_limited_duration(rig, task, _REFERENCE_GRID)
+        rows.append({"setpoints": len(task.setpoints), "optimal_s": tr.duration, "reference_s": ref["duration_s"],
+                     "ratio": tr.duration / ref["duration_s"], "reference_compute_s": time.perf_counter() - t0,
+                     "reference_scale": max(p["scale"] for p in ref["pieces"]),
+                     "reference_status": sorted({p["status"] for p in ref["pieces"]})})
+    nojerk = []
+    for task in random_tasks(rig, count, seed=2, jerk_scale=1e4):
+        tr = plan(rig, task, "optimal")
+        d_tp, _ = toppra_duration(rig, task)
+        nojerk.append({"setpoints": len(task.setpoints), "optimal_s": tr.duration, "toppra_s": d_tp,
+                       "ratio": tr.duration / d_tp})
+    r = np.array([x["ratio"] for x in rows])
+    rn = np.array([x["ratio"] for x in nojerk])
+    return {"tasks": rows, "median_over_reference": float(np.median(r)), "worst_over_reference": float(r.max()),
+            "nojerk_tasks": nojerk, "nojerk_median_over_toppra": float(np.median(rn)),
+            "nojerk_worst_over_toppra": float(rn.max()),
+            "targets": {"median_over_reference_max": 1.005, "worst_over_reference_max": 1.02,
+                        "nojerk_over_toppra_max": 1.01}}
+
+
+def bench_plan(*, repeats: int = 7, random_count: int = 12, progress=None) -> dict:
     """Benchmark the planners on the default dig task: durations against the seed's
-    method and TOPP-RA, and compute times as a ratio to TOPP-RA in the same run."""
+    method, TOPP-RA and the jerk-limited reference, and compute times as a ratio to
+    TOPP-RA in the same run; on corner tasks; and on `random_count` smooth random tasks
+    against the jerk-limited reference (and, without a binding jerk limit, TOPP-RA)."""
     from importlib import resources
 
     import digtwin
@@ -177,7 +248,15 @@ def bench_plan(*, repeats: int = 7, progress=None) -> dict:
         times["toppra"].append(time.perf_counter() - t0)
     nj = plan(rig, nojerk, "optimal")
     med = {k: statistics.median(v) for k, v in times.items()}
-    corners = _bench_corners(rig)
+    note = progress or (lambda m: None)
+    note("the dig task against the jerk-limited reference")
+    from .trajectory.jerk_reference import jerk_limited_duration
+    t0 = time.perf_counter()
+    ref = jerk_limited_duration(rig, task, _REFERENCE_GRID)
+    ref_wall = time.perf_counter() - t0
+    note("corner tasks")
+    corners = _bench_corners(rig, zigzag_reference=random_count >= 8)
+    third = _bench_third_order(rig, random_count, note)
     return {
         "benchmark": "plan",
         "thesis": {"duration_s": th.duration, "compute_s_median": med["thesis"], "active": th.active},
@@ -185,6 +264,10 @@ def bench_plan(*, repeats: int = 7, progress=None) -> dict:
                     "section_durations_s": op.summary()["section_durations_s"]},
         "optimal_without_jerk_limit": {"duration_s": nj.duration},
         "toppra": {"duration_s": d_tp, "compute_s_median": med["toppra"]},
+        "jerk_reference": {"duration_s": ref["duration_s"], "compute_s": ref_wall,
+                           "piece_durations_s": [p["duration_s"] for p in ref["pieces"]]},
+        "optimal_over_jerk_reference": op.duration / ref["duration_s"],
+        "third_order": third,
         "optimal_shorter_than_thesis": 1 - op.duration / th.duration,
         "optimal_longer_than_toppra": op.duration / d_tp - 1,
         "optimal_nojerk_longer_than_toppra": nj.duration / d_tp - 1,
@@ -211,12 +294,19 @@ def _corner_tasks(rig):
     return out
 
 
-def _bench_corners(rig) -> dict:
+def _bench_corners(rig, zigzag_reference: bool = True) -> dict:
     """The optimal planner on corner tasks against TOPP-RA, which stops at every corner
-    (and, for reference, TOPP-RA on the optimal planner's rounded path)."""
+    (and, for reference, TOPP-RA on the optimal planner's rounded path), and against
+    the jerk-limited reference stopping at every corner (the zigzag's 49 pieces take a
+    minute: `zigzag_reference`)."""
     from .trajectory import plan
+    from .trajectory.jerk_reference import jerk_limited_duration
     res = {}
+    stop_ref = {}
     for name, task in _corner_tasks(rig).items():
+        shape = name.split(",")[0]
+        if shape not in stop_ref and (shape == "L" or zigzag_reference):
+            stop_ref[shape] = jerk_limited_duration(rig, task, _REFERENCE_GRID)["duration_s"]
         t0 = time.perf_counter()
         tr = plan(rig, task, "optimal")
         wall = time.perf_counter() - t0
@@ -226,7 +316,8 @@ def _bench_corners(rig) -> dict:
         res[name] = {"duration_s": tr.duration, "compute_s": wall, "toppra_stopping_s": tp, "toppra_rounded_s": tpb,
                      "corners_rounded": sum(x["rounded"] for x in b), "corners_stopped": len(tr.info["stops_at_corners"]),
                      "max_deviation_m": max([x["deviation_m"] for x in b] or [0.0]),
-                     "over_toppra_stopping": tr.duration / tp - 1}
+                     "over_toppra_stopping": tr.duration / tp - 1,
+                     "jerk_reference_stopping_s": stop_ref.get(shape)}
     return res
 
 

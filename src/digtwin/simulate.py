@@ -480,13 +480,18 @@ def _control_eval(t, y, P, form, C, code, ref, r0, rdt):
 
 # ---------------------------------------------------------------- initial state
 def _equilibrium(rig, ref, formulation, P, form, C, code):
-    """Pistons at rest where the controller, given the reference's first row, commands
-    the openings that hold them (see `initial` of :func:`simulate`): fixed-point steps
-    on the position-feedback part of the law (at most three) until they move the
-    pistons by less than 0.1 nm. Returns ``(xp, xm, y0)``, y0 the initial state there
-    (None where it could not be made)."""
+    """Pistons at rest where the controller, holding the reference's first pose before
+    the run, commands the openings that hold them (see `initial` of :func:`simulate`):
+    fixed-point steps on the position-feedback part of the law (at most three) until
+    they move the pistons by less than 0.1 nm. The hold is the law on the first row at
+    rest: its rates, and what a feedforward previews of the motion to come (a jerk at
+    t = 0 makes the previewed speed nonzero), left out; the machine waited there before
+    the run, and the motion's command begins at t = 0. Returns ``(xp, xm, y0)``, y0 the
+    initial state there (None where it could not be made)."""
     from .control import C_AMP, C_IRATED, C_KP, C_SENSOR
     x = np.array([ref.table[0, 0], ref.table[0, 1]], float)
+    at_rest = np.ascontiguousarray(ref.table[:1].copy())
+    at_rest[:, 2:6] = 0.0
     strokes = (rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke)
     y = None
     for _ in range(3):
@@ -496,7 +501,7 @@ def _equilibrium(rig, ref, formulation, P, form, C, code):
             y = None
             break
         hold = np.array([y[S_XVH], y[S_XVT]])
-        cur = _control_eval(ref.t0, y, P, form, C, code, ref.table, ref.t0, ref.dt)[:2]
+        cur = _control_eval(ref.t0, y, P, form, C, code, at_rest, ref.t0, ref.dt)[:2]
         step = np.zeros(2)
         for k in range(2):
             gain = C[C_AMP + k] * C[C_KP + k] * C[C_SENSOR + k] / C[C_IRATED + k]   # spool per metre

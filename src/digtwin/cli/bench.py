@@ -18,6 +18,8 @@ def _cmd_bench(args):
         kwargs = {}
         if name == "sim" and args.quick:
             kwargs = {"repeats": 3, "scipy_seconds": 4.0}
+        if name == "plan" and args.quick:
+            kwargs = {"repeats": 3, "random_count": 4}
         results[name] = BENCHMARKS[name](progress=lambda m: sys.stderr.write(f"bench {name}: {m}\n"),
                                          **kwargs)
         path = write_json(Path(args.out) / f"{name}.json", results[name])
@@ -43,10 +45,20 @@ def _cmd_bench(args):
                       f"  TOPP-RA (velocity + acceleration only) {r['toppra']['duration_s']:.2f} s; optimal is "
                       f"{100 * r['optimal_longer_than_toppra']:.2f} % longer while holding the jerk limit, "
                       f"{100 * r['optimal_nojerk_longer_than_toppra']:.1f} % with a jerk limit that cannot bind",
+                      f"  jerk-limited reference (CasADi + IPOPT, verified) {r['jerk_reference']['duration_s']:.3f} s; "
+                      f"optimal is {r['optimal_over_jerk_reference']:.4f}x it",
+                      f"  {len(r['third_order']['tasks'])} smooth random tasks: optimal / jerk-limited reference median "
+                      f"{r['third_order']['median_over_reference']:.4f}, worst {r['third_order']['worst_over_reference']:.4f} "
+                      f"(targets 1.005, 1.02); jerk not binding: optimal / TOPP-RA median "
+                      f"{r['third_order']['nojerk_median_over_toppra']:.4f}, worst "
+                      f"{r['third_order']['nojerk_worst_over_toppra']:.4f} (target 1.01)",
                       *[f"  {name}: {c['duration_s']:.2f} s ({c['corners_rounded']} corners rounded, "
                         f"{c['corners_stopped']} stopped at, within {c['max_deviation_m'] * 1e3:.3g} mm); TOPP-RA "
                         f"stopping at the corners {c['toppra_stopping_s']:.2f} s, on the rounded path "
-                        f"{c['toppra_rounded_s']:.2f} s; planned in {c['compute_s'] * 1e3:.0f} ms"
+                        f"{c['toppra_rounded_s']:.2f} s"
+                        + (f"; jerk-limited reference stopping {c['jerk_reference_stopping_s']:.2f} s"
+                           if c.get("jerk_reference_stopping_s") else "")
+                        + f"; planned in {c['compute_s'] * 1e3:.0f} ms"
                         for name, c in r["corners"].items()],
                       f"  compute: optimal {r['optimal']['compute_s_median'] * 1e3:.1f} ms, thesis "
                       f"{r['thesis']['compute_s_median'] * 1e3:.1f} ms, TOPP-RA "

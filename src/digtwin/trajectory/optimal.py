@@ -13,23 +13,38 @@ acceleration and jerk limits of both pistons.
    still stop in time (bisection on each interval's two-variable feasibility), a
    forward pass accelerates as hard as that allows (reachability analysis, as in
    TOPP-RA). Compiled with numba.
-2. **Jerk**: the path speed ds/dt(t) is averaged over a moving window of length
-   tau = max over pistons of a/j (an FIR jerk limiter, as in motion controllers):
-   the distance is unchanged, the acceleration stays within its bound, and a
-   step of the path acceleration by a becomes a ramp of slope a/tau = j. A
-   second window of tau/4 makes the jerk of the profile continuous (the quintic spline
-   below keeps it so between rest points; at a rest point, where the spline fixes the
-   velocity and the acceleration to zero but not the jerk, the jerk steps from 0 to up
-   to about 31 % of its limit: measured on the dig task). The section takes 1.25 tau
-   longer. Where the jerk still exceeds its limit (path curvature, reversals of
-   the acceleration), the path speed is capped locally and the profile planned
-   again, a few passes.
-3. **A piecewise polynomial in time**: the path is sampled at the smoothed times
-   and the pistons interpolated by a quintic spline with zero velocity and
-   acceleration at the section ends; setpoints are knots, so they are passed
-   exactly. Its limits are then checked exactly, and a uniform time scaling per
-   section makes the most critical one exactly active (removing what the
-   discretisation left over, or leaving slack where it was conservative).
+2. **Jerk**: the timing s(t) of that profile (piecewise quadratic: constant path
+   acceleration on each grid interval) is averaged over a moving window of length
+   tau = max over pistons of a/j (an FIR jerk limiter, as in motion controllers:
+   Biagiotti & Melchiorri, "FIR filters for online trajectory planning with time- and
+   frequency-domain specifications", Control Engineering Practice 20, 2012),
+   exactly: the average of ds/dt over [t - tau, t] is (s(t) - s(t - tau)) / tau,
+   so the averaged timing is the moving average of s(t) itself, a C^2 piecewise cubic
+   (:mod:`digtwin.trajectory.timing`). The distance is kept, the path acceleration is
+   averaged too, and a step of it by a becomes a ramp of slope a / tau = j: for a
+   move between two rests that reaches its speed limit this is the jerk-limited
+   optimum (a double-S), tau longer than the velocity + acceleration optimum. Where a
+   limit is still exceeded (the jerk by the path's curvature or by a reversal of the
+   path acceleration, the velocity or acceleration where the average runs above a dip
+   of the profile), the path speed is capped locally, the cap smoothed (a cap with
+   steps would make the path acceleration jump at its edges), and the profile planned
+   again, a few passes; the best pass is kept.
+3. **The pistons' trajectory is the path composed with the timing**, q(s(t)),
+   exactly: degree-9 pieces in time, split where s(t) crosses a knot of the path, so
+   every point of the path, the setpoints among them, is passed exactly. Its limits
+   are then checked exactly, and a uniform time scaling per piece makes the most
+   critical one exactly active.
+4. **A double-S of the path parameter** is tried on every piece as well (seven
+   phases of constant path jerk; Biagiotti & Melchiorri 2008, sec. 3.4), its limits
+   from the path's largest slopes and a few shapes, scaled exactly likewise; it is
+   kept where it is faster: on a straight line in joint space it is the jerk-limited
+   optimum, and on short gently curved pieces it beats the averaged profile.
+
+What holds for the jerk: it is bounded by its limit everywhere, and it is
+piecewise continuous, with steps where a path-acceleration ramp begins or ends (a
+jerk-limited time-optimal timing is bang-bang in the jerk: the reference of
+:mod:`digtwin.trajectory.jerk_reference` steps too), at the rest points among them,
+where it steps from 0 to up to its limit.
 
 Dynamic setpoints are passed at speed; a corner of the path (where a straight
 line meets another segment at an angle) is passed at rest, unless it is between
@@ -44,26 +59,25 @@ import time
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import PPoly, make_interp_spline
+from scipy.ndimage import minimum_filter1d, uniform_filter1d
 
 from ..errors import PlanningError
 from .path import section_path
 from .piecewise import PiecewisePoly
+from .timing import compose, double_s_timing, fir_timing, times_at
 from .trajectory import (Trajectory, blend_deviation, check_trajectory, critical_factor, position_violation,
                          utilisation)
 
-__all__ = ["plan_optimal", "topp_profile", "GRID_PER_SEGMENT", "SAMPLE_DT"]
+__all__ = ["plan_optimal", "topp_profile", "GRID_PER_SEGMENT"]
 
 #: grid intervals in s per path segment (setpoint to setpoint)
 GRID_PER_SEGMENT = 100
 #: passes of the jerk iteration (local slow-downs where the jerk exceeds its limit)
 _JERK_ITERATIONS = 6
-#: spacing of the spline knots in time [s] (the smoothed profile is sampled five times finer)
-SAMPLE_DT = 0.0075
-#: span at each section end with five times denser knots [s]
-_END_REFINE = 0.1
-#: shortest smoothing window [s] (keeps the quintic spline from ringing at acceleration steps)
-MIN_WINDOW = 0.02
+#: half-width of the smoothing of a local slow-down [grid points]
+_CAP_SPAN = 5
+#: shortest averaging window [s] (a jerk limit that cannot bind still gets a finite one)
+MIN_WINDOW = 1e-3
 
 
 @njit(cache=True)
@@ -146,47 +160,6 @@ def topp_profile(poly, k0: float, k1: float, limits, n: int, cap=None):
     return s, _topp(ds, xv, cu, cx, a)
 
 
-def _knots(t, sp, k0: int, k1: int, dt: float):
-    """Spline knots from the smoothed profile (sampled finer than `dt`): about `dt`
-    apart, every sample over the first and last `_END_REFINE` s of the section, where
-    the jerk rises from zero (a coarse end piece would overshoot it), and a knot moved
-    onto every setpoint."""
-    t_sp = np.interp(np.arange(k0, k1 + 1, dtype=float), sp, t)
-    t_sp[0], t_sp[-1] = t[0], t[-1]
-    step = max(1, int(round(dt / (t[1] - t[0]))))
-    keep = np.zeros(t.size, bool)
-    keep[::step] = True
-    end = min(_END_REFINE, 0.25 * (t[-1] - t[0]))
-    keep |= (t <= t[0] + end) | (t >= t[-1] - end)
-    keep[-1] = True
-    tt, ss = t[keep].copy(), sp[keep].copy()
-    for kk, tv in zip(range(k0 + 1, k1), t_sp[1:-1]):           # setpoints exactly
-        i = int(np.argmin(np.abs(tt - tv)))
-        tt[i], ss[i] = tv, kk
-    ss[0], ss[-1] = k0, k1
-    return tt, ss, t_sp
-
-
-def _smoothed_times(s, x, window: float, dt: float):
-    """Path parameter at uniform times after FIR smoothing of ds/dt; returns (t, s(t))."""
-    sq = np.sqrt(np.maximum(x, 0.0))
-    tk = np.concatenate([[0.0], np.cumsum(2 * np.diff(s) / np.maximum(sq[:-1] + sq[1:], 1e-300))])
-    from ..budget import check_allocation
-    check_allocation(tk[-1] / dt, 6, f"a path piece that lasts {tk[-1]:.4g} s at the task's limits, timed every "
-                     f"{dt * 1e3:.2g} ms,", "raise the task's velocity, acceleration or jerk limits, or split the task")
-    n = int(np.ceil(tk[-1] / dt))
-    dt = tk[-1] / n
-    tu = np.linspace(0.0, tk[-1], n + 1)
-    v = np.interp(tu, tk, sq)
-    w1 = max(1, int(round(1.02 * window / dt)))   # 2 % margin: the spline's overshoot of the ramp
-    w2 = max(1, int(round(0.25 * window / dt)))
-    v = np.convolve(np.convolve(v, np.ones(w1) / w1), np.ones(w2) / w2)   # tau, then tau/4
-    t = dt * np.arange(v.size)
-    sp = np.concatenate([[0.0], np.cumsum(0.5 * (v[:-1] + v[1:]) * dt)])
-    sp = s[0] + (s[-1] - s[0]) * sp / sp[-1]
-    return t, sp
-
-
 def _scaled_utilisation(u: dict, nu: float, t_offset: float) -> dict:
     """A sub-trajectory's utilisation after the time scaling t -> nu t, shifted by t_offset:
     derivatives of order r scale by nu^-r (exact)."""
@@ -197,18 +170,6 @@ def _scaled_utilisation(u: dict, nu: float, t_offset: float) -> dict:
                          "utilisation": d["utilisation"] / nu ** order, "t": t_offset + nu * d["t"]}
                      for a, d in u[name].items()}
     return out
-
-
-def _spline_in_time(t, q) -> PiecewisePoly:
-    bc = ([(1, np.zeros(2)), (2, np.zeros(2))], [(1, np.zeros(2)), (2, np.zeros(2))])
-    spl = make_interp_spline(t, q, k=5, bc_type=bc)
-    # the Taylor coefficients at each knot, f^(j)(t_i) / j!, are the pieces (PPoly form)
-    c = np.empty((6, t.size - 1, q.shape[1]))
-    fact = 1.0
-    for j in range(6):
-        fact *= max(j, 1)
-        c[5 - j] = spl(t[:-1], nu=j) / fact
-    return PiecewisePoly.from_ppoly(PPoly(c, t))
 
 
 def _check_path_limits(poly, limits, a, b, setpoints):
@@ -228,38 +189,190 @@ def _check_path_limits(poly, limits, a, b, setpoints):
             f"and {j}: {why}")
 
 
+def _sampled_factor(path, timing: PiecewisePoly, lim, n: int = 400) -> float:
+    """The time scaling that would make `timing` meet every limit, from `n` samples (a
+    cheap estimate to choose between timings; the exact check comes after)."""
+    t = np.linspace(timing.breaks[0], timing.breaks[-1], n)
+    sv, sd, sdd, sddd = (timing(t, o)[:, 0] for o in range(4))
+    q1, q2, q3 = path.poly(sv, 1), path.poly(sv, 2), path.poly(sv, 3)
+    uv = np.max(np.abs(q1 * sd[:, None]) / lim.velocity)
+    ua = np.max(np.abs(q2 * (sd ** 2)[:, None] + q1 * sdd[:, None]) / lim.acceleration)
+    uj = np.max(np.abs(q3 * (sd ** 3)[:, None] + 3 * q2 * (sd * sdd)[:, None] + q1 * sddd[:, None]) / lim.jerk)
+    return float(max(uv, ua ** 0.5, uj ** (1.0 / 3.0)))
+
+
+@njit(cache=True)
+def _sample_limits(coeffs, dt, lims, sig):
+    """At the points `sig` of every piece (local variable in [0, 1]): the factor by which
+    (ds/dt)^2 must shrink to meet the limits there (velocity ~ (ds/dt), acceleration ~
+    (ds/dt)^2, jerk ~ (ds/dt)^3 where the path's speed dominates them), and the largest
+    velocity, acceleration and jerk utilisations. `lims` (3, nch): the limits."""
+    m, k, nch = coeffs.shape
+    ns = sig.shape[0]
+    req = np.empty(m * ns)
+    top = np.zeros(3)
+    # the derivative's coefficients: d^r/dsigma^r of sigma^(q+r) is (q+r)!/q! sigma^q
+    fac = np.ones((4, k))
+    for r in range(1, 4):
+        for q in range(k - r):
+            f = 1.0
+            for z in range(q + 1, q + r + 1):
+                f *= z
+            fac[r, q] = f
+    u = np.empty(3)
+    for i in range(m):
+        h = dt[i]
+        for p in range(ns):
+            x = sig[p]
+            for r in range(1, 4):
+                scale = h ** r
+                best = 0.0
+                for ch in range(nch):
+                    val = 0.0
+                    for q in range(k - 1 - r, -1, -1):
+                        val = val * x + coeffs[i, q + r, ch] * fac[r, q]
+                    w = abs(val) / (scale * lims[r - 1, ch])
+                    if w > best:
+                        best = w
+                u[r - 1] = best
+                if best > top[r - 1]:
+                    top[r - 1] = best
+            req[i * ns + p] = max(u[0] * u[0], u[1], u[2] ** (2.0 / 3.0))
+    return req, top
+
+
+_SAMPLE_POINTS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+
+
+def _slow_down(sub: PiecewisePoly, lim):
+    """(times, factor by which (ds/dt)^2 must shrink there, the uniform time scaling
+    the samples call for) at five points of every piece, both ends included (the jerk
+    steps between pieces: each end is a limit of its own)."""
+    dt = np.diff(sub.breaks)
+    lims = np.array([lim.velocity, lim.acceleration, lim.jerk], float)
+    req, top = _sample_limits(np.ascontiguousarray(sub.coeffs), dt, lims, _SAMPLE_POINTS)
+    t = (sub.breaks[:-1, None] + _SAMPLE_POINTS[None, :] * dt[:, None]).ravel()
+    return t, req, max(top[0], top[1] ** 0.5, top[2] ** (1.0 / 3.0))
+
+
+def _range_min(n: int, i, j, f) -> np.ndarray:
+    """factor (n,): 1, and the least of the `f` whose ranges [i, j) cover each point."""
+    factor = np.ones(n)
+    length = np.maximum(j - i, 0)
+    if length.sum():
+        idx = np.repeat(i - np.cumsum(np.concatenate([[0], length[:-1]])), length) + np.arange(length.sum())
+        np.minimum.at(factor, idx, np.repeat(f, length))
+    return factor
+
+
+#: shapes of the double-S tried on a piece: (fraction of the acceleration, of the jerk)
+#: that the straight-line bounds allow (the path's curvature takes the rest)
+_DOUBLE_S_SHAPES = [(fa, fj) for fa in (1.0, 0.85, 0.7) for fj in (1.0, 0.8, 0.6)]
+
+
+def _double_s_search(path, k0: int, k1: int, lim, floor: float):
+    """The best of a few double-S timings of the path parameter by a sampled estimate:
+    ``(estimated duration once scaled, timing)``, or None where the first is far above
+    `floor` [s] (a path so curved that its speed must vary along it)."""
+    ss = np.linspace(k0, k1, 201)
+    d1 = np.max(np.abs(path.poly(ss, 1)), axis=0)
+    with np.errstate(divide="ignore"):
+        V, A, J = (float(np.min(np.where(d1 > 0, getattr(lim, f) / np.maximum(d1, 1e-300), np.inf)))
+                   for f in ("velocity", "acceleration", "jerk"))
+    if not np.isfinite(V):
+        return None
+    best = None
+    for i, (fa, fj) in enumerate(_DOUBLE_S_SHAPES):
+        timing = double_s_timing(k0, k1, V, fa * A, fj * J)
+        nu = _sampled_factor(path, timing, lim)
+        est = timing.duration * nu
+        if best is None or est < best[0]:
+            best = (est, timing)
+        if i == 0 and est > 1.15 * floor:        # far off: a path this curved wants its speed varied
+            return None
+        if i == 0 and nu < 1.0005:                  # the straight-line bounds hold: nothing to reshape
+            break
+    return best
+
+
+def _exact_piece(path, timing, lim, k0: int, k1: int, sub=None):
+    """The piece q(s(t)) (`sub`, if composed already) scaled so that its most critical
+    limit is exactly active: ``(poly, utilisation before the scaling, scale, setpoint
+    times within it)``."""
+    sub = compose(path.poly, timing) if sub is None else sub
+    u = utilisation(sub, lim)
+    nu, _, _ = critical_factor(u)
+    return sub.scaled(nu), u, nu, nu * times_at(timing, np.arange(k0 + 1, k1, dtype=float))
+
+
 def _plan_pieces(path, lim, grid: int, window: float):
     """The section's pieces from corner to corner (rest to rest), each timed and scaled:
-    ``[(poly, utilisation, setpoint times within it), ...]`` (times from the piece's start)."""
+    ``[(poly, utilisation, scale, setpoint times within it), ...]`` (times from the
+    piece's start), and for each the timing that made it ("fir" or "double-S")."""
     stops = [0] + list(path.corners) + [path.m]
-    out = []
+    out, kinds = [], []
     for k0, k1 in zip(stops[:-1], stops[1:]):
         n = grid * (k1 - k0)
-        cap = None
-        for _ in range(_JERK_ITERATIONS):
-            s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
-            t, sp = _smoothed_times(s, x, window, SAMPLE_DT / 5)
-            tt, ss, t_sp = _knots(t, sp, int(k0), int(k1), SAMPLE_DT)
-            sub = _spline_in_time(tt, path.poly(ss))
-            # where the jerk exceeds its limit, slow the path down there and plan again
-            tm = 0.5 * (tt[:-1] + tt[1:])
-            r = np.max(np.abs(sub(tm, 3)) / lim.jerk, axis=1)
-            if r.max() <= 1.0 + 1e-3:
+        # where the path's third derivative q3 alone would take the jerk past its limit
+        # at the path speed (|q3| (ds/dt)^3 > j), the speed is capped from the start
+        with np.errstate(divide="ignore"):
+            cap = np.min((lim.jerk[None, :] / np.abs(path.poly(np.linspace(k0, k1, n + 1), 3))) ** (2.0 / 3.0),
+                         axis=1)
+        best = None
+        s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
+        sq = np.sqrt(np.maximum(x, 0.0))
+        # no averaged profile can be shorter than the velocity + acceleration optimum
+        # plus the window: a double-S that is, is kept without trying
+        floor = float(np.sum(2 * np.diff(s) / np.maximum(sq[:-1] + sq[1:], 1e-300))) + window
+        ds = _double_s_search(path, int(k0), int(k1), lim, floor)
+        if ds is not None and ds[0] <= floor:
+            piece = _exact_piece(path, ds[1], lim, int(k0), int(k1))
+            if piece[0].duration <= floor:
+                out.append(piece)
+                kinds.append("double-S")
+                continue
+        for it in range(_JERK_ITERATIONS):
+            if it:
+                s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
+            timing = fir_timing(s, x, window)
+            sub = compose(path.poly, timing)
+            # where a limit is exceeded (the jerk by the path's curvature and by reversals
+            # of the path acceleration, the velocity and acceleration by the averaging),
+            # slow the path down there and plan again; keep the best pass
+            tm, req, nu_est = _slow_down(sub, lim)
+            if best is None or nu_est * timing.duration < best[0]:
+                best = (nu_est * timing.duration, timing, sub)
+            if req.max() <= 1.0 + 1e-3:
                 break
-            over = r > 1.0
-            factor = np.ones(s.size)
+            if ds is not None and timing.duration >= ds[0]:
+                break                                     # slower before any scaling: the double-S stays
+            over = req > 1.0
             half = 0.5 * window
-            for tc, rc in zip(tm[over], r[over]):
-                lo, hi = np.interp([tc - half, tc + half], t, sp)
-                near = (s >= lo) & (s <= hi)
-                factor[near] = np.minimum(factor[near], rc ** (-2.0 / 3.0))
-            base = x if cap is None else np.minimum(x, cap)
-            cap = np.maximum(base * factor, 1e-12)
-        # uniform scaling: the most critical limit exactly active
-        u = utilisation(sub, lim)
-        nu, _, _ = critical_factor(u)
-        out.append((sub.scaled(nu), u, nu, nu * t_sp[1:-1]))
-    return out
+            T = timing.duration
+            lo = timing(np.clip(tm[over] - half, 0.0, T))[:, 0]
+            hi = timing(np.clip(tm[over] + half, 0.0, T))[:, 0]
+            f = 1.0 / req[over]
+            # each grid point: the strongest slow-down of the windows around it ...
+            i = np.searchsorted(s, lo, side="left")
+            j = np.maximum(np.searchsorted(s, hi, side="left"), i + 1)
+            factor = _range_min(s.size, np.minimum(i, s.size - 1), np.minimum(j, s.size), f)
+            # ... smoothed (eroded, then averaged over the same span): a cap with steps
+            # would itself make the path acceleration jump and the jerk peak at its edges
+            factor = uniform_filter1d(minimum_filter1d(factor, 2 * _CAP_SPAN + 1, mode="nearest"),
+                                      2 * _CAP_SPAN + 1, mode="nearest")
+            cap = np.maximum(np.minimum(x, cap) * factor, 1e-12)
+        est_fir, timing, sub = best
+        # the exact check (and the uniform scaling) of the candidates that can win
+        piece, kind = None, "fir"
+        if ds is None or est_fir <= 1.005 * ds[0]:
+            piece = _exact_piece(path, timing, lim, int(k0), int(k1), sub)
+        if ds is not None and (piece is None or ds[0] <= 1.005 * piece[0].duration):
+            other = _exact_piece(path, ds[1], lim, int(k0), int(k1))
+            if piece is None or other[0].duration < piece[0].duration:
+                piece, kind = other, "double-S"
+        out.append(piece)
+        kinds.append(kind)
+    return out, kinds
 
 
 def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True,
@@ -274,7 +387,7 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True,
     kinds = [sp.path for sp in task.setpoints[1:]]
     polys, sections, setpoint_times, utils = [], [], [0.0], []
     rounded = {}
-    stops_at = []
+    stops_at, timings = [], []
     t_offset = 0.0
     lim = task.limits
     window = max(MIN_WINDOW, float(np.max(lim.acceleration / lim.jerk)))
@@ -284,18 +397,19 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True,
         _check_path_limits(path.poly, task.limits, a, b, task.setpoints)
         if path.blends and (a, b) in _stop_in:        # rounded, it left its blend: stop there
             path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
-        pieces = _plan_pieces(path, lim, grid, window)
+        pieces, kinds_used = _plan_pieces(path, lim, grid, window)
         if path.blends:
             sharp = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
             _check_path_limits(sharp.poly, task.limits, a, b, task.setpoints)
-            stopping = _plan_pieces(sharp, lim, grid, window)
+            stopping, kinds_stop = _plan_pieces(sharp, lim, grid, window)
             t_round = sum(p[0].duration for p in pieces)
             t_stop = sum(p[0].duration for p in stopping)
             for k, v in path.blends.items():
                 rounded[a + k] = (*v, t_round, t_stop)
             if t_stop < t_round:
-                path, pieces = sharp, stopping
+                path, pieces, kinds_used = sharp, stopping, kinds_stop
         stops_at += [a + int(c) for c in path.corners]
+        timings += kinds_used
         sec_t0 = t_offset
         for sub, u, nu, t_sp in pieces:
             utils.append(_scaled_utilisation(u, nu, t_offset))
@@ -313,7 +427,8 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True,
     nu, name, axis = critical_factor(util)
     traj = Trajectory(full, rig, task, "optimal", np.array(setpoint_times), sections,
                       {"limit": name, "piston": axis, "t": util[name][axis]["t"]}, util,
-                      time.perf_counter() - t_start, {"grid_per_segment": grid, "jerk_window_s": window})
+                      time.perf_counter() - t_start, {"grid_per_segment": grid, "jerk_window_s": window,
+                                                      "piece_timings": timings})
     blends = []
     for i, (tol, dev_path, _, _, t_round, t_stop) in sorted(rounded.items()):
         dev, t_at = blend_deviation(traj, i)

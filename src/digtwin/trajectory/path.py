@@ -33,8 +33,8 @@ __all__ = ["SectionPath", "section_path", "LINE_PIECES"]
 LINE_PIECES = 24
 #: cubic Hermite pieces per corner blend
 BLEND_PIECES = 24
-#: the share of a blend the rounded path uses (the rest: the timed trajectory's own
-#: small departure from its path)
+#: the share of a blend the rounded path uses (the rest: the joint-space path's cubic
+#: pieces between the blend curve's samples depart from it by micrometres)
 BLEND_MARGIN = 0.98
 
 
@@ -93,8 +93,8 @@ def _blend_cut(C, u_in, u_out, tol, L_in, L_out):
     sig = np.linspace(0.0, 1.0, 401)
     X, _ = _blend_curve(np.zeros(2), u_in, u_out, 1.0, L_in, L_out, sig)
     dev1 = float(np.min(np.hypot(X[:, 0], X[:, 1])))
-    # 2 % inside the blend: the spline in time that follows the path passes the curve
-    # within micrometres, not exactly
+    # 2 % inside the blend: the path in joint space, cubic pieces through samples of
+    # the curve, passes it within micrometres, not exactly
     d = min(BLEND_MARGIN * tol / max(dev1, 1e-12), 0.45 * L_in, 0.45 * L_out)
     return d, d * dev1
 
