@@ -180,6 +180,32 @@ def test_interrupted_runs_leave_the_old_set_or_the_new_one(tmp_path):
         _no_strays(tmp_path)
 
 
+def test_a_signal_answered_during_the_swap_reports_the_new_set(tmp_path, capsys, monkeypatch):
+    """A signal that reached the process just before the swap has its Python handler run
+    inside the held-back block (the mask holds back only what is yet to come): it must
+    not cut the swap short, and the line must say the folder holds the new set (it had
+    said 'left as it was' over a folder holding the new one)."""
+    import digtwin.cli as cli
+    import digtwin.outputset as outputset
+    out = tmp_path / "x"
+    assert main(["plan", "--method", "thesis", "--out", str(out)]) == 0
+    assert "--method thesis" in json.loads((out / MANIFEST).read_text())["command"]
+    real = outputset._exchange
+
+    def exchange_with_a_signal(a, b):
+        cli._on_signal(signal.SIGINT, None)           # the handler, run mid-swap
+        return real(a, b)
+
+    monkeypatch.setattr(outputset, "_exchange", exchange_with_a_signal)
+    capsys.readouterr()
+    assert main(["plan", "--out", str(out)]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [f"digtwin: interrupted (SIGINT): {out} holds the complete new set"], err
+    assert verify(out)["complete"]
+    assert "--method" not in json.loads((out / MANIFEST).read_text())["command"]      # the new set
+    _no_strays(tmp_path)
+
+
 # ---------------------------------------------------------------- impossible physics
 def test_a_load_the_supply_cannot_hold_sinks_and_is_reported(capsys):
     """10 t in the bucket (the rig's upper bound): the tilt needs 20x what 70 bar gives.
@@ -625,3 +651,107 @@ def test_third_corpus_blends_plan_and_arguments_are_named(tmp_path, capsys):
         code, _, err = _run(argv, capsys)
         _one_line_error(code, err)
         assert word in err, err
+
+
+def test_fourth_corpus_output_sets_records_and_sweeps(tmp_path, capsys, monkeypatch):
+    """The fourth fresh corpus's finds: a symlinked --out folder keeps its link and gets
+    the new set where it points; a .mat record's units as a struct, a CSV with a UTF-8
+    byte-order mark; a sweep's conflicting options, its size and its hand-edited rows;
+    a pose the supply cannot hold named by statics."""
+    from scipy.io import savemat
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    for _ in range(2):
+        assert _run(["plan", "--method", "thesis", "--out", "link"], capsys)[0] == 0
+    assert (tmp_path / "link").is_symlink() and verify(tmp_path / "real")["complete"]
+    _no_strays(tmp_path)
+    # a .mat record with its units as a struct, in bar: the same flow gain as in SI
+    import digtwin.identify as I
+    R = digtwin.load_rig()
+    rec = I.full_opening_run(R, "tilt", seed=1)
+    si = I.identify_flow(R, rec, "tilt")["nominal_flow_m3_s"]
+    savemat(tmp_path / "f.mat", {"rec": {"t": rec["t"], "x": rec["x"], "dp": rec["dp"] / 1e5,
+                                         "units": {"t": "s", "x": "m", "dp": "bar"}}})
+    code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--from", "f.mat", "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["nominal_flow_m3_s"] == pytest.approx(si, rel=1e-9)
+    (tmp_path / "b.csv").write_bytes(b"\xef\xbb\xbft [s],xp [m],xm [m]\n0,0.02,0.142\n1,0.03,0.142\n")
+    assert _run(["simulate", "b.csv", "--out", "sim"], capsys)[0] == 0
+    for argv, word in ((["sweep", "--set", "masses.load_mass=0:4:2", "--set", "masses.load_mass=3"], "twice"),
+                       (["sweep", "--lhs", "3", "--range", "masses.load_mass=0:1", "--range", "masses.load_mass=1:2"],
+                        "twice"),
+                       (["sweep", "--set", "masses.load_mass=0:4:100000000000"], "N ="),
+                       (["sweep", "--set", "masses.load_mass=0:4:1000", "--set", "supply.pressure=60:80:1001"],
+                        "grid has"),
+                       (["statics", "--xp", "0.4000001", "--xm", "0.1"], "0.4000001")):
+        code, _, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        assert word in err, err
+    code, out, err = _run(["statics", "--xp", "0.2", "--xm", "0.1", "--load", "5000"], capsys)
+    assert code == 0 and "supply cannot hold" in out, out
+    # a sweep resumed on rows edited by hand computes them again
+    import pyarrow.parquet as pq
+    grid = ["sweep", "--set", "masses.load_mass=0:2:3", "--out", "sw"]
+    assert _run(grid, capsys)[0] == 0
+    table = pq.read_table(tmp_path / "sw" / "sweep.parquet")
+    rows = table.to_pylist()
+    rows[0]["max_error_p_m"] = float("nan")
+    rows[1]["masses.load_mass"] = 1234.5
+    import pyarrow as pa
+    pq.write_table(pa.Table.from_pylist(rows, schema=table.schema), tmp_path / "sw" / "sweep.parquet")
+    code, out, err = _run(grid, capsys)
+    assert code == 0, err
+    assert "2 row(s) of the earlier run" in out and "2 computed" in out, out
+    fresh = pq.read_table(tmp_path / "sw" / "sweep.parquet").to_pylist()
+    assert [r["masses.load_mass"] for r in fresh] == [0.0, 1.0, 2.0]
+    assert all(math.isfinite(r["max_error_p_m"]) for r in fresh)
+    pq.write_table(table.drop(["point"]), tmp_path / "sw" / "sweep.parquet")
+    code, _, err = _run(grid, capsys)
+    _one_line_error(code, err)
+    assert "'point'" in err, err
+
+
+def test_fourth_corpus_api_arguments_are_named(tmp_path):
+    """The learning API, learned feedforwards, the FMU export, units and names the fourth
+    corpus found unchecked: a digtwin error naming the argument, not a wrong answer or
+    an error from inside."""
+    from digtwin import learning as LN
+    from digtwin import units
+    from digtwin.control import FeedforwardController, LearnedFeedforward
+    from digtwin.fmu import export_fmu, fmu_variable_name
+    from digtwin.io import write_learned
+    R = digtwin.load_rig()
+    d = LN.design_ilc(R)
+    u = np.zeros((200, 2))
+    e = np.full((200, 2), 1e-3)
+    nan_e = e.copy()
+    nan_e[5, 0] = np.nan
+    (tmp_path / "d.fmu").mkdir()
+    cases = [(lambda: LN.design_ilc(None), "rig"), (lambda: LN.design_ilc(R, bound_fraction=-1), "bound_fraction"),
+             (lambda: LN.design_ilc(R, max_cutoff_hz=-4), "max_cutoff_hz"),
+             (lambda: LN.design_ilc(R, max_cutoff_hz=None), "max_cutoff_hz"),
+             (lambda: LN.design_ilc(R, gamma="0.7x"), "gamma"),
+             (lambda: LN.ilc_update(d, u, nan_e, 1e-3), "not finite"), (lambda: LN.ilc_update(d, u, e, 0), "dt"),
+             (lambda: LN.ilc_update(None, u, e, 1e-3), "design"),
+             (lambda: LN.ilc_update(d, u[:5], e[:5], 1e-3), "samples"),
+             (lambda: LN.zero_phase_lowpass([1.0, np.nan] * 50, 2.0, 1000.0), "finite"),
+             (lambda: LN.zero_phase_lowpass(np.ones(100), 2.0, 1000.0, order=0), "order"),
+             (lambda: LN.zero_phase_lowpass("abc", 2.0, 1000.0), "x"),
+             (lambda: LN.loop_response(R, "tilt", [1.0], flow_scale=0), "flow_scale"),
+             (lambda: LN.loop_response(R, "tilt", [np.nan]), "w"),
+             (lambda: LearnedFeedforward(None), "inner"),
+             (lambda: LearnedFeedforward(FeedforwardController(), (0.0, 0.0, np.zeros((10, 2)))), "dt"),
+             (lambda: LearnedFeedforward(FeedforwardController(), (0.0, 1e-3, np.zeros((100, 3)))), "shape"),
+             (lambda: LearnedFeedforward(FeedforwardController(), (0.0, 1e-3)), "t0"),
+             (lambda: write_learned(tmp_path / "l.json", (0.0, 1e-3, np.full((10, 2), np.nan))), "not finite"),
+             (lambda: export_fmu(R, 42), "FMU file"), (lambda: export_fmu(R, tmp_path / "d.fmu"), "folder"),
+             (lambda: fmu_variable_name(None), "name"),
+             (lambda: digtwin.load_rig(overrides={"controller.sample_time": 9e-6}), "controller.sample_time"),
+             (lambda: digtwin.task_from_setpoints(R, [(0.75, 0.0, "static"), (0.9, -0.1, "static")], name="n" * 10 ** 6),
+              "name"),
+             (lambda: units.to_si(1.0, "furlong"), "furlong")]
+    for fn, word in cases:
+        with pytest.raises(DigtwinError, match=word):
+            fn()
+    np.testing.assert_allclose(units.to_si([1, 2], "bar"), [1e5, 2e5])

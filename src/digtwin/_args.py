@@ -7,7 +7,7 @@ import numpy as np
 
 from .errors import ParameterError, ParameterTypeError
 
-__all__ = ["require_rig", "real_array", "real", "load_mass", "whole"]
+__all__ = ["require_rig", "real_array", "real", "load_mass", "whole", "learned_correction"]
 
 
 def whole(value, name: str, lo: int, hi: int | None = None) -> int:
@@ -77,6 +77,26 @@ def real(value, name: str, unit: str, lo: float | None = None, hi: float | None 
         rng = f"{left}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
         raise ParameterError(f"{name} = {v:g} {unit} is out of range {rng} {unit}")
     return v
+
+
+def learned_correction(value, name: str = "correction"):
+    """A learned feedforward ``(t0, dt, table)``: t0 [s] within 1000 s of the cycle's
+    start, dt [s] in [1e-5, 1], `table` (n >= 2, 2) finite currents [A] of at most 1 A
+    (no servovalve takes more); returned as ``(float, float, array)``."""
+    if not isinstance(value, (tuple, list)) or len(value) != 3:
+        raise ParameterError(f"{name} = {_show(value)} must be (t0 [s], dt [s], currents (n, 2) [A])")
+    t0 = real(value[0], f"{name} t0", "s", -1e3, 1e3)
+    dt = real(value[1], f"{name} dt", "s", 1e-5, 1.0)
+    table = real_array(value[2], f"{name} currents", "A")
+    if table.ndim != 2 or table.shape[1] != 2 or table.shape[0] < 2:
+        raise ParameterError(f"{name} currents have the shape {table.shape}: they must be (n >= 2, 2), one "
+                             "column per actuator")
+    if not np.all(np.isfinite(table)):
+        raise ParameterError(f"{name} currents hold {int(np.sum(~np.isfinite(table)))} values that are not finite")
+    if np.max(np.abs(table)) > 1.0:
+        raise ParameterError(f"{name}: a learned current of {np.max(np.abs(table)):.3g} A is beyond any "
+                             "servovalve's (at most 1 A)")
+    return t0, dt, table
 
 
 def load_mass(rig, value) -> float:

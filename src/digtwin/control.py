@@ -443,6 +443,13 @@ class LearnedFeedforward(Controller):
 
     def __init__(self, inner: Controller, correction=None):
         super().__init__()
+        if not isinstance(inner, Controller):
+            from .errors import ParameterTypeError
+            raise ParameterTypeError(f"inner = {inner!r:.60} must be a digtwin Controller (e.g. "
+                                     "FeedforwardController())")
+        if correction is not None:
+            from ._args import learned_correction
+            correction = learned_correction(correction)
         self.inner = inner
         self.correction = correction
         self.name = inner.name if correction is None else f"{inner.name}+learned"

@@ -80,6 +80,9 @@ class {cls}(Fmi2Slave):
 def fmu_variable_name(name: str) -> str:
     """The FMU parameter name of a dotted rig parameter ("tilt.valve.nominal_flow" ->
     "tilt_valve_nominal_flow")."""
+    if not isinstance(name, str):
+        from .errors import ParameterTypeError
+        raise ParameterTypeError(f"name = {name!r:.60} must be a dotted rig parameter name (a string)")
     return name.replace(".", "_")
 
 
@@ -90,9 +93,12 @@ def export_fmu(rig, path, inputs: str = "currents") -> Path:
     require_rig(rig)
     if inputs not in ("currents", "references"):
         raise ParameterError(f"inputs = {inputs!r} must be 'currents' or 'references'")
-    path = Path(path)
+    from ._files import as_path
+    path = as_path(path, "FMU file")
     if path.suffix != ".fmu":
         raise ParameterError(f"FMU file = {str(path)!r} must end in .fmu")
+    if path.is_dir():
+        raise ParameterError(f"FMU file = {str(path)!r} is a folder: give the name of the .fmu file to write")
     try:
         from pythonfmu import FmuBuilder
     except ImportError:

@@ -167,7 +167,7 @@ def read_csv_columns(path: str | Path) -> dict:
     from .errors import ParameterError
     path = check_regular_file(path, "CSV file")
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(path, encoding="utf-8-sig") as fh:      # a byte-order mark (Excel's UTF-8 CSV) skipped
             header = fh.readline()
     except OSError as exc:
         raise ParameterError(f"CSV file {str(path)!r} cannot be read: {exc.strerror}") from None
@@ -193,7 +193,7 @@ def read_csv_columns(path: str | Path) -> dict:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # an empty file is reported below
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8")
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8-sig")
     except ValueError as exc:
         raise ParameterError(f"CSV file {str(path)!r}: {_first_bad_row(path, names) or str(exc).split(';')[0]}") from None
     except UnicodeDecodeError:
@@ -255,8 +255,14 @@ def read_columns(path: str | Path) -> dict:
         out, units = {}, {}
         names = raw.get("columns")
         unit_list = raw.get("units")
-        if names is not None and unit_list is not None:
+        if hasattr(unit_list, "_fieldnames"):               # a struct: units.t = 's', units.dp = 'bar'
+            units = {f: str(getattr(unit_list, f)) for f in unit_list._fieldnames if str(getattr(unit_list, f))}
+        elif names is not None and unit_list is not None:   # digtwin's: the units beside the columns
             units = {str(n): str(u) for n, u in zip(np.atleast_1d(names), np.atleast_1d(unit_list)) if str(u)}
+        elif unit_list is not None:
+            raise ParameterError(f".mat file {str(path)!r}: its 'units' is neither a struct of column name -> "
+                                 "unit nor a list of units beside a 'columns' list of names; the units would "
+                                 "be lost")
         for k, v in raw.items():
             if isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "fiu" and v.size > 1:
                 out[k] = v.astype(float)
@@ -408,9 +414,10 @@ def export_series(out_dir: str | Path, stem: str, names, data, units) -> list[Pa
 
 
 def write_learned(path: str | Path, correction, meta: dict | None = None) -> Path:
-    """A learned feedforward ``(t0, dt, (n, 2) A)`` as JSON (atomically)."""
-    t0, dt, table = correction
-    table = np.asarray(table, float)
+    """A learned feedforward ``(t0, dt, (n, 2) A)`` as JSON (atomically); refused unless
+    :func:`read_learned` would read it back."""
+    from ._args import learned_correction
+    t0, dt, table = learned_correction(correction)
     return write_json(path, {"format": "digtwin learned feedforward", "t0_s": float(t0), "dt_s": float(dt),
                              "columns": ["current_horizontal_A", "current_tilt_A"],
                              "current_A": table.tolist(), **(meta or {})})

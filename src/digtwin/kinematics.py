@@ -108,8 +108,8 @@ def check_strokes(rig, xp, xm, what: str = "pistons") -> None:
         i = _first_bad(bad)
         if i is not None:
             raise UnreachableError(
-                f"{what}{_index_text(n, i)} (xp={_at(xp, i):.6g}, xm={_at(xm, i):.6g}) m: "
-                f"{name} = {_at(val, i):.6g} m is outside its stroke [0, {stroke:g}] m")
+                f"{what}{_index_text(n, i)} (xp={_at(xp, i):.10g}, xm={_at(xm, i):.10g}) m: "
+                f"{name} = {float(_at(val, i))!r} m is outside its stroke [0, {stroke:g}] m")
     return xp, xm
 
 

@@ -40,7 +40,13 @@ def loop_response(rig, actuator: str, w, *, flow_scale: float = 1.0, velocity: f
     valve, with the axis's P loop closed, at angular frequencies `w` [rad/s] [m/A]; the
     loop gain [A/m] and velocity constant [1/s]. The actuator sliding (the dig), at
     mid-stroke, its flow gain scaled by `flow_scale`."""
+    from ._args import real, real_array, require_rig
     from .linear import transfer_model
+    require_rig(rig)
+    w = real_array(w, "w", "rad/s")
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ParameterError(f"w: angular frequencies must be finite and >= 0 rad/s (got {w.ravel()[:3]}...)")
+    flow_scale = real(flow_scale, "flow_scale", "1", 0.0, 100.0, open_lo=True)
     act = rig.actuator(actuator)
     v = 0.2 * act.max_speed if velocity is None else float(velocity)
     tm = transfer_model(rig, actuator, velocity=v)
@@ -60,9 +66,22 @@ def zero_phase_lowpass(x, cutoff_hz: float, fs: float, order: int = 2):
     """`x` (n, ...) filtered forward and backward by a Butterworth low-pass: no phase,
     |Q|^2 of the filter's magnitude (order 2: |Q| = 1 / (1 + (f/fc)^4))."""
     from scipy import signal
+
+    from ._args import real, real_array, whole
+    x = real_array(x, "x", "1")
+    if x.ndim == 0 or not np.all(np.isfinite(x)):
+        raise ParameterError(f"x must be an array of finite numbers (n, ...), got "
+                             f"{'a scalar' if x.ndim == 0 else 'values that are not finite'}")
+    fs = real(fs, "fs", "Hz", 0.0, None, open_lo=True)
+    cutoff_hz = real(cutoff_hz, "ILC filter cutoff", "Hz")
+    order = whole(order, "order", 1, 10)
     if not (0 < cutoff_hz < 0.5 * fs):
         raise ParameterError(f"ILC filter cutoff = {cutoff_hz!r} Hz must lie in (0, {0.5 * fs:g}) Hz")
     sos = signal.butter(order, cutoff_hz, fs=fs, output="sos")
+    pad = 3 * (2 * sos.shape[0] + 1)
+    if x.shape[0] <= pad:
+        raise ParameterError(f"x has {x.shape[0]} samples: the zero-phase filter of order {order} needs more "
+                             f"than {pad}")
     return signal.sosfiltfilt(sos, x, axis=0)
 
 
@@ -105,8 +124,14 @@ def design_ilc(rig, *, gamma: float = 0.7, rho_max: float = 0.95, bound_fraction
     cycle's motions have little above a few hertz, and the (1 + s/Kv) term amplifies the
     sensor noise the error carries by omega/Kv, which every cycle would learn anew.
     Raises ParameterError when no Q cutoff (down to 0.2 Hz) gives monotone convergence."""
+    from ._args import real, require_rig
+    require_rig(rig)
+    gamma = real(gamma, "ILC gain gamma", "1")
     if not (0 < gamma < 2):
         raise ParameterError(f"ILC gain gamma = {gamma!r} must be in (0, 2)")
+    rho_max = real(rho_max, "rho_max", "1", 0.0, 1.0, open_lo=True)
+    bound_fraction = real(bound_fraction, "bound_fraction", "1", 0.0, 1.0, open_lo=True)
+    max_cutoff_hz = real(max_cutoff_hz, "max_cutoff_hz", "Hz", 0.2, None)
     T = rig.controller.sample_time or 1e-3
     w = np.geomspace(0.05, np.pi / T, 800)
     cps, kvs, cuts, rhos, rates, bounds = [], [], [], [], [], []
@@ -144,10 +169,20 @@ def ilc_update(design: ILCDesign, u, e, dt: float, taper: float = 0.05):
     learned current at t = 0 moves the pose the loop holds by u(0) / C_p, and the error
     this leaves decays as e0 exp(-K_v t), which is exactly the error the PD-type law
     cannot see (e + de/dt / K_v = 0): it would grow unchecked from cycle to cycle."""
-    u = np.asarray(u, float)
-    e = np.asarray(e, float)
+    from ._args import real, real_array
+    if not isinstance(design, ILCDesign):
+        from .errors import ParameterTypeError
+        raise ParameterTypeError(f"design = {design!r:.60} must be an ILCDesign (from design_ilc)")
+    u = real_array(u, "u", "A")
+    e = real_array(e, "e", "m")
     if u.shape != e.shape or u.ndim != 2 or u.shape[1] != 2:
         raise ParameterError(f"ILC update: u and e must both be (n, 2), got {u.shape} and {e.shape}")
+    for name, arr in (("u", u), ("e", e)):
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(f"ILC update: {name} holds {int(np.sum(~np.isfinite(arr)))} values that are not "
+                                 "finite")
+    dt = real(dt, "dt", "s", 0.0, 1.0, open_lo=True)
+    taper = real(taper, "ILC taper", "s", 0.0, None)
     fs = 1.0 / dt
     out = np.empty_like(u)
     for k in range(2):

@@ -173,16 +173,30 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
+#: how deep the held-back blocks are nested (a signal handler asks :func:`holding`)
+_HOLD_DEPTH = [0]
+
+
+def holding() -> bool:
+    """True inside a held-back block: a signal handler must only note the signal, not
+    raise (a signal that reached the process just before the block was entered has its
+    Python-level handler run inside it, whatever the signal mask says)."""
+    return _HOLD_DEPTH[0] > 0
+
+
 class _Held:
-    """SIGINT and SIGTERM held back (delivered when the block ends)."""
+    """SIGINT and SIGTERM held back (delivered when the block ends; a handler that runs
+    inside it only notes the signal, see :func:`holding`)."""
 
     def __enter__(self):
         self._mask = None
         if hasattr(signal, "pthread_sigmask"):
             self._mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        _HOLD_DEPTH[0] += 1
         return self
 
     def __exit__(self, *exc):
+        _HOLD_DEPTH[0] -= 1
         if self._mask is not None:
             signal.pthread_sigmask(signal.SIG_SETMASK, self._mask)
         return False
@@ -203,6 +217,12 @@ class OutputSet:
 
     def __init__(self, target=None, *, command: str = "", option: str = "--out", keep: bool = False):
         self.target = None if target is None else Path(target)
+        # a symbolic link to a folder: the set is staged beside the folder it points to and
+        # swapped in there (the link stays, and keeps pointing to the new set)
+        self.link = None
+        if self.target is not None and self.target.is_symlink():
+            self.link = self.target
+            self.target = Path(os.path.realpath(self.target))
         self.command = command
         self.option = option
         self.keep = keep            # the old set's files the new one does not rewrite stay in it (bench, identify)
@@ -243,7 +263,7 @@ class OutputSet:
                 return final
         if self.dir is not None:
             try:
-                return self.target / p.relative_to(self.dir)
+                return (self.link or self.target) / p.relative_to(self.dir)
             except ValueError:
                 pass
         return p
@@ -252,7 +272,7 @@ class OutputSet:
         """(staged, final) pairs: the staging folder and each external file."""
         out = list(self._external)
         if self.dir is not None:
-            out.insert(0, (self.dir, self.target))
+            out.insert(0, (self.dir, self.link or self.target))
         return out
 
     def _manifest(self, foreign):

@@ -467,8 +467,22 @@ def _build(name: str, flat: Mapping[str, Any], sources: Mapping[str, str]) -> Ri
     return rig
 
 
+#: the shortest controller period a rig may declare [s] (0: continuous; the same bound
+#: as the controllers', digtwin.control.MIN_SAMPLE_TIME)
+_MIN_SAMPLE_TIME = 1e-5
+#: the longest name a rig or a task may carry (it titles figures and reports)
+MAX_NAME_LENGTH = 200
+
+
 def _check_consistency(rig: Rig) -> None:
     """Checks that involve several parameters."""
+    st = rig.controller.sample_time
+    if 0.0 < st < _MIN_SAMPLE_TIME:
+        raise ParameterError(f"rig parameter controller.sample_time = {st * 1e3:g} ms must be 0 (continuous) or at "
+                             f"least {_MIN_SAMPLE_TIME * 1e3:g} ms (a {1 / _MIN_SAMPLE_TIME / 1e3:g} kHz controller)")
+    if len(rig.name) > MAX_NAME_LENGTH:
+        raise ParameterError(f"rig name of {len(rig.name)} characters ({rig.name[:20]!r}...) is too long: at most "
+                             f"{MAX_NAME_LENGTH} (it titles figures and reports)")
     g = rig.geometry
     if g.tilt_pin_distance >= g.beam_length:
         raise ParameterError(f"rig parameter geometry.tilt_pin_distance = {g.tilt_pin_distance:g} m "

@@ -147,7 +147,8 @@ def _lookup(unit: str) -> tuple[float, str]:
     try:
         return UNITS[normalise(unit)]
     except KeyError:
-        raise ValueError(f"unknown unit {unit!r}; known units: "
+        from .errors import ParameterError
+        raise ParameterError(f"unknown unit {unit!r}; known units: "
                          + ", ".join(sorted(UNITS))) from None
 
 
@@ -165,6 +166,13 @@ def _numeric(value):
     if value is None or isinstance(value, (str, bytes, bool)):
         from .errors import ParameterTypeError
         raise ParameterTypeError(f"value = {value!r:.40} must be a number or an array of numbers")
+    if isinstance(value, (list, tuple)):
+        import numpy as np
+        from .errors import ParameterTypeError
+        try:
+            return np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterTypeError(f"value = {value!r:.40} must be a number or an array of numbers") from None
     return value
 
 
@@ -187,12 +195,13 @@ def parse_quantity(text: str) -> tuple[float, str | None]:
     if not isinstance(text, str):
         from .errors import ParameterTypeError
         raise ParameterTypeError(f"text = {text!r:.40} must be a string such as '70 bar'")
+    from .errors import ParameterError
     m = _QUANTITY.match(text)
     if m is None:
-        raise ValueError(f"{text.strip()!r} does not start with a number")
+        raise ParameterError(f"{text.strip()!r} does not start with a number")
     value = float(m.group(1))
     if not math.isfinite(value):
-        raise ValueError(f"{m.group(1).strip()!r} is not finite")
+        raise ParameterError(f"{m.group(1).strip()!r} is not finite")
     unit = m.group(2).strip()
     if not unit:
         return value, None

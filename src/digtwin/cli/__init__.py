@@ -56,7 +56,7 @@ def _interrupted(sig_name: str, code: int, note: str = "") -> int:
     from ..outputset import OutputSet
     s = OutputSet.current
     where = note
-    if note:
+    if note and not (s is not None and s.committed):     # a command's own note, unless its set is in
         s = None
     if s is not None and s.target is not None:
         where = f": {s.target} " + ("holds the complete new set" if s.committed else "left as it was")
@@ -75,9 +75,13 @@ def _on_signal(signum, frame):
     """Record the signal, hold back any further one (a second Ctrl-C must not cut the
     clean-up short; main releases them when it is done) and raise."""
     import signal
+
+    from ..outputset import holding
     first = not _PENDING
     _PENDING.append(signum)
     _hold_signals()
+    if holding():             # an output set is being swapped in: answered once it is (check_interrupt)
+        return
     if first:                 # a second signal, delivered before the first was answered, is only noted
         raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated()
 
@@ -142,6 +146,7 @@ def main(argv=None) -> int:
                 check_interrupt()
                 args._oset = None
                 oset.__exit__(None, None, None)
+                check_interrupt()             # a signal during the swap: the new set is whole, and said so
                 pending = getattr(args, "_pending", None)
                 if pending is not None:
                     _print(args, *pending, oset=oset)

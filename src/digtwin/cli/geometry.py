@@ -99,18 +99,22 @@ def _cmd_statics(args):
                               "(the range of masses.load_mass)")
     fh, ft = static_forces(rig, xp, xm, load)
     Mp, Mm = dynamic_masses(rig, xp, xm, load)
+    from ..statics import holding_check
+    held = holding_check(rig, xp, xm, load)
     data = {"xp_m": xp, "xm_m": xm, "load_kg": rig.masses.load_mass if load is None else load,
             "force_horizontal_N": fh, "force_tilt_N": ft,
             "pressure_difference_horizontal_bar": units.from_si(fh / rig.horizontal.cylinder.area, "bar"),
             "pressure_difference_tilt_bar": units.from_si(ft / rig.tilt.cylinder.area, "bar"),
             "dynamic_mass_horizontal_kg": Mp, "dynamic_mass_tilt_kg": Mm,
             "natural_frequency_horizontal_rad_s": natural_frequency(rig, "horizontal", xp, xm, load),
-            "natural_frequency_tilt_rad_s": natural_frequency(rig, "tilt", xp, xm, load)}
+            "natural_frequency_tilt_rad_s": natural_frequency(rig, "tilt", xp, xm, load),
+            "warnings": held}
     text = "\n".join(
         f"xp = {a / units.MM:.2f} mm, xm = {b / units.MM:.2f} mm: F_horizontal = {c:.1f} N "
         f"({units.from_si(c / rig.horizontal.cylinder.area, 'bar'):.2f} bar), F_tilt = {d:.1f} N "
         f"({units.from_si(d / rig.tilt.cylinder.area, 'bar'):.2f} bar); dynamic masses {e:.1f} kg, {f:.1f} kg"
         for a, b, c, d, e, f in zip(*np.broadcast_arrays(*(np.atleast_1d(v) for v in (xp, xm, fh, ft, Mp, Mm)))))
+    text += "".join(f"\n  warning: {w}" for w in held)
     _emit(args, data, text)
 
 

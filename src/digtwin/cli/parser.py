@@ -204,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a grid axis: N values from START to STOP (units as 'rig show' lists them, or with a "
                          "unit: 'supply.pressure=50 bar:90 bar:5'); KEY=VALUE without a range is a fixed override; "
                          "repeatable; task limits as limits.horizontal.velocity etc.")
-    sw.add_argument("--lhs", type=_int_type(1, 10 ** 8, "a number of points"),
+    sw.add_argument("--lhs", type=_int_type(1, 10 ** 6, "a number of points"),
                     help="a Latin hypercube of N points over the --range options instead of a grid")
     sw.add_argument("--range", metavar="KEY=LO:HI", action="append", help="with --lhs: a parameter's range")
     sw.add_argument("--seed", type=_SEED, default=0, help="seed of the Latin hypercube")

@@ -9,6 +9,8 @@ from .. import units
 from ._common import _UsageError, _command_line, _emit, _rig, _write_summary
 
 _FIXED_NOTE = "(a KEY=VALUE without a range is a fixed override of the rig)"
+#: the most points one sweep takes (its point list, rows and resume key are held in memory)
+_MAX_POINTS = 1_000_000
 
 
 def _axis_values(name: str, text: str):
@@ -25,6 +27,9 @@ def _axis_values(name: str, text: str):
         raise _UsageError(f"--set {name}={text!r}: N = {parts[2]!r} must be a whole number >= 1") from None
     if n < 1:
         raise _UsageError(f"--set {name}={text!r}: N = {n} must be >= 1")
+    if n > _MAX_POINTS:
+        raise _UsageError(f"--set {name}={text!r}: N = {n} points is more than a sweep takes ({_MAX_POINTS:,}): "
+                          "split it into sweeps, or sample the space with --lhs")
     import numpy as np
     return list(np.linspace(lo, hi, n)) if n > 1 else [lo]
 
@@ -47,25 +52,39 @@ def _value(p, text: str, where: str) -> float:
 def _spec(args):
     """(points, swept names, fixed overrides) from --set, --lhs and --range."""
     from ..tasks.sweep import grid_points, lhs_points, sweep_parameter
-    axes, fixed = {}, []
+    axes, fixed, fixed_keys = {}, [], set()
     for pair in args.set or ():
         if "=" not in pair:
             raise _UsageError(f"--set {pair!r} must be KEY=START:STOP:N or KEY=VALUE {_FIXED_NOTE}")
         key, val = (s.strip() for s in pair.split("=", 1))
+        if key in axes or key in fixed_keys:
+            raise _UsageError(f"--set {key} is given twice: a key is swept (KEY=START:STOP:N) or fixed "
+                              "(KEY=VALUE), once")
         if ":" in val:
-            if key in axes:
-                raise _UsageError(f"--set {key} is given twice")
             axes[key] = _axis_values(key, val)
         else:
             fixed.append(pair)
+            fixed_keys.add(key)
     ranges = {}
     for pair in args.range or ():
         if "=" not in pair or pair.split("=", 1)[1].count(":") != 1:
             raise _UsageError(f"--range {pair!r} must be KEY=LO:HI")
         key, val = (s.strip() for s in pair.split("=", 1))
+        if key in ranges:
+            raise _UsageError(f"--range {key} is given twice")
+        if key in fixed_keys:
+            raise _UsageError(f"--range {key} and --set {key}=VALUE: a key is sampled or fixed, not both")
         p = sweep_parameter(key)
         lo, hi = (_value(p, v, f"--range {key}") for v in val.split(":"))
         ranges[key] = (lo, hi)
+    if args.lhs is not None and not 1 <= args.lhs <= _MAX_POINTS:
+        raise _UsageError(f"--lhs = {args.lhs} must be a number of points in [1, {_MAX_POINTS:,}]")
+    size = 1
+    for v in axes.values():
+        size *= len(v)
+    if axes and size > _MAX_POINTS:
+        raise _UsageError(f"the grid has {size:,} points ({' x '.join(str(len(v)) for v in axes.values())}), more "
+                          f"than a sweep takes ({_MAX_POINTS:,}): fewer points per --set, or --lhs")
     if args.lhs is not None:
         if not ranges:
             raise _UsageError("--lhs N samples over the --range KEY=LO:HI options: give at least one")
@@ -109,13 +128,16 @@ def _cmd_sweep(args):
     unit_of = {n: sweep_parameter(n).si for n in names}
     unit_of.update({m: m.rsplit("_", 1)[1] for m in METRICS})
     rows = {}
+    redo = 0
     for src in (path, partial):
         if src.exists():
             old, meta = read_rows_parquet(src)
             if meta.get("key") != key:
                 raise _UsageError(f"--out {str(out)!r} holds another sweep (different points, rig, task or "
                                   f"controller): give another folder, or delete {src} to start again")
-            rows.update({int(r["point"]): r for r in old})
+            kept, bad = _reusable(old, points, names, src)
+            rows.update(kept)
+            redo += bad
     meta = {"key": key, "parameters": names, "points": len(points), "planner": args.planner,
             "controller": args.controller, "rig": rig.name, "task": args._task_file}
     state = {"pending": 0, "last": 0.0}
@@ -170,12 +192,40 @@ def _cmd_sweep(args):
     best = min(ok, key=lambda r: max(r["max_error_p_m"], r["max_error_m_m"]), default=None)
     text = (f"sweep of {', '.join(names)}: {len(points)} points, {len(res['rows'])} computed, {res['skipped']} "
             f"skipped (computed by an earlier run), {failed} failed")
+    if redo:
+        text += (f"\n  {redo} row(s) of the earlier run did not match this sweep's points or held a value that is "
+                 "not finite (edited by hand?): computed again")
     if best is not None:
-        text += ("\n  most accurate: " + ", ".join(f"{n} = {best[n]:.4g}" for n in names)
+        shown = {n: (units.from_si(best[n], sweep_parameter(n).edge), sweep_parameter(n).edge) for n in names}
+        text += ("\n  most accurate: " + ", ".join(f"{n} = {v:.4g} {u}" for n, (v, u) in shown.items())
                  + f" -> max |error| {max(best['max_error_p_m'], best['max_error_m_m']) * 1e3:.3f} mm, "
                    f"cycle {best['cycle_time_s']:.2f} s")
     text += "\nwrote " + ", ".join(str(f) for f in files)
     _emit(args, summary, text)
+
+
+def _reusable(old: list, points: list, names: list, src) -> tuple[dict, int]:
+    """The earlier rows this sweep may keep: ``({point: row}, how many were dropped)``.
+    A row is kept when its point number is one of this sweep's, its parameters are that
+    point's values, and an "ok" row's results are finite; the others are computed again."""
+    import math
+
+    from ..tasks.sweep import METRICS
+    kept, bad = {}, 0
+    for r in old:
+        if "point" not in r or not isinstance(r.get("point"), (int, float)):
+            raise _UsageError(f"{src} has no 'point' column of row numbers: not a digtwin sweep's rows (edited?); "
+                              "delete it to start again")
+        i = int(r["point"])
+        ok = 0 <= i < len(points) and all(
+            isinstance(r.get(n), (int, float)) and r[n] == points[i][n] for n in names)
+        if ok and r.get("status") == "ok":
+            ok = all(isinstance(r.get(m), (int, float)) and math.isfinite(r[m]) for m in METRICS)
+        if ok:
+            kept[i] = r
+        else:
+            bad += 1
+    return kept, bad
 
 
 def _dask_client(args):

@@ -10,6 +10,7 @@ from .estimators import estimate_breakaway, estimate_flow_gain, estimate_frictio
 from .experiments import (COLUMNS, breakaway_runs, frf_experiment, frf_pose, full_opening_run,
                           velocity_runs)
 from .frf import FRF, TransferFunctionFit, bulk_modulus, estimate_frf, naive_frf
+from ..errors import ParameterError
 
 __all__ = ["estimate_frf", "naive_frf", "TransferFunctionFit", "bulk_modulus", "FRF", "estimate_friction",
            "estimate_flow_gain", "estimate_breakaway", "frf_experiment", "velocity_runs", "full_opening_run",
@@ -165,6 +166,14 @@ def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_v
         T = real(hold, "hold", "s", 0.0, 1.0, open_lo=True)
     fit = TransferFunctionFit(act.valve.natural_frequency, act.valve.damping, T, act.valve.rated_current,
                               delay=delay, fit_valve=fit_valve, pole=pole).fit(frf)
+    if hold is not None and T * fit.band_[1] > np.pi:
+        # a controller that holds its output for T cannot drive a response above its own
+        # Nyquist frequency pi/T: the hold's model e^{-jwT/2} sinc(wT/2) has passed its
+        # first zero there, and the fit is of nothing physical (E at its bound)
+        raise ParameterError(f"hold = {T:g} s: a controller holding its output that long has its Nyquist "
+                             f"frequency at pi/T = {np.pi / T:.3g} rad/s, below the record's fitted band "
+                             f"(to {fit.band_[1]:.0f} rad/s): hold must be at most {np.pi / fit.band_[1]:.3g} s "
+                             "(or leave it out to take the record's sample time)")
     (xp, xm), note = record_pose(rig, data, actuator, "y", pose)
     k = 0 if actuator == "horizontal" else 1
     M = dynamic_masses(rig, xp, xm)[k]

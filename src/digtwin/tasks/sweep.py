@@ -46,6 +46,22 @@ class SweepParameter:
     si: str
     edge: str
 
+    def check(self, value: float, where: str = "") -> None:
+        """ParameterError unless `value` (SI) may be taken by this quantity: a rig
+        parameter within its allowed range, a velocity, acceleration or jerk limit above
+        zero. A grid or a range reaching beyond is refused before anything runs, not
+        turned into failed rows."""
+        from ..rig import _spec
+        at = f"{where}: " if where else ""
+        if self.kind == "rig":
+            try:
+                _spec(self.name).check(float(value))
+            except ParameterError as exc:
+                raise ParameterError(f"{at}{exc}") from None
+        elif not np.isfinite(value) or (self.name.rsplit(".", 1)[1] not in ("min", "max") and value <= 0):
+            raise ParameterError(f"{at}task limit {self.name} = {value:g} {self.si} must be finite"
+                                 + ("" if self.name.endswith(("min", "max")) else " and above zero"))
+
 
 def sweep_parameter(name: str) -> SweepParameter:
     """The swept quantity `name`, or ParameterError naming the nearest known one."""
@@ -69,7 +85,9 @@ def grid_points(axes: dict) -> list[dict]:
     """Every combination of `axes` ``{name: SI values}``, the first name varying slowest."""
     names = list(axes)
     for n in names:
-        sweep_parameter(n)
+        p = sweep_parameter(n)
+        for v in np.asarray(axes[n], float).ravel():
+            p.check(v, f"sweep axis {n}")
     mesh = np.meshgrid(*[np.asarray(axes[n], float) for n in names], indexing="ij")
     flat = [m.ravel() for m in mesh]
     return [{n: float(f[i]) for n, f in zip(names, flat)} for i in range(flat[0].size if flat else 0)]
@@ -88,6 +106,9 @@ def lhs_points(ranges: dict, n: int, seed: int = 0) -> list[dict]:
     hi = np.array([ranges[k][1] for k in names], float)
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
         raise ParameterError("every --range must be LO:HI with LO < HI, both finite")
+    for k, a, b in zip(names, lo, hi):
+        for v in (a, b):
+            sweep_parameter(k).check(v, f"sweep range {k}")
     u = qmc.LatinHypercube(d=len(names), seed=seed).random(int(n))
     x = qmc.scale(u, lo, hi)
     return [{k: float(x[i, j]) for j, k in enumerate(names)} for i in range(int(n))]

@@ -240,6 +240,9 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
             else:
                 fields[key][k] = v
     default_blend = _number(tree["blend"], "m", "blend") if "blend" in tree else 0.0
+    if not (np.isfinite(default_blend) and 0.0 <= default_blend <= MAX_BLEND):
+        raise ParameterError(f"task blend = {default_blend!r} m must be a distance in [0, {MAX_BLEND:g}] m "
+                             "(how far the path may round the corners at its dynamic setpoints)")
     raw = tree.get("setpoints")
     if not isinstance(raw, list):
         raise ParameterError("task needs a list of [[setpoints]] with x, y and kind")
@@ -329,6 +332,12 @@ LIMIT_SPAN = {"velocity": (1e-3, 1e2), "acceleration": (1e-3, 1e4), "jerk": (1e-
 
 def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
     from ..kinematics import backward
+    from ..rig import MAX_NAME_LENGTH
+    if not isinstance(name, str):
+        raise ParameterError(f"task name = {name!r:.60} must be a string")
+    if len(name) > MAX_NAME_LENGTH:
+        raise ParameterError(f"task name of {len(name)} characters ({name[:20]!r}...) is too long: at most "
+                             f"{MAX_NAME_LENGTH} (it titles figures and reports)")
     if len(sps) < 2:
         raise ParameterError(f"task has {len(sps)} setpoint(s): at least 2 are needed")
     if not sps[0].static or not sps[-1].static:
