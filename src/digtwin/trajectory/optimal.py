@@ -193,8 +193,8 @@ def _sampled_factor(path, timing: PiecewisePoly, lim, n: int = 400) -> float:
     """The time scaling that would make `timing` meet every limit, from `n` samples (a
     cheap estimate to choose between timings; the exact check comes after)."""
     t = np.linspace(timing.breaks[0], timing.breaks[-1], n)
-    sv, sd, sdd, sddd = (timing(t, o)[:, 0] for o in range(4))
-    q1, q2, q3 = path.poly(sv, 1), path.poly(sv, 2), path.poly(sv, 3)
+    sv, sd, sdd, sddd = (v[:, 0] for v in timing.derivatives(t, range(4)))
+    q1, q2, q3 = path.poly.derivatives(sv, (1, 2, 3))
     uv = np.max(np.abs(q1 * sd[:, None]) / lim.velocity)
     ua = np.max(np.abs(q2 * (sd ** 2)[:, None] + q1 * sdd[:, None]) / lim.acceleration)
     uj = np.max(np.abs(q3 * (sd ** 3)[:, None] + 3 * q2 * (sd * sdd)[:, None] + q1 * sddd[:, None]) / lim.jerk)

@@ -17,6 +17,23 @@ import numpy as np
 __all__ = ["PiecewisePoly"]
 
 
+_BERNSTEIN: dict = {}
+
+
+def _bernstein(k: int) -> np.ndarray:
+    """The (k, k) map from power-basis to Bernstein coefficients of degree k - 1:
+    b_i = sum_{j <= i} C(i, j) / C(n, j) a_j (cached per degree)."""
+    if k not in _BERNSTEIN:
+        from math import comb
+        n = k - 1
+        T = np.zeros((k, k))
+        for i in range(k):
+            for j in range(i + 1):
+                T[i, j] = comb(i, j) / comb(n, j) if n > 0 else 1.0
+        _BERNSTEIN[k] = T
+    return _BERNSTEIN[k]
+
+
 class PiecewisePoly:
     """``breaks`` (m+1,) increasing [s]; ``coeffs`` (m, deg+1, nch) in sigma, lowest power first."""
 
@@ -55,6 +72,21 @@ class PiecewisePoly:
                     c = c[:, 1:] * np.arange(1, c.shape[1])[None, :, None]
             cache[order] = c
         return cache[order]
+
+    def derivatives(self, t, orders) -> list:
+        """``[self(t, r) for r in orders]``, the pieces found once."""
+        t = np.atleast_1d(np.asarray(t, float))
+        i = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.breaks.size - 2)
+        dtp = np.diff(self.breaks)[i]
+        sig = ((t - self.breaks[i]) / dtp)[:, None]
+        out = []
+        for order in orders:
+            c = self._deriv(order)[i]                  # (n, k, nch)
+            vals = c[:, -1]
+            for k in range(c.shape[1] - 2, -1, -1):
+                vals = vals * sig + c[:, k]
+            out.append(vals / (dtp ** order)[:, None])
+        return out
 
     def __call__(self, t, order: int = 0):
         """Values of the `order`-th time derivative at times `t`, shape (len(t), nch)."""
@@ -147,16 +179,8 @@ class PiecewisePoly:
         """Guaranteed enclosure of the `order`-th derivative on every piece, from the
         Bernstein coefficients (a polynomial lies in the convex hull of them):
         ``(lower (m, nch), upper (m, nch))``. Cheap; use :meth:`extrema` for exact values."""
-        from math import comb
         c = self._deriv(order)                           # (m, k, nch), power basis in sigma
-        k = c.shape[1]
-        n = k - 1
-        # b_i = sum_{j <= i} C(i, j) / C(n, j) a_j
-        T = np.zeros((k, k))
-        for i in range(k):
-            for j in range(i + 1):
-                T[i, j] = comb(i, j) / comb(n, j) if n > 0 else 1.0
-        b = np.einsum("ij,mjc->mic", T, c) / (np.diff(self.breaks) ** order)[:, None, None]
+        b = np.matmul(_bernstein(c.shape[1]), c) / (np.diff(self.breaks) ** order)[:, None, None]
         return b.min(axis=1), b.max(axis=1)
 
     def max_abs(self, order: int):
