@@ -18,7 +18,7 @@ demo: $(STAMP)
 	$(BIN)/digtwin dig --out out/demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2
 
 bench: $(STAMP)
 	$(BIN)/digtwin bench all --out out/bench
