@@ -684,7 +684,13 @@ def test_fourth_corpus_output_sets_records_and_sweeps(tmp_path, capsys, monkeypa
                        (["sweep", "--set", "masses.load_mass=0:4:100000000000"], "N ="),
                        (["sweep", "--set", "masses.load_mass=0:4:1000", "--set", "supply.pressure=60:80:1001"],
                         "grid has"),
-                       (["statics", "--xp", "0.4000001", "--xm", "0.1"], "0.4000001")):
+                       (["statics", "--xp", "0.4000001", "--xm", "0.1"], "0.4000001"),
+                       # a grid or a range past a parameter's range: refused before anything runs
+                       (["sweep", "--set", "masses.load_mass=0:2e4:3"], "out of range"),
+                       (["sweep", "--lhs", "3", "--range", "limits.tilt.velocity=0:0.1"], "above zero"),
+                       # a controller that holds its output 1 s cannot drive a 600 rad/s response
+                       (["identify", "frf", "--simulate", "--actuator", "tilt", "--hold", "1", "--out", "f"],
+                        "Nyquist")):
         code, _, err = _run(argv, capsys)
         _one_line_error(code, err)
         assert word in err, err
@@ -751,6 +757,11 @@ def test_fourth_corpus_api_arguments_are_named(tmp_path):
              (lambda: digtwin.task_from_setpoints(R, [(0.75, 0.0, "static"), (0.9, -0.1, "static")], name="n" * 10 ** 6),
               "name"),
              (lambda: units.to_si(1.0, "furlong"), "furlong")]
+    from digtwin.trajectory.task import task_from_dict
+    cases.append((lambda: task_from_dict(R, {"blend": {"value": float("nan"), "unit": "m"},
+                                             "setpoints": [{"x": 0.75, "y": 0.0, "kind": "static"},
+                                                           {"x": 0.9, "y": -0.1, "kind": "static"}]}),
+                  "task blend"))
     for fn, word in cases:
         with pytest.raises(DigtwinError, match=word):
             fn()

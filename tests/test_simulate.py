@@ -278,3 +278,19 @@ def test_numerical_failure_names_time_and_state(rig):
         simulate(rig, ref, rtol=1e-12, max_steps=300)
     msg = str(info.value)
     assert "t = " in msg and "pressures" in msg and "x1 =" in msg
+
+
+def test_a_motion_that_starts_with_a_jerk_starts_from_its_pose(rig):
+    """The machine waited at the start pose before the run: its initial state is the hold
+    of the law at rest, not the command that already previews the motion to come. A plan
+    whose jerk steps at t = 0 (the optimal planner's) starts at its first pose, off by no
+    more than the P law's hold error against leakage (about 1 um, as for a plain hold of
+    that pose); the feedforward's preview of that jerk had moved the start by 29 um."""
+    from digtwin.control import FeedforwardController
+    from digtwin.tasks import default_dig_task
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    assert np.max(np.abs(traj.poly(np.array([0.0]), 3))) > 1.0          # the jerk steps at the start
+    r = simulate(rig, traj, FeedforwardController())
+    assert abs(r.error_p[0]) < 3e-6 and abs(r.error_m[0]) < 3e-6
+    # and still rests there: the first millisecond moves it by what the plan does (nm)
+    assert abs(r.xp[1] - r.xp[0]) < 1e-6 and abs(r.xm[1] - r.xm[0]) < 1e-6

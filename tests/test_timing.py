@@ -122,3 +122,25 @@ def test_double_s_meets_its_limits_and_the_closed_form_time(L, v, a, j):
     for o in (1, 2):
         assert p(0.0, o)[0, 0] == 0.0 and abs(p(p.duration, o)[0, 0]) < 1e-12
     assert p(p.duration)[0, 0] == pytest.approx(0.5 + L, abs=1e-15)
+
+
+@settings(max_examples=40, deadline=None)
+@given(v=st.floats(0.05, 2.0), a=st.floats(0.02, 2.0), j=st.floats(0.05, 5.0), seed=st.integers(0, 2 ** 31))
+def test_the_double_s_estimate_without_building_it_is_the_built_timing_s(v, a, j, seed):
+    """The double-S search estimates each shape from its switching times alone (the
+    compiled `_double_s_factor`); it must give what sampling the built timing gives."""
+    from digtwin.trajectory.optimal import _double_s_factor, _sampled_factor
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 6))
+    path = PiecewisePoly(np.arange(m + 1.0), rng.normal(size=(m, 4, 2)))
+
+    class Lim:
+        velocity, acceleration, jerk = (np.array([0.1, 0.2]), np.array([0.5, 0.4]), np.array([2.0, 3.0]))
+
+    class Path:
+        poly = path
+    sw, jk = double_s_phases(float(m), v, a, j)
+    lims = np.array([Lim.velocity, Lim.acceleration, Lim.jerk])
+    fast = _double_s_factor(sw, jk, 0.0, float(m), path.breaks, np.ascontiguousarray(path.coeffs), lims, 400)
+    built = _sampled_factor(Path, double_s_timing(0.0, float(m), v, a, j), Lim)
+    assert fast == pytest.approx(built, rel=1e-12)

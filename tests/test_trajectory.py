@@ -44,7 +44,8 @@ def test_piecewise_extrema_are_exact():
     for order in range(4):
         lo, hi = pp.bounds(order)
         mx, _, mn, _ = pp.extrema(order)
-        assert np.all(lo.min(axis=0) <= mn + 1e-12) and np.all(hi.max(axis=0) >= mx - 1e-12)
+        eps = 1e-13 * np.maximum(np.abs(lo).max(axis=0), np.abs(hi).max(axis=0))    # rounding of the sums
+        assert np.all(lo.min(axis=0) <= mn + eps) and np.all(hi.max(axis=0) >= mx - eps)
     # uniform time scaling: derivatives scale as 1/lambda^order
     s = pp.scaled(2.0)
     for order in range(4):
@@ -55,8 +56,7 @@ def test_piecewise_extrema_are_exact():
 @given(seed=st.integers(0, 2 ** 31), m=st.integers(1, 60), deg=st.integers(0, 8), order=st.integers(0, 3),
        flat=st.booleans())
 def test_extrema_by_branch_and_bound_are_every_piece_s(seed, m, deg, order, flat):
-    """The extrema (roots only where a piece's Bernstein enclosure reaches past the best
-    end value) against an independent brute force: numpy.roots on every piece and
+    """The extrema (a branch and bound on the pieces' Bernstein enclosures) against an independent brute force: numpy.roots on every piece and
     channel, the polynomial evaluated by numpy.polyval. Near-degenerate leading
     coefficients included (`flat`)."""
     rng = np.random.default_rng(seed)
@@ -435,3 +435,30 @@ path = "line"
     f.write_text(text.replace('"4 mm"', '"-4 mm"'))
     with pytest.raises(ParameterError, match="blend"):
         digtwin.load_task(str(f), rig)
+
+
+def test_the_compiled_extrema_are_the_roots_extrema_on_a_planned_trajectory(rig):
+    """The planner's verification (compiled branch and bound on Bernstein enclosures)
+    against the independent path (companion-matrix roots of the next derivative) on the
+    dig task's 1600 pieces of degree 9, every order: the same values to 1e-12."""
+    from digtwin.tasks.dig import default_dig_task
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    for order in range(4):
+        a, b = traj.poly.extrema(order), traj.poly.extrema_by_roots(order)
+        scale = np.max(np.abs(b[0])) + np.max(np.abs(b[2]))
+        assert np.max(np.abs(a[0] - b[0])) <= 1e-12 * scale and np.max(np.abs(a[2] - b[2])) <= 1e-12 * scale
+
+
+def test_fifty_setpoints_on_an_ellipse_plan_on_a_bounded_grid_near_toppra(rig):
+    """One rest-to-rest piece of 49 spline segments: the grid stops at
+    MAX_GRID_PER_PIECE intervals (it was 4900, planned 5x slower and 1 % longer); the
+    plan holds every limit (checked exactly) and is within 4 % of TOPP-RA's velocity +
+    acceleration optimum, which has no jerk limit to meet."""
+    pytest.importorskip("toppra")
+    from digtwin.bench import ellipse_task, toppra_duration
+    from digtwin.trajectory import optimal
+    task = ellipse_task(rig)
+    traj = digtwin.plan(rig, task)
+    d_tp, _ = toppra_duration(rig, task)
+    assert d_tp < traj.duration < 1.04 * d_tp
+    assert optimal.MAX_GRID_PER_PIECE < optimal.GRID_PER_SEGMENT * (len(task.setpoints) - 1)

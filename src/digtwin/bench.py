@@ -16,7 +16,8 @@ import tempfile
 import time
 import tracemalloc
 
-__all__ = ["bench_sim", "bench_plan", "bench_identify", "bench_learn", "toppra_duration", "random_tasks", "BENCHMARKS"]
+__all__ = ["bench_sim", "bench_plan", "bench_identify", "bench_learn", "toppra_duration", "random_tasks", "ellipse_task",
+           "BENCHMARKS"]
 
 _FIRST_RUN = """
 import time, sys
@@ -254,6 +255,8 @@ def bench_plan(*, repeats: int = 7, random_count: int = 12, progress=None) -> di
     t0 = time.perf_counter()
     ref = jerk_limited_duration(rig, task, _REFERENCE_GRID)
     ref_wall = time.perf_counter() - t0
+    note("50 setpoints on an ellipse")
+    ellipse = _bench_ellipse(rig, repeats)
     note("corner tasks")
     corners = _bench_corners(rig, zigzag_reference=random_count >= 8)
     third = _bench_third_order(rig, random_count, note)
@@ -272,9 +275,39 @@ def bench_plan(*, repeats: int = 7, random_count: int = 12, progress=None) -> di
         "optimal_longer_than_toppra": op.duration / d_tp - 1,
         "optimal_nojerk_longer_than_toppra": nj.duration / d_tp - 1,
         "compute_ratio_optimal_over_toppra": med["optimal"] / med["toppra"],
+        "ellipse_50_setpoints": ellipse,
         "corners": corners,
-        "targets": {"shorter_than_thesis_min": 0.40, "longer_than_toppra_max": 0.03, "compute_s_max": 0.05},
+        "targets": {"shorter_than_thesis_min": 0.40, "longer_than_toppra_max": 0.03, "compute_s_max": 0.05,
+                    "compute_ratio_optimal_over_toppra_max": 0.5, "ellipse_compute_s_max": 0.05},
     }
+
+
+def ellipse_task(rig, count: int = 50):
+    """`count` setpoints on an ellipse (semi-axes 80 and 40 mm about (0.90, -0.10) m),
+    dynamic but the first and last: one rest-to-rest piece of count - 1 spline segments."""
+    import numpy as np
+    from .trajectory.task import task_from_setpoints
+    th = np.linspace(0.0, 2 * np.pi, count)
+    return task_from_setpoints(rig, [(0.90 + 0.08 * np.cos(a), -0.10 + 0.04 * np.sin(a),
+                                      "static" if i in (0, count - 1) else "dynamic") for i, a in enumerate(th)])
+
+
+def _bench_ellipse(rig, repeats: int) -> dict:
+    """Planning time and duration on :func:`ellipse_task`, against TOPP-RA in the same run."""
+    from .trajectory import plan
+    task = ellipse_task(rig)
+    plan(rig, task, "optimal")
+    times, tp_times = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        tr = plan(rig, task, "optimal")
+        times.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        d_tp, _ = toppra_duration(rig, task)
+        tp_times.append(time.perf_counter() - t0)
+    return {"duration_s": tr.duration, "compute_s_median": statistics.median(times), "toppra_duration_s": d_tp,
+            "toppra_compute_s_median": statistics.median(tp_times),
+            "compute_ratio_optimal_over_toppra": statistics.median(times) / statistics.median(tp_times)}
 
 
 def _corner_tasks(rig):

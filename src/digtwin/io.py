@@ -435,21 +435,13 @@ def read_learned(path: str | Path):
     if not isinstance(tree, dict) or tree.get("format") != "digtwin learned feedforward":
         raise ParameterError(f"learned file {str(path)!r} is not a digtwin learned feedforward "
                              "(written by 'digtwin dig --controller ilc --learned FILE')")
+    from ._args import learned_correction
     try:
         t0, dt = float(tree["t0_s"]), float(tree["dt_s"])
         table = np.asarray(tree["current_A"], float)
     except (KeyError, TypeError, ValueError) as exc:
         raise ParameterError(f"learned file {str(path)!r}: {exc}") from None
-    if table.ndim != 2 or table.shape[1] != 2 or not np.all(np.isfinite(table)) or not (np.isfinite(dt) and dt > 0):
-        raise ParameterError(f"learned file {str(path)!r}: current_A must be finite rows of two currents and "
-                             "dt_s > 0")
-    if not 1e-5 <= dt <= 1.0 or not (np.isfinite(t0) and abs(t0) <= 1e3):
-        raise ParameterError(f"learned file {str(path)!r}: dt_s = {dt:g} s must be in [1e-05, 1] s and t0_s = {t0:g} s "
-                             "within 1000 s of the cycle's start")
-    if np.max(np.abs(table)) > 1.0:
-        raise ParameterError(f"learned file {str(path)!r}: a learned current of {np.max(np.abs(table)):.3g} A is "
-                             "beyond any servovalve's (at most 1 A): not a learned feedforward")
-    return t0, dt, table
+    return learned_correction((t0, dt, table), f"learned file {str(path)!r}")
 
 
 def load_task(path: str | Path, rig=None):

@@ -63,7 +63,11 @@ def _cmd_bench(args):
                       f"  compute: optimal {r['optimal']['compute_s_median'] * 1e3:.1f} ms, thesis "
                       f"{r['thesis']['compute_s_median'] * 1e3:.1f} ms, TOPP-RA "
                       f"{r['toppra']['compute_s_median'] * 1e3:.1f} ms (optimal / TOPP-RA "
-                      f"{r['compute_ratio_optimal_over_toppra']:.1f})",
+                      f"{r['compute_ratio_optimal_over_toppra']:.2f}; target 0.5)",
+                      f"  50 setpoints on an ellipse: {r['ellipse_50_setpoints']['duration_s']:.3f} s (TOPP-RA "
+                      f"{r['ellipse_50_setpoints']['toppra_duration_s']:.3f} s), planned in "
+                      f"{r['ellipse_50_setpoints']['compute_s_median'] * 1e3:.1f} ms (target 50 ms; TOPP-RA "
+                      f"{r['ellipse_50_setpoints']['toppra_compute_s_median'] * 1e3:.0f} ms)",
                       f"  wrote {r['file']}"]
         if name == "identify":
             lines += ["identify: closed-loop FRF of the tilt actuator, 60 s at 1 kHz, 20 dB",

@@ -59,7 +59,7 @@ def _grid(k0: float, k1: float, n: int) -> np.ndarray:
 
 
 def _derivs(poly, s):
-    return poly(s, 1), poly(s, 2), poly(s, 3)
+    return poly.derivatives(s, (1, 2, 3))
 
 
 def _initial(poly, s, limits):
@@ -123,9 +123,11 @@ def jerk_limited_piece(poly, k0: float, k1: float, limits, n: int = 300, *, refi
 
 
 def _interval_times(s, r, c):
-    """Interval durations of a timing (r, c) on the grid, as the start of a solve."""
+    """Interval durations of a timing (r, c) on the grid, as the start of a solve (the
+    rest phases from rest at constant jerk: 3 ds / r)."""
+    from .timing import interval_times
     ds = np.diff(s)
-    t = 2 * ds / np.maximum(r[:-1] + r[1:], 1e-300)
+    t = interval_times(s, np.asarray(r) ** 2)
     t[0], t[-1] = 3 * ds[0] / max(r[1], 1e-300), 3 * ds[-1] / max(r[-2], 1e-300)
     return t
 
@@ -198,10 +200,8 @@ def _verify(poly, s, r, c, tau, J, limits, per: int = 12):
     sdd = c[:-1, None] + Jx * x
     sv, sd, sdd = (np.clip(sv, s[0], s[-1]).ravel(), sd.ravel(), sdd.ravel())
     sddd = np.broadcast_to(Jx, x.shape).ravel()
-    q1, q2, q3 = _derivs(poly, sv)
-    vals = {"velocity": q1 * sd[:, None],
-            "acceleration": q2 * (sd ** 2)[:, None] + q1 * sdd[:, None],
-            "jerk": q3 * (sd ** 3)[:, None] + 3 * q2 * (sd * sdd)[:, None] + q1 * sddd[:, None]}
+    from .timing import chain_rule
+    vals = dict(zip(("velocity", "acceleration", "jerk"), chain_rule(poly, sv, sd, sdd, sddd)))
     util = {name: float(np.max(np.abs(vals[name]) / lim[name][None, :])) for name in vals}
     # how far the cubics miss the grid points they were constrained to reach
     end = s[:-1] + r[:-1] * tau + c[:-1] * tau ** 2 / 2 + J * tau ** 3 / 6

@@ -32,13 +32,20 @@ acceleration and jerk limits of both pistons.
 3. **The pistons' trajectory is the path composed with the timing**, q(s(t)),
    exactly: degree-9 pieces in time, split where s(t) crosses a knot of the path, so
    every point of the path, the setpoints among them, is passed exactly. Its limits
-   are then checked exactly, and a uniform time scaling per piece makes the most
-   critical one exactly active.
+   are then checked exactly (a compiled branch and bound on the pieces' Bernstein
+   enclosures: :mod:`digtwin.trajectory.piecewise`), and a uniform time scaling per
+   piece makes the most critical one exactly active.
 4. **A double-S of the path parameter** is tried on every piece as well (seven
    phases of constant path jerk; Biagiotti & Melchiorri 2008, sec. 3.4), its limits
    from the path's largest slopes and a few shapes, scaled exactly likewise; it is
    kept where it is faster: on a straight line in joint space it is the jerk-limited
    optimum, and on short gently curved pieces it beats the averaged profile.
+
+Planning time: the hot steps (the profile, the composition, the moving average, the
+samples of the jerk iteration, the double-S estimates and the exact extrema) are
+compiled kernels on arrays; the grid has 100 intervals per segment but at most
+1000 per piece. On the dig task it plans in about half TOPP-RA's time, 50 setpoints
+on an ellipse in about 30 ms (``digtwin bench plan``).
 
 What holds for the jerk: it is bounded by its limit everywhere, and it is
 piecewise continuous, with steps where a path-acceleration ramp begins or ends (a
@@ -64,7 +71,7 @@ from scipy.ndimage import minimum_filter1d, uniform_filter1d
 from ..errors import PlanningError
 from .path import section_path
 from .piecewise import PiecewisePoly
-from .timing import compose, double_s_timing, fir_timing, times_at
+from .timing import compose, double_s_phases, double_s_timing, fir_timing, interval_times, times_at
 from .trajectory import (Trajectory, blend_deviation, check_trajectory, critical_factor, position_violation,
                          utilisation)
 
@@ -72,6 +79,12 @@ __all__ = ["plan_optimal", "topp_profile", "GRID_PER_SEGMENT"]
 
 #: grid intervals in s per path segment (setpoint to setpoint)
 GRID_PER_SEGMENT = 100
+#: but at most this many per piece (rest to rest): at 1000 a piece of many short
+#: segments (50 setpoints on an ellipse, 7.5 s) is resolved every 7.5 ms, finer than
+#: the dig task's sections (about 17 ms) and far finer than the jerk's averaging window
+#: (100 ms); 100 per segment there took 5x longer to plan and came out 1 % slower
+#: (7.64 s against 7.56 s)
+MAX_GRID_PER_PIECE = 1000
 #: passes of the jerk iteration (local slow-downs where the jerk exceeds its limit)
 _JERK_ITERATIONS = 6
 #: half-width of the smoothing of a local slow-down [grid points]
@@ -135,12 +148,13 @@ def _topp(ds, xv, cu, cx, a):
     return x
 
 
-def topp_profile(poly, k0: float, k1: float, limits, n: int, cap=None):
+def topp_profile(poly, k0: float, k1: float, limits, n: int, cap=None, derivs=None):
     """Time-optimal (velocity + acceleration) profile x = (ds/dt)^2 over [k0, k1] on
     `n` grid intervals, rest to rest; returns (s, x). `cap` (n+1,) optionally bounds
-    x further (the jerk iteration's local slow-downs)."""
+    x further (the jerk iteration's local slow-downs); `derivs` the path's first and
+    second derivatives on the grid, if known already."""
     s = np.linspace(k0, k1, n + 1)
-    d1, d2 = poly(s, 1), poly(s, 2)
+    d1, d2 = poly.derivatives(s, (1, 2)) if derivs is None else derivs
     ds = np.diff(s)
     with np.errstate(divide="ignore"):
         xv = np.min((limits.velocity[None, :] / np.abs(d1)) ** 2, axis=1)
@@ -192,13 +206,102 @@ def _check_path_limits(poly, limits, a, b, setpoints):
 def _sampled_factor(path, timing: PiecewisePoly, lim, n: int = 400) -> float:
     """The time scaling that would make `timing` meet every limit, from `n` samples (a
     cheap estimate to choose between timings; the exact check comes after)."""
-    t = np.linspace(timing.breaks[0], timing.breaks[-1], n)
-    sv, sd, sdd, sddd = (v[:, 0] for v in timing.derivatives(t, range(4)))
-    q1, q2, q3 = path.poly.derivatives(sv, (1, 2, 3))
-    uv = np.max(np.abs(q1 * sd[:, None]) / lim.velocity)
-    ua = np.max(np.abs(q2 * (sd ** 2)[:, None] + q1 * sdd[:, None]) / lim.acceleration)
-    uj = np.max(np.abs(q3 * (sd ** 3)[:, None] + 3 * q2 * (sd * sdd)[:, None] + q1 * sddd[:, None]) / lim.jerk)
-    return float(max(uv, ua ** 0.5, uj ** (1.0 / 3.0)))
+    lims = np.array([lim.velocity, lim.acceleration, lim.jerk], float)
+    return float(_sampled_factor_kernel(timing.breaks, np.ascontiguousarray(timing.coeffs[:, :, 0]), path.poly.breaks,
+                                        np.ascontiguousarray(path.poly.coeffs), lims, n))
+
+
+@njit(cache=True)
+def _chain_top(s, sd, sdd, sddd, K, P, lims, top):
+    """Raise `top` (3,) to the velocity, acceleration and jerk utilisations of the path
+    q(s) (breaks `K`, `P` (mk, dp + 1, nch) in its sigma) at s with ds/dt `sd` and its
+    derivatives: q1 sd, q2 sd^2 + q1 sdd, q3 sd^3 + 3 q2 sd sdd + q1 sddd."""
+    dp = P.shape[1] - 1
+    s = min(max(s, K[0]), K[-1])
+    j = min(max(np.searchsorted(K, s, side="right") - 1, 0), K.size - 2)
+    dK = K[j + 1] - K[j]
+    y = (s - K[j]) / dK
+    for ch in range(P.shape[2]):
+        q1 = q2 = q3 = 0.0
+        for q in range(dp, 0, -1):
+            q1 = q1 * y + q * P[j, q, ch]
+            if q >= 2:
+                q2 = q2 * y + q * (q - 1) * P[j, q, ch]
+            if q >= 3:
+                q3 = q3 * y + q * (q - 1) * (q - 2) * P[j, q, ch]
+        q1 /= dK
+        q2 /= dK * dK
+        q3 /= dK * dK * dK
+        u = abs(q1 * sd) / lims[0, ch]
+        if u > top[0]:
+            top[0] = u
+        u = abs(q2 * sd * sd + q1 * sdd) / lims[1, ch]
+        if u > top[1]:
+            top[1] = u
+        u = abs(q3 * sd ** 3 + 3 * q2 * sd * sdd + q1 * sddd) / lims[2, ch]
+        if u > top[2]:
+            top[2] = u
+
+
+@njit(cache=True)
+def _sampled_factor_kernel(tb, tc, K, P, lims, n):
+    """:func:`_sampled_factor` on arrays: the timing s(t) (breaks `tb`, rows `tc` in its
+    sigma), the path q(s) (breaks `K`, `P` (mk, dp + 1, nch) in its sigma), the limits
+    `lims` (3, nch), at `n` equally spaced times."""
+    nt = tc.shape[1]
+    top = np.zeros(3)
+    sv = np.zeros(4)
+    T0, T1 = tb[0], tb[-1]
+    for k in range(n):
+        t = T0 + (T1 - T0) * k / (n - 1)
+        i = min(max(np.searchsorted(tb, t, side="right") - 1, 0), tb.size - 2)
+        h = tb[i + 1] - tb[i]
+        x = (t - tb[i]) / h
+        # s and its time derivatives: d^r/dsigma^r by Horner, over h^r
+        hr = 1.0
+        for r in range(4):
+            val = 0.0
+            for q in range(nt - 1, r - 1, -1):
+                f = 1.0
+                for z in range(q - r + 1, q + 1):
+                    f *= z
+                val = val * x + tc[i, q] * f
+            sv[r] = val / hr
+            hr *= h
+        _chain_top(sv[0], sv[1], sv[2], sv[3], K, P, lims, top)
+    return max(top[0], top[1] ** 0.5, top[2] ** (1.0 / 3.0))
+
+
+@njit(cache=True)
+def _double_s_factor(sw, jk, k0, k1, K, P, lims, n):
+    """:func:`_sampled_factor` of the double-S timing of switching times `sw` and jerks
+    `jk` from k0 to k1 (as :func:`double_s_timing`: the second half the mirror image of
+    the first, s(t) = k1 + k0 - s1(T - t)), without building it."""
+    ns = sw.size - 1
+    S, V, A = np.empty(ns), np.empty(ns), np.empty(ns)
+    x, v, a = k0, 0.0, 0.0
+    for i in range(ns):
+        S[i], V[i], A[i] = x, v, a
+        h = sw[i + 1] - sw[i]
+        J = jk[i]
+        x, v, a = x + v * h + a * h * h / 2 + J * h ** 3 / 6, v + a * h + J * h * h / 2, a + J * h
+    T = sw[-1]
+    top = np.zeros(3)
+    for k in range(n):
+        t = T * k / (n - 1)
+        mirror = t > 0.5 * T
+        tau = T - t if mirror else t
+        i = min(max(np.searchsorted(sw, tau, side="right") - 1, 0), ns - 1)
+        d = tau - sw[i]
+        J = jk[i]
+        s1 = S[i] + V[i] * d + A[i] * d * d / 2 + J * d ** 3 / 6
+        v1 = V[i] + A[i] * d + J * d * d / 2
+        a1 = A[i] + J * d
+        if mirror:
+            _chain_top(k1 + k0 - s1, v1, -a1, J, K, P, lims, top)
+        else:
+            _chain_top(s1, v1, a1, J, K, P, lims, top)
+    return max(top[0], top[1] ** 0.5, top[2] ** (1.0 / 3.0))
 
 
 @njit(cache=True)
@@ -219,19 +322,27 @@ def _sample_limits(coeffs, dt, lims, sig):
             for z in range(q + 1, q + r + 1):
                 f *= z
             fac[r, q] = f
+    d = np.zeros((3, k, nch))
+    inv = np.empty((3, nch))
     u = np.empty(3)
     for i in range(m):
         h = dt[i]
+        hr = 1.0
+        for r in range(1, 4):
+            hr *= h
+            for ch in range(nch):
+                inv[r - 1, ch] = 1.0 / (hr * lims[r - 1, ch])
+                for q in range(k - r):
+                    d[r - 1, q, ch] = coeffs[i, q + r, ch] * fac[r, q]
         for p in range(ns):
             x = sig[p]
             for r in range(1, 4):
-                scale = h ** r
                 best = 0.0
                 for ch in range(nch):
                     val = 0.0
                     for q in range(k - 1 - r, -1, -1):
-                        val = val * x + coeffs[i, q + r, ch] * fac[r, q]
-                    w = abs(val) / (scale * lims[r - 1, ch])
+                        val = val * x + d[r - 1, q, ch]
+                    w = abs(val) * inv[r - 1, ch]
                     if w > best:
                         best = w
                 u[r - 1] = best
@@ -282,17 +393,20 @@ def _double_s_search(path, k0: int, k1: int, lim, floor: float):
     if not np.isfinite(V):
         return None
     best = None
+    K, P = path.poly.breaks, np.ascontiguousarray(path.poly.coeffs)
+    lims = np.array([lim.velocity, lim.acceleration, lim.jerk], float)
     for i, (fa, fj) in enumerate(_DOUBLE_S_SHAPES):
-        timing = double_s_timing(k0, k1, V, fa * A, fj * J)
-        nu = _sampled_factor(path, timing, lim)
-        est = timing.duration * nu
+        sw, jk = double_s_phases(k1 - k0, V, fa * A, fj * J)
+        nu = _double_s_factor(sw, jk, float(k0), float(k1), K, P, lims, 400)
+        est = sw[-1] * nu
         if best is None or est < best[0]:
-            best = (est, timing)
+            best = (est, (fa, fj))
         if i == 0 and est > 1.15 * floor:        # far off: a path this curved wants its speed varied
             return None
         if i == 0 and nu < 1.0005:                  # the straight-line bounds hold: nothing to reshape
             break
-    return best
+    fa, fj = best[1]
+    return best[0], double_s_timing(k0, k1, V, fa * A, fj * J)
 
 
 def _exact_piece(path, timing, lim, k0: int, k1: int, sub=None):
@@ -312,28 +426,28 @@ def _plan_pieces(path, lim, grid: int, window: float):
     stops = [0] + list(path.corners) + [path.m]
     out, kinds = [], []
     for k0, k1 in zip(stops[:-1], stops[1:]):
-        n = grid * (k1 - k0)
+        n = min(grid * (k1 - k0), max(grid, MAX_GRID_PER_PIECE))
+        d1, d2, d3 = path.poly.derivatives(np.linspace(k0, k1, n + 1), (1, 2, 3))
         # where the path's third derivative q3 alone would take the jerk past its limit
         # at the path speed (|q3| (ds/dt)^3 > j), the speed is capped from the start
         with np.errstate(divide="ignore"):
-            cap = np.min((lim.jerk[None, :] / np.abs(path.poly(np.linspace(k0, k1, n + 1), 3))) ** (2.0 / 3.0),
-                         axis=1)
+            cap = np.min((lim.jerk[None, :] / np.abs(d3)) ** (2.0 / 3.0), axis=1)
         best = None
-        s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
-        sq = np.sqrt(np.maximum(x, 0.0))
+        s, x = topp_profile(path.poly, k0, k1, lim, n, cap, (d1, d2))
         # no averaged profile can be shorter than the velocity + acceleration optimum
         # plus the window: a double-S that is, is kept without trying
-        floor = float(np.sum(2 * np.diff(s) / np.maximum(sq[:-1] + sq[1:], 1e-300))) + window
+        floor = float(np.sum(interval_times(s, x))) + window
         ds = _double_s_search(path, int(k0), int(k1), lim, floor)
+        ds_exact = None
         if ds is not None and ds[0] <= floor:
-            piece = _exact_piece(path, ds[1], lim, int(k0), int(k1))
-            if piece[0].duration <= floor:
-                out.append(piece)
+            ds_exact = _exact_piece(path, ds[1], lim, int(k0), int(k1))
+            if ds_exact[0].duration <= floor:
+                out.append(ds_exact)
                 kinds.append("double-S")
                 continue
         for it in range(_JERK_ITERATIONS):
             if it:
-                s, x = topp_profile(path.poly, k0, k1, lim, n, cap)
+                s, x = topp_profile(path.poly, k0, k1, lim, n, cap, (d1, d2))
             timing = fir_timing(s, x, window)
             sub = compose(path.poly, timing)
             # where a limit is exceeded (the jerk by the path's curvature and by reversals
@@ -367,7 +481,7 @@ def _plan_pieces(path, lim, grid: int, window: float):
         if ds is None or est_fir <= 1.005 * ds[0]:
             piece = _exact_piece(path, timing, lim, int(k0), int(k1), sub)
         if ds is not None and (piece is None or ds[0] <= 1.005 * piece[0].duration):
-            other = _exact_piece(path, ds[1], lim, int(k0), int(k1))
+            other = ds_exact or _exact_piece(path, ds[1], lim, int(k0), int(k1))
             if piece is None or other[0].duration < piece[0].duration:
                 piece, kind = other, "double-S"
         out.append(piece)

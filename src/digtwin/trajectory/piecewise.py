@@ -6,13 +6,19 @@ power first). Working in sigma keeps high degrees (the seed's method composes a
 cubic path with a quintic time map: degree 15) well conditioned. Derivatives in
 time are d^r/dsigma^r / dt^r; uniform time scaling multiplies the breaks.
 
-Extrema of |d^r q/dt^r| are exact: per piece, the endpoints and the real roots
-in [0, 1] of the next derivative.
+Extrema of |d^r q/dt^r| are exact to 1e-13 of the polynomial's scale: a compiled
+branch and bound on the Bernstein enclosures (a polynomial on [0, 1] lies within the
+hull of its Bernstein coefficients, and the end ones are its end values), halving
+by de Casteljau only where the enclosure could beat the best value found (Lane and
+Riesenfeld 1981; Garloff 1986). An independent path, the endpoints and the real
+roots in (0, 1) of the next derivative (companion-matrix eigenvalues), is kept as
+:meth:`PiecewisePoly.extrema_by_roots` and cross-checked in the tests.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["PiecewisePoly"]
 
@@ -32,6 +38,105 @@ def _bernstein(k: int) -> np.ndarray:
                 T[i, j] = comb(i, j) / comb(n, j) if n > 0 else 1.0
         _BERNSTEIN[k] = T
     return _BERNSTEIN[k]
+
+
+#: the branch and bound stops where the enclosure is within this fraction of the
+#: channel's largest Bernstein coefficient of the best value (or an interval is 2^-44 wide)
+_EXTREMA_RTOL = 1e-13
+
+
+@njit(cache=True)
+def _extrema_kernel(c0, order, dtp, T, rtol):
+    """Max and min per channel of the `order`-th time derivative of the polynomials
+    `c0` (m, k0, nch) in sigma in [0, 1] on pieces of durations `dtp`; `T` the (k, k)
+    power-to-Bernstein map of the derivative (k = k0 - order, at least 1). Returns
+    ``(values (2, nch), piece (2, nch), sigma (2, nch))``, row 0 the max, row 1 the min."""
+    m, k0, nch = c0.shape
+    k = T.shape[0]
+    val = np.empty((2, nch))
+    piece = np.zeros((2, nch), np.int64)
+    sig = np.zeros((2, nch))
+    B = np.empty((m, k))
+    depth_max = 44
+    stack = np.empty((2 * depth_max + 4, k))
+    st_a = np.empty(2 * depth_max + 4)
+    st_w = np.empty(2 * depth_max + 4)
+    tmp = np.empty(k)
+    c = np.zeros(k)
+    fac = np.ones(k)                                     # (q + order)! / q!
+    for q in range(k):
+        for z in range(q + 1, q + order + 1):
+            fac[q] *= z
+    for ch in range(nch):
+        # the Bernstein coefficients of every piece (the first and last: its end values)
+        cmax = 0.0
+        for i in range(m):
+            scale = dtp[i] ** order
+            for q in range(k):
+                c[q] = c0[i, q + order, ch] * fac[q] if q + order < k0 else 0.0
+            for r in range(k):
+                acc = 0.0
+                for q in range(r + 1):
+                    acc += T[r, q] * c[q]
+                B[i, r] = acc / scale
+                if abs(B[i, r]) > cmax:
+                    cmax = abs(B[i, r])
+        for side in range(2):
+            sg = 1.0 if side == 0 else -1.0
+            best = -np.inf
+            bp = 0
+            bs = 0.0
+            for i in range(m):
+                if sg * B[i, 0] > best:
+                    best, bp, bs = sg * B[i, 0], i, 0.0
+                if sg * B[i, k - 1] > best:
+                    best, bp, bs = sg * B[i, k - 1], i, 1.0
+            tol = rtol * cmax + 1e-300
+            for i in range(m):
+                ub = sg * B[i, 0]
+                for r in range(1, k):
+                    ub = max(ub, sg * B[i, r])
+                if ub <= best + tol:
+                    continue
+                top = 0
+                for r in range(k):
+                    stack[0, r] = sg * B[i, r]
+                st_a[0] = 0.0
+                st_w[0] = 1.0
+                top = 1
+                while top > 0:
+                    top -= 1
+                    ub = stack[top, 0]
+                    for r in range(1, k):
+                        ub = max(ub, stack[top, r])
+                    if ub <= best + tol:
+                        continue
+                    a0 = st_a[top]
+                    w = st_w[top]
+                    # de Casteljau at the middle: left into slot top, right into top + 1
+                    for r in range(k):
+                        tmp[r] = stack[top, r]
+                    right_last = tmp[k - 1]
+                    stack[top + 1, k - 1] = right_last
+                    for r in range(1, k):
+                        for j in range(k - r):
+                            tmp[j] = 0.5 * (tmp[j] + tmp[j + 1])
+                        stack[top, r] = tmp[0]
+                        stack[top + 1, k - 1 - r] = tmp[k - 1 - r]
+                    mid = stack[top, k - 1]
+                    if mid > best:
+                        best, bp, bs = mid, i, a0 + 0.5 * w
+                    if w < 2.0 ** -depth_max:
+                        continue
+                    st_a[top + 1] = a0 + 0.5 * w
+                    st_w[top + 1] = 0.5 * w
+                    st_a[top] = a0
+                    st_w[top] = 0.5 * w
+                    top += 2
+            val[side, ch] = sg * best
+            piece[side, ch] = bp
+            sig[side, ch] = bs
+    return val, piece, sig
 
 
 class PiecewisePoly:
@@ -101,8 +206,17 @@ class PiecewisePoly:
         return vals / (dtp[i] ** order)[:, None]
 
     def extrema(self, order: int):
-        """Exact max and min of the `order`-th derivative per channel:
-        ``(max (nch,), t_at_max (nch,), min (nch,), t_at_min (nch,))``.
+        """Exact max and min of the `order`-th derivative per channel (to 1e-13 of its
+        scale; see the module): ``(max (nch,), t_at_max (nch,), min (nch,), t_at_min (nch,))``."""
+        k = max(self.coeffs.shape[1] - order, 1)
+        dtp = np.diff(self.breaks)
+        val, piece, sig = _extrema_kernel(np.ascontiguousarray(self.coeffs), int(order), dtp, _bernstein(k),
+                                          _EXTREMA_RTOL)
+        t = self.breaks[:-1][piece] + sig * dtp[piece]
+        return val[0], t[0], val[1], t[1]
+
+    def extrema_by_roots(self, order: int):
+        """:meth:`extrema` by another way (the independent check of the tests):
 
         Candidates per piece: its ends and the real roots in (0, 1) of the next
         derivative (eigenvalues of its companion matrix). Roots are sought only on the

@@ -28,11 +28,28 @@ Two timings:
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .piecewise import PiecewisePoly
 
 __all__ = ["profile_timing", "moving_average", "fir_timing", "double_s_timing", "double_s_phases", "compose",
-           "times_at"]
+           "times_at", "chain_rule", "interval_times"]
+
+
+def chain_rule(path: PiecewisePoly, s, sd, sdd, sddd):
+    """The pistons' velocity, acceleration and jerk, each (n, nch), along the path q(s)
+    at path positions `s` with ds/dt `sd`, d2s/dt2 `sdd` and d3s/dt3 `sddd`:
+    q1 sd, q2 sd^2 + q1 sdd, q3 sd^3 + 3 q2 sd sdd + q1 sddd (qk the k-th derivative in s)."""
+    q1, q2, q3 = path.derivatives(s, (1, 2, 3))
+    sd, sdd, sddd = (np.asarray(v, float)[:, None] for v in (sd, sdd, sddd))
+    return q1 * sd, q2 * sd ** 2 + q1 * sdd, q3 * sd ** 3 + 3 * q2 * sd * sdd + q1 * sddd
+
+
+def interval_times(s, x) -> np.ndarray:
+    """The durations of the grid intervals of a profile x = (ds/dt)^2 with constant path
+    acceleration on each: 2 ds / (sqrt(x_i) + sqrt(x_i+1))."""
+    r = np.sqrt(np.maximum(np.asarray(x, float), 0.0))
+    return 2 * np.diff(np.asarray(s, float)) / np.maximum(r[:-1] + r[1:], 1e-300)
 
 
 def _cubic_pieces(breaks, s0, v0, a0, jerks) -> PiecewisePoly:
@@ -50,22 +67,41 @@ def _cubic_pieces(breaks, s0, v0, a0, jerks) -> PiecewisePoly:
     return PiecewisePoly(breaks, c)
 
 
+@njit(cache=True)
+def _binomials(n):
+    """C(i, k) for i, k < n, as an (n, n) table."""
+    binom = np.ones((n, n))
+    for i in range(1, n):
+        for k in range(1, i):
+            binom[i, k] = binom[i - 1, k - 1] + binom[i - 1, k]
+    return binom
+
+
+@njit(cache=True)
+def _reexpand_row(row, mu, rho, binom, out):
+    """The polynomial `row` in sigma re-expanded in lambda with sigma = mu + rho lambda,
+    into `out`: coefficient k is rho^k sum_i C(i, k) row_i mu^(i-k)."""
+    n = row.size
+    rk = 1.0
+    for k in range(n):
+        v = 0.0
+        mp = 1.0
+        for q in range(k, n):
+            v += binom[q, k] * row[q] * mp
+            mp *= mu
+        out[k] = v * rk
+        rk *= rho
+
+
+@njit(cache=True)
 def _reexpand(c, mu, rho):
     """Each row's polynomial c (m, d+1) in sigma, re-expanded in lambda with sigma =
-    mu + rho lambda (exact): coefficient k is rho^k sum_i C(i, k) c_i mu^(i-k)."""
-    from math import comb
+    mu + rho lambda (exact)."""
     m, n = c.shape
-    mp = np.ones((n, m))
-    for i in range(1, n):
-        mp[i] = mp[i - 1] * mu
-    out = np.empty_like(c)
-    rk = np.ones(m)
-    for k in range(n):
-        acc = np.zeros(m)
-        for i in range(k, n):
-            acc += comb(i, k) * c[:, i] * mp[i - k]
-        out[:, k] = acc * rk
-        rk = rk * rho
+    out = np.empty((m, n))
+    binom = _binomials(n)
+    for r in range(m):
+        _reexpand_row(c[r], mu[r], rho[r], binom, out[r])
     return out
 
 
@@ -76,7 +112,7 @@ def profile_timing(s, x) -> PiecewisePoly:
     x = np.maximum(np.asarray(x, float), 0.0)
     r = np.sqrt(x)
     ds = np.diff(s)
-    dt = 2 * ds / np.maximum(r[:-1] + r[1:], 1e-300)
+    dt = interval_times(s, x)
     tb = np.concatenate([[0.0], np.cumsum(dt)])
     u = (x[1:] - x[:-1]) / (2 * ds)
     c = np.stack([s[:-1], r[:-1] * dt, u * dt ** 2 / 2], axis=1)
@@ -105,23 +141,43 @@ def moving_average(timing: PiecewisePoly, tau: float) -> PiecewisePoly:
     keep = np.concatenate([[True], np.diff(nb) > 1e-12 * max(T1 + tau - T0, 1.0)])
     nb = nb[keep]
     nb[-1] = T1 + tau
-    a = nb[:-1]
-    hn = np.diff(nb)
-
-    def local(t0):
-        """Sigma on [t0, t0 + hn] in its own variable (linear outside the timing)."""
-        mid = t0 + 0.5 * hn
-        p = np.clip(np.searchsorted(B, mid, side="right") - 1, 0, m - 1)
-        out = _reexpand(C[p], (t0 - B[p]) / h[p], hn / h[p])
-        before, after = mid < T0, mid > T1
-        lin = np.zeros_like(out)
-        lin[:, 0] = np.where(before, s_first * (t0 - T0), S_end + s_last * (t0 - T1))
-        lin[:, 1] = np.where(before, s_first, s_last) * hn
-        return np.where((before | after)[:, None], lin, out)
-
-    cf = (local(a) - local(a - tau)) / tau
-    cf[0, 0] = s_first
+    cf = _average_kernel(np.ascontiguousarray(C), B, nb, tau, s_first, s_last, S_end)
     return PiecewisePoly(nb, cf[:, :, None])
+
+
+@njit(cache=True)
+def _average_kernel(C, B, nb, tau, s_first, s_last, S_end):
+    """The pieces on the breaks `nb` of (Sigma(t) - Sigma(t - tau)) / tau, Sigma the
+    antiderivative of s(t) (pieces `C` (m, n + 1) in sigma on the breaks `B`), linear
+    before and after the timing (s held at s_first, s_last)."""
+    m, n1 = C.shape
+    npc = nb.size - 1
+    T0, T1 = B[0], B[-1]
+    out = np.zeros((npc, n1))
+    loc = np.empty(n1)
+    binom = _binomials(n1)
+    for i in range(npc):
+        hn = nb[i + 1] - nb[i]
+        for side in range(2):
+            t0 = nb[i] - (tau if side else 0.0)
+            mid = t0 + 0.5 * hn
+            if mid < T0 or mid > T1:
+                loc[:] = 0.0
+                if mid < T0:
+                    loc[0] = s_first * (t0 - T0)
+                    loc[1] = s_first * hn
+                else:
+                    loc[0] = S_end + s_last * (t0 - T1)
+                    loc[1] = s_last * hn
+            else:
+                p = min(max(np.searchsorted(B, mid, side="right") - 1, 0), m - 1)
+                hp = B[p + 1] - B[p]
+                _reexpand_row(C[p], (t0 - B[p]) / hp, hn / hp, binom, loc)
+            sgn = -1.0 if side else 1.0
+            for k in range(n1):
+                out[i, k] += sgn * loc[k] / tau
+    out[0, 0] = s_first
+    return out
 
 
 def fir_timing(s, x, tau, passes: int = 1) -> PiecewisePoly:
@@ -178,6 +234,39 @@ def double_s_timing(k0: float, k1: float, v: float, a: float, j: float) -> Piece
     return PiecewisePoly(breaks, np.concatenate([c, m])[:, :, None])
 
 
+@njit(cache=True)
+def _times_at_kernel(c, p, values):
+    """Local variables in [0, 1] at which the pieces c[p] (rows of coefficients, lowest
+    power first, non-decreasing) reach `values`: 12 bisections, then 6 Newton steps kept
+    within the bracket."""
+    n = c.shape[1]
+    out = np.empty(values.size)
+    for v in range(values.size):
+        cp = c[p[v]]
+        lo, hi = 0.0, 1.0
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            f = cp[n - 1]
+            for i in range(n - 2, -1, -1):
+                f = f * mid + cp[i]
+            if f < values[v]:
+                lo = mid
+            else:
+                hi = mid
+        x = 0.5 * (lo + hi)
+        for _ in range(6):
+            f = cp[n - 1]
+            d = (n - 1) * cp[n - 1]
+            for i in range(n - 2, -1, -1):
+                f = f * x + cp[i]
+                if i >= 1:
+                    d = d * x + i * cp[i]
+            if d > 0:
+                x = min(max(x - (f - values[v]) / d, lo), hi)
+        out[v] = x
+    return out
+
+
 def times_at(timing: PiecewisePoly, values) -> np.ndarray:
     """The times at which the non-decreasing timing s(t) reaches `values`: inside the
     piece that holds each, bisection to 2^-12 of it, then Newton steps kept within
@@ -185,38 +274,60 @@ def times_at(timing: PiecewisePoly, values) -> np.ndarray:
     values = np.atleast_1d(np.asarray(values, float))
     if values.size == 0:
         return np.empty(0)
-    c = timing.coeffs[:, :, 0]
-    start = c[:, 0]
-    p = np.clip(np.searchsorted(start, values, side="right") - 1, 0, start.size - 1)
-    cp = c[p]
-    n = cp.shape[1]
-    dc = cp[:, 1:] * np.arange(1, n)[None, :]
-
-    def horner(cc, x):
-        f = cc[:, -1].copy()
-        for i in range(cc.shape[1] - 2, -1, -1):
-            f = f * x + cc[:, i]
-        return f
-
-    lo, hi = np.zeros(values.size), np.ones(values.size)
-    for _ in range(12):
-        mid = 0.5 * (lo + hi)
-        below = horner(cp, mid) < values
-        lo = np.where(below, mid, lo)
-        hi = np.where(below, hi, mid)
-    x = 0.5 * (lo + hi)
-    for _ in range(6):
-        f, d = horner(cp, x) - values, horner(dc, x)
-        step = np.where(d > 0, f / np.where(d > 0, d, 1.0), 0.0)
-        x = np.clip(x - step, lo, hi)
+    c = np.ascontiguousarray(timing.coeffs[:, :, 0])
+    p = np.clip(np.searchsorted(c[:, 0], values, side="right") - 1, 0, c.shape[0] - 1)
+    x = _times_at_kernel(c, p, values)
     return timing.breaks[p] + x * np.diff(timing.breaks)[p]
 
 
-def _pmul(a, b):
-    """Products of polynomials row by row (coefficients lowest power first)."""
-    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
-    for i in range(a.shape[1]):
-        out[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
+@njit(cache=True)
+def _compose_kernel(tb, c, nb, K, P):
+    """The pieces of q(s(t)) on the breaks `nb`: the timing (breaks `tb`, rows `c` in
+    sigma) re-expanded on each new piece, then the path piece (breaks `K`, coefficients
+    `P` (mk, dp + 1, nch) in its own sigma) it lies on composed with it by Horner's
+    rule in polynomials."""
+    npc = nb.size - 1
+    nt = c.shape[1]
+    dp = P.shape[1] - 1
+    nch = P.shape[2]
+    deg = (nt - 1) * dp
+    out = np.zeros((npc, deg + 1, nch))
+    sc = np.empty(nt)
+    sig = np.empty(nt)
+    acc = np.empty((deg + 1, nch))
+    new = np.empty((deg + 1, nch))
+    binom = _binomials(nt)
+    for i in range(npc):
+        a, b = nb[i], nb[i + 1]
+        p = min(max(np.searchsorted(tb, a + 0.5 * (b - a), side="right") - 1, 0), c.shape[0] - 1)
+        hp = tb[p + 1] - tb[p]
+        _reexpand_row(c[p], (a - tb[p]) / hp, (b - a) / hp, binom, sc)       # the timing on the new piece
+        s_mid = 0.0
+        w = 1.0
+        for k in range(nt):
+            s_mid += sc[k] * w
+            w *= 0.5
+        j = min(max(np.searchsorted(K, s_mid, side="right") - 1, 0), K.size - 2)
+        dK = K[j + 1] - K[j]
+        for k in range(nt):
+            sig[k] = sc[k] / dK
+        sig[0] -= K[j] / dK
+        # Horner: acc = P_dp; acc = acc sig + P_m for m = dp - 1 ... 0
+        acc[:, :] = 0.0
+        for ch in range(nch):
+            acc[0, ch] = P[j, dp, ch]
+        cur = 0                                          # degree of acc
+        for m in range(dp - 1, -1, -1):
+            new[:cur + nt, :] = 0.0
+            for q in range(cur + 1):
+                for r in range(nt):
+                    for ch in range(nch):
+                        new[q + r, ch] += acc[q, ch] * sig[r]
+            cur += nt - 1
+            for ch in range(nch):
+                new[0, ch] += P[j, m, ch]
+            acc[:cur + 1, :] = new[:cur + 1, :]
+        out[i, :cur + 1, :] = acc[:cur + 1, :]
     return out
 
 
@@ -224,7 +335,7 @@ def compose(path: PiecewisePoly, timing: PiecewisePoly) -> PiecewisePoly:
     """The trajectory q(s(t)) of the path `path` (pieces in s) along the timing s(t)
     (cubic pieces): split where s(t) crosses the path's knots, each piece the exact
     composition (degree 3 x the path's)."""
-    c = timing.coeffs[:, :, 0]
+    c = np.ascontiguousarray(timing.coeffs[:, :, 0])
     s_lo, s_hi = c[0, 0], float(np.sum(c[-1]))
     K = path.breaks
     inner = K[(K > s_lo) & (K < s_hi)]
@@ -233,23 +344,5 @@ def compose(path: PiecewisePoly, timing: PiecewisePoly) -> PiecewisePoly:
     keep = np.concatenate([[True], np.diff(nb) > 1e-13 * max(timing.duration, 1.0)])
     nb = nb[keep]
     nb[-1] = timing.breaks[-1]
-    a, b = nb[:-1], nb[1:]
-    # each new piece's s in its own variable, re-expanded from its parent's
-    p = np.clip(np.searchsorted(timing.breaks, a + 0.5 * (b - a), side="right") - 1, 0, c.shape[0] - 1)
-    hp = np.diff(timing.breaks)[p]
-    sc = _reexpand(c[p], (a - timing.breaks[p]) / hp, (b - a) / hp)
-    # the path piece each lies on, and its local variable sigma = (s - K_j) / dK_j
-    s_mid = np.sum(sc * 0.5 ** np.arange(sc.shape[1])[None, :], axis=1)
-    jj = np.clip(np.searchsorted(K, s_mid, side="right") - 1, 0, K.size - 2)
-    dK = np.diff(K)[jj]
-    sig = sc / dK[:, None]
-    sig[:, 0] -= K[jj] / dK
-    P = path.coeffs[jj]                                  # (m, deg+1, nch)
-    deg = P.shape[1] - 1
-    out = np.zeros((a.size, (sc.shape[1] - 1) * deg + 1, P.shape[2]))
-    power = np.ones((a.size, 1))
-    for m in range(deg + 1):
-        out[:, :power.shape[1]] += P[:, m, None, :] * power[:, :, None]
-        if m < deg:
-            power = _pmul(power, sig)
+    out = _compose_kernel(timing.breaks, c, nb, K, np.ascontiguousarray(path.coeffs))
     return PiecewisePoly(nb, out)

@@ -121,11 +121,9 @@ def position_violation(poly: PiecewisePoly, limits, tol: float = 1e-9):
     """The first piston position outside its limits anywhere on `poly`, as
     ``(piston, value, where, bound, "below its minimum" | "above its maximum")``, or None.
 
-    The Bernstein enclosure proves most pieces inside cheaply; exact extrema only if not.
+    From the exact extrema (whose branch and bound proves most pieces inside by their
+    Bernstein enclosure alone).
     """
-    blo, bhi = poly.bounds(0)
-    if not (np.any(blo < limits.position[:, 0] - tol) or np.any(bhi > limits.position[:, 1] + tol)):
-        return None
     mx, tmx, mn, tmn = poly.extrema(0)
     for k, a in enumerate(_AXES):
         lo, hi = limits.position[k]
