@@ -343,10 +343,13 @@ def _bench_corners(rig, zigzag_reference: bool = True) -> dict:
         t0 = time.perf_counter()
         tr = plan(rig, task, "optimal")
         wall = time.perf_counter() - t0
+        t0 = time.perf_counter()
         tp, _ = toppra_duration(rig, task)
+        tp_wall = time.perf_counter() - t0
         tpb, _ = toppra_duration(rig, task, blends=True)
         b = tr.info["blends"]
         res[name] = {"duration_s": tr.duration, "compute_s": wall, "toppra_stopping_s": tp, "toppra_rounded_s": tpb,
+                     "toppra_stopping_compute_s": tp_wall,
                      "corners_rounded": sum(x["rounded"] for x in b), "corners_stopped": len(tr.info["stops_at_corners"]),
                      "max_deviation_m": max([x["deviation_m"] for x in b] or [0.0]),
                      "over_toppra_stopping": tr.duration / tp - 1,

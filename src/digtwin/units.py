@@ -11,6 +11,7 @@ map to the same SI unit.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 
@@ -127,6 +128,13 @@ def normalise(unit: str) -> str:
     if not isinstance(unit, str):
         from .errors import ParameterTypeError
         raise ParameterTypeError(f"unit = {unit!r:.40} must be a string such as 'bar' or 'mm'")
+    return _normalise(unit)
+
+
+@functools.lru_cache(maxsize=1024)
+def _normalise(unit: str) -> str:
+    """:func:`normalise` of a string (cached: a sweep converts the same few units for
+    every point)."""
     u = unit.strip()
     u = u.replace("²", "^2").replace("³", "^3").replace("·", "*").replace("⋅", "*")
     u = re.sub(r"\s*\*\s*", "*", u)

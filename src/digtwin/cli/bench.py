@@ -58,7 +58,8 @@ def _cmd_bench(args):
                         f"{c['toppra_rounded_s']:.2f} s"
                         + (f"; jerk-limited reference stopping {c['jerk_reference_stopping_s']:.2f} s"
                            if c.get("jerk_reference_stopping_s") else "")
-                        + f"; planned in {c['compute_s'] * 1e3:.0f} ms"
+                        + f"; planned in {c['compute_s'] * 1e3:.0f} ms (TOPP-RA stopping "
+                        f"{c['toppra_stopping_compute_s'] * 1e3:.0f} ms)"
                         for name, c in r["corners"].items()],
                       f"  compute: optimal {r['optimal']['compute_s_median'] * 1e3:.1f} ms, thesis "
                       f"{r['thesis']['compute_s_median'] * 1e3:.1f} ms, TOPP-RA "
