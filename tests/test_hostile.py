@@ -535,8 +535,14 @@ def test_identification_records_are_held_to_the_budget_and_a_wild_delay_is_named
 # ---------------------------------------------------------------- the second corpus's finds
 def test_python_dash_m_holds_signals_from_its_first_instant(tmp_path):
     """`python -m digtwin` imports the package before its __main__: a signal while it
-    imports is one line and exit 130 / 143 too (it was a traceback, or a bare -15)."""
-    for delay in (0.05, 0.2):
+    imports is one line and exit 130 / 143 too (it was a traceback, or a bare -15).
+    Before the interpreter has started runpy no package code runs at all ("Could not
+    import runpy module"): the signals come after the interpreter's own start-up,
+    measured in the same run (a loaded machine takes longer than 50 ms)."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import runpy"], check=True)
+    bare = time.perf_counter() - t0
+    for delay in (max(0.05, 2 * bare), max(0.2, 4 * bare)):
         for sig in (signal.SIGINT, signal.SIGTERM):
             p = subprocess.Popen([sys.executable, "-m", "digtwin", "plan", "--out", "out/x"], cwd=tmp_path,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -449,10 +449,15 @@ def load_task(path: str | Path, rig=None):
 
     Raises ParameterError (unreadable file, bad TOML, unknown key, bad value) or
     UnreachableError (a setpoint outside the workspace)."""
-    from .rig import _read_toml, load_rig
+    from .errors import DigtwinError
+    from .rig import _in_file, _read_toml, load_rig
     from .trajectory.task import task_from_dict
     tree = _read_toml(path, "task file")
-    return task_from_dict(rig if rig is not None else load_rig(), tree, Path(path).stem)
+    rig = rig if rig is not None else load_rig()
+    try:
+        return task_from_dict(rig, tree, Path(path).stem)
+    except DigtwinError as exc:
+        raise _in_file(exc, "task file", path) from None
 
 
 TRAJECTORY_UNITS = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2",

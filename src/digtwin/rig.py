@@ -37,7 +37,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from . import units
-from .errors import ParameterError, ParameterTypeError
+from .errors import DigtwinError, ParameterError, ParameterTypeError
 
 __all__ = ["Rig", "Geometry", "Environment", "Masses", "Supply", "Cylinder", "Valve",
            "Friction", "Sensor", "Actuator", "Controller",
@@ -573,6 +573,12 @@ def default_rig() -> Rig:
     return _DEFAULT
 
 
+def _in_file(exc, kind: str, path):
+    """`exc` again (its class), its message prefixed with the file it is about."""
+    msg = str(exc)
+    return exc if msg.startswith(kind) else type(exc)(f"{kind} {str(path)!r}: {msg}")
+
+
 def load_rig(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Rig:
     """Load a rig.
 
@@ -603,7 +609,11 @@ def load_rig(path: str | Path | None = None, overrides: Mapping[str, Any] | None
     if path is not None and not isinstance(path, (str, Path)) or isinstance(path, bool):
         raise ParameterTypeError(f"path = {path!r:.60} must be a rig file's path (str or pathlib.Path) or None")
     if path is not None:
-        rig = _from_tree(_read_toml(path, "rig file"), str(path), rig)
+        tree = _read_toml(path, "rig file")
+        try:
+            rig = _from_tree(tree, str(path), rig)
+        except DigtwinError as exc:
+            raise _in_file(exc, "rig file", path) from None
     if overrides:
         rig = rig.with_overrides(overrides)
     return rig

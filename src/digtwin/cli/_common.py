@@ -33,6 +33,11 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*a, **k)
 
     def error(self, message):  # noqa: D401 - argparse API
+        if message.endswith("expected one argument"):
+            # argparse takes a value that starts with '-' (-inf, -0.1,-0.2, -1e3) for an option
+            opt = message.split(":")[0].replace("argument ", "")
+            message += (f" (a value that starts with '-' is written {opt.split('/')[-1]}=VALUE, "
+                        f"e.g. {opt.split('/')[-1]}=-0.2)")
         sys.stderr.write(f"digtwin: error: {message}\n")
         raise SystemExit(2)
 

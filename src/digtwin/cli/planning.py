@@ -12,9 +12,10 @@ _FORMATS = ("csv", "json", "mat", "ros2")
 
 
 def _formats(text: str) -> set:
-    got = {f.strip() for f in text.split(",") if f.strip()}
+    names = [f.strip() for f in text.split(",")]
+    got = set(names)
     bad = sorted(got - set(_FORMATS))
-    if bad or not got:
+    if bad or "" in got:
         raise _UsageError(f"--format = {text!r}: choose from {', '.join(_FORMATS)} (a comma list)")
     return got
 

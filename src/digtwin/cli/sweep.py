@@ -118,6 +118,18 @@ def _cmd_sweep(args):
     tree = _read_toml(task_file, "task file")
     from ..trajectory.task import task_from_dict
     args._task_obj, args._task_file = task_from_dict(rig, tree, Path(task_file).stem), args.task or "(the shipped dig task)"
+    if names and all(n.startswith("limits.") for n in names):
+        # the task's limits on this one rig: a value the task itself refuses is refused
+        # here, before anything runs (with swept rig parameters the range moves per point)
+        from ..errors import DigtwinError
+        from ..tasks.sweep import _point_task_tree
+        for n in names:
+            vals = [p[n] for p in points]
+            for v in sorted({min(vals), max(vals)}):
+                try:
+                    task_from_dict(rig, _point_task_tree(tree, {n: v}), "sweep")
+                except DigtwinError as exc:
+                    raise _UsageError(f"sweep axis {n}: {exc}") from None
     key = sweep_key(rig, tree, points, args.planner, args.controller)
     out = check_output_folder(args.out)
     path = out / "sweep.parquet"

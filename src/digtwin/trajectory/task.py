@@ -270,7 +270,11 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     if end_time is not None:
         end_time = _number(end_time, "s", "end_time")
     soil = _soil(tree["soil"]) if "soil" in tree else None
-    task = _validate(rig, tuple(sps), Limits(**fields), str(tree.get("name", where)), end_time)
+    name = tree.get("name", where)
+    if not isinstance(name, str):
+        from ..errors import ParameterTypeError
+        raise ParameterTypeError(f"task name = {name!r:.60} must be a string (it titles figures and reports)")
+    task = _validate(rig, tuple(sps), Limits(**fields), name, end_time)
     return Task(task.name, task.setpoints, task.limits, task.pistons, task.end_time, soil)
 
 
