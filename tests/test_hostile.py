@@ -772,3 +772,67 @@ def test_fourth_corpus_api_arguments_are_named(tmp_path):
         with pytest.raises(DigtwinError, match=word):
             fn()
     np.testing.assert_allclose(units.to_si([1, 2], "bar"), [1e5, 2e5])
+
+
+def test_fifth_corpus_messages_budgets_and_sets(tmp_path, capsys, monkeypatch):
+    """The fifth fresh corpus's finds (1127 cases): files and folders named in their
+    errors, a path below a file refused as such, values that vanish or round below a
+    bound, a cycle whose files would exceed the output budget refused before it runs, a
+    sweep of out-of-range limits refused before it runs, and a sweep's folder with its
+    rig.toml, task.toml and run.json like every other output set."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "t.toml").write_text('name = 5\n[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n'
+                                     '[[setpoints]]\nx = 1.0\ny = -0.05\nkind = "static"\n')
+    (tmp_path / "r.toml").write_text("[supply]\npressure = [70]\n")
+    (tmp_path / "D").mkdir()
+    for argv, word in ((["rig", "show", "--rig", ""], "give a file name"),
+                       (["rig", "show", "--rig", "r.toml"], "rig file 'r.toml'"),
+                       (["plan", "--task", "t.toml"], "task name"),
+                       (["rig", "show", "--set", "supply.pressure=1e-320"], "vanishing"),
+                       (["workspace", "--out", "afile/sub"], "not a folder"),
+                       (["identify", "frf", "--actuator", "tilt", "--simulate", "--write-spread", "afile/s.toml"],
+                        "--write-spread"),
+                       (["identify", "frf", "--actuator", "tilt", "--simulate", "--write-rig", "D"], "is a folder"),
+                       (["identify", "frf", "--actuator", "tilt", "--simulate", "--snr", "1e6"], "--snr"),
+                       (["kinematics", "backward", "--x", "0.9", "--y", "-inf"], "--y=VALUE"),
+                       (["plan", "--format", "csv,", "--out", "p"], "--format"),
+                       (["sweep", "--set", "limits.tilt.velocity=1e-12:1e-11:2", "--out", "sw0"], "sweep axis"),
+                       (["dig", "--set", "horizontal.valve.nominal_flow=1 l/h", "--out", "slow"], "output budget")):
+        code, _, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        assert word in err, (argv, err)
+    assert not (tmp_path / "slow").exists() and not (tmp_path / "sw0").exists()
+    # 10 us, the documented shortest controller period, given in us
+    code, out, err = _run(["rig", "show", "--set", "controller.sample_time=10 us", "--json"], capsys)
+    assert code == 0, err
+    code, out, err = _run(["sweep", "--set", "supply.pressure=60:80:2", "--out", "sw", "--json"], capsys)
+    assert code == 0, err
+    files = {Path(f).name for f in json.loads(out)["files"]}
+    on_disk = {p.name for p in (tmp_path / "sw").iterdir()} - {"manifest.json"}
+    assert {"rig.toml", "task.toml", "run.json"} <= files == on_disk
+    assert json.loads((tmp_path / "sw" / "sweep.json").read_text())["files"]
+    _no_strays(tmp_path)
+
+
+def test_fifth_corpus_api(tmp_path):
+    """Masked arrays are refused (their hidden values were used), a SciPy tolerance
+    below what SciPy takes is an error (its warning had reached the caller), and a
+    JSON file of long sample lists is compact (it took minutes for an hour of samples)
+    but reads back the same."""
+    import warnings
+    from digtwin.io import dumps_json
+    R = digtwin.load_rig()
+    with pytest.raises(digtwin.ParameterError, match="masked"):
+        digtwin.forward(R, np.ma.masked_array([0.1, 0.2], [0, 1]), [0.1, 0.1])
+    ref = Reference.step(R, xp0=0.02, xm0=0.142, xp1=0.1, t_step=0.01, duration=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(digtwin.ParameterError, match="SciPy"):
+            digtwin.simulate(R, ref, integrator="scipy", rtol=1e-15)
+    long = {"summary": {"a": 1.5}, "samples": {"t": np.linspace(0, 1, 20001), "n": np.arange(20001)}}
+    text = dumps_json(long)
+    assert text.count("\n") == 1
+    back = json.loads(text)
+    assert back["samples"]["t"] == long["samples"]["t"].tolist() and back["samples"]["n"][-1] == 20000
+    assert dumps_json({"a": [1.0, float("nan")]}).count("\n") > 2 and json.loads(dumps_json([np.nan])) == [None]

@@ -36,7 +36,10 @@ def _show(value) -> str:
 def real_array(value, name: str, unit: str) -> np.ndarray:
     """`value` as a float array [SI]: a number, a NumPy scalar, an array-like of numbers,
     or a string with a unit ("20 mm"; without one it is `unit`, SI). Not None, bools or
-    complex numbers."""
+    complex numbers, nor masked arrays (their hidden values would be used)."""
+    if np.ma.isMaskedArray(value):
+        raise ParameterTypeError(f"{name} is a masked array: fill or drop the masked values first "
+                                 "(np.ma.filled, or .compressed())")
     if isinstance(value, str):
         from . import units
         try:

@@ -59,6 +59,8 @@ def to_jsonable(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [to_jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
+        if obj.dtype.kind in "iub" or (obj.dtype.kind == "f" and np.all(np.isfinite(obj))):
+            return obj.tolist()                  # Python numbers already, in one C call
         return to_jsonable(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         f = float(obj)
@@ -70,9 +72,23 @@ def to_jsonable(obj: Any) -> Any:
     return obj
 
 
+def _long(obj, n: int = 10000) -> bool:
+    """Whether `obj` holds a list longer than `n` (samples, not a summary)."""
+    if isinstance(obj, dict):
+        return any(_long(v, n) for v in obj.values())
+    if isinstance(obj, list):
+        return len(obj) > n or any(isinstance(v, (dict, list)) and _long(v, n) for v in obj[:100])
+    return False
+
+
 def dumps_json(obj: Any) -> str:
-    """JSON text of `obj` (see :func:`to_jsonable`), indented."""
-    return json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n"
+    """JSON text of `obj` (see :func:`to_jsonable`), indented; a file of long sample
+    lists without indentation (one number a line made it three times the size, and only
+    the encoder without indentation is compiled: an hour of samples took minutes)."""
+    tree = to_jsonable(obj)
+    if _long(tree):
+        return json.dumps(tree, allow_nan=False, separators=(",", ":")) + "\n"
+    return json.dumps(tree, indent=2, allow_nan=False) + "\n"
 
 
 def write_json(path: str | Path, obj: Any) -> Path:

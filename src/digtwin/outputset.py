@@ -128,6 +128,27 @@ def _recover(target: Path) -> None:
             p.unlink(missing_ok=True)
 
 
+def _check_parents(p: Path, given, option: str) -> None:
+    """The nearest existing folder above `p` must be a folder (not a file or a device)."""
+    for q in p.absolute().parents:
+        if q.exists():
+            if not q.is_dir():
+                raise ParameterError(f"{option} = {str(given)!r}: {str(q)!r} above it is not a folder (a file or a device)")
+            return
+
+
+def check_output_file(path, option: str) -> Path:
+    """Refuse, before any work, a file to write that cannot be one: a folder, or a path
+    below a file."""
+    p = Path(path)
+    if str(path).strip() == "":
+        raise ParameterError(f"{option} = {str(path)!r}: give a file name")
+    if p.is_dir():
+        raise ParameterError(f"{option} = {str(path)!r} is a folder, not a file")
+    _check_parents(p, path, option)
+    return p
+
+
 def check_output_folder(path, option: str = "--out") -> Path:
     """Refuse, before any work, a folder digtwin must not replace: a file, the working
     folder or one of its parents, or a folder that holds subfolders."""
@@ -144,6 +165,7 @@ def check_output_folder(path, option: str = "--out") -> Path:
                              "output set replaces its folder as a whole: give a folder of its own (e.g. out/run)")
     if p.exists() and not p.is_dir():
         raise ParameterError(f"{option} = {str(path)!r} is a file, not a folder")
+    _check_parents(p, path, option)
     if p.is_dir():
         subs = sorted(q.name for q in p.iterdir() if q.is_dir() and not q.is_symlink())
         if subs:

@@ -97,7 +97,7 @@ class Masses:
 class Supply:
     """Hydraulic supply shared by both valves."""
 
-    pressure: float = _p("Pa", "bar", 0.0, 1e8, "supply pressure Ps", lo_open=True)
+    pressure: float = _p("Pa", "bar", 1e4, 1e8, "supply pressure Ps (from 0.1 bar: below it no valve is rated)")
     return_pressure: float = _p("Pa", "bar", 0.0, 1e8, "return (tank) pressure Pr, gauge")
     bulk_modulus: float = _p("Pa", "bar", 1e6, 1e11, "effective oil bulk modulus E")
     cavitation_pressure: float = _p("Pa", "bar", -1.01325e5, 0.0, "gauge pressure below which oil cannot be expanded (vapour/air release)")
@@ -225,6 +225,9 @@ class FieldSpec:
         if not math.isfinite(value):
             raise ParameterError(f"rig parameter {self.name} = {value} is not finite: "
                                  f"must be a number in {self.allowed()}")
+        if value != 0.0 and abs(value) < 1e-200:
+            raise ParameterError(f"rig parameter {self.name} = {value:g} {self.si} is a vanishing number (below "
+                                 f"1e-200), no physical value: must be a number in {self.allowed()}")
         bad_lo = value <= self.lo if self.lo_open else value < self.lo
         bad_hi = value >= self.hi if self.hi_open else value > self.hi
         if bad_lo or bad_hi:
@@ -477,7 +480,7 @@ MAX_NAME_LENGTH = 200
 def _check_consistency(rig: Rig) -> None:
     """Checks that involve several parameters."""
     st = rig.controller.sample_time
-    if 0.0 < st < _MIN_SAMPLE_TIME:
+    if 0.0 < st < _MIN_SAMPLE_TIME * (1 - 1e-9):          # (10 us given in us rounds below 1e-5)
         raise ParameterError(f"rig parameter controller.sample_time = {st * 1e3:g} ms must be 0 (continuous) or at "
                              f"least {_MIN_SAMPLE_TIME * 1e3:g} ms (a {1 / _MIN_SAMPLE_TIME / 1e3:g} kHz controller)")
     if len(rig.name) > MAX_NAME_LENGTH:
@@ -508,6 +511,8 @@ def _read_toml(path: Path | str, what: str) -> dict[str, Any]:
     from ._files import check_regular_file
     if not isinstance(path, (str, Path)):
         raise ParameterError(f"{what} = {path!r} must be a path (str or pathlib.Path)")
+    if str(path).strip() == "":
+        raise ParameterError(f"{what} = {str(path)!r}: give a file name")
     check_regular_file(path, what)
     try:
         with open(path, "rb") as fh:

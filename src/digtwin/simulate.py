@@ -785,6 +785,9 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
                              f"{1.0 / (t_end - t0):.3g} Hz, e.g. 1000 Hz")
     if rtol is not None and not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ParameterError(f"rtol = {rtol!r} must be a relative tolerance in (0, 1), e.g. 1e-6")
+    if rtol is not None and integrator == "scipy" and rtol < 100 * np.finfo(float).eps:
+        raise ParameterError(f"rtol = {rtol:g} is below what SciPy's solvers take (100 x the machine epsilon, "
+                             f"{100 * np.finfo(float).eps:.3g}): give at least that")
     check_allocation(n_int / rec_every + 1, state_count(rig) + 7 + len(SERIES_UNITS),
                      f"a {t_end - t0:.4g} s run recorded at {output_rate:g} Hz",
                      "shorten the run (its reference, t_end) or record it at a lower output_rate")

@@ -38,10 +38,13 @@ _ACCUMULATING = ("bench", "identify")
 def _open_output_set(args):
     """The command's output set: its --out folder (staged, swapped in at the end) and the
     files it writes elsewhere; None for a command that writes nothing."""
-    from ..outputset import OutputSet, check_output_folder
+    from ..outputset import OutputSet, check_output_file, check_output_folder
     # gui saves its own sets; sweep saves its rows as they come (an interrupted sweep resumes)
     out = getattr(args, "out", None) if args.command not in ("gui", "sweep") else None
     external = [getattr(args, o, None) for o in ("write_rig", "write_spread", "learned")]
+    for o, f in zip(("--write-rig", "--write-spread", "--learned"), external):
+        if f is not None:
+            check_output_file(f, o)
     if out is None and not any(external):
         return None
     if out is not None:

@@ -16,6 +16,19 @@ def _export_run(res, out: Path) -> list:
     return export_trajectory(res.trajectory, out) + export_series(out, "simulation", names, data, SERIES_UNITS)
 
 
+def _check_dig_output(rig, task, planner: str) -> None:
+    """The files of a dig run grow with its cycle (1 kHz samples of the plan and the
+    record): refused before the run when over the output budget."""
+    from ..budget import check_output
+    from ..simulate import SERIES_UNITS
+    from ..trajectory import plan
+    from ..io import TRAJECTORY_UNITS
+    traj = plan(rig, task, method=planner)
+    check_output(traj.duration * 1000.0, len(TRAJECTORY_UNITS) + len(SERIES_UNITS) + 8,
+                 f"the dig cycle of {traj.duration:.4g} s (1 kHz samples of the plan and the record)",
+                 "raise the task's limits or the valves' nominal_flow for a shorter cycle, or raise the budget")
+
+
 def _cmd_robustness(args):
     from ..io import write_rows_csv
     from ..plots import figure_robustness, save_figure
@@ -151,6 +164,7 @@ def _cmd_dig(args):
         return _dig_cycles(args, rig, task, soil)
     if args.soil_variation is not None:
         _soil_variation(args)                 # refused: one cycle has nothing to vary
+    _check_dig_output(rig, task, args.planner)
     bar, update = _progress_bar("dig")
     try:
         res = run_dig(rig, task, planner=args.planner, controller=args.controller,

@@ -157,8 +157,8 @@ def _check_identify_args(args):
     if args.snr is not None:
         if not args.simulate:
             raise _UsageError("--snr sets the simulated sensor noise: it goes with --simulate")
-        if not (np.isfinite(args.snr) and args.snr > 0):
-            raise _UsageError(f"--snr = {args.snr!r} dB must be > 0 (the signal-to-noise ratio of the "
+        if not (np.isfinite(args.snr) and 0 < args.snr <= 200):
+            raise _UsageError(f"--snr = {args.snr!r} dB must be in (0, 200] dB (the signal-to-noise ratio of the "
                               "simulated sensors; leave it out for the experiment's default)")
 
 

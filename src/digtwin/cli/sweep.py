@@ -110,6 +110,8 @@ def _cmd_sweep(args):
     from ..report import sweep_report_html
     from ..tasks.sweep import METRICS, run_sweep, sweep_key, sweep_parameter
     from ._common import _progress_bar
+    from . import _now
+    started = _now()
     points, names, fixed = _spec(args)
     args.set = fixed
     rig = _rig(args)
@@ -188,8 +190,11 @@ def _cmd_sweep(args):
             cluster.close()
     all_rows = [rows[i] for i in sorted(rows)]
     failed = sum(r["status"] != "ok" for r in all_rows)
+    names_out = ["sweep.parquet", "sweep.png", "sweep.svg", "report.html", "sweep.json", "rig.toml", "task.toml",
+                 "run.json"]
     summary = {**meta, "rows": len(all_rows), "computed": len(res["rows"]), "skipped": res["skipped"],
-               "failed": failed, "files": []}
+               "failed": failed, "files": [str(out / n) for n in names_out]}
+    from . import _now, _write_provenance
     with OutputSet(out, command=_command_line(args), keep=True) as oset:   # the folder's new set, whole
         d = oset.dir
         files = [write_rows_parquet(d / "sweep.parquet", all_rows, columns, meta, unit_of)]
@@ -197,6 +202,8 @@ def _cmd_sweep(args):
         files.append(write_text(d / "report.html", sweep_report_html(summary, all_rows, names,
                                                                      [(d / "sweep.png", "the sweep")])))
         files.append(_write_summary(args, d / "sweep.json", summary))
+        _write_provenance(args, d, started)                  # rig.toml, task.toml, run.json
+        files += [d / "rig.toml", d / "task.toml", d / "run.json"]
     partial.unlink(missing_ok=True)
     files = [oset.shown(f) for f in files]
     summary["files"] = [str(f) for f in files]

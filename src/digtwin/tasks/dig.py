@@ -46,7 +46,13 @@ def _path_error(traj, sim):
     ex, ey = sim.x_L[:n], sim.y_L[:n]
     tracking = float(np.max(np.hypot(ex - s["x"][:n], ey - s["y"][:n])))
     from scipy.spatial import cKDTree
-    dev = float(np.max(cKDTree(np.column_stack([s["x"], s["y"]])).query(np.column_stack([ex, ey]))[0]))
+    # both point sets on a 10 um lattice, each point once: a slow plan (hours of small
+    # valves) holds millions of samples, nearly all repeats, on which a k-d tree's query
+    # crawls; the distance is then exact to 10 um
+    res = 1e-5
+    path, done = (np.unique(np.round(np.column_stack(p) / res), axis=0) * res
+                  for p in ((s["x"], s["y"]), (ex, ey)))
+    dev = float(np.max(cKDTree(path).query(done)[0]))
     return tracking, dev
 
 
