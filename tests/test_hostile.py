@@ -836,3 +836,27 @@ def test_fifth_corpus_api(tmp_path):
     back = json.loads(text)
     assert back["samples"]["t"] == long["samples"]["t"].tolist() and back["samples"]["n"][-1] == 20000
     assert dumps_json({"a": [1.0, float("nan")]}).count("\n") > 2 and json.loads(dumps_json([np.nan])) == [None]
+
+
+def test_sixth_corpus_finds(capsys):
+    """The sixth corpus: --sample-time '10 us' (the documented shortest period) was
+    refused by rounding; 998 dynamic setpoints on a circle planned on one grid interval
+    a segment came out 6213 s (the jerk between the grid points unseen until the exact
+    check): with at least MIN_GRID_PER_SEGMENT a segment, about 27 s."""
+    code, out, err = _run(["simulate", "--step", "--to", "0.2,0.15", "--t-step", "0.01", "--duration", "0.05",
+                           "--sample-time", "10 us"], capsys)
+    assert code == 0, err
+    from digtwin.trajectory import optimal
+    from digtwin.trajectory.task import task_from_setpoints
+    R = digtwin.load_rig()
+    th = np.linspace(0.0, 2 * np.pi, 998)
+    sps = ([(0.75, 0.0, "static")] + [(0.90 + 0.08 * np.cos(a), -0.08 + 0.08 * np.sin(a), "dynamic") for a in th]
+           + [(0.75, 0.0, "static")])
+    traj = digtwin.plan(R, task_from_setpoints(R, sps))
+    assert optimal.MIN_GRID_PER_SEGMENT * 999 > optimal.MAX_GRID_PER_PIECE
+    assert traj.duration < 40.0
+    # a blend with no corner to round is said to be unused (it was silently ignored)
+    t = task_from_setpoints(R, [(0.75, 0.0, "static"), (0.85, -0.1, "dynamic", "spline", 0.005),
+                                (0.95, 0.0, "static")])
+    notes = digtwin.plan(R, t).info.get("notes", [])
+    assert any("setpoint(s) 1 rounds no corner" in n for n in notes), notes

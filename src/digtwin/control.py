@@ -63,7 +63,7 @@ class Controller:
         if sample_time is not None:
             from ._args import real
             sample_time = real(sample_time, "controller sample_time", "s", 0.0, 1.0)
-            if 0.0 < sample_time < MIN_SAMPLE_TIME:
+            if 0.0 < sample_time < MIN_SAMPLE_TIME * (1 - 1e-9):      # (10 us given in us rounds below 1e-5)
                 raise ParameterError(f"controller sample_time = {sample_time:g} s must be 0 (continuous) or at least "
                                      f"{MIN_SAMPLE_TIME:g} s (a {1 / MIN_SAMPLE_TIME / 1e3:g} kHz controller)")
         self._sample_time = sample_time

@@ -33,6 +33,11 @@ def _cmd_plan(args):
         out = Path(args.out)
         files = []
         if formats & {"csv", "json", "mat"}:
+            from ..budget import check_output
+            from ..io import TRAJECTORY_UNITS
+            check_output(traj.duration * 1000.0, len(TRAJECTORY_UNITS),
+                         f"the trajectory of {traj.duration:.4g} s (1 kHz samples)",
+                         "raise the task's limits for a shorter plan, write only --format ros2, or raise the budget")
             files += [f for f in export_trajectory(traj, out) if f.suffix[1:] in formats]
         if "ros2" in formats:
             from ..io import write_ros2_trajectory

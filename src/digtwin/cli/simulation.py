@@ -50,7 +50,7 @@ def _cmd_simulate(args):
     if args.sample_time is not None:
         from ..control import MIN_SAMPLE_TIME
         st = _scalar(args.sample_time, "s", "sample-time")
-        if not (st == 0.0 or MIN_SAMPLE_TIME <= st <= 1.0):
+        if not (st == 0.0 or MIN_SAMPLE_TIME * (1 - 1e-9) <= st <= 1.0):      # (10 us in us rounds below 1e-5)
             raise _UsageError(f"--sample-time = {args.sample_time!r} must be 0 (continuous) or a time in "
                               f"[{MIN_SAMPLE_TIME:g}, 1] s")
     ctl = make_controller(args.controller, sample_time=st)

@@ -83,8 +83,11 @@ GRID_PER_SEGMENT = 100
 #: segments (50 setpoints on an ellipse, 7.5 s) is resolved every 7.5 ms, finer than
 #: the dig task's sections (about 17 ms) and far finer than the jerk's averaging window
 #: (100 ms); 100 per segment there took 5x longer to plan and came out 1 % slower
-#: (7.64 s against 7.56 s)
+#: (7.64 s against 7.56 s); yet never fewer than MIN_GRID_PER_SEGMENT a segment (998
+#: setpoints on a circle, on 1000 intervals, took 6213 s: the jerk between the grid
+#: points went unseen until the exact check; on 4 a segment 27 s)
 MAX_GRID_PER_PIECE = 1000
+MIN_GRID_PER_SEGMENT = 4
 #: passes of the jerk iteration (local slow-downs where the jerk exceeds its limit)
 _JERK_ITERATIONS = 6
 #: half-width of the smoothing of a local slow-down [grid points]
@@ -426,7 +429,7 @@ def _plan_pieces(path, lim, grid: int, window: float):
     stops = [0] + list(path.corners) + [path.m]
     out, kinds = [], []
     for k0, k1 in zip(stops[:-1], stops[1:]):
-        n = min(grid * (k1 - k0), max(grid, MAX_GRID_PER_PIECE))
+        n = min(grid * (k1 - k0), max(grid, MAX_GRID_PER_PIECE, MIN_GRID_PER_SEGMENT * (k1 - k0)))
         d1, d2, d3 = path.poly.derivatives(np.linspace(k0, k1, n + 1), (1, 2, 3))
         # where the path's third derivative q3 alone would take the jerk past its limit
         # at the path speed (|q3| (ds/dt)^3 > j), the speed is capped from the start

@@ -52,6 +52,13 @@ def plan(rig, task, method: str = "optimal", **kwargs):
         raise ParameterError(f"plan(..., {bad[0]}=...) is not an option of the {method} planner"
                              + (f": it takes {', '.join(known)}" if known else ": it takes none"))
     traj = planner(rig, task, **kwargs)
+    sps = task.setpoints
+    unused = [i for i in range(1, len(sps) - 1) if sps[i].blend > 0
+              and not (method == "optimal" and not sps[i].static and sps[i].path == "line" and sps[i + 1].path == "line")]
+    if unused:
+        traj.info.setdefault("notes", []).append(
+            f"the blend of setpoint(s) {', '.join(map(str, unused))} rounds no corner and is not used: a blend rounds "
+            "two straight lines meeting at a dynamic setpoint" + ("" if method == "optimal" else " (optimal planner)"))
     if method == "optimal" and task.end_time is not None:
         traj.info.setdefault("notes", []).append(
             f"the task's end_time = {task.end_time:g} s is the seed's method's first guess of a section's time; the "
