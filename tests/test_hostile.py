@@ -853,7 +853,9 @@ def test_sixth_corpus_finds(capsys):
     sps = ([(0.75, 0.0, "static")] + [(0.90 + 0.08 * np.cos(a), -0.08 + 0.08 * np.sin(a), "dynamic") for a in th]
            + [(0.75, 0.0, "static")])
     traj = digtwin.plan(R, task_from_setpoints(R, sps))
-    assert optimal.MIN_GRID_PER_SEGMENT * 999 > optimal.MAX_GRID_PER_PIECE
+    assert optimal.MIN_GRID_PER_SEGMENT * 999 > optimal.MAX_GRID_PER_PIECE          # the floor is what acts here
+    # the circle is 0.50 m of end-effector path: at the horizontal piston's 47 mm/s
+    # limit and a few times that in the tilt, tens of seconds, not hours
     assert traj.duration < 40.0
     # a blend with no corner to round is said to be unused (it was silently ignored)
     t = task_from_setpoints(R, [(0.75, 0.0, "static"), (0.85, -0.1, "dynamic", "spline", 0.005),

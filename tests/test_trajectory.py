@@ -449,7 +449,7 @@ def test_the_compiled_extrema_are_the_roots_extrema_on_a_planned_trajectory(rig)
         assert np.max(np.abs(a[0] - b[0])) <= 1e-12 * scale and np.max(np.abs(a[2] - b[2])) <= 1e-12 * scale
 
 
-def test_fifty_setpoints_on_an_ellipse_plan_on_a_bounded_grid_near_toppra(rig):
+def test_fifty_setpoints_on_an_ellipse_plan_on_a_bounded_grid_near_toppra(rig, monkeypatch):
     """One rest-to-rest piece of 49 spline segments: the grid stops at
     MAX_GRID_PER_PIECE intervals (it was 4900, planned 5x slower and 1 % longer); the
     plan holds every limit (checked exactly) and is within 4 % of TOPP-RA's velocity +
@@ -461,4 +461,6 @@ def test_fifty_setpoints_on_an_ellipse_plan_on_a_bounded_grid_near_toppra(rig):
     traj = digtwin.plan(rig, task)
     d_tp, _ = toppra_duration(rig, task)
     assert d_tp < traj.duration < 1.04 * d_tp
-    assert optimal.MAX_GRID_PER_PIECE < optimal.GRID_PER_SEGMENT * (len(task.setpoints) - 1)
+    # on 100 intervals a segment (4900, no cap) the plan is no shorter (7.64 s against 7.56 s)
+    monkeypatch.setattr(optimal, "MAX_GRID_PER_PIECE", 10 ** 6)
+    assert digtwin.plan(rig, task).duration >= traj.duration

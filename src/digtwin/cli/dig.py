@@ -16,9 +16,10 @@ def _export_run(res, out: Path) -> list:
     return export_trajectory(res.trajectory, out) + export_series(out, "simulation", names, data, SERIES_UNITS)
 
 
-def _check_dig_output(rig, task, planner: str) -> None:
+def _check_dig_output(rig, task, planner: str):
     """The files of a dig run grow with its cycle (1 kHz samples of the plan and the
-    record): refused before the run when over the output budget."""
+    record): refused before the run when over the output budget. Returns the plan (the
+    run uses it)."""
     from ..budget import check_output
     from ..simulate import SERIES_UNITS
     from ..trajectory import plan
@@ -27,6 +28,7 @@ def _check_dig_output(rig, task, planner: str) -> None:
     check_output(traj.duration * 1000.0, len(TRAJECTORY_UNITS) + len(SERIES_UNITS) + 8,
                  f"the dig cycle of {traj.duration:.4g} s (1 kHz samples of the plan and the record)",
                  "raise the task's limits or the valves' nominal_flow for a shorter cycle, or raise the budget")
+    return traj
 
 
 def _cmd_robustness(args):
@@ -164,11 +166,11 @@ def _cmd_dig(args):
         return _dig_cycles(args, rig, task, soil)
     if args.soil_variation is not None:
         _soil_variation(args)                 # refused: one cycle has nothing to vary
-    _check_dig_output(rig, task, args.planner)
+    traj = _check_dig_output(rig, task, args.planner)
     bar, update = _progress_bar("dig")
     try:
         res = run_dig(rig, task, planner=args.planner, controller=args.controller,
-                      formulation=args.formulation, soil=soil, progress=update)
+                      formulation=args.formulation, soil=soil, progress=update, trajectory=traj)
     finally:
         bar.close()
     out = Path(args.out)

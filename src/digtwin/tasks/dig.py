@@ -72,7 +72,7 @@ def setpoint_holding_check(rig, task) -> list[str]:
 
 
 def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Controller = "feedforward",
-            formulation: str = "two-chamber", soil=None, progress=None) -> DigResult:
+            formulation: str = "two-chamber", soil=None, progress=None, trajectory=None) -> DigResult:
     """Plan and run the dig cycle; returns a :class:`DigResult`.
 
     Parameters
@@ -87,6 +87,8 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
         soil-tool interaction (None: digging in air).
     progress : callable, optional
         ``progress(fraction)``.
+    trajectory : Trajectory, optional
+        the task's plan by `planner`, if made already (it is then not made again).
     """
     from .._args import require_rig
     from ..simulate import simulate
@@ -98,7 +100,9 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
         raise ParameterError(f"planner = {planner!r} is not known: choose 'optimal' or 'thesis'")
     task = default_dig_task(rig) if task is None else task
     ctl = make_controller(controller) if isinstance(controller, str) else controller
-    traj = plan(rig, task, method=planner)
+    if trajectory is not None and (trajectory.task is not task or trajectory.rig is not rig):
+        raise ParameterError("trajectory must be the plan of this task on this rig (digtwin.plan(rig, task))")
+    traj = plan(rig, task, method=planner) if trajectory is None else trajectory
     if progress is not None:
         progress(0.05)
     kwargs = {} if soil is None else {"soil": soil}
