@@ -468,7 +468,7 @@ def test_a_fresh_corpus_finds_one_line_answers(tmp_path, capsys):
         (["simulate", "--step", "--duration", "2", "--sample-time", "0.0007"], ["--sample-time", "output_rate"]),
         (["identify", "flow", "--actuator", "tilt", "--from-csv", str(flow)], ["80 bar", "supply"]),
         (["identify", "flow", "--actuator", "horizontal", "--simulate", "--set", "masses.load_mass=10000"],
-         ["beyond what the supply gives"]),
+         ["the supply cannot hold the load", "lower masses.load_mass"]),
         (["identify", "frf", "--actuator", "tilt", "--simulate", "--at", "0,0"], ["--at", "--from-csv"]),
     ]
     for argv, words in cases:
@@ -862,3 +862,24 @@ def test_sixth_corpus_finds(capsys):
                                 (0.95, 0.0, "static")])
     notes = digtwin.plan(R, t).info.get("notes", [])
     assert any("setpoint(s) 1 rounds no corner" in n for n in notes), notes
+
+
+def test_left_alone_lines_mended(capsys):
+    """What the fifth corpus's note left alone: an empty element of a comma list is named
+    with the whole text; a finite value beyond any float in SI (1e308 bar) is reported in
+    the unit it was given, not as 'inf'; a virtual experiment under a load the supply
+    cannot hold says so, instead of blaming its own record ("column u is constant")."""
+    code, out, err = _run(["statics", "--xp", ",,,", "--xm", "0.1"], capsys)
+    assert code == 2 and "--xp = ',,,' has an empty element" in err
+    code, out, err = _run(["simulate", "--step", "--set", "supply.pressure=1e308"], capsys)
+    assert code == 2 and "1e+308 bar" in err and "inf" not in err
+    with pytest.raises(digtwin.ParameterError, match="beyond any float"):
+        digtwin.load_rig(overrides={"supply.pressure": "1e308 bar"})
+    from digtwin.identify.experiments import breakaway_runs, frf_experiment
+    heavy = digtwin.load_rig(overrides={"masses.load_mass": 1e4})
+    for run in (frf_experiment, breakaway_runs):
+        with pytest.raises(digtwin.ParameterError, match="cannot hold the load.*lower masses.load_mass"):
+            run(heavy, "tilt")
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--set", "masses.load_mass=1e4"],
+                          capsys)
+    assert code == 2 and "the frf experiment on the tilt actuator: the supply cannot hold the load" in err

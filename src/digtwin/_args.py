@@ -48,7 +48,10 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
             raise ParameterTypeError(f"{name} = {_show(value)} is not a number with an optional unit: {exc}") from None
         if u is not None and not units.compatible(u, unit):
             raise ParameterError(f"{name} = {_show(value)}: unit {u!r} does not convert to {unit}")
-        return np.asarray(units.to_si(v, u) if u else v, dtype=float)
+        si = np.asarray(units.to_si(v, u) if u else v, dtype=float)
+        if not np.isfinite(si):
+            raise ParameterError(f"{name} = {_show(value)} is beyond any float in {unit}")
+        return si
     if value is None or isinstance(value, (bytes, bool, np.bool_)):
         raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
     try:

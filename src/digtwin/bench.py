@@ -429,7 +429,27 @@ def bench_learn(*, repeats: int = 7, progress=None) -> dict:
             "targets": {"ilc_update_per_simulation_max": 0.5}}
 
 
-#: benchmarks by name
+def _timed_kernel(rig, points: list, start_at: float) -> tuple:
+    """(start, end) wall-clock times of the batch kernel over `points` on one thread in
+    this process, started at `start_at` (time.time()) so that several processes run it
+    at once: what the machine gives to processes that share nothing."""
+    import numba
+    from .control import FeedforwardController
+    from .simulate import simulate_batch
+    from .tasks import default_dig_task
+    from .trajectory import plan
+    numba.set_num_threads(1)
+    rigs = [rig.with_overrides({k: {"value": v, "unit": "Pa" if k == "supply.pressure" else "kg"}
+                                for k, v in p.items()}) for p in points]
+    traj = plan(rig, default_dig_task(rig))
+    simulate_batch(rigs[:1], traj, FeedforwardController())
+    while time.time() < start_at:
+        time.sleep(0.01)
+    t0 = time.time()
+    simulate_batch(rigs, traj, FeedforwardController())
+    return t0, time.time()
+
+
 def bench_sweep(*, points: int = 768, repeats: int = 3, progress=None) -> dict:
     """Dig cycles per hour on this machine: a sweep of `points` design points that share
     one plan (bucket load and supply pressure: the simulation is the work), through
@@ -480,6 +500,7 @@ def bench_sweep(*, points: int = 768, repeats: int = 3, progress=None) -> dict:
 
     from distributed import Client, LocalCluster
     walls = {1: [], 2: []}
+    client_cpu = {1: [], 2: []}
     with ExitStack() as stack:
         clients = {}
         for workers in (1, 2):
@@ -493,23 +514,42 @@ def bench_sweep(*, points: int = 768, repeats: int = 3, progress=None) -> dict:
         for rep in range(repeats):
             for workers in (1, 2):
                 note(f"sweep on a LocalCluster of {workers} worker(s), run {rep + 1} of {repeats}")
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 res = run_sweep(rig, tree, pts, client=clients[workers], chunk=max(1, len(pts) // (4 * workers)))
                 walls[workers].append(time.perf_counter() - t0)
+                # what the client and the scheduler (threads of this process) took of the cores
+                client_cpu[workers].append(time.process_time() - c0)
                 assert all(r["status"] == "ok" for r in res["rows"])
+        # the machine's own ceiling: the batch kernel alone in the same worker processes, all
+        # of them at once (client.run, no scheduler, no chunks, no rows), best of `repeats`
+        half = pts[: max(1, len(pts) // 2)]
+        for workers in (1, 2):
+            clients[workers].run(_timed_kernel, rig, half, 0.0)
+        ceiling = {1: [], 2: []}
+        for rep in range(repeats):
+            for workers in (1, 2):
+                note(f"the batch kernel alone in {workers} worker process(es) at once, run {rep + 1} of {repeats}")
+                spans = list(clients[workers].run(_timed_kernel, rig, half, time.time() + 0.5).values())
+                ceiling[workers].append(workers * len(half) / (max(b for _, b in spans) - min(a for a, _ in spans)))
+    out["kernel_1_process_cycles_per_hour"] = 3600.0 * max(ceiling[1])
+    out["kernel_2_processes_cycles_per_hour"] = 3600.0 * max(ceiling[2])
+    out["machine_scaling_1_to_2_processes"] = max(ceiling[2]) / max(ceiling[1])
     for workers in (1, 2):
         wall = min(walls[workers])
         out[f"sweep_{workers}_workers_s"] = wall
         out[f"sweep_{workers}_workers_s_all"] = walls[workers]
+        out[f"sweep_{workers}_workers_client_cpu_s"] = min(client_cpu[workers])
         out[f"sweep_{workers}_workers_cycles_per_hour"] = 3600.0 * len(pts) / wall
     out["serial_cycles_per_hour"] = 3600.0 / per
     out["kernel_cycles_per_hour_per_core"] = 3600.0 / kern
     out["scaling_1_to_2_workers"] = out["sweep_1_workers_s"] / out["sweep_2_workers_s"]
+    out["scaling_over_machine"] = out["scaling_1_to_2_workers"] / out["machine_scaling_1_to_2_processes"]
     out["sweep_2_workers_over_serial"] = out["sweep_2_workers_cycles_per_hour"] / out["serial_cycles_per_hour"]
     out["sweep_2_workers_over_kernel_one_core"] = (out["sweep_2_workers_cycles_per_hour"]
                                                     / out["kernel_cycles_per_hour_per_core"])
     return out
 
 
+#: benchmarks by name
 BENCHMARKS = {"sim": bench_sim, "plan": bench_plan, "identify": bench_identify, "learn": bench_learn,
               "sweep": bench_sweep}

@@ -258,6 +258,8 @@ def field_specs() -> dict[str, FieldSpec]:
 
 
 _SPECS = field_specs()
+#: each parameter's attribute path (what Rig.values walks, without re-splitting names)
+_PATHS = {n: tuple(n.split(".")) for n in _SPECS}
 
 
 @dataclass(frozen=True)
@@ -314,7 +316,13 @@ class Rig:
 
     def values(self) -> dict[str, Any]:
         """All parameters as ``{dotted name: SI value}``."""
-        return {n: self.get(n) for n in _SPECS}
+        out = {}
+        for n, path in _PATHS.items():
+            obj: Any = self
+            for part in path:
+                obj = getattr(obj, part)
+            out[n] = obj
+        return out
 
     def with_overrides(self, overrides: Mapping[str, Any], source: str = "override") -> "Rig":
         """A new rig with some values replaced; see :func:`load_rig` for the value forms
@@ -330,7 +338,8 @@ class Rig:
             spec = _spec(key)
             flat[key] = _convert(spec, raw, where="override", bare=spec.si)
             sources[key] = _source_of(raw, source)
-        return _build(self.name, flat, sources)
+        # the others are this rig's, checked when it was built
+        return _build(self.name, flat, sources, only=overrides.keys())
 
     def table(self) -> list[dict[str, Any]]:
         """Rows for a parameter table: name, value in edge unit, unit, SI value, description, source."""
@@ -435,9 +444,15 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         raise ParameterError(f"rig parameter {spec.name}: unit {unit!r} does not convert to "
                              f"{spec.si}; use {spec.edge}")
     try:
-        return float(units.to_si(float(value), unit))
+        given = float(value)
+        si = float(units.to_si(given, unit))
     except OverflowError:
         raise ParameterError(f"rig parameter {spec.name} = {value!r:.40} is too large to be a number") from None
+    if math.isfinite(given) and not math.isfinite(si):
+        # finite as given, beyond a float in SI (1e308 bar): say so in the user's unit
+        raise ParameterError(f"rig parameter {spec.name} = {float(value):g} {unit} is out of range "
+                             f"(beyond any float in {spec.si}): allowed {spec.allowed()}")
+    return si
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -452,12 +467,14 @@ def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def _build(name: str, flat: Mapping[str, Any], sources: Mapping[str, str]) -> Rig:
+def _build(name: str, flat: Mapping[str, Any], sources: Mapping[str, str], only=None) -> Rig:
+    """The rig of `flat` (SI), each value checked against its range (`only`: just those
+    names, the rest known good), then the parameters against each other."""
     missing = [n for n in _SPECS if n not in flat]
     if missing:
         raise ParameterError(f"rig parameter {missing[0]!r} is missing")
-    for n, spec in _SPECS.items():
-        spec.check(flat[n])
+    for n in (_SPECS if only is None else only):
+        _SPECS[n].check(flat[n])
 
     def group(cls, prefix):
         return cls(**{f.name: flat[prefix + f.name] for f in dataclasses.fields(cls)})

@@ -78,7 +78,11 @@ _SEED = _int_type(0, 2 ** 63 - 1, "a seed (a whole number >= 0)")
 def _quantity(text: str, si: str, name: str) -> np.ndarray:
     """Parse ``0.02``, ``"20 mm"`` or a comma list ``0.02,0.1`` into SI floats."""
     out = []
-    for item in text.split(","):
+    items = text.split(",")
+    if len(items) > 1 and any(not i.strip() for i in items):
+        raise _UsageError(f"--{name} = {text!r} has an empty element: give numbers separated by commas, "
+                          f"e.g. 0.02,0.1 ({si} by default)")
+    for item in items:
         try:
             value, unit = units.parse_quantity(item)
         except ValueError as exc:
@@ -87,10 +91,11 @@ def _quantity(text: str, si: str, name: str) -> np.ndarray:
         unit = unit or si
         if not units.compatible(unit, si):
             raise _UsageError(f"--{name} = {item.strip()!r}: unit {unit!r} does not convert to {si}")
-        out.append(units.to_si(value, unit))
+        si_value = units.to_si(value, unit)
+        if not np.isfinite(si_value):
+            raise _UsageError(f"--{name} = {item.strip()!r} is beyond any float in {si}")
+        out.append(si_value)
     arr = np.asarray(out, float)
-    if not np.all(np.isfinite(arr)):
-        raise _UsageError(f"--{name} = {text!r} is not finite")
     return arr if arr.size > 1 else arr[0]
 
 

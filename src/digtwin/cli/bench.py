@@ -89,6 +89,10 @@ def _cmd_bench(args):
                       f"the sweep is {r['sweep_2_workers_over_serial']:.1f}x that",
                       f"  batch kernel alone, one core: {r['kernel_cycles_per_hour_per_core']:,.0f} cycles/hour "
                       f"({r['kernel_per_cycle_one_core_s'] * 1e3:.1f} ms per cycle)",
+                      f"  this machine's own ceiling, the kernel alone in 1 and 2 worker processes at once: "
+                      f"{r['kernel_1_process_cycles_per_hour']:,.0f} and {r['kernel_2_processes_cycles_per_hour']:,.0f} "
+                      f"cycles/hour ({r['machine_scaling_1_to_2_processes']:.2f}x); the sweep's scaling is "
+                      f"{100 * r['scaling_over_machine']:.0f} % of it",
                       f"  wrote {r['file']}"]
         if name == "learn":
             lines += [f"learn: the dig cycle ({r['cycle_s']:.2f} s, {r['samples']} samples per axis)",

@@ -45,7 +45,7 @@ def _value(p, text: str, where: str) -> float:
         raise _UsageError(f"{where}: unit {unit!r} does not convert to {p.si}")
     v = float(units.to_si(v, unit))
     if not math.isfinite(v):
-        raise _UsageError(f"{where}: {text.strip()!r} is not finite")
+        raise _UsageError(f"{where}: {text.strip()!r} is beyond any float in {p.si}")
     return v
 
 

@@ -64,6 +64,16 @@ def _noise_std(signal_, snr_db):
     return float(np.std(signal_ - np.mean(signal_)) * 10 ** (-snr_db / 20))
 
 
+def _holdable(rig, xp, xm, what: str) -> None:
+    """ParameterError where the supply cannot hold the load at the poses (`xp`, `xm`) an
+    experiment holds or passes: its record would show a sinking load, not the actuator,
+    and the estimate would blame the record (a constant column, a piston off its stroke)."""
+    from ..statics import holding_check
+    lines = holding_check(rig, xp, xm)
+    if lines:
+        raise ParameterError(f"{what}: {lines[0]}: lower masses.load_mass or raise supply.pressure")
+
+
 def frf_pose(rig):
     """The pose of the seed's FRF measurements (4.2.1: "around the center position"):
     both pistons at mid-stroke [m]."""
@@ -117,6 +127,7 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
                                     and 0 <= pp[1] <= rig.tilt.cylinder.stroke):
             raise ParameterError(f"pose = {pose!r:.60} must be (xp, xm) within the strokes [m]")
         xp0, xm0 = (float(v) for v in pp)
+    _holdable(rig, xp0, xm0, f"the frf experiment on the {actuator} actuator")
     rng = np.random.default_rng(seed)
     dt = rig.controller.sample_time or 1e-3
     n0 = int(round(settle / dt))
@@ -177,6 +188,9 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     c = act.cylinder
     lo = c.cushion_length + 0.03
     hi = c.stroke - c.cushion_length - 0.03
+    span = np.linspace(lo, hi, 9)
+    _holdable(rig, span if k == 0 else np.full(9, xp0), np.full(9, xm0) if k == 0 else span,
+              f"the friction test on the {actuator} actuator")
     if k == 0:
         lo, hi = max(lo, 0.05), min(hi, 0.30)
     from .._args import real, real_array, whole
@@ -254,6 +268,9 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     start = [xp0, xm0]
     start[k] = act.cylinder.cushion_length + 0.02
     travel = act.cylinder.stroke - 2 * (act.cylinder.cushion_length + 0.02)
+    span = np.linspace(start[k], start[k] + travel, 9)
+    _holdable(rig, span if k == 0 else np.full(9, start[0]), np.full(9, start[1]) if k == 0 else span,
+              f"the flow-gain test on the {actuator} actuator")
     t_travel = travel / act.max_speed
     duration = 0.1 + t_travel
     ref = Reference.step(rig, xp0=start[0], xm0=start[1], duration=duration)
@@ -310,6 +327,7 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
         rig = rig.with_overrides({f"{actuator}.friction.law": "lugre"}, source="breakaway test: LuGre law")
     act = rig.actuator(actuator)
     pose = list(start_pose(rig))
+    _holdable(rig, pose[0], pose[1], f"the breakaway test on the {actuator} actuator")
     c, v = act.cylinder, act.valve
     f_load = abs(static_forces(rig, pose[0], pose[1])[k]) + act.friction.coulomb + act.friction.stribeck_force
     span = rig.supply.pressure - rig.supply.return_pressure
