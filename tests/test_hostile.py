@@ -14,6 +14,7 @@ import math
 import os
 import random
 import shutil
+import re
 import signal
 import subprocess
 import sys
@@ -883,3 +884,81 @@ def test_left_alone_lines_mended(capsys):
     code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--set", "masses.load_mass=1e4"],
                           capsys)
     assert code == 2 and "the frf experiment on the tilt actuator: the supply cannot hold the load" in err
+
+
+def test_seventh_corpus_finds(capsys, tmp_path):
+    """The seventh corpus (430 cases, no traceback, hang, warning or mixed folder): values
+    just past a limit read inside it when rounded; messages without their file, option
+    or value; options accepted and ignored (a one-point axis from START to STOP, --seed
+    on a grid, --ros2-rate without ros2, step options beside a reference file, an option
+    given twice); plan silent about a velocity the valve cannot give; linear at an end
+    stop; and the horizontal's hydraulic mode lost where the two modes couple."""
+    def err_of(argv):
+        code, _, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        return err
+    # a value past a limit reads past it
+    assert "= 1000.00001 bar is out of range: allowed [0.1, 1000] bar" in err_of(
+        ["rig", "show", "--set", "supply.pressure=1000.00001"])
+    with pytest.raises(digtwin.ParameterError, match=r"= 0\.09999999 bar is out of range"):
+        digtwin.load_rig(overrides={"supply.pressure": 9999.999})
+    lim = tmp_path / "v.toml"
+    lim.write_text('[limits.horizontal]\nvelocity = 4.7352024922119\n[[setpoints]]\nx = 0.75\ny = 0.0\n'
+                   'kind = "static"\n[[setpoints]]\nx = 0.9\ny = -0.1\nkind = "static"\n')
+    e = err_of(["plan", str(lim)])
+    shown, hi = re.search(r"velocity = ([0-9.e+-]+) m/s is out of range \[[0-9.e+-]+, ([0-9.e+-]+)\]", e).groups()
+    assert float(shown) > float(hi), e
+    # the value as given, the file, the option
+    assert "= '2 m^3/min' is not a number" in err_of(["rig", "show", "--set", "tilt.valve.nominal_flow=2 m^3/min"])
+    assert "horizontal.cylinder.stroke = 8 m" in err_of(["statics", "--xp", "0.1", "--xm", "0.1", "--set",
+                                                         "horizontal.cylinder.stroke=8"])
+    rec = tmp_path / "two.csv"
+    rec.write_text("t [s],w [A],u [A],y [m]\n0,0.01,0.02,0.1\n0.001,0.01,0.02,0.1\n")
+    assert f"--from-csv {rec}: record: column t has 2 samples: a record needs at least 64" in err_of(
+        ["identify", "frf", "--actuator", "horizontal", "--from-csv", str(rec)])
+    sp = tmp_path / "sp.toml"
+    sp.write_text('[spred]\n"supply.bulk_modulus" = { rel_sd = 0.05 }\n')
+    assert f"--spread {sp}" in err_of(["robustness", "--runs", "3", "--spread", str(sp), "--out", str(tmp_path / "r")])
+    sp.write_text('[spread]\n"supply.bulk_modulus" = { rel_sd = 0.05, sorce = "x" }\n')
+    assert "'sorce'" in err_of(["robustness", "--runs", "3", "--spread", str(sp), "--out", str(tmp_path / "r")])
+    assert "LO = 2 kg must be below HI = 2 kg" in err_of(["sweep", "--lhs", "3", "--range", "masses.load_mass=2 kg:2 kg",
+                                                          "--out", str(tmp_path / "s")])
+    # nothing accepted and ignored
+    assert "N = 1 point cannot reach" in err_of(["sweep", "--set", "masses.load_mass=0:4:1", "--out", str(tmp_path / "s")])
+    assert "START equals STOP" in err_of(["sweep", "--set", "masses.load_mass=2:2:3", "--out", str(tmp_path / "s")])
+    assert "--seed 9 seeds the Latin hypercube" in err_of(["sweep", "--set", "masses.load_mass=0:4:2", "--seed", "9",
+                                                           "--out", str(tmp_path / "s")])
+    assert "add ros2 to --format" in err_of(["plan", "--ros2-rate", "50", "--out", str(tmp_path / "p")])
+    code, _, _ = _run(["plan", "--out", str(tmp_path / "p")], capsys)
+    assert code == 0
+    assert "--duration shape(s) a --step" in err_of(["simulate", str(tmp_path / "p" / "trajectory.csv"),
+                                                     "--duration", "0.5"])
+    assert "argument --xp: given twice" in err_of(["kinematics", "forward", "--xp", "0.02", "--xm", "0.142",
+                                                   "--xp", "0.2"])
+    assert "--set masses.load_mass is given twice" in err_of(["statics", "--xp", "0.2", "--xm", "0.1", "--set",
+                                                              "masses.load_mass=0", "--set", "masses.load_mass=5"])
+    # units and whole numbers where a quantity is asked for
+    code, _, err = _run(["dig", "--cycles", "2.0", "--soil", "fee", "--soil-variation", "20 %", "--out",
+                         str(tmp_path / "d")], capsys)
+    assert code == 0, err
+    assert "(0, 200] dB" in err_of(["identify", "frf", "--actuator", "tilt", "--simulate", "--snr", "0 dB"])
+    # plan warns as dig does
+    fast = tmp_path / "fast.toml"
+    fast.write_text(lim.read_text().replace("4.7352024922119", '{value = 0.1, unit = "m/s"}'))
+    code, out, _ = _run(["plan", str(fast)], capsys)
+    assert code == 0 and "warning: the task's horizontal velocity limit 0.1 m/s is above" in out
+    # linear: refused at either end stop, and the horizontal mode found where the modes couple
+    for xp in ("0", "0.4"):
+        assert "end stop" in err_of(["linear", "--actuator", "horizontal", "--xp", xp, "--xm", "0.142"])
+    from digtwin.linear import linearise, transfer_model
+    R = digtwin.load_rig()
+    for xp in (0.3, 0.397):
+        m = linearise(R, xp, 0.142).mode("horizontal")
+        assert m["assigned"] and m["share"]["horizontal"] > 0.3
+        # the coupled mode lies within 10 % of the decoupled (2.26) value
+        assert abs(m["w0"] / transfer_model(R, "horizontal", xp, 0.142).w0 - 1) < 0.1
+    # the API: a wrong kind of argument is a TypeError naming it
+    from digtwin.tasks import default_dig_task
+    tr = digtwin.plan(R, default_dig_task(R))
+    with pytest.raises(TypeError, match="controller = 'feedforward'"):
+        digtwin.simulate(R, tr, "feedforward")

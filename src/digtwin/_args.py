@@ -79,9 +79,9 @@ def real(value, name: str, unit: str, lo: float | None = None, hi: float | None 
     if not np.isfinite(v):
         raise ParameterError(f"{name} = {v!r} {unit} is not finite")
     if (lo is not None and (v < lo or (open_lo and v == lo))) or (hi is not None and v > hi):
-        left = "(" if open_lo else "["
-        rng = f"{left}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
-        raise ParameterError(f"{name} = {v:g} {unit} is out of range {rng} {unit}")
+        from .units import show_outside
+        vs, los, his = show_outside(v, lo, hi)
+        raise ParameterError(f"{name} = {vs} {unit} is out of range {'(' if open_lo else '['}{los}, {his}] {unit}")
     return v
 
 

@@ -260,6 +260,9 @@ _RED = (S_X1, S_PSI, S_DX1, S_DPSI, S_P1H, S_P2H, S_P1T, S_P2T)
 _RED_SEALS = _RED + (S_ZH, S_ZT)
 #: which reduced states belong to which actuator's hydraulics
 ACTUATOR_STATES = {"horizontal": (4, 5), "tilt": (6, 7)}
+#: how near an end of its stroke a piston may be linearised [m]: the derivatives'
+#: differences reach 0.1 um (in x1 and psi) and must not straddle the end stop's kink
+END_STOP_ZONE = 1e-6
 #: how friction enters a linearisation at rest
 FRICTION_MODES = ("presliding", "law")
 
@@ -278,8 +281,13 @@ class Linearisation:
     t: float | None = None          #: the instant of a trajectory it was taken at (None: at rest)
 
     def modes(self):
-        """Oscillatory modes as a list of dicts: w0 [rad/s], damping [-], and the
-        actuator whose pressures take part most (by eigenvector weight)."""
+        """Oscillatory modes as a list of dicts: w0 [rad/s], damping [-], each
+        actuator's `share` of the mode's pressure motion (eigenvector weight), and the
+        `actuator` it belongs to. One mode per actuator, paired by the largest shares
+        first: where the two hydraulic modes couple strongly (the horizontal piston far
+        out, 217 and 301 rad/s at xp = 0.3 m) both may lean to the tilt's pressures, and
+        the horizontal's is still the one with more of its own; any further mode is
+        `assigned` False, labelled by its larger share."""
         lam, vec = np.linalg.eig(self.A)
         out = []
         for i, l in enumerate(lam):
@@ -287,13 +295,24 @@ class Linearisation:
                 continue
             v = np.abs(vec[:, i])
             weights = {a: float(np.sum(v[list(idx)] ** 2)) for a, idx in ACTUATOR_STATES.items()}
-            out.append({"w0": float(abs(l)), "damping": float(-l.real / abs(l)),
-                        "actuator": max(weights, key=weights.get), "eigenvalue": complex(l)})
-        return sorted(out, key=lambda m: m["w0"])
+            total = sum(weights.values()) or 1.0
+            share = {a: w / total for a, w in weights.items()}
+            out.append({"w0": float(abs(l)), "damping": float(-l.real / abs(l)), "share": share,
+                        "actuator": max(share, key=share.get), "assigned": False, "eigenvalue": complex(l)})
+        out.sort(key=lambda m: m["w0"])
+        pairs = sorted(((m["share"][a], -k, a) for k, m in enumerate(out) for a in ACTUATOR_STATES), reverse=True)
+        taken = set()
+        for _, k, a in pairs:
+            m = out[-k]
+            if a in taken or m["assigned"]:
+                continue
+            m["actuator"], m["assigned"] = a, True
+            taken.add(a)
+        return out
 
     def mode(self, actuator: str) -> dict:
-        """The oscillatory mode dominated by `actuator`'s hydraulics."""
-        ms = [m for m in self.modes() if m["actuator"] == actuator]
+        """The oscillatory mode of `actuator`'s hydraulics (see :meth:`modes`)."""
+        ms = [m for m in self.modes() if m["actuator"] == actuator and m["assigned"]]
         if not ms:
             raise ParameterError(f"no oscillatory mode of the {actuator} actuator at this operating point")
         return ms[0]
@@ -358,6 +377,12 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
     red = _RED_SEALS if lugre else _RED
     xp = rig.horizontal.cylinder.stroke / 2 if xp is None else real(xp, "xp", "m")
     xm = rig.tilt.cylinder.stroke / 2 if xm is None else real(xm, "xm", "m")
+    for name, x, a in (("xp", xp, "horizontal"), ("xm", xm, "tilt")):
+        stroke = rig.actuator(a).cylinder.stroke
+        if min(abs(x), abs(x - stroke)) < END_STOP_ZONE:
+            raise ParameterError(f"{name} = {x:g} m is at the {a} piston's end stop (within "
+                                 f"{END_STOP_ZONE * 1e6:g} um of 0 or {stroke:g} m): a linearisation there is of "
+                                 "the stop's contact, not of the oil column; choose a pose inside the stroke")
     y0 = initial_state(rig, xp, xm, formulation, load_mass)
     if isinstance(spool, str):
         if spool != HOLD:

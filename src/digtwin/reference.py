@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, ParameterTypeError
 
 __all__ = ["Reference", "as_reference", "dig_like", "DIG_LIKE_POINTS"]
 
@@ -253,7 +253,8 @@ def as_reference(rig, reference) -> Reference:
                                      s.get("ap"), s.get("am"), dt=1e-3)
     if isinstance(reference, (tuple, list)) and len(reference) >= 3:
         return Reference.from_arrays(rig, *reference)
-    raise ParameterError("reference must be a Reference, a trajectory with .sample(rate), or (t, xp, xm)")
+    raise ParameterTypeError(f"reference = {reference!r:.60} must be a Reference, a trajectory with .sample(rate), "
+                             "or (t, xp, xm)")
 
 
 def dig_like(rig, durations=(5.0, 12.0, 3.0, 16.0), dwell=1.0, points=DIG_LIKE_POINTS) -> Reference:

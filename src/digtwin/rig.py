@@ -206,13 +206,14 @@ class FieldSpec:
     doc: str
     choices: tuple[str, ...] | None
 
-    def allowed(self) -> str:
-        """What values are allowed, in edge units, for error messages."""
+    def allowed(self, lo: str | None = None, hi: str | None = None) -> str:
+        """What values are allowed, in edge units, for error messages (`lo`, `hi`: the
+        ends as already shown)."""
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
-        lo = units.from_si(self.lo, self.edge)
-        hi = units.from_si(self.hi, self.edge)
-        return (f"{'(' if self.lo_open else '['}{lo:g}, {hi:g}{')' if self.hi_open else ']'} "
+        lo = f"{units.from_si(self.lo, self.edge):g}" if lo is None else lo
+        hi = f"{units.from_si(self.hi, self.edge):g}" if hi is None else hi
+        return (f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'} "
                 f"{self.edge}")
 
     def check(self, value) -> None:
@@ -231,9 +232,10 @@ class FieldSpec:
         bad_lo = value <= self.lo if self.lo_open else value < self.lo
         bad_hi = value >= self.hi if self.hi_open else value > self.hi
         if bad_lo or bad_hi:
-            shown = units.from_si(value, self.edge)
-            raise ParameterError(f"rig parameter {self.name} = {shown:g} {self.edge} is out of "
-                                 f"range: allowed {self.allowed()}")
+            shown, lo, hi = units.show_outside(units.from_si(value, self.edge), units.from_si(self.lo, self.edge),
+                                               units.from_si(self.hi, self.edge))
+            raise ParameterError(f"rig parameter {self.name} = {shown} {self.edge} is out of "
+                                 f"range: allowed {self.allowed(lo, hi)}")
 
 
 def _specs_of(cls, prefix: str) -> list[FieldSpec]:
@@ -427,7 +429,7 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         try:
             value, unit_in = units.parse_quantity(value)
         except ValueError as exc:
-            raise ParameterError(f"rig parameter {spec.name} = {raw!r} is not a number"
+            raise ParameterError(f"rig parameter {spec.name} = {value!r} is not a number"
                                  f" (with an optional unit): {exc}") from None
         if unit_in and isinstance(raw, Mapping) and raw.get("unit") and units.normalise(raw["unit"]) != units.normalise(unit_in):
             raise ParameterError(f"rig parameter {spec.name} in {where}: value {raw['value']!r} carries the unit "
@@ -520,8 +522,18 @@ def _check_consistency(rig: Rig) -> None:
         if fr.law == "lugre" and fr.coulomb <= 0.0:
             raise ParameterError(f"rig parameter {a}.friction.coulomb = {fr.coulomb:g} N must be above 0 N "
                                  f"with {a}.friction.law = 'lugre' (the bristles' steady deflection is Fc / sigma0)")
-    from .kinematics import start_pose  # geometry check needs the kinematics
+    from .errors import UnreachableError
+    from .kinematics import configuration, start_pose  # geometry check needs the kinematics
     start_pose(rig)
+    sp, sm = rig.horizontal.cylinder.stroke, rig.tilt.cylinder.stroke
+    try:
+        configuration(rig, sp / 2, sm / 2)
+    except UnreachableError as exc:
+        why = str(exc).split("cannot be assembled: ", 1)[-1]
+        raise ParameterError(f"rig parameters horizontal.cylinder.stroke = {sp:g} m and tilt.cylinder.stroke = "
+                             f"{sm:g} m do not fit the geometry: at mid-stroke (the pose of the rig's summary, "
+                             f"the FRF and the linear model) the mechanism cannot be assembled ({why}); "
+                             f"geometry.x1_max = {rig.geometry.x1_max:g} m") from None
 
 
 def _read_toml(path: Path | str, what: str) -> dict[str, Any]:

@@ -33,7 +33,7 @@ from numba import njit, prange
 from .control import C_LEAD, Controller, PController, control_law
 from ._args import require_rig
 from .budget import check_allocation
-from .errors import ParameterError, PhysicsWarning, SimulationError, UnreachableError
+from .errors import ParameterError, ParameterTypeError, PhysicsWarning, SimulationError, UnreachableError
 from ._jit import variant
 from .plant.model import _FM, NOUT, input_step, mechanism, plant_outputs, plant_rhs, plant_rhs_lugre
 from .plant.params import (A_WN, A_ZETA, G_PCAV, OFF_H, OFF_T, NDYN, NSTATE, NSTATE_LUGRE, S_DPSI, S_DX1, S_LOAD, S_P1H, S_P1T,
@@ -731,7 +731,8 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     ref = as_reference(rig, reference)
     controller = PController() if controller is None else controller
     if not isinstance(controller, Controller):
-        raise ParameterError("controller must be a digtwin.control.Controller")
+        raise ParameterTypeError(f"controller = {controller!r:.60} must be a digtwin.control.Controller "
+                                 "(e.g. digtwin.control.make_controller('feedforward'))")
     Ts = controller.sample_time(rig)
     inj = controller.injection(rig, ref)
     if inj is not None:
@@ -921,7 +922,8 @@ class PlantStepper:
             controller = PController(kp_horizontal=0.0, kp_tilt=0.0, sample_time=0.0)
         controller = PController() if controller is None else controller
         if not isinstance(controller, Controller):
-            raise ParameterError("controller must be a digtwin.control.Controller")
+            raise ParameterTypeError(f"controller = {controller!r:.60} must be a digtwin.control.Controller "
+                                 "(e.g. digtwin.control.make_controller('feedforward'))")
         self.rig, self.inputs, self.controller = rig, inputs, controller
         self.Ts = controller.sample_time(rig)
         self._P = pack(rig)
@@ -1172,7 +1174,8 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
         raise ParameterError("simulate_batch: the rigs mix friction laws (smooth and LuGre): batch them apart")
     controller = PController() if controller is None else controller
     if not isinstance(controller, Controller):
-        raise ParameterError("controller must be a digtwin.control.Controller")
+        raise ParameterTypeError(f"controller = {controller!r:.60} must be a digtwin.control.Controller "
+                                 "(e.g. digtwin.control.make_controller('feedforward'))")
     if controller.adapt_period > 0:
         raise ParameterError(f"simulate_batch: the {controller.name} controller adapts online between periods: "
                              "run it with simulate()")

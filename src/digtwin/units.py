@@ -16,7 +16,7 @@ import math
 import re
 
 __all__ = ["UNITS", "to_si", "from_si", "compatible", "parse_quantity", "normalise", "known",
-           "BAR", "LPM", "MM", "DEG"]
+           "show_outside", "si_unit", "BAR", "LPM", "MM", "DEG"]
 
 #: Common factors, for code at the edges (plots, reports) that wants them by name.
 BAR = 1e5            # Pa per bar
@@ -165,6 +165,11 @@ def known(unit: str) -> bool:
     return normalise(unit) in UNITS
 
 
+def si_unit(unit: str) -> str:
+    """The SI unit that `unit` converts to ('Hz' -> its SI spelling, 'l/min' -> 'm^3/s')."""
+    return _lookup(unit)[1]
+
+
 def compatible(unit: str, si_unit: str) -> bool:
     """True when `unit` converts to `si_unit`."""
     return _lookup(unit)[1] == si_unit
@@ -215,3 +220,20 @@ def parse_quantity(text: str) -> tuple[float, str | None]:
         return value, None
     _lookup(unit)
     return value, unit
+
+
+def show_outside(value: float, lo: float | None, hi: float | None, digits: int = 6) -> tuple[str, str, str]:
+    """``(value, lo, hi)`` as text, all at the fewest significant digits (`digits` or more)
+    at which the value, outside [lo, hi], also reads outside it: 1000.00001 against
+    1000 is "1000.00001", not "1000" (None: an open end, shown as "-inf" / "inf")."""
+    def fmt(x, p):
+        return ("-inf" if x is lo else "inf") if x is None else f"{x:.{p}g}"
+    if not ((lo is not None and value < lo) or (hi is not None and value > hi)):
+        return fmt(value, digits), fmt(lo, digits), fmt(hi, digits)      # on an open end
+    for p in range(digits, 18):
+        v, a, b = fmt(value, p), fmt(lo, p), fmt(hi, p)
+        if (lo is not None and value < lo and float(v) < float(a)) or (hi is not None and value > hi
+                                                                        and float(v) > float(b)):
+            return v, a, b
+    return fmt(value, 17), fmt(lo, 17), fmt(hi, 17)
+

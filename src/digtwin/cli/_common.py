@@ -6,6 +6,7 @@ from __future__ import annotations
 __all__ = ['_soil_variation', '_Formatter', '_Parser', '_UsageError', '_int_type', '_float_type', '_SEED', '_quantity', '_scalar', '_overrides', '_rig', '_provenance', '_run_id', '_command_line', '_write_summary', '_emit', '_print', '_staged', '_rig_options', '_progress_bar', '_pair', '_task', '_soil', '_task_options', '_cycle_options', '_sensor_noise', '_existing_toml']
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -25,12 +26,28 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
         return super()._get_help_string(action)
 
 
+class _StoreOnce(argparse._StoreAction):
+    """An option that takes one value: given twice, it is an error (argparse would keep
+    the last without a word, and a --xp 0.02 ... --xp 0.2 would run on 0.2 unseen)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        seen = namespace.__dict__.setdefault("_given_once", set())
+        if self.dest in seen:
+            parser.error(f"argument {option_string}: given twice ({getattr(namespace, self.dest)!r} and "
+                         f"{values!r}): give it once")
+        seen.add(self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error and exit code 2, and defaults in the help."""
+    """argparse with a one-line error and exit code 2, defaults in the help, and every
+    one-value option refused when given twice."""
 
     def __init__(self, *a, **k):
         k.setdefault("formatter_class", _Formatter)
         super().__init__(*a, **k)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
 
     def error(self, message):  # noqa: D401 - argparse API
         if message.endswith("expected one argument"):
@@ -49,25 +66,47 @@ class _UsageError(DigtwinError, ValueError):
 # ---------------------------------------------------------------- helpers
 def _int_type(lo: int, hi: int | None = None, what: str = "a whole number"):
     """An argparse type: a whole number in [lo, hi], else a one-line usage error."""
+    allowed = f"[{lo}, {'...' if hi is None else hi}]"
+
     def parse(text):
         try:
             v = int(text, 10)
         except (TypeError, ValueError):
-            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+            try:                                  # 2.0 and 1e1 are whole numbers too
+                f = float(text)
+            except (TypeError, ValueError):
+                f = math.nan
+            if not (abs(f) < 2.0 ** 63 and f == int(f)):
+                raise argparse.ArgumentTypeError(f"{text!r} is not {what} (a whole number in {allowed})") from None
+            v = int(f)
         if v < lo or (hi is not None and v > hi):
-            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in [{lo}, {'...' if hi is None else hi}]")
+            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in {allowed}")
         return v
     return parse
 
 
-def _float_type(lo: float, hi: float, what: str):
+def _float_type(lo: float, hi: float, what: str, unit: str | None = None, open_lo: bool = False):
+    """An argparse type: a number in [lo, hi] (or (lo, hi]); with `unit`, it may carry it
+    or one that converts to it ('100 Hz', '20 %'; 'dB' for a ratio in dB)."""
+    allowed = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]" + (f" {unit}" if unit else "")
+
     def parse(text):
         try:
-            v = float(text)
-        except (TypeError, ValueError):
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number ({what})") from None
-        if not (np.isfinite(v) and lo <= v <= hi):
-            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in [{lo:g}, {hi:g}]")
+            if unit == "dB" and isinstance(text, str) and text.strip().endswith("dB"):
+                text = text.strip()[:-2]
+            if unit is not None and unit != "dB":
+                value, u = units.parse_quantity(text)
+                if u is not None and not units.compatible(u, units.si_unit(unit)):
+                    raise argparse.ArgumentTypeError(f"{text!r}: unit {u!r} does not convert to {unit} ({what} "
+                                                     f"in {allowed})")
+                v = float(units.to_si(value, u) / units.to_si(1.0, unit)) if u else float(value)
+            else:
+                v = float(text)
+        except (TypeError, ValueError) as exc:
+            why = f": {exc}" if unit not in (None, "dB") and "unknown unit" in str(exc) else ""
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number ({what} in {allowed}){why}") from None
+        if not (np.isfinite(v) and lo <= v <= hi) or (open_lo and v == lo):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {what} in {allowed}")
         return v
     return parse
 
@@ -113,6 +152,9 @@ def _overrides(pairs) -> dict:
         if "=" not in pair:
             raise _UsageError(f"--set {pair!r} must be KEY=VALUE, e.g. tilt.valve.nominal_flow=19")
         key, value = pair.split("=", 1)
+        if key.strip() in out:
+            raise _UsageError(f"--set {key.strip()} is given twice ({out[key.strip()]['value']!r} and "
+                              f"{value.strip()!r}): give it once")
         out[key.strip()] = {"value": value.strip()}       # a table: a bare number is in the edge unit
     return out
 
@@ -259,7 +301,7 @@ def _cycle_options(p):
     p.add_argument("--cycles", type=_int_type(1, 10000, "a number of cycles"), default=1, help="dig cycles in a row on the same rig (default 1)")
     p.add_argument("--sensor-noise", action="store_true",
                    help="position sensors with noise (5 um rms) and 16-bit quantisation, in the loop")
-    p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation"), default=None,
+    p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation", "-"), default=None,
                    help="with soil and --cycles: the cycle-to-cycle variation of its cohesion and density "
                         "(default 0.2: +-20 %%)")
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 
 from ._common import (_soil_variation, _UsageError, _emit, _progress_bar, _provenance, _rig, _sensor_noise, _soil, _staged, _task, _write_summary)
+from ..errors import ParameterError
 
 
 def _export_run(res, out: Path) -> list:
@@ -38,7 +39,13 @@ def _cmd_robustness(args):
     from ..tasks.robustness import parse_spreads, run_robustness
     rig = _rig(args)
     task = _task(args, rig)
-    spreads = parse_spreads(_read_toml(args.spread, "uncertainty file")) if args.spread else None
+    spreads = None
+    if args.spread:
+        try:
+            spreads = parse_spreads(_read_toml(args.spread, "uncertainty file"))
+        except ParameterError as exc:
+            msg = str(exc)
+            raise ParameterError(msg if args.spread in msg else f"--spread {args.spread}: {msg}") from None
     soil = _soil(args, task)
     bar, update = _progress_bar("robustness")
     try:

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import units
+from ..errors import ParameterError
 from ._common import (_UsageError, _emit, _existing_toml, _pair, _progress_bar, _provenance, _rig, _scalar, _staged, _write_summary)
 
 
@@ -174,7 +175,12 @@ def _cmd_identify(args):
         raise _UsageError(f"identify {kind} needs --actuator horizontal|tilt")
     opts = _frf_options(args, kind)
     data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
-    r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)
+    try:
+        r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)
+    except ParameterError as exc:
+        if args.simulate:
+            raise
+        raise ParameterError(f"--from-csv {args.from_csv}: {exc}") from None
     text = _estimate_text(r)
     files = []
     if out is not None:
@@ -216,7 +222,13 @@ def _identify_all(args, rig, out):
                 continue
             records[(kind, act)] = _identify_record(args, rig, kind, act, src)
             update(0.8 * (n + 1) / len(todo))
-        res = identify_all(rig, records, simulated=bool(args.simulate))
+        try:
+            res = identify_all(rig, records, simulated=bool(args.simulate))
+        except ParameterError as exc:
+            if folder is None or not hasattr(exc, "record"):
+                raise
+            kind, act = exc.record
+            raise ParameterError(f"--from {folder / f'{kind}_{act}.csv'}: {exc}") from None
         update(1.0)
     finally:
         bar.close()

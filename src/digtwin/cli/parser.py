@@ -75,8 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--step", action="store_true", help="a step of the piston references instead")
     sim.add_argument("--start", metavar="XP,XM", help="step: initial pistons [m] (default the start pose)")
     sim.add_argument("--to", metavar="XP,XM", help="step: final pistons [m]")
-    sim.add_argument("--t-step", default="0.5", help="step: time of the step [s] (default 0.5)")
-    sim.add_argument("--duration", default="3.0", help="step: length of the run [s] (default 3)")
+    sim.add_argument("--t-step", default=None, help="step: time of the step [s] (default 0.5)")
+    sim.add_argument("--duration", default=None, help="step: length of the run [s] (default 3)")
     sim.add_argument("--integrator", choices=("compiled", "scipy"), default="compiled",
                      help="compiled: the numba kernel (fast); scipy: solve_ivp Radau at rtol 1e-9 (the reference)")
     sim.add_argument("--formulation", choices=("two-chamber", "thesis"), default="two-chamber",
@@ -101,10 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="plan a trajectory for a task file (default: the dig task)")
     _task_options(pl, "task TOML file (default: the shipped dig task)",
                   "folder for trajectory.csv/.json/.mat, plan.json and figures", None)
-    pl.add_argument("--format", default="csv,json,mat",
+    pl.add_argument("--format", default=None,
                     help="trajectory files to write with --out, a comma list of csv, json, mat, ros2 (a ROS 2 "
                          "trajectory_msgs/JointTrajectory in YAML) (default csv,json,mat)")
-    pl.add_argument("--ros2-rate", type=_float_type(1.0, 10000.0, "a rate in Hz"), default=100.0,
+    pl.add_argument("--ros2-rate", type=_float_type(1.0, 10000.0, "a rate", "Hz"), default=None,
                     help="ros2: points per second of the JointTrajectory (default 100)")
     pl.set_defaults(func=_cmd_plan)
 
@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="FRF: the controller's hold time (default: the record's own sample time)")
     ide.add_argument("--at", metavar="XP,XM",
                      help="FRF: the pose the record was taken at [m] (default: from its y and x_other)")
-    ide.add_argument("--snr", type=float, default=None,
+    ide.add_argument("--snr", type=_float_type(0.0, 200.0, "a signal-to-noise ratio", "dB", open_lo=True), default=None,
                      help="simulated sensor noise: signal-to-noise ratio, dB > 0 (default per experiment: "
                           "FRF 40, friction, breakaway and flow 40)")
     ide.add_argument("--seed", type=_SEED, default=0, help="seed of the simulated noise (default 0)")
@@ -207,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--lhs", type=_int_type(1, 10 ** 6, "a number of points"),
                     help="a Latin hypercube of N points over the --range options instead of a grid")
     sw.add_argument("--range", metavar="KEY=LO:HI", action="append", help="with --lhs: a parameter's range")
-    sw.add_argument("--seed", type=_SEED, default=0, help="seed of the Latin hypercube")
+    sw.add_argument("--seed", type=_SEED, default=None, help="seed of the Latin hypercube (default 0)")
     sw.add_argument("--task", metavar="FILE", help="task TOML file (default: the shipped dig task)")
     _planner_option(sw)
     sw.add_argument("--controller", choices=("feedforward", "p", "pressure-feedback"), default="feedforward",

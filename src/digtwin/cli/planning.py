@@ -27,8 +27,17 @@ def _cmd_plan(args):
     rig = _rig(args)
     task = _task(args, rig)
     traj = plan(rig, task, method=args.method)
+    from ..tasks.dig import setpoint_holding_check
     summary = traj.summary()
-    formats = _formats(args.format)
+    # what dig would warn of before running it: a load the supply cannot hold at a
+    # setpoint, a velocity limit above what a valve delivers
+    summary["warnings"] = setpoint_holding_check(rig, task)
+    formats = _formats("csv,json,mat" if args.format is None else args.format)
+    if args.format is not None and not args.out:
+        raise _UsageError(f"--format {args.format} chooses the files --out writes: give --out FOLDER")
+    if args.ros2_rate is not None and "ros2" not in formats:
+        raise _UsageError(f"--ros2-rate {args.ros2_rate:g} sets the points per second of the ROS 2 trajectory: "
+                          "add ros2 to --format")
     if args.out:
         out = Path(args.out)
         files = []
@@ -41,7 +50,7 @@ def _cmd_plan(args):
             files += [f for f in export_trajectory(traj, out) if f.suffix[1:] in formats]
         if "ros2" in formats:
             from ..io import write_ros2_trajectory
-            files.append(write_ros2_trajectory(out / "trajectory_ros2.yaml", traj, rate=args.ros2_rate))
+            files.append(write_ros2_trajectory(out / "trajectory_ros2.yaml", traj, rate=100.0 if args.ros2_rate is None else args.ros2_rate))
         files += save_figure(figure_plan_path(rig, traj), out / "path")
         files += save_figure(figure_plan_profiles(traj), out / "profiles")
         files.append(_write_summary(args, out / "plan.json", summary))
@@ -57,6 +66,8 @@ def _cmd_plan(args):
                  f"tilt {100 * u['tilt']['utilisation']:.1f} % of the limit")
     for n in traj.info.get("notes", []):
         text += f"\n  note: {n}"
+    for w in summary["warnings"]:
+        text += f"\n  warning: {w}"
     if args.out:
         text += "\nwrote " + ", ".join(summary["files"])
     _emit(args, summary, text)

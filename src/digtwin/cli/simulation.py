@@ -16,6 +16,11 @@ def _reference_from_args(args, rig):
     if args.reference and args.step:
         raise _UsageError("give either REFERENCE.csv or --step, not both")
     if args.reference:
+        given = [o for o, v in (("--start", args.start), ("--to", args.to), ("--t-step", args.t_step),
+                                ("--duration", args.duration)) if v is not None]
+        if given:
+            raise _UsageError(f"{', '.join(given)} shape(s) a --step; the reference {args.reference} sets its own "
+                              "poses and times: leave them out")
         from ..io import read_record
         si = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2", "am": "m/s^2"}
         conv = read_record(args.reference, si, required=("t", "xp", "xm"), what="reference")
@@ -30,12 +35,13 @@ def _reference_from_args(args, rig):
         for v, name, stroke in zip(pair, ("xp", "xm"), strokes):
             if not 0.0 <= v <= stroke:
                 raise _UsageError(f"--{opt}: {name} = {v:g} m is outside the stroke [0, {stroke:g}] m")
-    duration = _scalar(args.duration, "s", "duration")
-    t_step = _scalar(args.t_step, "s", "t-step")
+    duration = _scalar("3.0" if args.duration is None else args.duration, "s", "duration")
+    t_step = _scalar("0.5" if args.t_step is None else args.t_step, "s", "t-step")
     if not duration >= 0.002:
         raise _UsageError(f"--duration = {args.duration!r} must be a time of at least 2 ms (two samples)")
     if not 0 <= t_step <= duration:
-        raise _UsageError(f"--t-step = {args.t_step!r} must be a time in [0, --duration = {duration:g}] s")
+        shown = "0.5 (the default)" if args.t_step is None else repr(args.t_step)
+        raise _UsageError(f"--t-step = {shown} must be a time in [0, --duration = {duration:g}] s")
     return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
 
 
@@ -94,9 +100,7 @@ def _cmd_linear(args):
     try:
         mode = lin.mode(args.actuator)
     except DigtwinError as exc:
-        raise _UsageError(f"{exc} (xp = {xp * 1e3:.1f} mm, xm = {xm * 1e3:.1f} mm; at or near an end "
-                          "stop the stop holds the piston and there is no hydraulic mode: choose --xp/--xm inside the "
-                          "strokes)") from None
+        raise _UsageError(f"{exc} (xp = {xp * 1e3:.1f} mm, xm = {xm * 1e3:.1f} mm)") from None
     data = {"actuator": args.actuator, "xp_m": xp, "xm_m": xm,
             "c3_m_per_s": tm.c3, "c4_s2": tm.c4, "c5_s": tm.c5, "c0": tm.c0, "c6_Pa_s": tm.c6,
             "w0_rad_s": tm.w0, "beta": tm.beta, "pole_rad_s": tm.pole, "regime": tm.regime,

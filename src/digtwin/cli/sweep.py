@@ -24,9 +24,21 @@ def _axis_values(name: str, text: str):
     try:
         n = int(parts[2])
     except ValueError:
-        raise _UsageError(f"--set {name}={text!r}: N = {parts[2]!r} must be a whole number >= 1") from None
+        try:                              # 1e1 is a whole number too
+            f = float(parts[2])
+        except ValueError:
+            f = float("nan")
+        if not (abs(f) < 1e18 and f == int(f)):           # (False for NaN and inf)
+            raise _UsageError(f"--set {name}={text!r}: N = {parts[2]!r} must be a whole number >= 1") from None
+        n = int(f)
     if n < 1:
         raise _UsageError(f"--set {name}={text!r}: N = {n} must be >= 1")
+    if n == 1 and lo != hi:
+        raise _UsageError(f"--set {name}={text!r}: N = 1 point cannot reach from START to STOP: give N >= 2, or "
+                          f"one value as --set {name}=VALUE")
+    if n > 1 and lo == hi:
+        raise _UsageError(f"--set {name}={text!r}: START equals STOP, so the N = {n} points would be one "
+                          f"point {n} times: give STOP != START, or one value as --set {name}=VALUE")
     if n > _MAX_POINTS:
         raise _UsageError(f"--set {name}={text!r}: N = {n} points is more than a sweep takes ({_MAX_POINTS:,}): "
                           "split it into sweeps, or sample the space with --lhs")
@@ -76,6 +88,8 @@ def _spec(args):
             raise _UsageError(f"--range {key} and --set {key}=VALUE: a key is sampled or fixed, not both")
         p = sweep_parameter(key)
         lo, hi = (_value(p, v, f"--range {key}") for v in val.split(":"))
+        if not lo < hi:
+            raise _UsageError(f"--range {key}={val!r}: LO = {lo:g} {p.si} must be below HI = {hi:g} {p.si}")
         ranges[key] = (lo, hi)
     if args.lhs is not None and not 1 <= args.lhs <= _MAX_POINTS:
         raise _UsageError(f"--lhs = {args.lhs} must be a number of points in [1, {_MAX_POINTS:,}]")
@@ -90,11 +104,13 @@ def _spec(args):
             raise _UsageError("--lhs N samples over the --range KEY=LO:HI options: give at least one")
         if axes:
             raise _UsageError("give either a grid (--set KEY=START:STOP:N) or --lhs N with --range, not both")
-        points = lhs_points(ranges, args.lhs, seed=args.seed)
+        points = lhs_points(ranges, args.lhs, seed=0 if args.seed is None else args.seed)
         names = list(ranges)
     else:
         if ranges:
             raise _UsageError("--range goes with --lhs N")
+        if args.seed is not None:
+            raise _UsageError(f"--seed {args.seed} seeds the Latin hypercube (--lhs N); a grid has no randomness")
         if not axes:
             raise _UsageError("nothing to sweep: give --set KEY=START:STOP:N (a grid) or --lhs N --range KEY=LO:HI")
         points = grid_points(axes)

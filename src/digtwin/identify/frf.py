@@ -39,6 +39,7 @@ import numpy as np
 from scipy import optimize, signal, stats
 
 from ..errors import ParameterError
+from ..units import show_outside
 
 #: Welch segments per record (about; 50 % overlap): long segments keep the Hann window's
 #: smoothing of a lightly damped resonance (a damping bias) well below the error bars
@@ -86,7 +87,8 @@ def _check_record(t, cols: dict, min_duration: float = 5.0):
         raise ParameterError(f"record time column is not uniform at row {i + 1}: step {dt[i]:.6g} s, "
                              f"median {np.median(dt):.6g} s")
     if t[-1] - t[0] < min_duration:
-        raise ParameterError(f"record is {t[-1] - t[0]:.3g} s long: at least {min_duration:g} s are needed")
+        shown, lo, _ = show_outside(float(t[-1] - t[0]), float(min_duration), None, 3)
+        raise ParameterError(f"record is {shown} s long: at least {lo} s are needed")
     return float(1.0 / np.median(dt))
 
 

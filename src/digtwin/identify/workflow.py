@@ -149,6 +149,9 @@ _POSITIONS = {"frf": (("y", 0), ("x_other", 1)), "friction": (("x", 0), ("x_othe
 #: a logger's offset, a sensor's zero, a piston in its end stop (an independent model's
 #: records reach 19 mm past the tilt's end); beyond, a wrong column or unit
 STROKE_MARGIN = 0.1
+#: the fewest samples a record may have: what the estimators need (the FRF's spectra,
+#: the friction and flow fits), said once here rather than by each in its own words
+MIN_SAMPLES = 64
 
 
 def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=None,
@@ -175,8 +178,8 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
             raise ParameterError(f"{where}: column {c} must be one-dimensional, it has shape {a.shape}")
         if n is None:
             n = a.size
-            if n < 10:
-                raise ParameterError(f"{where}: column {c} has {n} samples: a record needs at least 10")
+            if n < MIN_SAMPLES:
+                raise ParameterError(f"{where}: column {c} has {n} samples: a record needs at least {MIN_SAMPLES}")
             from ..budget import check_allocation
             # the columns and the estimators' working copies (segments, spectra, fits)
             check_allocation(n, len(COLUMNS[kind]) + 16, f"{where} ({n} samples)",
@@ -339,7 +342,12 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
     order = sorted(records, key=lambda ka: (("horizontal", "tilt").index(ka[1]), KINDS.index(ka[0])))
     results, merged, e_frf = {}, {}, []
     for kind, act in order:
-        r = identify_record(rig, kind, act, records[(kind, act)], simulated=simulated)
+        try:
+            r = identify_record(rig, kind, act, records[(kind, act)], simulated=simulated)
+        except ParameterError as exc:
+            err = ParameterError(f"the {kind} record of the {act} actuator: {exc}")
+            err.record = (kind, act)          # which record: the CLI names its file
+            raise err from None
         results[f"{kind}_{act}"] = r
         for e in r.estimates:
             if kind == "frf":

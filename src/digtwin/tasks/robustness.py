@@ -29,7 +29,17 @@ def parse_spreads(tree) -> dict[str, tuple[float, str]]:
     """``{rig parameter: (rel_sd, source)}`` from the ``[spread]`` table of an
     uncertainty file: entries ``name = { rel_sd = 0.05, source = "..." }`` or
     ``name = 0.05``."""
-    from ..rig import _spec
+    import difflib
+    from ..rig import _spec, field_specs
+    if not isinstance(tree, dict):
+        raise ParameterError(f"uncertainty = {tree!r:.40} must be a table: [spread] of rig parameter = rel_sd entries")
+    if "spread" not in tree:
+        known = field_specs()
+        other = [k for k, v in tree.items() if isinstance(v, dict) and k not in known and "." not in k]
+        if other:
+            near = difflib.get_close_matches(other[0], ["spread"], n=1, cutoff=0.5)
+            raise ParameterError(f"uncertainty: table [{other[0]}] is not known: the file holds one [spread] table "
+                                 "of rig parameter = rel_sd entries" + ("; did you mean [spread]?" if near else ""))
     table = tree.get("spread", tree)
     if not isinstance(table, dict) or not table:
         raise ParameterError("uncertainty file needs a [spread] table of rig parameter = rel_sd entries")
@@ -43,9 +53,13 @@ def parse_spreads(tree) -> dict[str, tuple[float, str]]:
             raise ParameterError(f"uncertainty: {name} is a choice ({spec.allowed()}), not a number to vary")
         source = ""
         if isinstance(entry, dict):
-            extra = set(entry) - {"rel_sd", "source"}
-            if extra or "rel_sd" not in entry:
-                raise ParameterError(f"uncertainty: {name} must be a number or {{ rel_sd = ..., source = ... }}")
+            extra = sorted(set(entry) - {"rel_sd", "source"})
+            if extra:
+                raise ParameterError(f"uncertainty: {name} has the unknown key(s) {', '.join(map(repr, extra))}: "
+                                     "an entry is a number or { rel_sd = ..., source = ... }")
+            if "rel_sd" not in entry:
+                raise ParameterError(f"uncertainty: {name} lacks rel_sd: an entry is a number or "
+                                     "{ rel_sd = ..., source = ... }")
             source = str(entry.get("source", ""))
             entry = entry["rel_sd"]
         if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not (0.0 <= entry <= 1.0):

@@ -43,6 +43,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import units
+from ..units import show_outside
 from ..errors import ParameterError, UnreachableError
 
 __all__ = ["Setpoint", "Limits", "Task", "default_limits", "task_from_dict", "task_from_setpoints", "task_to_dict",
@@ -139,9 +140,12 @@ def default_limits(rig) -> Limits:
 def _number(value, si: str, where: str) -> float:
     unit = None
     if isinstance(value, Mapping):
-        extra = set(value) - {"value", "unit"}
-        if extra or "value" not in value:
-            raise ParameterError(f"task {where} must be a number or {{ value = ..., unit = \"...\" }}")
+        extra = sorted(set(value) - {"value", "unit"})
+        if extra:
+            raise ParameterError(f"task {where} has the unknown key(s) {', '.join(map(repr, extra))}: "
+                                 f"it is a number or {{ value = ..., unit = \"...\" }}")
+        if "value" not in value:
+            raise ParameterError(f"task {where} lacks 'value': it is a number or {{ value = ..., unit = \"...\" }}")
         unit = value.get("unit")
         value = value["value"]
     if isinstance(value, str):
@@ -371,8 +375,9 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
             span = LIMIT_SPAN[name_]
             lo_ok, hi_ok = span[0] * ref, span[1] * ref
             if not lo_ok <= v <= hi_ok:
-                raise ParameterError(f"limit {a}.{name_} = {v:g} {units[name_]} is out of range [{lo_ok:.3g}, "
-                                     f"{hi_ok:.3g}] {units[name_]} ({span[0]:g} to {span[1]:g} times "
+                vs, los, his = show_outside(v, lo_ok, hi_ok, 3)
+                raise ParameterError(f"limit {a}.{name_} = {vs} {units[name_]} is out of range [{los}, "
+                                     f"{his}] {units[name_]} ({span[0]:g} to {span[1]:g} times "
                                      f"this rig's default {ref:.3g}: the valves deliver {rig.actuator(a).max_speed:.3g} "
                                      "m/s at most)")
         lo, hi = (float(v) for v in lim.position[k])
@@ -401,9 +406,10 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
         for k, a in enumerate(_AXES):
             lo, hi = lim.position[k]
             if not lo - 1e-12 <= pistons[i, k] <= hi + 1e-12:
+                ps, los, his = show_outside(float(pistons[i, k]), float(lo), float(hi))
                 raise UnreachableError(
                     f"setpoint {i} (x={sp.x:.6g}, y={sp.y:.6g}) m needs {a} piston "
-                    f"{pistons[i, k]:.6g} m, outside its limits [{lo:.6g}, {hi:.6g}] m")
+                    f"{ps} m, outside its limits [{los}, {his}] m")
         if i > 0 and np.hypot(sp.x - sps[i - 1].x, sp.y - sps[i - 1].y) < 1e-6:
             raise ParameterError(f"setpoints {i - 1} and {i} are identical (x={sp.x:.6g}, y={sp.y:.6g}) m: "
                                  "remove one")
