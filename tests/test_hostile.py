@@ -962,3 +962,14 @@ def test_seventh_corpus_finds(capsys, tmp_path):
     tr = digtwin.plan(R, default_dig_task(R))
     with pytest.raises(TypeError, match="controller = 'feedforward'"):
         digtwin.simulate(R, tr, "feedforward")
+
+
+def test_bench_quick_applies_to_every_benchmark():
+    """--quick was ignored by bench identify, learn and sweep: every benchmark has its
+    shorter form, and each names only arguments the benchmark takes."""
+    import inspect
+    from digtwin.bench import BENCHMARKS
+    from digtwin.cli.bench import _QUICK
+    assert set(_QUICK) == set(BENCHMARKS)
+    for name, kwargs in _QUICK.items():
+        assert kwargs and set(kwargs) <= set(inspect.signature(BENCHMARKS[name]).parameters), name

@@ -9,17 +9,18 @@ from pathlib import Path
 from ._common import (_emit)
 
 
+_QUICK = {"sim": {"repeats": 3, "scipy_seconds": 4.0}, "plan": {"repeats": 3, "random_count": 4},
+          "identify": {"repeats": 2}, "learn": {"repeats": 3}, "sweep": {"points": 256, "repeats": 2}}
+
+
 def _cmd_bench(args):
     from ..bench import BENCHMARKS
     from ..io import write_json
     names = list(BENCHMARKS) if args.name == "all" else [args.name]
     results = {}
     for name in names:
-        kwargs = {}
-        if name == "sim" and args.quick:
-            kwargs = {"repeats": 3, "scipy_seconds": 4.0}
-        if name == "plan" and args.quick:
-            kwargs = {"repeats": 3, "random_count": 4}
+        # --quick: fewer repeats (and a shorter SciPy run, fewer random tasks, fewer sweep points)
+        kwargs = _QUICK[name] if args.quick else {}
         results[name] = BENCHMARKS[name](progress=lambda m: sys.stderr.write(f"bench {name}: {m}\n"),
                                          **kwargs)
         path = write_json(Path(args.out) / f"{name}.json", results[name])

@@ -182,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "FRF and friction estimation; learn: ILC and adaptation per cycle; sweep: dig cycles per hour "
                             "through sweep on Dask; all")
     bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
-    bench.add_argument("--quick", action="store_true", help="fewer repeats, a shorter SciPy run")
+    bench.add_argument("--quick", action="store_true", help="fewer repeats (and a shorter SciPy run, 4 random tasks, 256 sweep points)")
     bench.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     bench.set_defaults(func=_cmd_bench)
 
