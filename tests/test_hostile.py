@@ -928,6 +928,8 @@ def test_seventh_corpus_finds(capsys, tmp_path):
     assert "START equals STOP" in err_of(["sweep", "--set", "masses.load_mass=2:2:3", "--out", str(tmp_path / "s")])
     assert "--seed 9 seeds the Latin hypercube" in err_of(["sweep", "--set", "masses.load_mass=0:4:2", "--seed", "9",
                                                            "--out", str(tmp_path / "s")])
+    assert "--seed 3 seeds the simulated sensor noise" in err_of(["identify", "frf", "--actuator", "horizontal",
+                                                                  "--from-csv", str(rec), "--seed", "3"])
     assert "add ros2 to --format" in err_of(["plan", "--ros2-rate", "50", "--out", str(tmp_path / "p")])
     code, _, _ = _run(["plan", "--out", str(tmp_path / "p")], capsys)
     assert code == 0

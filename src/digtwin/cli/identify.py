@@ -155,6 +155,11 @@ def _check_identify_args(args):
     if args.simulate and args.at is not None:
         raise _UsageError("--at names the pose a measured record was taken at: the virtual experiment runs at "
                           "the rig's start pose, so --at goes with --from-csv")
+    if args.seed is not None and not args.simulate:
+        raise _UsageError(f"--seed {args.seed} seeds the simulated sensor noise: it goes with --simulate (a measured "
+                          "record has its own noise)")
+    if args.simulate and args.seed is None:
+        args.seed = 0                       # the default, recorded in run.json
     if args.snr is not None:
         if not args.simulate:
             raise _UsageError("--snr sets the simulated sensor noise: it goes with --simulate")

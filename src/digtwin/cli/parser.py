@@ -168,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("--snr", type=_float_type(0.0, 200.0, "a signal-to-noise ratio", "dB", open_lo=True), default=None,
                      help="simulated sensor noise: signal-to-noise ratio, dB > 0 (default per experiment: "
                           "FRF 40, friction, breakaway and flow 40)")
-    ide.add_argument("--seed", type=_SEED, default=0, help="seed of the simulated noise (default 0)")
+    ide.add_argument("--seed", type=_SEED, default=None, help="seed of the simulated noise (default 0)")
     ide.add_argument("--out", help="folder for the record, the results and the figures")
     ide.add_argument("--write-rig", metavar="FILE", help="write the estimates into a rig TOML override file")
     ide.add_argument("--write-spread", metavar="FILE", help="write the estimates' 95 %% intervals as relative "
