@@ -975,3 +975,64 @@ def test_bench_quick_applies_to_every_benchmark():
     assert set(_QUICK) == set(BENCHMARKS)
     for name, kwargs in _QUICK.items():
         assert kwargs and set(kwargs) <= set(inspect.signature(BENCHMARKS[name]).parameters), name
+
+
+def test_eighth_corpus_finds(capsys, tmp_path):
+    """The eighth corpus (425 cases, no traceback, hang, warning or mixed folder): a
+    learned file of another task applied (and overwritten) without a word; output_rate
+    dropping the run's last stride and its summary silent about the decimation; and
+    inputs accepted and ignored or misnamed (--load beside --set masses.load_mass, tables
+    beside [spread], unused record columns, end_time, ILC over one cycle, a unit the
+    API's own unit refused, an unknown unit called 'does not convert', a warning's two
+    numbers rounded alike)."""
+    def err_of(argv):
+        code, _, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        return err
+    from digtwin.control import FeedforwardController
+    from digtwin.tasks.cycles import run_cycles
+    from digtwin.trajectory.task import task_from_setpoints
+    R = digtwin.load_rig()
+    short = task_from_setpoints(R, [(0.75, 0.0, "static"), (0.80, -0.22, "static")])
+    # a 14.35 s cycle's correction is not a 1.75 s move's
+    with pytest.raises(digtwin.ParameterError, match="learned on another task or timing"):
+        run_cycles(R, short, controller="ilc", cycles=2, learned=(0.0, 1e-3, np.zeros((14347, 2))))
+    learned = tmp_path / "L.json"
+    from digtwin.io import read_learned, write_learned
+    write_learned(learned, (0.0, 1e-3, np.zeros((100, 2))), {"task": "dig"})
+    with pytest.raises(digtwin.ParameterError, match="learned on the task 'dig', not on 't'"):
+        read_learned(learned, task="t")
+    # the whole run recorded, its summary saying at what rate it saw the errors
+    traj = digtwin.plan(R, short)
+    s = digtwin.simulate(R, traj, FeedforwardController(), output_rate="10 Hz")
+    full = digtwin.simulate(R, traj, FeedforwardController())
+    assert round(full.t[-1] * 10) != full.t[-1] * 10          # the stride does not divide the run
+    assert s.t[-1] == full.t[-1] and "10 Hz output samples" in s.summary()["note"]
+    np.testing.assert_allclose(s.states[-1], full.states[-1], rtol=1e-9, atol=1e-12)
+    assert "note" not in full.summary()
+    # nothing given is ignored
+    assert "--load and --set masses.load_mass" in err_of(["statics", "--xp", "0.2", "--xm", "0.142", "--load", "2",
+                                                          "--set", "masses.load_mass=3"])
+    sp = tmp_path / "sp.toml"
+    sp.write_text('[spread]\n"supply.pressure" = { rel_sd = 0.05 }\n[other]\nx = 1\n')
+    assert "'other' beside the [spread] table" in err_of(["robustness", "--runs", "2", "--spread", str(sp),
+                                                          "--out", str(tmp_path / "r")])
+    assert "learns from one cycle to the next" in err_of(["dig", "--controller", "ilc", "--out", str(tmp_path / "i")])
+    ref = tmp_path / "ref.csv"
+    ref.write_text("t [s],xp [m],xm [m],foo [m]\n0,0.02,0.142,1\n1,0.03,0.142,1\n")
+    code, out, err = _run(["simulate", str(ref)], capsys)
+    assert code == 0 and "note: column(s) foo of" in out, err
+    t = tmp_path / "t.toml"
+    t.write_text('name = "t"\nend_time = 1000\n[[setpoints]]\nx = 0.75\ny = 0.0\nkind = "static"\n'
+                 '[[setpoints]]\nx = 0.80\ny = -0.22\nkind = "static"\n')
+    code, out, err = _run(["plan", str(t), "--method", "thesis"], capsys)
+    assert code == 0 and "the same from any guess" in out, err
+    # units: the unknown named as such; a warning's two numbers read apart
+    t.write_text(t.read_text().replace("end_time = 1000\n", '[limits.horizontal]\nvelocity = { value = 3, unit = "m/min" }\n'))
+    assert "unknown unit 'm/min'" in err_of(["plan", str(t)])
+    qa = R.horizontal.max_speed
+    t.write_text(t.read_text().replace('{ value = 3, unit = "m/min" }', repr(qa * (1 + 1e-9))))
+    code, out, err = _run(["plan", str(t)], capsys)
+    shown, valve = re.search(r"velocity limit ([0-9.e+-]+) m/s is above what the horizontal valve delivers "
+                             r"\(([0-9.e+-]+) m/s", out).groups()
+    assert float(shown) > float(valve), out

@@ -46,9 +46,10 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
             v, u = units.parse_quantity(value)
         except ValueError as exc:
             raise ParameterTypeError(f"{name} = {_show(value)} is not a number with an optional unit: {exc}") from None
-        if u is not None and not units.compatible(u, unit):
+        if u is not None and not units.compatible(u, units.si_unit(unit) if units.known(unit) else unit):
             raise ParameterError(f"{name} = {_show(value)}: unit {u!r} does not convert to {unit}")
-        si = np.asarray(units.to_si(v, u) if u else v, dtype=float)
+        # in the argument's own unit (SI, or a named one such as Hz)
+        si = np.asarray(units.to_si(v, u) / units.to_si(1.0, unit) if u and units.known(unit) else v, dtype=float)
         if not np.isfinite(si):
             raise ParameterError(f"{name} = {_show(value)} is beyond any float in {unit}")
         return si

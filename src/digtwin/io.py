@@ -365,7 +365,7 @@ def write_ros2_trajectory(path: str | Path, traj, rate: float = 100.0,
     return write_text(path, "\n".join(lines) + "\n")
 
 
-def read_record(path: str | Path, columns, *, required=(), what: str = "record") -> dict:
+def read_record(path: str | Path, columns, *, required=(), what: str = "record", unused: list | None = None) -> dict:
     """Read a record (CSV with ``name [unit]`` headers, MATLAB ``.mat`` or Parquet; see
     :func:`read_columns`) and return the `columns` it has, in SI: ``{name: array}``.
 
@@ -391,6 +391,8 @@ def read_record(path: str | Path, columns, *, required=(), what: str = "record")
     if missing:
         raise ParameterError(f"{what} {str(path)!r} lacks the column {missing[0]!r}; it needs "
                              + ", ".join(f"{c} [{columns[c]}]" for c in required))
+    if unused is not None:           # the caller says which of the file's columns it did not use
+        unused += [c for c in raw if c not in columns]
     out = {}
     for name, si in columns.items():
         if name not in raw:
@@ -439,9 +441,9 @@ def write_learned(path: str | Path, correction, meta: dict | None = None) -> Pat
                              "current_A": table.tolist(), **(meta or {})})
 
 
-def read_learned(path: str | Path):
+def read_learned(path: str | Path, task: str | None = None):
     """``(t0, dt, (n, 2) A)`` from a file :func:`write_learned` wrote; ParameterError if
-    it is not one."""
+    it is not one, or (`task`: a task's name) if it was learned on another task."""
     from .errors import ParameterError
     path = check_regular_file(path, "learned file")
     try:
@@ -451,6 +453,9 @@ def read_learned(path: str | Path):
     if not isinstance(tree, dict) or tree.get("format") != "digtwin learned feedforward":
         raise ParameterError(f"learned file {str(path)!r} is not a digtwin learned feedforward "
                              "(written by 'digtwin dig --controller ilc --learned FILE')")
+    if task is not None and "task" in tree and tree["task"] != task:
+        raise ParameterError(f"learned file {str(path)!r} was learned on the task {tree['task']!r}, not on "
+                             f"{task!r}: give another file (or none, to learn afresh)")
     from ._args import learned_correction
     try:
         t0, dt = float(tree["t0_s"]), float(tree["dt_s"])

@@ -595,6 +595,11 @@ class SimulationResult:
         energy drawn from the supply, duration."""
         s = self._series
         out = {"duration_s": float(s["t"][-1] - s["t"][0])}
+        Ts, rate = self.settings.get("sample_time_s", 0.0), self.settings.get("output_rate_Hz")
+        if Ts and rate and rate * Ts < 1.0 - 1e-9:
+            # what the record holds: the errors between its samples are not seen
+            out["note"] = (f"errors and pressures from the {rate:g} Hz output samples; the controller ran at "
+                           f"{1.0 / Ts:g} Hz (record at its rate, output_rate = {1.0 / Ts:g}, for every sample)")
         for key, err, stroke in (("horizontal", s["error_p"], self.rig.horizontal.cylinder.stroke),
                                  ("tilt", s["error_m"], self.rig.tilt.cylinder.stroke)):
             emax = float(np.max(np.abs(err)))
@@ -685,9 +690,14 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         relative tolerance of the local error per step; default per method (see
         `method`), 1e-9 for scipy. Absolute tolerances are rtol times a typical
         magnitude of each state (0.1 m, 0.1 rad, 1 for spools, Ps for pressures).
+        With a sampled controller no step is longer than its period: on the dig
+        cycle at 1 kHz every rtol from 1e-5 up takes the same one step per sample
+        (the tolerance binds below, e.g. 2507 steps instead of 1752 at 1e-7).
     output_rate : float
         samples per second of the result [Hz]; with a sampled controller it must
-        divide the controller rate.
+        divide the controller rate. The run's last instant is always recorded; below
+        the controller rate the summary's errors and pressures are those of the output
+        samples, and it says so (``note``).
     initial : (xp, xm), optional
         initial piston positions [m]; default the loop's equilibrium at the reference's
         first row: at rest, pressures holding the pose, the valves open just enough to
@@ -814,7 +824,10 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     if scale.shape != (state_count(rig),) or not np.all(np.isfinite(scale) & (scale > 0)):
         raise ParameterError(f"state_scale must be {state_count(rig)} positive numbers (one per state)")
     lugre = uses_lugre(rig)
-    n_rec = n_int // rec_every + 1
+    # the run's last instant is recorded even where the output stride does not divide the
+    # run (a 7.059 s plan at 10 Hz ended at 7.000 s): it is the final state
+    tail = n_int % rec_every != 0
+    n_rec = n_int // rec_every + 1 + int(tail)
     out_t = np.empty(n_rec)
     out_y = np.empty((n_rec, y0.size))
     out_i = np.empty((n_rec, 6))
@@ -860,6 +873,10 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
             if progress is not None:
                 progress(done / n_int)
         stats = {"nfev": int(info[2]), "nsteps": int(info[3]), "nreject": int(info[4])}
+        if tail:
+            out_t[rec] = t0 + n_int * T
+            out_y[rec] = y
+            out_i[rec] = _control_eval(out_t[rec], y, P, form, C, code, ref.table, ref.t0, ref.dt)
     else:
         from scipy.integrate._ivp.ivp import METHODS as _IVP
         if method is not None and method not in _IVP:
@@ -1047,6 +1064,10 @@ def _run_scipy(rhs_eval, y0, t0, n_int, T, rec_every, P, form, C, code, ref, con
             rec += 1
         if progress is not None and k % 1000 == 0:
             progress(k / n_int)
+    if rec < out_t.size:                  # the run's last instant (see simulate)
+        out_t[rec] = t0 + n_int * T
+        out_y[rec] = y
+        out_i[rec] = _control_eval(out_t[rec], y, P, form, C, code, ref.table, ref.t0, ref.dt)
     return stats
 
 

@@ -227,7 +227,10 @@ def show_outside(value: float, lo: float | None, hi: float | None, digits: int =
     at which the value, outside [lo, hi], also reads outside it: 1000.00001 against
     1000 is "1000.00001", not "1000" (None: an open end, shown as "-inf" / "inf")."""
     def fmt(x, p):
-        return ("-inf" if x is lo else "inf") if x is None else f"{x:.{p}g}"
+        if x is None:
+            return "-inf" if x is lo else "inf"
+        s, r = f"{x:.{p}g}", repr(float(x))
+        return r if len(r) < len(s) else s          # 0.1, not 0.10000000000000001
     if not ((lo is not None and value < lo) or (hi is not None and value > hi)):
         return fmt(value, digits), fmt(lo, digits), fmt(hi, digits)      # on an open end
     for p in range(digits, 18):

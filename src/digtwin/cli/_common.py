@@ -202,7 +202,12 @@ def _write_summary(args, path, data):
 
 def _emit(args, data: dict, text: str) -> None:
     """Print the command's result; with an output set open, held until the set is in
-    place, its staged paths shown as where the files end up."""
+    place, its staged paths shown as where the files end up. Notes the command gathered
+    on its inputs (`args._notes`: a file's columns it did not use) go with it."""
+    notes = getattr(args, "_notes", None)
+    if notes and isinstance(data, dict):
+        text = text.rstrip() + "".join(f"\n  note: {n}" for n in notes)
+        data.setdefault("notes", []).extend(notes)
     if getattr(args, "_oset", None) is not None:
         args._pending = (data, text)
         return

@@ -120,9 +120,12 @@ def _dig_cycles(args, rig, task, soil):
                                  ("--learned", args.learned), ("--controller ilc", args.controller == "ilc")) if on]
         raise _UsageError(f"{', '.join(given) or '--cycles'} run{'s' if len(given) < 2 else ''} the two-chamber "
                           f"model, not --formulation {args.formulation}")
+    if args.controller == "ilc" and args.cycles == 1 and not (args.learned and Path(args.learned).exists()):
+        raise _UsageError("--controller ilc learns from one cycle to the next: give --cycles 2 or more (or a "
+                          "--learned file to apply in one cycle)")
     learned = None
     if args.learned and Path(args.learned).exists():
-        learned = read_learned(args.learned)
+        learned = read_learned(args.learned, task=task.name)
     bar, update = _progress_bar("dig cycles")
     try:
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,

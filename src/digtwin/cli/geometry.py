@@ -91,6 +91,8 @@ def _cmd_statics(args):
     xp = _quantity(args.xp, "m", "xp")
     xm = _quantity(args.xm, "m", "xm")
     load = None if args.load is None else _scalar(args.load, "kg", "load")
+    if load is not None and any(p.split("=", 1)[0].strip() == "masses.load_mass" for p in args.set or ()):
+        raise _UsageError("--load and --set masses.load_mass both give the load: give one")
     if load is not None:
         from ..rig import field_specs
         spec = field_specs()["masses.load_mass"]

@@ -28,7 +28,12 @@ def _identify_record(args, rig, kind, act, source):
     if source is None:
         return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed)
     need = [c for c in COLUMNS[kind] if c not in OPTIONAL_COLUMNS[kind]]
-    return read_record(source, COLUMNS[kind], required=need, what=f"{kind} record")
+    unused = []
+    data = read_record(source, COLUMNS[kind], required=need, what=f"{kind} record", unused=unused)
+    if unused:
+        args._notes = getattr(args, "_notes", []) + [
+            f"column(s) {', '.join(unused)} of {source} not used (a {kind} record uses {', '.join(COLUMNS[kind])})"]
+    return data
 
 
 def _frf_options(args, kind):

@@ -23,7 +23,11 @@ def _reference_from_args(args, rig):
                               "poses and times: leave them out")
         from ..io import read_record
         si = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "ap": "m/s^2", "am": "m/s^2"}
-        conv = read_record(args.reference, si, required=("t", "xp", "xm"), what="reference")
+        unused = []
+        conv = read_record(args.reference, si, required=("t", "xp", "xm"), what="reference", unused=unused)
+        if unused:
+            args._notes = [f"column(s) {', '.join(unused)} of {args.reference} not used (a reference uses "
+                           f"{', '.join(si)})"]
         return Reference.from_arrays(rig, conv["t"], conv["xp"], conv["xm"], conv.get("vp"),
                                      conv.get("vm"), conv.get("ap"), conv.get("am"))
     if not args.step:

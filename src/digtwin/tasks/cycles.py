@@ -207,9 +207,13 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     if learned is not None:
         t0l, dtl, tab = learned
         lo, hi = max(t0l, 0.0), min(t0l + dtl * (np.asarray(tab).shape[0] - 1), traj.duration)
-        if hi - lo < 0.5 * traj.duration:
-            raise ParameterError(f"the learned feedforward covers {max(hi - lo, 0.0):.3g} s of this {traj.duration:.2f} s "
-                                 "cycle: it was learned on another task or timing; start without it")
+        span = dtl * (np.asarray(tab).shape[0] - 1)
+        # a re-planned cycle of the same task differs by some tens of per cent; a factor 2
+        # either way is another task (a 14.35 s dig's correction on a 1.75 s move)
+        if hi - lo < 0.5 * traj.duration or span > 2.0 * traj.duration:
+            raise ParameterError(f"the learned feedforward spans {span:.3g} s and covers {max(hi - lo, 0.0):.3g} s of "
+                                 f"this {traj.duration:.2f} s cycle: it was learned on another task or timing; start "
+                                 "without it")
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning

@@ -65,8 +65,10 @@ def setpoint_holding_check(rig, task) -> list[str]:
     for k, a in enumerate(("horizontal", "tilt")):           # limits the valves cannot deliver
         v, vmax = float(task.limits.velocity[k]), rig.actuator(a).max_speed
         if v > vmax:
-            out.append(f"the task's {a} velocity limit {v:.3g} m/s is above what the {a} valve delivers "
-                       f"({vmax:.3g} m/s, qN/A without load): the plan asks for more than the valve can give, "
+            from ..units import show_outside
+            vs, _, ms = show_outside(v, None, vmax, 3)
+            out.append(f"the task's {a} velocity limit {vs} m/s is above what the {a} valve delivers "
+                       f"({ms} m/s, qN/A without load): the plan asks for more than the valve can give, "
                        "the valve will saturate and the piston lag")
     return out
 

@@ -40,6 +40,10 @@ def parse_spreads(tree) -> dict[str, tuple[float, str]]:
             near = difflib.get_close_matches(other[0], ["spread"], n=1, cutoff=0.5)
             raise ParameterError(f"uncertainty: table [{other[0]}] is not known: the file holds one [spread] table "
                                  "of rig parameter = rel_sd entries" + ("; did you mean [spread]?" if near else ""))
+    if "spread" in tree and len(tree) > 1:
+        other = sorted(k for k in tree if k != "spread")
+        raise ParameterError(f"uncertainty: {', '.join(map(repr, other))} beside the [spread] table is not known: "
+                             "the file holds the [spread] table alone")
     table = tree.get("spread", tree)
     if not isinstance(table, dict) or not table:
         raise ParameterError("uncertainty file needs a [spread] table of rig parameter = rel_sd entries")

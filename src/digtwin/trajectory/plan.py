@@ -63,4 +63,9 @@ def plan(rig, task, method: str = "optimal", **kwargs):
         traj.info.setdefault("notes", []).append(
             f"the task's end_time = {task.end_time:g} s is the seed's method's first guess of a section's time; the "
             f"optimal planner makes the fastest plan within the limits ({traj.duration:.3f} s) and does not use it")
+    elif method == "thesis" and task.end_time is not None:
+        traj.info.setdefault("notes", []).append(
+            f"the task's end_time = {task.end_time:g} s is the first guess of the sections' times; the seed's "
+            f"iteration (5.14)-(5.15) scales each until its critical limit is met, so the plan ({traj.duration:.3f} s) "
+            "is the same from any guess (only the number of iterations changes)")
     return traj

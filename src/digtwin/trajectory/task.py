@@ -157,7 +157,9 @@ def _number(value, si: str, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f"task {where} = {value!r} has the wrong type: must be a number in {si}")
     unit = unit or si
-    if not units.known(unit) or not units.compatible(unit, si):
+    if not units.known(unit):
+        raise ParameterError(f"task {where}: unknown unit {unit!r}; known units: " + ", ".join(sorted(units.UNITS)))
+    if not units.compatible(unit, si):
         raise ParameterError(f"task {where}: unit {unit!r} does not convert to {si}")
     return float(units.to_si(float(value), unit))
 
