@@ -1017,6 +1017,7 @@ def test_eighth_corpus_finds(capsys, tmp_path):
     sp.write_text('[spread]\n"supply.pressure" = { rel_sd = 0.05 }\n[other]\nx = 1\n')
     assert "'other' beside the [spread] table" in err_of(["robustness", "--runs", "2", "--spread", str(sp),
                                                           "--out", str(tmp_path / "r")])
+    assert "names csv twice" in err_of(["plan", "--out", str(tmp_path / "p"), "--format", "csv,csv"])
     assert "learns from one cycle to the next" in err_of(["dig", "--controller", "ilc", "--out", str(tmp_path / "i")])
     ref = tmp_path / "ref.csv"
     ref.write_text("t [s],xp [m],xm [m],foo [m]\n0,0.02,0.142,1\n1,0.03,0.142,1\n")

@@ -17,6 +17,9 @@ def _formats(text: str) -> set:
     bad = sorted(got - set(_FORMATS))
     if bad or "" in got:
         raise _UsageError(f"--format = {text!r}: choose from {', '.join(_FORMATS)} (a comma list)")
+    if len(got) < len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise _UsageError(f"--format = {text!r} names {', '.join(twice)} twice: give each format once")
     return got
 
 
