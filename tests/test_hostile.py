@@ -995,7 +995,7 @@ def test_eighth_corpus_finds(capsys, tmp_path):
     R = digtwin.load_rig()
     short = task_from_setpoints(R, [(0.75, 0.0, "static"), (0.80, -0.22, "static")])
     # a 14.35 s cycle's correction is not a 1.75 s move's
-    with pytest.raises(digtwin.ParameterError, match="learned on another task or timing"):
+    with pytest.raises(digtwin.ParameterError, match="fits only the plan it was learned on"):
         run_cycles(R, short, controller="ilc", cycles=2, learned=(0.0, 1e-3, np.zeros((14347, 2))))
     learned = tmp_path / "L.json"
     from digtwin.io import read_learned, write_learned
@@ -1037,3 +1037,43 @@ def test_eighth_corpus_finds(capsys, tmp_path):
     shown, valve = re.search(r"velocity limit ([0-9.e+-]+) m/s is above what the horizontal valve delivers "
                              r"\(([0-9.e+-]+) m/s", out).groups()
     assert float(shown) > float(valve), out
+
+
+def test_ninth_corpus_finds(tmp_path):
+    """The ninth corpus (250 cases, 89 interruptions; no traceback, hang or mixed folder):
+    a learned file of another plan (the seed's planner, a bigger valve) or with its dt_s
+    edited applied at the wrong moments; its columns unread; a decimated summary not
+    among the warnings; and the linear models and the batch kernel silent about a load
+    the supply cannot hold."""
+    from digtwin.control import FeedforwardController
+    from digtwin.io import read_learned, write_learned
+    from digtwin.linear import linearise, transfer_model
+    from digtwin.simulate import simulate_batch
+    from digtwin.tasks import default_dig_task
+    from digtwin.tasks.cycles import run_cycles
+    R = digtwin.load_rig()
+    task = default_dig_task(R)
+    n = int(round(digtwin.plan(R, task).duration / 1e-3))           # the optimal plan's samples
+    for dt in (1e-3 * 27.69 / 14.35, 2e-3):                          # the seed's planner's timing; dt_s edited
+        with pytest.raises(digtwin.ParameterError, match="fits only the plan it was learned on"):
+            run_cycles(R, task, controller="ilc", cycles=2, learned=(0.0, dt, np.zeros((n, 2))))
+    f = tmp_path / "L.json"
+    write_learned(f, (0.0, 1e-3, np.zeros((10, 2))))
+    tree = json.loads(f.read_text())
+    tree["columns"] = tree["columns"][::-1]
+    f.write_text(json.dumps(tree))
+    with pytest.raises(digtwin.ParameterError, match="has the columns"):
+        read_learned(f)
+    traj = digtwin.plan(R, task)
+    s = digtwin.simulate(R, traj, FeedforwardController(), output_rate=2.0).summary()
+    assert any("2 Hz output samples" in w for w in s["warnings"])
+    heavy = digtwin.load_rig(overrides={"masses.load_mass": 1e4})
+    with pytest.warns(digtwin.errors.PhysicsWarning, match="cannot hold"):
+        linearise(heavy)
+    with pytest.warns(digtwin.errors.PhysicsWarning, match="not positive"):
+        transfer_model(heavy, "tilt")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                 # the default rig: no warning at all
+        linearise(R)
+        b = simulate_batch([R, heavy], traj, FeedforwardController())
+    assert b["warnings"][0] == [] and any("cavitation floor" in w for w in b["warnings"][1])

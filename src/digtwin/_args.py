@@ -82,7 +82,8 @@ def real(value, name: str, unit: str, lo: float | None = None, hi: float | None 
     if (lo is not None and (v < lo or (open_lo and v == lo))) or (hi is not None and v > hi):
         from .units import show_outside
         vs, los, his = show_outside(v, lo, hi)
-        raise ParameterError(f"{name} = {vs} {unit} is out of range {'(' if open_lo else '['}{los}, {his}] {unit}")
+        raise ParameterError(f"{name} = {vs} {unit} is out of range {'(' if open_lo else '['}{los}, {his}"
+                             f"{')' if hi is None else ']'} {unit}")
     return v
 
 

@@ -431,13 +431,17 @@ def export_series(out_dir: str | Path, stem: str, names, data, units) -> list[Pa
     return paths
 
 
+#: the columns of a learned feedforward file, in order
+_LEARNED_COLUMNS = ["current_horizontal_A", "current_tilt_A"]
+
+
 def write_learned(path: str | Path, correction, meta: dict | None = None) -> Path:
     """A learned feedforward ``(t0, dt, (n, 2) A)`` as JSON (atomically); refused unless
     :func:`read_learned` would read it back."""
     from ._args import learned_correction
     t0, dt, table = learned_correction(correction)
     return write_json(path, {"format": "digtwin learned feedforward", "t0_s": float(t0), "dt_s": float(dt),
-                             "columns": ["current_horizontal_A", "current_tilt_A"],
+                             "columns": _LEARNED_COLUMNS,
                              "current_A": table.tolist(), **(meta or {})})
 
 
@@ -453,6 +457,9 @@ def read_learned(path: str | Path, task: str | None = None):
     if not isinstance(tree, dict) or tree.get("format") != "digtwin learned feedforward":
         raise ParameterError(f"learned file {str(path)!r} is not a digtwin learned feedforward "
                              "(written by 'digtwin dig --controller ilc --learned FILE')")
+    if tree.get("columns", _LEARNED_COLUMNS) != _LEARNED_COLUMNS:
+        raise ParameterError(f"learned file {str(path)!r} has the columns {tree['columns']!r}: a learned feedforward "
+                             f"has {_LEARNED_COLUMNS!r}, in that order")
     if task is not None and "task" in tree and tree["task"] != task:
         raise ParameterError(f"learned file {str(path)!r} was learned on the task {tree['task']!r}, not on "
                              f"{task!r}: give another file (or none, to learn afresh)")

@@ -34,9 +34,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import warnings
+
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, PhysicsWarning
 from .plant.params import (S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H, S_P2T, S_PSI, S_X1, S_XVH,
                            S_XVT, S_ZH, S_ZT, pack, port_coefficient, uses_lugre)
 from .operating import _f, holding_spools  # noqa: F401 - holding_spools is part of this module's API
@@ -170,6 +172,14 @@ def friction_slopes(rig, actuator: str, velocity: float = 0.0):
 HOLD = "hold"
 
 
+def _physics_warnings(rig, xp, xm, load_mass) -> None:
+    """A PhysicsWarning where the supply cannot hold the load at the operating point:
+    the model is of a pose the rig cannot keep (its load sinks)."""
+    from .statics import holding_check
+    for line in holding_check(rig, xp, xm, load_mass):
+        warnings.warn(f"linear model at an operating point the rig cannot hold: {line}", PhysicsWarning, stacklevel=3)
+
+
 def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None = None, *,
                    spool=HOLD, velocity: float = 0.0, side: str = "mean",
                    load_mass: float | None = None) -> TransferModel:
@@ -249,6 +259,11 @@ def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None
     c5 = (Kce * M + B * Ve / E) / D
     c0 = Kce * Ks / D
     w0, beta, pole = _factor(c4, c5, c0)
+    _physics_warnings(rig, xp, xm, load_mass)
+    if c3 <= 0:
+        warnings.warn(f"the {actuator} flow gain at xp = {xp * 1e3:.1f} mm, xm = {xm * 1e3:.1f} mm is not positive "
+                      f"(c3 = {c3:.4g} m/s): the valve cannot move the piston against this load; the linear model "
+                      "describes no working actuator", PhysicsWarning, stacklevel=2)
     return TransferModel(actuator, xp, xm, A, float(M), Ve, E, kq, kc, cyl.leakage, float(B), float(Ks),
                          c3, c4, c5, c0, c3 * M / A, w0, beta, pole,
                          "presliding" if velocity == 0.0 else "sliding")
@@ -384,6 +399,7 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
                                  f"{END_STOP_ZONE * 1e6:g} um of 0 or {stroke:g} m): a linearisation there is of "
                                  "the stop's contact, not of the oil column; choose a pose inside the stroke")
     y0 = initial_state(rig, xp, xm, formulation, load_mass)
+    _physics_warnings(rig, xp, xm, load_mass)
     if isinstance(spool, str):
         if spool != HOLD:
             raise ParameterError(f"spool = {spool!r} must be two openings in [-1, 1] or {HOLD!r}")

@@ -614,6 +614,8 @@ class SimulationResult:
         out["peak_pressure_bar"] = {k: float(np.max(v)) / BAR for k, v in peaks.items()}
         out["min_pressure_bar"] = {k: float(np.min(v)) / BAR for k, v in peaks.items()}
         out.update(self.physics())
+        if "note" in out:              # a summary of fewer samples than the controller took is said so
+            out["warnings"] = list(out.get("warnings", [])) + [out["note"]]
         out["energy_supply_J"] = float(s["energy_supply"][-1] - s["energy_supply"][0])
         out["work_hydraulic_J"] = float(s["work_hydraulic"][-1] - s["work_hydraulic"][0])
         out["friction_loss_J"] = float(s["work_friction"][-1] - s["work_friction"][0])
@@ -1164,7 +1166,8 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
     Every run is the run :func:`simulate` makes of its rig (the same kernel, steps and
     initial equilibrium), without the record: the result is ``{"columns":
     BATCH_COLUMNS, "data": (len(rigs), len(columns)) array, "status": [text per run],
-    "reasons": [why a run failed, or ""]}``
+    "reasons": [why a run failed, or ""], "warnings": [[what a run showed the oil or
+    the supply could not hold: a chamber at the cavitation floor, above the supply], ...]}``
     with the max and RMS tracking errors [m] (at the 1 kHz samples), the energy drawn
     from the supply [J], the peak and minimum chamber pressures [Pa] and a status (0
     ok; otherwise the integrator's failure at ``t_end``). Two-chamber formulation, a
@@ -1256,4 +1259,25 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
         if out[k, 0] != 0:
             reasons[k] = f"simulation failed at t = {out[k, 1]:.6f} s ({BATCH_STATUS[int(out[k, 0])]})"
     return {"columns": BATCH_COLUMNS, "data": out, "status": [BATCH_STATUS[int(s)] for s in out[:, 0]],
-            "reasons": reasons}
+            "reasons": reasons, "warnings": [_batch_physics(rigs[k], out[k]) if k in started and out[k, 0] == 0
+                                             else [] for k in range(len(rigs))]}
+
+
+def _batch_physics(rig, row) -> list[str]:
+    """What a batch run's summary shows the oil or the supply could not hold: a chamber
+    at the cavitation floor (within the choke's knee: the load sank, or the motion
+    pulled oil faster than it could flow in), or above the supply pressure (the load
+    drove oil back into it)."""
+    col = {c: i for i, c in enumerate(BATCH_COLUMNS)}
+    sup, out = rig.supply, []
+    floor = sup.cavitation_pressure + sup.cavitation_knee
+    for a, ab in (("horizontal", "h"), ("tilt", "t")):
+        lo = min(row[col[f"min_p1_{ab}"]], row[col[f"min_p2_{ab}"]])
+        hi = max(row[col[f"peak_p1_{ab}"]], row[col[f"peak_p2_{ab}"]])
+        if lo <= floor:
+            out.append(f"a {a} chamber reached the cavitation floor ({lo / BAR:.2f} bar): the oil could not hold "
+                       "the load or follow the motion")
+        if hi > sup.pressure + sup.cavitation_knee:
+            out.append(f"a {a} chamber rose to {hi / BAR:.1f} bar, above the {sup.pressure / BAR:.0f} bar supply: "
+                       "the load drove oil back into it")
+    return out

@@ -59,6 +59,7 @@ UNITS: dict[str, tuple[float, str]] = {
     "min": (60.0, "s"),
     "rad/s": (1.0, "rad/s"),
     "Hz": (2.0 * math.pi, "rad/s"),
+    "kHz": (2.0 * math.pi * 1e3, "rad/s"),
     # angle
     "rad": (1.0, "rad"),
     "deg": (DEG, "rad"),

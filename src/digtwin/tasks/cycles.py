@@ -208,12 +208,14 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         t0l, dtl, tab = learned
         lo, hi = max(t0l, 0.0), min(t0l + dtl * (np.asarray(tab).shape[0] - 1), traj.duration)
         span = dtl * (np.asarray(tab).shape[0] - 1)
-        # a re-planned cycle of the same task differs by some tens of per cent; a factor 2
-        # either way is another task (a 14.35 s dig's correction on a 1.75 s move)
-        if hi - lo < 0.5 * traj.duration or span > 2.0 * traj.duration:
-            raise ParameterError(f"the learned feedforward spans {span:.3g} s and covers {max(hi - lo, 0.0):.3g} s of "
-                                 f"this {traj.duration:.2f} s cycle: it was learned on another task or timing; start "
-                                 "without it")
+        # a correction in time fits only the plan it was learned on: the same task, rig,
+        # limits and planner give the same duration (to a sample); any other timing (the
+        # seed's planner's 27.7 s against the optimal 14.35 s, a bigger valve's 7.8 s, a
+        # dt_s edited) would apply each current at the wrong moment
+        if abs(span - traj.duration) > 1.5 * dtl or hi - lo < 0.5 * traj.duration:
+            raise ParameterError(f"the learned feedforward spans {span:.4g} s (from {t0l:g} s, every {dtl:g} s) and "
+                                 f"this cycle's plan is {traj.duration:.4g} s: a correction in time fits only the plan "
+                                 "it was learned on (the same task, rig, limits and planner); start without it")
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning

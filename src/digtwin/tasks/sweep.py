@@ -188,7 +188,9 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
             for idx, _, row in members:
                 rows[idx] = {**row, **{m: None for m in METRICS}, "status": "failed", "reason": _one_line(exc)}
             continue
-        for (idx, _, row), d, why in zip(members, b["data"], b["reasons"]):
+        for (idx, _, row), d, why, seen in zip(members, b["data"], b["reasons"], b["warnings"]):
+            if seen:               # what the run showed the oil or the supply could not hold
+                row["warning"] = "; ".join([w for w in (row["warning"],) if w] + seen)
             if why:
                 rows[idx] = {**row, **{m: None for m in METRICS}, "status": "failed", "reason": why}
                 continue
