@@ -1070,8 +1070,10 @@ def test_ninth_corpus_finds(tmp_path):
     heavy = digtwin.load_rig(overrides={"masses.load_mass": 1e4})
     with pytest.warns(digtwin.errors.PhysicsWarning, match="cannot hold"):
         linearise(heavy)
-    with pytest.warns(digtwin.errors.PhysicsWarning, match="not positive"):
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
         transfer_model(heavy, "tilt")
+    assert any(issubclass(w.category, digtwin.errors.PhysicsWarning) and "not positive" in str(w.message) for w in seen)
     with warnings.catch_warnings():
         warnings.simplefilter("error")                 # the default rig: no warning at all
         linearise(R)
