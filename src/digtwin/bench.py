@@ -429,6 +429,11 @@ def bench_learn(*, repeats: int = 7, progress=None) -> dict:
             "targets": {"ilc_update_per_simulation_max": 0.5}}
 
 
+def _point_rigs(rig, points: list) -> list:
+    """The rig of each point of the sweep benchmark's grid (SI values)."""
+    return [rig.with_overrides(p) for p in points]           # a bare number is SI
+
+
 def _timed_kernel(rig, points: list, start_at: float) -> tuple:
     """(start, end) wall-clock times of the batch kernel over `points` on one thread in
     this process, started at `start_at` (time.time()) so that several processes run it
@@ -439,8 +444,7 @@ def _timed_kernel(rig, points: list, start_at: float) -> tuple:
     from .tasks import default_dig_task
     from .trajectory import plan
     numba.set_num_threads(1)
-    rigs = [rig.with_overrides({k: {"value": v, "unit": "Pa" if k == "supply.pressure" else "kg"}
-                                for k, v in p.items()}) for p in points]
+    rigs = _point_rigs(rig, points)
     traj = plan(rig, default_dig_task(rig))
     simulate_batch(rigs[:1], traj, FeedforwardController())
     while time.time() < start_at:
@@ -475,8 +479,7 @@ def bench_sweep(*, points: int = 768, repeats: int = 3, progress=None) -> dict:
     traj = plan(rig, default_dig_task(rig))
     cycle = traj.duration
     ctl = FeedforwardController()
-    rigs = [rig.with_overrides({k: {"value": v, "unit": "Pa" if k == "supply.pressure" else "kg"} for k, v in p.items()})
-            for p in pts]
+    rigs = _point_rigs(rig, pts)
     out = {"points": len(pts), "cycle_s": cycle, "cores": os.cpu_count()}
     note("serial per-run path (simulate, full records)")
     simulate(rigs[0], traj, ctl)

@@ -485,7 +485,7 @@ def _build(name: str, flat: Mapping[str, Any], sources: Mapping[str, str], only=
             for a in ACTUATORS}
     rig = Rig(name=name, **{g: group(c, g + ".") for g, c in _GROUPS.items()}, **acts,
               sources=MappingProxyType(dict(sources)))
-    _check_consistency(rig)
+    _check_consistency(rig, only)
     return rig
 
 
@@ -496,8 +496,10 @@ _MIN_SAMPLE_TIME = 1e-5
 MAX_NAME_LENGTH = 200
 
 
-def _check_consistency(rig: Rig) -> None:
-    """Checks that involve several parameters."""
+def _check_consistency(rig: Rig, only=None) -> None:
+    """Checks that involve several parameters (`only`: the names that changed from a rig
+    that passed them; the mechanism is assembled again only when its geometry or a
+    stroke is among them: a sweep of loads and pressures skips the kinematics)."""
     st = rig.controller.sample_time
     if 0.0 < st < _MIN_SAMPLE_TIME * (1 - 1e-9):          # (10 us given in us rounds below 1e-5)
         raise ParameterError(f"rig parameter controller.sample_time = {st * 1e3:g} ms must be 0 (continuous) or at "
@@ -522,6 +524,8 @@ def _check_consistency(rig: Rig) -> None:
         if fr.law == "lugre" and fr.coulomb <= 0.0:
             raise ParameterError(f"rig parameter {a}.friction.coulomb = {fr.coulomb:g} N must be above 0 N "
                                  f"with {a}.friction.law = 'lugre' (the bristles' steady deflection is Fc / sigma0)")
+    if only is not None and not any(n.startswith("geometry.") or n.endswith(".cylinder.stroke") for n in only):
+        return
     from .errors import UnreachableError
     from .kinematics import configuration, start_pose  # geometry check needs the kinematics
     start_pose(rig)

@@ -6,7 +6,6 @@ from __future__ import annotations
 __all__ = ['_soil_variation', '_Formatter', '_Parser', '_UsageError', '_int_type', '_float_type', '_SEED', '_quantity', '_scalar', '_overrides', '_rig', '_provenance', '_run_id', '_command_line', '_write_summary', '_emit', '_print', '_staged', '_rig_options', '_progress_bar', '_pair', '_task', '_soil', '_task_options', '_cycle_options', '_sensor_noise', '_existing_toml']
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -64,21 +63,26 @@ class _UsageError(DigtwinError, ValueError):
 
 
 # ---------------------------------------------------------------- helpers
+def _whole(text) -> int | None:
+    """`text` as a whole number ('12', and '2.0' or '1e1' too), or None when it is none."""
+    try:
+        return int(text, 10)
+    except (TypeError, ValueError):
+        try:
+            f = float(text)
+        except (TypeError, ValueError):
+            return None
+        return int(f) if abs(f) < 2.0 ** 63 and f == int(f) else None       # (False for NaN and inf)
+
+
 def _int_type(lo: int, hi: int | None = None, what: str = "a whole number"):
     """An argparse type: a whole number in [lo, hi], else a one-line usage error."""
     allowed = f"[{lo}, {'...' if hi is None else hi}]"
 
     def parse(text):
-        try:
-            v = int(text, 10)
-        except (TypeError, ValueError):
-            try:                                  # 2.0 and 1e1 are whole numbers too
-                f = float(text)
-            except (TypeError, ValueError):
-                f = math.nan
-            if not (abs(f) < 2.0 ** 63 and f == int(f)):
-                raise argparse.ArgumentTypeError(f"{text!r} is not {what} (a whole number in {allowed})") from None
-            v = int(f)
+        v = _whole(text)
+        if v is None:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what} (a whole number in {allowed})")
         if v < lo or (hi is not None and v > hi):
             raise argparse.ArgumentTypeError(f"{text!r} must be {what} in {allowed}")
         return v

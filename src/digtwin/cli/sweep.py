@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import units
-from ._common import _UsageError, _command_line, _emit, _rig, _write_summary
+from ._common import _UsageError, _command_line, _emit, _rig, _whole, _write_summary
 
 _FIXED_NOTE = "(a KEY=VALUE without a range is a fixed override of the rig)"
 #: the most points one sweep takes (its point list, rows and resume key are held in memory)
@@ -21,16 +21,9 @@ def _axis_values(name: str, text: str):
     if len(parts) != 3:
         raise _UsageError(f"--set {name}={text!r} must be START:STOP:N, e.g. {name}=10:30:5")
     lo, hi = (_value(p, v, f"--set {name}") for v in parts[:2])
-    try:
-        n = int(parts[2])
-    except ValueError:
-        try:                              # 1e1 is a whole number too
-            f = float(parts[2])
-        except ValueError:
-            f = float("nan")
-        if not (abs(f) < 1e18 and f == int(f)):           # (False for NaN and inf)
-            raise _UsageError(f"--set {name}={text!r}: N = {parts[2]!r} must be a whole number >= 1") from None
-        n = int(f)
+    n = _whole(parts[2])
+    if n is None:
+        raise _UsageError(f"--set {name}={text!r}: N = {parts[2]!r} must be a whole number >= 1")
     if n < 1:
         raise _UsageError(f"--set {name}={text!r}: N = {n} must be >= 1")
     if n == 1 and lo != hi:
