@@ -23,14 +23,26 @@ def on_sigterm(signum, frame):
 
 
 def main() -> int:
-    if signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, _die_starting):
-        signal.signal(signal.SIGTERM, on_sigterm)
-    if signal.getsignal(signal.SIGINT) is _die_starting:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    stage = "while starting: nothing written"
+    # while the package imports, nothing is written and a signal ends the process at
+    # once: raised as an exception inside an extension module's initialisation it would
+    # come out as an ImportError (SciPy's pocketfft turns a KeyboardInterrupt into one)
+    own = {}
+    for s in (signal.SIGINT, signal.SIGTERM):
+        h = signal.getsignal(s)
+        if h in (signal.SIG_DFL, signal.default_int_handler, _die_starting):
+            own[s] = h
+            signal.signal(s, _die_starting)
     try:
         from digtwin.cli import main as cli_main
-        stage = "as it ended"
+    except KeyboardInterrupt:      # pragma: no cover - a handler installed by someone else
+        sys.stderr.write("digtwin: interrupted (SIGINT) while starting: nothing written\n")
+        return 130
+    if signal.SIGTERM in own:
+        signal.signal(signal.SIGTERM, on_sigterm)
+    if signal.SIGINT in own:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    stage = "as it ended"
+    try:
         code = cli_main()
         _quiet()
         return code

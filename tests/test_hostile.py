@@ -1079,3 +1079,121 @@ def test_ninth_corpus_finds(tmp_path):
         linearise(R)
         b = simulate_batch([R, heavy], traj, FeedforwardController())
     assert b["warnings"][0] == [] and any("cavitation floor" in w for w in b["warnings"][1])
+
+
+def test_tenth_corpus_finds(tmp_path, capsys):
+    """The tenth corpus (415 cases, 155 interruptions; no hang or mixed folder): one
+    traceback (SIGINT while SciPy initialised an extension module came out as an
+    ImportError), and silent-wrong answers: a --write-rig / --learned file named like a
+    file of the --out set lost; a learned file with t0_s shifted, or one row longer,
+    applied; hand-edited sweep rows resumed; two records joined end to end identified;
+    reference columns whose units contradict their rates run; a timing edited in a
+    trajectory.json or a .mat's ref unread; linearise_along, PlantStepper and the FMU
+    silent about a load the supply cannot hold, or about a run of another rig."""
+    from digtwin.control import FeedforwardController
+    from digtwin.fmu import export_fmu
+    from digtwin.identify.workflow import check_record
+    from digtwin.io import read_record
+    from digtwin.linear import linearise_along
+    from digtwin.simulate import PlantStepper
+    from digtwin.tasks import default_dig_task
+    from digtwin.tasks.cycles import run_cycles
+    from digtwin.tasks.robustness import run_robustness
+    R = digtwin.load_rig()
+    # a file named into the folder by an option joins the set, unless the set writes that name
+    target = tmp_path / "X"
+    with pytest.raises(digtwin.ParameterError, match="--write-rig .*writes a rig.toml of its own"):
+        with OutputSet(target, command="t") as s:
+            (s.dir / "rig.toml").write_text("a = 1\n")
+            s.external(target / "rig.toml", "--write-rig").write_text("b = 2\n")
+    assert not target.exists()
+    _no_strays(tmp_path)
+    with OutputSet(target, command="t") as s:
+        (s.dir / "rig.toml").write_text("a = 1\n")
+        staged = s.external(target / "est.toml", "--write-rig")
+        staged.write_text("b = 2\n")
+        assert s.shown(staged) == target / "est.toml"
+    assert (target / "est.toml").read_text() == "b = 2\n" and verify(target)
+    assert not (target / ".inside").exists()
+    # a learned correction on another sample grid than the plan's
+    task = default_dig_task(R)
+    n = int(round(digtwin.plan(R, task).duration / 1e-3))
+    for t0, rows in ((3.0, n), (-1.0, n), (0.0, n + 1), (0.0, n - 1)):
+        with pytest.raises(digtwin.ParameterError, match="fits only the plan it was learned on"):
+            run_cycles(R, task, controller="ilc", cycles=1, learned=(t0, 1e-3, np.zeros((rows, 2))))
+    # a resumed sweep keeps only rows whose digest matches
+    from digtwin.cli.sweep import _digest, _reusable
+    from digtwin.tasks.sweep import METRICS
+    cols = ["point", "masses.load_mass", *METRICS, "status", "reason", "warning", "digest"]
+    row = {"point": 0, "masses.load_mass": 1.0, **{m: 5e-5 for m in METRICS}, "status": "ok", "reason": "",
+           "warning": ""}
+    row["digest"] = _digest(row, cols, "k")
+    kept, bad = _reusable([dict(row)], [{"masses.load_mass": 1.0}], ["masses.load_mass"], "f", cols, "k")
+    assert 0 in kept and bad == 0
+    for edit in ({"max_error_p_m": -1.0}, {"status": "bogus"}):
+        kept, bad = _reusable([{**row, **edit}], [{"masses.load_mass": 1.0}], ["masses.load_mass"], "f", cols, "k")
+        assert not kept and bad == 1
+    # two runs joined end to end: the position jumps back in one sample
+    t = np.arange(2000) * 1e-3
+    x = np.tile(np.linspace(0.02, 0.19, 1000), 2)
+    with pytest.raises(digtwin.ParameterError, match="jumps by 170 mm in one sample"):
+        check_record("flow", {"t": t, "x": x, "dp": np.full(2000, 1e6)}, rig=R, actuator="tilt")
+    # rates that contradict their positions: a unit written wrong
+    traj = digtwin.plan(R, task)
+    smp = traj.sample(1000.0)
+    for scale_x, scale_t in ((1e-3, 1.0), (1.0, 1e3)):
+        with pytest.raises(digtwin.ParameterError, match="disagree"):
+            Reference.from_arrays(R, smp["t"] * scale_t, smp["xp"] * scale_x, smp["xm"], smp["vp"], smp["vm"])
+    Reference.step(R, xp0=0.1, xm0=0.1, xp1=0.2)            # a step's zero rates are not checked
+    # a trajectory.json's timing edited in one place; a .mat's two references at odds
+    code, _, err = _run(["plan", "--out", str(tmp_path / "p"), "--format", "json,mat"], capsys)
+    assert code == 0, err
+    tree = json.loads((tmp_path / "p" / "trajectory.json").read_text())
+    tree["rate_Hz"] = 500
+    (tmp_path / "r.json").write_text(json.dumps(tree))
+    with pytest.raises(digtwin.ParameterError, match="rate_Hz = 500"):
+        read_record(tmp_path / "r.json", {"t": "s", "xp": "m", "xm": "m"}, required=("t", "xp", "xm"))
+    import scipy.io
+    mat = scipy.io.loadmat(tmp_path / "p" / "trajectory.mat")
+    mat["ref"][:, 1] = 0.1
+    scipy.io.savemat(tmp_path / "r.mat", {k: v for k, v in mat.items() if not k.startswith("__")})
+    with pytest.raises(digtwin.ParameterError, match="'ref' matrix"):
+        read_record(tmp_path / "r.mat", {"t": "s", "xp": "m", "xm": "m"}, required=("t", "xp", "xm"))
+    # linearise_along: another rig's run refused; a run the rig could not hold warned of
+    short = digtwin.task_from_setpoints(R, [(0.75, 0.0, "static"), (0.80, -0.22, "static")])
+    heavy = digtwin.load_rig(overrides={"masses.load_mass": 1e4})
+    res = digtwin.simulate(heavy, digtwin.plan(R, short), FeedforwardController())
+    with pytest.raises(digtwin.ParameterError, match="run of another rig"):
+        linearise_along(R, res)
+    with pytest.raises(digtwin.ParameterError, match="not both"):
+        linearise_along(heavy, res, times=[0.5], every=0.1)
+    with pytest.raises(digtwin.ParameterError, match="times = 99 s is not within"):
+        linearise_along(heavy, res, times=[99.0])
+    with pytest.warns(PhysicsWarning, match="could not hold"):
+        assert len(linearise_along(heavy, res, times=["500 ms"])) == 1
+    # PlantStepper: units in strings, references within the strokes, a load it cannot hold
+    p = PlantStepper(R, initial=("20 mm", "142 mm"))
+    p.step("1 ms", "10 mA", 0)
+    with pytest.raises(digtwin.ParameterError, match="outside its stroke"):
+        PlantStepper(R, inputs="references").step(1e-3, 0.5, 0.142)
+    with pytest.warns(PhysicsWarning, match="cannot hold"):
+        PlantStepper(heavy)
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(digtwin.ParameterError, match="not a folder"):
+        export_fmu(R, tmp_path / "afile" / "x.fmu")
+    # robustness: a sampled rig that cannot be built is a failed run, not the command's end
+    r = run_robustness(R, short, spreads={"geometry.swivel_depth": (0.9, "test")}, runs=8)
+    assert r.summary["failures"] and all("sampled rig is not valid" in f["error"] for f in r.summary["failures"])
+    # the launcher holds signals as the package imports (an extension module's init turns
+    # a KeyboardInterrupt into an ImportError)
+    probe = ("import builtins, signal, digtwin_launch\n"
+             "orig = builtins.__import__\n"
+             "def imp(name, *a, **k):\n"
+             "    if name == 'digtwin.cli':\n"
+             "        print(signal.getsignal(signal.SIGINT).__name__, signal.getsignal(signal.SIGTERM).__name__)\n"
+             "        raise SystemExit(0)\n"
+             "    return orig(name, *a, **k)\n"
+             "builtins.__import__ = imp\n"
+             "digtwin_launch.main()\n")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120).stdout
+    assert out.split() == ["_die_starting", "_die_starting"], out

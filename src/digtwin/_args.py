@@ -55,6 +55,9 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
         return si
     if value is None or isinstance(value, (bytes, bool, np.bool_)):
         raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
+    if isinstance(value, (list, tuple)) and any(isinstance(v, str) for v in value):
+        # a short list of quantities, each with its own unit: ("20 mm", "142 mm")
+        return np.array([real_array(v, f"{name}[{k}]", unit) for k, v in enumerate(value)], dtype=float)
     try:
         complex_ = np.iscomplexobj(value)
     except (TypeError, ValueError):          # ragged: np.asarray below says so

@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import json
 import tempfile
+import warnings
 from pathlib import Path
 
-from .errors import ParameterError
+from .errors import ParameterError, PhysicsWarning
 
 __all__ = ["export_fmu", "fmu_variable_name"]
 
@@ -86,6 +87,15 @@ def fmu_variable_name(name: str) -> str:
     return name.replace(".", "_")
 
 
+def start_warnings(rig) -> list[str]:
+    """What the FMU's rig cannot hold at its start pose (4.17), where the FMU starts: a
+    load the supply cannot hold sinks from the first step."""
+    from .kinematics import start_pose
+    from .statics import holding_check
+    xp, xm = start_pose(rig)
+    return [f"the FMU starts where the rig cannot hold its load: {line}" for line in holding_check(rig, xp, xm)]
+
+
 def export_fmu(rig, path, inputs: str = "currents") -> Path:
     """Build the FMU at `path` (a file name ending in .fmu); returns its path."""
     from ._args import require_rig
@@ -99,6 +109,9 @@ def export_fmu(rig, path, inputs: str = "currents") -> Path:
         raise ParameterError(f"FMU file = {str(path)!r} must end in .fmu")
     if path.is_dir():
         raise ParameterError(f"FMU file = {str(path)!r} is a folder: give the name of the .fmu file to write")
+    for up in path.parents:
+        if up.exists() and not up.is_dir():
+            raise ParameterError(f"FMU file = {str(path)!r}: {str(up)!r} above it is not a folder (a file or a device)")
     try:
         from pythonfmu import FmuBuilder
     except ImportError:
@@ -114,7 +127,12 @@ def export_fmu(rig, path, inputs: str = "currents") -> Path:
     text = _SLAVE.format(params=json.dumps(params), inputs=inputs, cls=cls,
                          description=f"digtwin rig '{rig.name}': electro-hydraulic two-actuator arm, "
                                      f"inputs {'valve currents [A]' if inputs == 'currents' else 'piston references [m]'}")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    for line in start_warnings(rig):
+        warnings.warn(line, PhysicsWarning, stacklevel=2)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParameterError(f"FMU file = {str(path)!r}: its folder cannot be made ({exc.strerror or exc})") from None
     with tempfile.TemporaryDirectory(prefix="digtwin_fmu_") as tmp:
         script = Path(tmp) / f"{cls}.py"
         script.write_text(text, encoding="utf-8")

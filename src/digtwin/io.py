@@ -285,7 +285,11 @@ def read_columns(path: str | Path) -> dict:
         ref = raw.get("ref")
         if isinstance(ref, np.ndarray) and ref.ndim == 2 and ref.shape[1] == 3:
             for i, n in enumerate(("t", "xp", "xm")):
-                out.setdefault(n, ref[:, i].astype(float))
+                col = ref[:, i].astype(float)
+                if n in out and not (out[n].shape == col.shape and np.array_equal(out[n], col)):
+                    raise ParameterError(f".mat file {str(path)!r} holds a 'ref' matrix (t, xp, xm) and a column "
+                                         f"{n} that differs from its column {i + 1}: keep one of the two")
+                out.setdefault(n, col)
         if not out:
             raise ParameterError(f".mat file {str(path)!r} has no numeric column vectors")
         sizes = {v.size for v in out.values()}
@@ -341,7 +345,30 @@ def _read_json_columns(path) -> dict:
         out[name] = np.asarray(col, float)
     units = tree.get("units", {})
     out["_units"] = {k: v for k, v in units.items() if isinstance(v, str)} if isinstance(units, dict) else {}
+    _check_json_timing(path, tree, out)
     return out
+
+
+def _check_json_timing(path, tree: dict, cols: dict) -> None:
+    """What a trajectory.json says of its own timing (``rate_Hz``, ``summary.duration_s``)
+    must be what its t column holds: a file edited in one place and not the other is refused."""
+    from .errors import ParameterError
+    t = cols.get("t")
+    if t is None or t.size < 3 or cols["_units"].get("t", "s") != "s" or not np.all(np.isfinite(t)):
+        return
+    rate = tree.get("rate_Hz")
+    if isinstance(rate, (int, float)) and not isinstance(rate, bool):
+        step = float(np.median(np.diff(t)))
+        if not (rate > 0 and abs(step * rate - 1.0) <= 1e-6):
+            raise ParameterError(f"JSON file {str(path)!r}: rate_Hz = {rate!r}, but its t column is sampled every "
+                                 f"{step:.6g} s ({1.0 / step:.6g} Hz) (edited?): the two must agree")
+    summ = tree.get("summary")
+    dur = summ.get("duration_s") if isinstance(summ, dict) else None
+    if isinstance(dur, (int, float)) and not isinstance(dur, bool):
+        span = float(t[-1] - t[0])
+        if abs(dur - span) > 1e-6 * max(1.0, span):
+            raise ParameterError(f"JSON file {str(path)!r}: summary.duration_s = {dur!r}, but its t column spans "
+                                 f"{span:.6g} s (edited?): the two must agree")
 
 
 def write_ros2_trajectory(path: str | Path, traj, rate: float = 100.0,
@@ -516,7 +543,7 @@ def write_rows_parquet(path: str | Path, rows: list[dict], columns: list[str], m
     file's key-value metadata under "digtwin", each column's unit in its field metadata."""
     import pyarrow as pa
     import pyarrow.parquet as pq
-    text = {"status", "reason", "warning"}
+    text = {"status", "reason", "warning", "digest"}
     arrays, fields = [], []
     for c in columns:
         vals = [r.get(c) for r in rows]

@@ -379,7 +379,8 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
     require_rig(rig)
     form = _formulation(formulation)
     if formulation != "two-chamber":
-        raise ParameterError("linearise supports formulation = 'two-chamber'")
+        raise ParameterError(f"formulation = {formulation!r}: linearise supports 'two-chamber' only (the seed's "
+                             "load-pressure model has no chamber pressures to linearise about)")
     if friction not in FRICTION_MODES:
         raise ParameterError(f"friction = {friction!r} is not known: choose one of "
                              + ", ".join(repr(f) for f in FRICTION_MODES))
@@ -408,13 +409,16 @@ def linearise(rig, xp: float | None = None, xm: float | None = None, *,
     return _linearise_at(rig, y0, pack(rig, load_mass), form, red, lugre, friction)
 
 
-def linearise_along(rig, result, times=None, *, every: float = 0.5) -> list[Linearisation]:
+def linearise_along(rig, result, times=None, *, every: float | None = None) -> list[Linearisation]:
     """State-space models of the nonlinear plant along a simulated run: at each of
     `times` [s] (default every `every` s of the run) the plant linearised about the
     recorded state (moving, loaded, the spools where they were), inputs the spools.
     The friction is the rig's own law there (sliding or not). ``result``: a
-    :class:`digtwin.simulate.SimulationResult` of `rig`'s two-chamber model."""
-    from ._args import real, require_rig
+    :class:`digtwin.simulate.SimulationResult` of `rig`'s two-chamber model (of this
+    rig: another rig's run is refused). A run the oil or the supply could not hold (a
+    chamber at the cavitation floor, above the supply) raises a PhysicsWarning: its
+    models are of states the rig passed through without holding them."""
+    from ._args import real, real_array, require_rig
     from .budget import check_allocation
     from .operating import formulation_code as _formulation
     require_rig(rig)
@@ -422,15 +426,33 @@ def linearise_along(rig, result, times=None, *, every: float = 0.5) -> list[Line
         raise ParameterError(f"result = {result!r:.60} must be a digtwin SimulationResult (from digtwin.simulate)")
     if result.settings.get("formulation") != "two-chamber":
         raise ParameterError("linearise_along needs a run of the two-chamber formulation")
+    ran = getattr(result, "rig", None)
+    if ran is not None and ran.values() != rig.values():
+        mine, theirs = rig.values(), ran.values()
+        key = next(k for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k))
+        raise ParameterError(f"result is a run of another rig ({key} = {theirs.get(key)!r} there, "
+                             f"{mine.get(key)!r} in rig): linearise along a run of the same rig")
     t = result.t
     if times is None:
-        every = real(every, "every", "s", 0.0, None, open_lo=True)
+        every = real(0.5 if every is None else every, "every", "s", 0.0, None, open_lo=True)
         check_allocation((t[-1] - t[0]) / every + 1, 200, f"linearisations every {every:g} s of a "
                          f"{t[-1] - t[0]:.4g} s run", "lengthen every, or give the times")
         times = np.arange(t[0], t[-1] + 1e-12, every)
-    times = np.atleast_1d(np.asarray(times, float))
-    if times.size == 0 or not np.all(np.isfinite(times)) or times.min() < t[0] - 1e-9 or times.max() > t[-1] + 1e-9:
-        raise ParameterError(f"times must be finite instants within the run [{t[0]:g}, {t[-1]:g}] s")
+    else:
+        if every is not None:
+            raise ParameterError(f"every = {every!r} and times both given: give the instants (times) or their "
+                                 "spacing (every), not both")
+        times = np.atleast_1d(real_array(times, "times", "s"))
+    if times.size == 0 or times.ndim != 1:
+        raise ParameterError(f"times = {times!r:.60} must be one or more instants [s]")
+    outside = times[(times < t[0] - 1e-9) | (times > t[-1] + 1e-9)]
+    if outside.size:
+        raise ParameterError(f"times = {outside[0]:g} s is not within the run [{t[0]:g}, {t[-1]:g}] s")
+    phys = result.physics() if hasattr(result, "physics") else {}
+    held = [w for w in phys.get("warnings", []) if "cavitated" in w or "supply" in w]
+    if held:
+        warnings.warn("linear models along a run the rig could not hold: " + "; ".join(held), PhysicsWarning,
+                      stacklevel=2)
     lugre = uses_lugre(rig)
     red = _RED_SEALS if lugre else _RED
     P = pack(rig)

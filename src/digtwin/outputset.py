@@ -251,6 +251,7 @@ class OutputSet:
         self.dir = None
         self.committed = False
         self._external = []     # (staged, final)
+        self._inside = []       # (staged, final, option): files named into the folder by an option
 
     def __enter__(self):
         if self.target is not None:
@@ -263,11 +264,16 @@ class OutputSet:
         OutputSet.current = self
         return self
 
-    def external(self, path) -> Path:
-        """Where to write `path` (a file outside the folder) so that it lands with the set."""
+    def external(self, path, option: str | None = None) -> Path:
+        """Where to write `path` (a file outside the folder, given by `option`) so that it
+        lands with the set. A file named into the folder itself joins the set at the
+        commit, unless the set wrote a file of that name (then nothing is committed)."""
         final = Path(path)
         if self.target is not None and final.parent.resolve() == self.target.resolve():
-            return self.dir / final.name          # inside the folder: part of the set itself
+            inside = self.dir / ".inside"
+            inside.mkdir(exist_ok=True)
+            self._inside.append((inside / final.name, final, option))
+            return inside / final.name
         if self.target is not None and self.target.resolve() in final.resolve().parents:
             raise ParameterError(f"{final} lies in a subfolder of {self.option} {self.target}, which the output "
                                  "set replaces: write it into the folder itself or elsewhere")
@@ -283,6 +289,9 @@ class OutputSet:
         for staged, final in self._external:
             if p == staged:
                 return final
+        for staged, final, _ in self._inside:
+            if p == staged:
+                return final
         if self.dir is not None:
             try:
                 return (self.link or self.target) / p.relative_to(self.dir)
@@ -292,9 +301,9 @@ class OutputSet:
 
     def renames(self):
         """(staged, final) pairs: the staging folder and each external file."""
-        out = list(self._external)
+        out = [(staged, final) for staged, final, _ in self._inside] + list(self._external)
         if self.dir is not None:
-            out.insert(0, (self.dir, self.link or self.target))
+            out.append((self.dir, self.link or self.target))     # after the files inside it
         return out
 
     def _manifest(self, foreign):
@@ -330,7 +339,23 @@ class OutputSet:
                 carried.append(p.name)     # foreign: kept, not listed as the set's
         return carried
 
+    def _join_inside(self) -> None:
+        """Move the files named into the folder by an option into the set, refusing a
+        name the set itself wrote (one of the two would be lost)."""
+        for staged, final, option in self._inside:
+            if (self.dir / final.name).exists():
+                what = f"{option} {final}" if option else str(final)
+                raise ParameterError(f"{what}: the output set of {self.option} {self.target} writes a "
+                                     f"{final.name} of its own, and one of the two would be lost: give the "
+                                     "file another name or put it outside the folder")
+        for staged, final, _ in self._inside:
+            os.replace(staged, self.dir / final.name)
+        if self._inside:
+            os.rmdir(self.dir / ".inside")
+
     def commit(self) -> None:
+        if self.dir is not None:
+            self._join_inside()
         with _Held():
             if self.dir is not None:
                 self._manifest(self._carry_foreign())

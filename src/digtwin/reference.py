@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError, ParameterTypeError
+from .units import show_outside
 
 __all__ = ["Reference", "as_reference", "dig_like", "DIG_LIKE_POINTS"]
 
@@ -74,14 +75,15 @@ class Reference:
             a = tab[:, k]
             if a.min() < 0.0 or a.max() > stroke:
                 row = int(np.flatnonzero((a < 0.0) | (a > stroke))[0])
-                raise ParameterError(f"reference column {name} = {a[row]:.6g} m at row {row} "
+                v, lo, hi = show_outside(float(a[row]), 0.0, stroke)
+                raise ParameterError(f"reference column {name} = {v} m at row {row} "
                                      f"(t = {self.t0 + row * self.dt:.6g} s) is outside the stroke "
-                                     f"[0, {stroke:g}] m")
+                                     f"[{lo}, {hi}] m")
         return self
 
     @classmethod
     def from_arrays(cls, rig, t, xp, xm, vp=None, vm=None, ap=None, am=None, wh=None, wt=None,
-                    *, dt=None):
+                    *, dt=None, check_rates: bool = True):
         """Validate and resample arrays of a reference onto a uniform grid.
 
         Velocities and accelerations default to finite differences of the
@@ -89,7 +91,11 @@ class Reference:
         the median spacing of `t`.
 
         Raises ParameterError on NaN, a non-increasing time column, fewer than two
-        samples, or positions outside the strokes.
+        samples, positions outside the strokes, or (with `check_rates`) velocities or
+        accelerations given that their positions contradict: a column in other units
+        than its header says (mm as m, a time in ms) moves the piston by a thousand
+        times what its rate integrates to. Rates that are zero throughout (a step's or
+        a hold's) are not checked.
         """
         from ._args import real, real_array, require_rig
         require_rig(rig)
@@ -126,8 +132,13 @@ class Reference:
             a = arrays[name]
             bad = np.flatnonzero((a < 0.0) | (a > stroke))
             if bad.size:
-                raise ParameterError(f"reference column {name} = {a[bad[0]]:.6g} m at row {bad[0]} "
-                                     f"(t = {t[bad[0]]:.6g} s) is outside the stroke [0, {stroke:g}] m")
+                v, lo, hi = show_outside(float(a[bad[0]]), 0.0, stroke)
+                raise ParameterError(f"reference column {name} = {v} m at row {bad[0]} "
+                                     f"(t = {t[bad[0]]:.6g} s) is outside the stroke [{lo}, {hi}] m")
+        if check_rates:
+            for xn, vn, un in (("xp", "vp", "m"), ("xm", "vm", "m"), ("vp", "ap", "m/s"), ("vm", "am", "m/s")):
+                if vn in arrays and xn in arrays and np.any(arrays[vn] != 0.0):
+                    _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
         if dt is None:
             dt = float(np.median(dts))
         if not (np.isfinite(dt) and dt > 0):
@@ -240,6 +251,26 @@ class Reference:
                                          f"array of {table.shape[0]} samples")
                 table[:, 6 + k] = w
         return Reference(self.t0, self.dt, table)
+
+
+#: how far a given rate may integrate from its own column, as a fraction of the larger of
+#: the two movements, plus a floor (0.1 mm, or 0.1 mm/s): finite differences or a
+#: logger's noise stay far inside; a unit or a column mixed up is off by orders
+RATE_TOLERANCE = 0.05
+
+
+def _check_rate(t, x, v, xn, vn, unit) -> None:
+    """ParameterError when the column `v` is not the rate of `x`: the trapezoidal integral
+    of v against the change of x, over the whole reference."""
+    moved = x - x[0]
+    integ = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+    scale = max(float(np.ptp(x)), float(np.max(np.abs(integ))))
+    gap = np.abs(integ - moved)
+    k = int(np.argmax(gap))
+    if gap[k] > RATE_TOLERANCE * scale + 1e-4:
+        raise ParameterError(f"reference columns {xn} and {vn} disagree: integrated over t, {vn} changes {xn} by "
+                             f"{integ[k]:.4g} {unit} by t = {t[k]:.6g} s, where {xn} changes by {moved[k]:.4g} {unit}: "
+                             "check the columns' units (mm written as m? a time in ms?) and names")
 
 
 def as_reference(rig, reference) -> Reference:

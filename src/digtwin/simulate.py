@@ -949,8 +949,18 @@ class PlantStepper:
         self._C = np.asarray(controller.parameters(rig), float)
         self._code = controller.code
         self._form = _formulation("two-chamber")
-        xp0, xm0 = start_pose(rig) if initial is None else initial
+        from ._args import real_array
+        if initial is None:
+            xp0, xm0 = start_pose(rig)
+        else:
+            ini = real_array(initial, "initial", "m")
+            if ini.shape != (2,):
+                raise ParameterError(f"initial = {initial!r:.60} must be the two piston positions (xp, xm) [m]")
+            xp0, xm0 = _within_strokes(rig, ini, "initial")
         self.y = initial_state(rig, float(xp0), float(xm0))
+        for line in holding_check(rig, xp0, xm0):
+            warnings.warn(f"PlantStepper starts where the rig cannot hold its load: {line}", PhysicsWarning,
+                          stacklevel=2)
         self.t = 0.0
         self._mcode, rdef = METHODS[method]
         self._rtol = rdef if rtol is None else float(rtol)
@@ -964,12 +974,12 @@ class PlantStepper:
 
     def step(self, h: float, u1: float, u2: float) -> None:
         """Advance by `h` [s] with the inputs (currents [A] or references [m]) held."""
-        h = float(h)
-        if not (np.isfinite(h) and h > 0):
-            raise ParameterError(f"step size h = {h!r} s must be > 0")
-        u = np.array([u1, u2], float)
-        if not np.all(np.isfinite(u)):
-            raise ParameterError(f"inputs = ({u1!r}, {u2!r}) must be finite")
+        from ._args import real
+        h = real(h, "step size h", "s", 0.0, None, open_lo=True)
+        unit = "A" if self.inputs == "currents" else "m"
+        u = np.array([real(u1, "u1", unit), real(u2, "u2", unit)])
+        if self.inputs == "references":
+            u = _within_strokes(self.rig, u, "references (u1, u2)")
         xp, xm = _pistons(self.y, self._P)[:2]
         table = np.zeros((2, 8))
         if self.inputs == "currents":
@@ -1003,6 +1013,17 @@ class PlantStepper:
         y = self.y
         return {"xp": o[0], "xm": o[1], "vp": o[2], "vm": o[3], "p1_h": y[S_P1H], "p2_h": y[S_P2H],
                 "p1_t": y[S_P1T], "p2_t": y[S_P2T], "x_L": o[4], "y_L": o[5]}
+
+
+def _within_strokes(rig, x, name) -> np.ndarray:
+    """Piston positions (xp, xm) [m] checked against the strokes."""
+    from .units import show_outside
+    for k, (a, stroke) in enumerate((("horizontal", rig.horizontal.cylinder.stroke),
+                                     ("tilt", rig.tilt.cylinder.stroke))):
+        if not 0.0 <= x[k] <= stroke:
+            v, lo, hi = show_outside(float(x[k]), 0.0, stroke)
+            raise ParameterError(f"{name}: the {a} piston at {v} m is outside its stroke [{lo}, {hi}] m")
+    return x
 
 
 def _holding_warnings(rig, ref, load_mass) -> list[str]:

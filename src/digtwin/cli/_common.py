@@ -92,7 +92,7 @@ def _int_type(lo: int, hi: int | None = None, what: str = "a whole number"):
 def _float_type(lo: float, hi: float, what: str, unit: str | None = None, open_lo: bool = False):
     """An argparse type: a number in [lo, hi] (or (lo, hi]); with `unit`, it may carry it
     or one that converts to it ('100 Hz', '20 %'; 'dB' for a ratio in dB)."""
-    allowed = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]" + (f" {unit}" if unit else "")
+    allowed = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]" + (f" {unit}" if unit and unit != "-" else "")
 
     def parse(text):
         try:
@@ -230,10 +230,10 @@ def _print(args, data, text, oset=None) -> None:
     sys.stdout.write(out)
 
 
-def _staged(args, path) -> Path:
+def _staged(args, path, option: str | None = None) -> Path:
     """Where to write a file outside --out (--write-rig, --learned) so that it lands with the set."""
     oset = getattr(args, "_oset", None)
-    return Path(path) if oset is None else oset.external(path)
+    return Path(path) if oset is None else oset.external(path, option)
 
 
 def _rig_options(p):

@@ -100,7 +100,8 @@ def _cmd_robustness(args):
         lines.append("  not varied (their nominal value is 0, so a relative spread moves nothing): "
                      + ", ".join(s["not_varied"]))
     if s["failures"]:
-        lines.append(f"  {len(s['failures'])} runs failed numerically (see robustness.json)")
+        f0 = s['failures'][0]
+        lines.append(f"  {len(s['failures'])} runs failed (see runs.csv, column reason), e.g. run {f0['run']}: {f0['error']}")
     if files:
         lines.append("wrote " + ", ".join(str(f) for f in files))
     _emit(args, s, "\n".join(lines))
@@ -147,7 +148,7 @@ def _dig_cycles(args, rig, task, soil):
         res.warnings.append(f"nothing was learned to write to {args.learned} (learning needs a cycle whose error it "
                             "can act on: give --cycles 2 or more)")
     if args.learned and res.learned is not None:
-        files.append(write_learned(_staged(args, args.learned), res.learned, {"rig": rig.name, "task": task.name,
+        files.append(write_learned(_staged(args, args.learned, "--learned"), res.learned, {"rig": rig.name, "task": task.name,
                                                                "cycles": args.cycles}))
     files.append(_write_summary(args, out / "summary.json", summary))
     lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"

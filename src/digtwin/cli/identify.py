@@ -8,6 +8,7 @@ import numpy as np
 
 from .. import units
 from ..errors import ParameterError
+from ..identify.frf import MAX_DELAY
 from ._common import (_UsageError, _emit, _existing_toml, _pair, _progress_bar, _provenance, _rig, _scalar, _staged, _write_summary)
 
 
@@ -47,8 +48,9 @@ def _frf_options(args, kind):
     delay = None
     if args.delay is not None:
         delay = "estimate" if args.delay.strip() == "estimate" else _scalar(args.delay, "s", "delay")
-        if delay != "estimate" and delay < 0:
-            raise _UsageError(f"--delay = {args.delay!r} must be a time >= 0 s or 'estimate'")
+        if delay != "estimate" and not 0 <= delay <= MAX_DELAY:
+            raise _UsageError(f"--delay = {args.delay!r} must be a time in [0, {MAX_DELAY:g}] s (a loop's delay is "
+                              "some ms) or 'estimate'")
     hold = None
     if args.hold is not None:
         hold = _scalar(args.hold, "s", "hold")
@@ -135,7 +137,7 @@ def _write_identified(args, overrides, spreads):
     if args.write_rig:
         path = Path(args.write_rig)
         tree = merge_overrides(_existing_toml(path, "rig file"), overrides, where=str(path))
-        files.append(write_toml(_staged(args, path), tree))
+        files.append(write_toml(_staged(args, path, "--write-rig"), tree))
         text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
     if args.write_spread:
         from ..tasks.robustness import parse_spreads
@@ -143,7 +145,7 @@ def _write_identified(args, overrides, spreads):
         tree = _existing_toml(path, "uncertainty file")
         tree.setdefault("spread", {}).update(spreads)
         parse_spreads(tree)                 # it must load: checked before it is written
-        files.append(write_toml(_staged(args, path), tree))
+        files.append(write_toml(_staged(args, path, "--write-spread"), tree))
         text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
     return files, text
 

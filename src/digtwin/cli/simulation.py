@@ -80,7 +80,7 @@ def _cmd_simulate(args):
         files.append(_write_summary(args, out / "summary.json", summary))
     s = summary["summary"]
     text = (f"simulated {s['duration_s']:.3f} s in {res.stats['wall_s'] * 1e3:.1f} ms "
-            f"({s['duration_s'] / max(res.stats['wall_s'], 1e-12):.0f}x real time, {args.integrator})\n"
+            f"({_speed(s['duration_s'] / max(res.stats['wall_s'], 1e-12))} real time, {args.integrator})\n"
             f"max |error|: horizontal {s['horizontal']['max_error_mm']:.2f} mm "
             f"({s['horizontal']['max_error_pct_stroke']:.2f} % of stroke), tilt "
             f"{s['tilt']['max_error_mm']:.2f} mm ({s['tilt']['max_error_pct_stroke']:.2f} %)\n"
@@ -141,11 +141,18 @@ def _cmd_linear(args):
     _emit(args, data, text)
 
 
+def _speed(factor: float) -> str:
+    """A real-time factor as "336x" (or "0.0003x" for a run slower than real time)."""
+    return f"{factor:.0f}x" if factor >= 10 else f"{factor:.2g}x"
+
+
 def _cmd_export_fmu(args):
-    from ..fmu import export_fmu
+    from ..fmu import export_fmu, start_warnings
     rig = _rig(args)
     path = export_fmu(rig, Path(args.out) / "rig.fmu", inputs=args.inputs)
     names = "i_h, i_t [A]" if args.inputs == "currents" else "xp_ref, xm_ref [m]"
-    _emit(args, {"fmu": str(path), "inputs": args.inputs},
+    warn = start_warnings(rig)
+    _emit(args, {"fmu": str(path), "inputs": args.inputs, "warnings": warn},
           f"FMI 2.0 co-simulation FMU of {rig.name}: inputs {names}; outputs xp, xm, vp, vm, p1_h, p2_h, p1_t, "
-          f"p2_t, x_L, y_L (SI); every rig parameter a parameter\nwrote {path}")
+          f"p2_t, x_L, y_L (SI); every rig parameter a parameter\nwrote {path}"
+          + "".join(f"\n  warning: {w}" for w in warn))

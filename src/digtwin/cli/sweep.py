@@ -147,7 +147,7 @@ def _cmd_sweep(args):
     # the rows of a sweep under way live beside the folder (the folder keeps its complete
     # set until the new one is whole); the next run of the same sweep resumes from them
     partial = out.parent / f".{out.name}.sweep-rows.parquet"
-    columns = ["point", *names, *METRICS, "status", "reason", "warning"]
+    columns = ["point", *names, *METRICS, "status", "reason", "warning", "digest"]
     unit_of = {n: sweep_parameter(n).si for n in names}
     unit_of.update({m: m.rsplit("_", 1)[1] for m in METRICS})
     rows = {}
@@ -158,7 +158,7 @@ def _cmd_sweep(args):
             if meta.get("key") != key:
                 raise _UsageError(f"--out {str(out)!r} holds another sweep (different points, rig, task or "
                                   f"controller): give another folder, or delete {src} to start again")
-            kept, bad = _reusable(old, points, names, src)
+            kept, bad = _reusable(old, points, names, src, columns, key)
             rows.update(kept)
             redo += bad
     meta = {"key": key, "parameters": names, "points": len(points), "planner": args.planner,
@@ -173,6 +173,7 @@ def _cmd_sweep(args):
     def on_rows(new):
         import time
         for r in new:
+            r["digest"] = _digest(r, columns, key)
             rows[int(r["point"])] = r
         state["pending"] += len(new)
         if time.perf_counter() - state["last"] > 2.0:
@@ -220,9 +221,13 @@ def _cmd_sweep(args):
     best = min(ok, key=lambda r: max(r["max_error_p_m"], r["max_error_m_m"]), default=None)
     text = (f"sweep of {', '.join(names)}: {len(points)} points, {len(res['rows'])} computed, {res['skipped']} "
             f"skipped (computed by an earlier run), {failed} failed")
+    warned = [r for r in all_rows if r["status"] == "ok" and r.get("warning")]
+    if warned:
+        text += (f"\n  warning: {len(warned)} ok row(s) carry a physics warning (e.g. point {int(warned[0]['point'])}: "
+                 f"{warned[0]['warning'][:160]}): see the 'warning' column")
     if redo:
-        text += (f"\n  {redo} row(s) of the earlier run did not match this sweep's points or held a value that is "
-                 "not finite (edited by hand?): computed again")
+        text += (f"\n  {redo} row(s) of the earlier run did not match this sweep's points, held a value that is "
+                 "not finite or did not match their digest (edited by hand?): computed again")
     if best is not None:
         shown = {n: (units.from_si(best[n], sweep_parameter(n).edge), sweep_parameter(n).edge) for n in names}
         text += ("\n  most accurate: " + ", ".join(f"{n} = {v:.4g} {u}" for n, (v, u) in shown.items())
@@ -232,10 +237,28 @@ def _cmd_sweep(args):
     _emit(args, summary, text)
 
 
-def _reusable(old: list, points: list, names: list, src) -> tuple[dict, int]:
+def _digest(row: dict, columns: list, key: str) -> str:
+    """SHA-256 of a row's values (as its Parquet file holds them) and the sweep's key: a
+    resumed sweep keeps only rows whose digest matches, so no edited row is passed on."""
+    import hashlib
+    import json
+    import math
+    vals = []
+    for c in columns:
+        if c == "digest":
+            continue
+        v = row.get(c)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and c != "point":
+            v = float(v) if math.isfinite(float(v)) else None
+        vals.append(v)
+    return hashlib.sha256(json.dumps([key, vals]).encode()).hexdigest()
+
+
+def _reusable(old: list, points: list, names: list, src, columns: list, key: str) -> tuple[dict, int]:
     """The earlier rows this sweep may keep: ``({point: row}, how many were dropped)``.
     A row is kept when its point number is one of this sweep's, its parameters are that
-    point's values, and an "ok" row's results are finite; the others are computed again."""
+    point's values, an "ok" row's results are finite and its digest matches its values
+    (no row edited by hand); the others are computed again."""
     import math
 
     from ..tasks.sweep import METRICS
@@ -249,6 +272,8 @@ def _reusable(old: list, points: list, names: list, src) -> tuple[dict, int]:
             isinstance(r.get(n), (int, float)) and r[n] == points[i][n] for n in names)
         if ok and r.get("status") == "ok":
             ok = all(isinstance(r.get(m), (int, float)) and math.isfinite(r[m]) for m in METRICS)
+        if ok:
+            ok = r.get("digest") == _digest(r, columns, key)
         if ok:
             kept[i] = r
         else:

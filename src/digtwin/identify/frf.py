@@ -191,6 +191,9 @@ def _model(w, g, w0, beta, pole, valve_wn, valve_zeta, hold, delay):
     return g * V * Z * D / ((s + pole) * ((s / w0) ** 2 + 2 * beta * s / w0 + 1.0))
 
 
+#: the longest pure delay the fit takes [s]: a loop's delay (computation, transport, a
+#: logger's lag) is some ms; one of a second is no servo loop's
+MAX_DELAY = 1.0
 #: the fit's options for a pure delay
 DELAY_ESTIMATE = "estimate"
 
@@ -234,8 +237,8 @@ class TransferFunctionFit:
         self.min_coherence = float(min_coherence)
         self.band = band
         if not (delay is None or delay == DELAY_ESTIMATE
-                or (isinstance(delay, (int, float)) and np.isfinite(delay) and delay >= 0)):
-            raise ParameterError(f"delay = {delay!r} must be a time >= 0 s or {DELAY_ESTIMATE!r}")
+                or (isinstance(delay, (int, float)) and np.isfinite(delay) and 0 <= delay <= MAX_DELAY)):
+            raise ParameterError(f"delay = {delay!r} must be a time in [0, {MAX_DELAY:g}] s or {DELAY_ESTIMATE!r}")
         self.delay = delay
         self.fit_valve = bool(fit_valve)
         self.pole = bool(pole)

@@ -149,6 +149,12 @@ _POSITIONS = {"frf": (("y", 0), ("x_other", 1)), "friction": (("x", 0), ("x_othe
 #: a logger's offset, a sensor's zero, a piston in its end stop (an independent model's
 #: records reach 19 mm past the tilt's end); beyond, a wrong column or unit
 STROKE_MARGIN = 0.1
+#: the most a recorded piston position may move from one sample to the next, as a fraction
+#: of its stroke: 10 % of the tilt's 284 mm in 2 ms (a 500 Hz logger) is 14 m/s, a hundred
+#: times what the rig's valves can drive; a bigger step, unless the record's noise makes
+#: steps of that size (20 robust deviations of its sample-to-sample steps), is two runs
+#: joined or a glitch
+JUMP_FRACTION = 0.1
 #: the fewest samples a record may have: what the estimators need (the FRF's spectra,
 #: the friction and flow fits), said once here rather than by each in its own words
 MIN_SAMPLES = 64
@@ -203,6 +209,20 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
                 raise ParameterError(f"{where}: column {c} (the {name} piston) runs from {lo * 1e3:.4g} to "
                                      f"{hi * 1e3:.4g} mm, outside its stroke [0, {stroke * 1e3:.4g}] mm: a wrong "
                                      "column or unit (mm written as m?), or a logger's offset to remove")
+            d = np.diff(out[c])
+            jump = np.abs(d)
+            k = int(np.argmax(jump))
+            # beyond a tenth of the stroke and far beyond the record's own sample-to-sample
+            # scatter (a noisy sensor's steps, robustly: 20 median absolute deviations)
+            med = float(np.median(d))
+            scatter = 1.4826 * float(np.median(np.abs(d - med)))
+            if jump[k] > max(JUMP_FRACTION * stroke, 20.0 * scatter + abs(med)):
+                t = out.get("t")
+                at = f" between t = {t[k]:.6g} and {t[k + 1]:.6g} s" if t is not None else ""
+                raise ParameterError(f"{where}: column {c} (the {name} piston) jumps by {jump[k] * 1e3:.4g} mm in one "
+                                     f"sample (rows {k} and {k + 1}{at}), more than {JUMP_FRACTION:.0%} of its "
+                                     f"{stroke * 1e3:.4g} mm stroke: a record must be one continuous run (records "
+                                     "joined end to end? a glitch of the logger?)")
     return out
 
 

@@ -206,15 +206,18 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     traj = plan(design, task, method=planner)
     if learned is not None:
         t0l, dtl, tab = learned
-        lo, hi = max(t0l, 0.0), min(t0l + dtl * (np.asarray(tab).shape[0] - 1), traj.duration)
-        span = dtl * (np.asarray(tab).shape[0] - 1)
+        rows = np.asarray(tab).shape[0]
+        grid = as_reference(design, traj)
         # a correction in time fits only the plan it was learned on: the same task, rig,
-        # limits and planner give the same duration (to a sample); any other timing (the
-        # seed's planner's 27.7 s against the optimal 14.35 s, a bigger valve's 7.8 s, a
-        # dt_s edited) would apply each current at the wrong moment
-        if abs(span - traj.duration) > 1.5 * dtl or hi - lo < 0.5 * traj.duration:
-            raise ParameterError(f"the learned feedforward spans {span:.4g} s (from {t0l:g} s, every {dtl:g} s) and "
-                                 f"this cycle's plan is {traj.duration:.4g} s: a correction in time fits only the plan "
+        # limits and planner give the same sample grid (start, period, count); any other
+        # timing (the seed's planner's 27.7 s against the optimal 14.35 s, a bigger valve's
+        # 7.8 s, a t0_s or dt_s edited, a row dropped or doubled) would apply each current
+        # at the wrong moment
+        if (abs(t0l - grid.t0) > 1e-9 * grid.dt or abs(dtl - grid.dt) > 1e-9 * grid.dt
+                or rows != grid.table.shape[0]):
+            raise ParameterError(f"the learned feedforward holds {rows} samples from {t0l:.6g} s every {dtl:.6g} s, "
+                                 f"and this cycle's plan {grid.table.shape[0]} from {grid.t0:.6g} s every "
+                                 f"{grid.dt:.6g} s ({traj.duration:.6g} s): a correction in time fits only the plan "
                                  "it was learned on (the same task, rig, limits and planner); start without it")
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []

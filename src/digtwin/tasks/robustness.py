@@ -78,9 +78,11 @@ def default_spreads() -> dict[str, tuple[float, str]]:
     return parse_spreads(tomllib.loads(text))
 
 
-def sample_rigs(rig, spreads, runs: int, seed: int = 0):
+def sample_rigs(rig, spreads, runs: int, seed: int = 0, failed: list | None = None):
     """`runs` rigs with the parameters in `spreads` multiplied by log-normal factors;
-    returns ``(rigs, names, factors)`` with factors (runs, len(names))."""
+    returns ``(rigs, names, factors)`` with factors (runs, len(names)). With a list
+    `failed`, a sample that makes no valid rig (a geometry that cannot be assembled, say)
+    is None in `rigs` and ``(run, reason)`` in `failed`; without, it raises."""
     from ..rig import field_specs
     specs = field_specs()
     names = list(spreads)
@@ -88,10 +90,16 @@ def sample_rigs(rig, spreads, runs: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     factors = np.exp(rng.normal(0.0, 1.0, (runs, len(names))) * sd)
     rigs = []
-    for row in factors:
+    for i, row in enumerate(factors):
         over = {n: {"value": rig.get(n) * f, "unit": specs[n].si, "source": "robustness sample"}
                 for n, f in zip(names, row)}
-        rigs.append(rig.with_overrides(over, source="robustness sample"))
+        try:
+            rigs.append(rig.with_overrides(over, source="robustness sample"))
+        except ParameterError as exc:
+            if failed is None:
+                raise
+            rigs.append(None)
+            failed.append((i, f"the sampled rig is not valid: {exc}"))
     return rigs, names, factors
 
 
@@ -209,7 +217,9 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     ctl = DesignedFor(make_controller("feedforward" if controller == "ilc" else controller), rig)
     kwargs = {} if soil is None else {"soil": soil}
     nominal = simulate(rig, traj, ctl, **kwargs)
-    rigs, names, factors = sample_rigs(rig, spreads, runs, seed)
+    unbuilt = []
+    rigs, names, factors = sample_rigs(rig, spreads, runs, seed, failed=unbuilt)
+    why_not = dict(unbuilt)
     errors = np.full((runs, 2), np.nan)
     rms = np.full((runs, 2), np.nan)
     failures = []
@@ -220,14 +230,20 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     # what the position sensors resolve: one quantisation step (none without sensor noise)
     resolution = np.asarray(sensor_noise.step, float) if sensor_noise is not None else np.zeros(2)
     from .dig import setpoint_holding_check
-    held = [setpoint_holding_check(r, task) for r in rigs]      # what each sampled rig cannot hold or deliver
+    held = [[] if r is None else setpoint_holding_check(r, task) for r in rigs]   # what each cannot hold or deliver
     batch = None
-    if not multi and getattr(ctl, "adapt_period", 0) <= 0:
+    built = [i for i, r in enumerate(rigs) if r is not None]
+    if not multi and getattr(ctl, "adapt_period", 0) <= 0 and built:
         from ..simulate import simulate_batch
-        batch = simulate_batch(rigs, traj, ctl, soil=soil)       # every run at once, parallel over them
+        ran = simulate_batch([rigs[i] for i in built], traj, ctl, soil=soil)   # every run at once, parallel
+        batch = {"data": {i: ran["data"][k] for k, i in enumerate(built)},
+                 "reasons": {i: ran["reasons"][k] for k, i in enumerate(built)}}
         if progress is not None:
             progress(1.0)
     for i, r in enumerate(rigs):
+        if r is None:
+            failures.append({"run": i, "error": why_not[i]})
+            continue
         if batch is not None:
             d = batch["data"][i]
             if batch["reasons"][i]:
