@@ -165,16 +165,21 @@ INFO_LEN = 8 + 2 * NSTATE_LUGRE
 #: methods of the compiled integrator -> kernel code, default rtol
 METHODS = {"heun-euler": (0, 1e-4), "bogacki-shampine": (1, 1e-6), "abm2": (2, 1e-4)}
 
+# the error below which a step grows by the most (5x): (0.9 / 5)^order, for order 2 and 3
+_GROW2, _GROW3 = (0.9 / 5.0) ** 2, (0.9 / 5.0) ** 3
+
 # Bogacki-Shampine 3(2), first same as last (stages at c = 0, 1/2, 3/4, 1)
 _B1, _B2, _B3 = 2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0
 _E1, _E2, _E3, _E4 = 2.0 / 9.0 - 7.0 / 24.0, 1.0 / 3.0 - 1.0 / 4.0, 4.0 / 9.0 - 1.0 / 3.0, -1.0 / 8.0
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=_FM, error_model="numpy")
 def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont, method,
                rtol, atol, h0, max_steps, out_t, out_y, out_i, rec0, info):
     """Integrate `n_int` intervals of length T from (t0, y) in place with an embedded
-    explicit Runge-Kutta pair and error control (rms norm over the dynamic states):
+    explicit Runge-Kutta pair and error control (rms norm over the dynamic states;
+    compiled with NumPy's error model: a division by zero gives inf, not an exception,
+    and the finiteness checks below catch it):
     method 0 Heun-Euler 2(1), 1 Bogacki-Shampine 3(2), 2 Adams-Bashforth 2 / trapezoid
     (PEC; with `cont` it runs as 0).
 
@@ -261,7 +266,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                     nfev += 1
                 multi = method == 2 and have_prev
                 tau = t + h - t_start
-                if abs(tau - T) <= 1e-12 * T:
+                if t == t_start and t + h == t_end:      # the whole period: its transition, exact
                     a11, a12, a21, a22 = h11, h12, h21, h22
                     b11, b12, b21, b22 = t11, t12, t21, t22
                 else:
@@ -281,7 +286,7 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                     ce = 1.0          # Heun against its Euler predictor
                     order = 2
                 expo = -1.0 / order
-                grow_lim = (0.9 / 5.0) ** order
+                grow_lim = _GROW3 if order == 3 else _GROW2
                 xvh = uh + a11 * eh0 + a12 * vh0
                 vvh = a21 * eh0 + a22 * vh0
                 xvt = ut + b11 * et0 + b12 * vt0
@@ -1108,7 +1113,7 @@ BATCH_STATUS = {0: "ok", 1: "step size underflow", 2: "non-finite state", 3: "to
                 4: "could not start"}
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, rtol, Atol, h0, form, out):
     """Each run r from Y0[r] with parameters Ps[r], controller Cs[r] and reference
     refs[r or 0]; only the summary (BATCH_COLUMNS) is kept, in out[r]. Parallel over runs."""
