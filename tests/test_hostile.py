@@ -1138,6 +1138,13 @@ def test_tenth_corpus_finds(tmp_path, capsys):
     x = np.tile(np.linspace(0.02, 0.19, 1000), 2)
     with pytest.raises(digtwin.ParameterError, match="jumps by 170 mm in one sample"):
         check_record("flow", {"t": t, "x": x, "dp": np.full(2000, 1e6)}, rig=R, actuator="tilt")
+    # an FRF record whose u and w are swapped: u - w against e has the loop's gain's wrong sign
+    rng = np.random.default_rng(1)
+    w, e = rng.normal(0, 1e-3, 2000), rng.normal(0, 1e-3, 2000)
+    frf = {"t": t, "w": w, "u": w + 1.8 * e, "y": 0.14 + e, "e": e}
+    check_record("frf", frf, rig=R, actuator="tilt")
+    with pytest.raises(digtwin.ParameterError, match="u and w swapped"):
+        check_record("frf", {**frf, "u": frf["w"], "w": frf["u"]}, rig=R, actuator="tilt")
     # rates that contradict their positions: a unit written wrong
     traj = digtwin.plan(R, task)
     smp = traj.sample(1000.0)

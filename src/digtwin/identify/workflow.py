@@ -196,6 +196,15 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
         if bad.size:
             raise ParameterError(f"{where}: column {c} is not finite at row {int(bad[0])}")
         out[c] = a
+    if kind == "frf" and "e" in out:
+        # the loop makes u = w + K e (K > 0, the controller's gain): with u and w swapped,
+        # or e of the other sign, u - w falls as e rises
+        du, e = out["u"] - out["w"], out["e"]
+        if np.std(du) > 0 and np.std(e) > 0:
+            c = float(np.corrcoef(e, du)[0, 1])
+            if c < -0.5:
+                raise ParameterError(f"{where}: u - w falls as e rises (correlation {c:.2f}), where the loop makes "
+                                     "u = w + K e with K > 0: the columns u and w swapped, or e written as y - r?")
     if rig is not None and actuator is not None:
         other = "tilt" if actuator == "horizontal" else "horizontal"
         for c, which in _POSITIONS[kind]:
