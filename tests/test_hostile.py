@@ -1204,3 +1204,60 @@ def test_tenth_corpus_finds(tmp_path, capsys):
              "digtwin_launch.main()\n")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120).stdout
     assert out.split() == ["_die_starting", "_die_starting"], out
+
+
+def test_eleventh_corpus_finds(tmp_path, capsys):
+    """The eleventh corpus (125 cases, 99 interruptions; no hang, no traceback of
+    digtwin's, no mixed folder): a velocity column of zeros taken beside moving
+    positions; flow-gain intervals that missed the model's own value (0 of 6 seeds);
+    a learned file applied to another plan of the same task and duration (its setpoints
+    reversed); FRF currents 100 times the rated current taken; and lines: Dask's log on
+    an interrupt, a quoted CSV header, a TOML byte-order mark, a ROS 2 YAML read as CSV,
+    mm/s^2 unknown, a merged --write-rig silent about what it kept, records in .mat or
+    Parquet unread in an `identify all` folder."""
+    from digtwin.cli.identify import _record_in
+    from digtwin.identify.workflow import check_record, identify_record, run_experiment
+    from digtwin.tasks import default_dig_task
+    from digtwin.tasks.cycles import plan_digest, run_cycles
+    R = digtwin.load_rig()
+    traj = digtwin.plan(R, default_dig_task(R))
+    smp = traj.sample(1000.0)
+    with pytest.raises(digtwin.ParameterError, match="disagree"):
+        Reference.from_arrays(R, smp["t"], smp["xp"], smp["xm"], np.zeros_like(smp["t"]), smp["vm"])
+    # the model's own flow record: its interval holds the model's value, seed after seed
+    for seed in range(3):
+        e = identify_record(R, "flow", "horizontal", run_experiment(R, "flow", "horizontal", seed=seed),
+                            simulated=True).estimates[0]
+        assert e.ci[0] <= e.model <= e.ci[1], e
+    # a learned correction on the same grid but another path
+    ref = digtwin.reference.as_reference(R, traj)
+    n = ref.table.shape[0]
+    with pytest.raises(digtwin.ParameterError, match="learned on another plan"):
+        run_cycles(R, default_dig_task(R), controller="ilc", cycles=1, learned=(0.0, 1e-3, np.zeros((n, 2))),
+                   learned_plan="0" * 64)
+    assert len(plan_digest(ref)) == 64
+    # currents in mA headed A
+    t = np.arange(2000) * 1e-3
+    rng = np.random.default_rng(2)
+    w, e = rng.normal(0, 1e-3, 2000), rng.normal(0, 1e-3, 2000)
+    frf = {"t": t, "w": w * 1e3, "u": (w + 1.8 * e) * 1e3, "y": 0.14 + e, "e": e}
+    with pytest.raises(digtwin.ParameterError, match="times the tilt valve's rated"):
+        check_record("frf", frf, rig=R, actuator="tilt")
+    # files as users edit them
+    assert digtwin.units.to_si(1000.0, "mm/s^2") == 1.0 and digtwin.units.to_si(1.0, "mm/s^3") == 1e-3
+    q = tmp_path / "q.csv"
+    q.write_text('"t [s]","xp [m]","xm [m]"\n0,0.02,0.142\n1,0.03,0.142\n')
+    code, out, err = _run(["simulate", str(q)], capsys)
+    assert code == 0, err
+    b = tmp_path / "bom.toml"
+    b.write_bytes(b"\xef\xbb\xbf[supply]\npressure = 60\n")
+    assert digtwin.load_rig(b).supply.pressure == pytest.approx(60e5)
+    code, _, err = _run(["simulate", str(tmp_path / "trajectory_ros2.yaml")], capsys)
+    _one_line_error(code, err)
+    assert "YAML file, not a table of columns" in err
+    (tmp_path / "flow_tilt.csv").write_text("")
+    assert _record_in(tmp_path, "flow_tilt").name == "flow_tilt.csv"
+    (tmp_path / "flow_tilt.parquet").write_text("")
+    with pytest.raises(Exception, match="holds the record flow_tilt twice"):
+        _record_in(tmp_path, "flow_tilt")
+    assert _record_in(tmp_path, "frf_tilt").name == "frf_tilt.csv"

@@ -193,6 +193,8 @@ def read_csv_columns(path: str | Path) -> dict:
     names, units = [], {}
     for raw in header.strip().split(","):
         raw = raw.strip()
+        if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "\"'":
+            raw = raw[1:-1].strip()            # a quoted header cell ("t [s]"), as spreadsheets write them
         if "[" in raw and raw.endswith("]"):
             n, u = raw[:-1].split("[", 1)
             names.append(n.strip())
@@ -251,6 +253,9 @@ def read_columns(path: str | Path) -> dict:
     from .errors import ParameterError
     suffix = as_path(path, "path").suffix.lower()
     kind = {".mat": ".mat file", ".parquet": "Parquet file", ".json": "JSON file"}.get(suffix, "CSV file")
+    if suffix in (".yaml", ".yml", ".toml", ".html", ".png", ".svg", ".fmu"):
+        raise ParameterError(f"{str(path)!r} is a {suffix[1:].upper()} file, not a table of columns: give a CSV, "
+                             "JSON (digtwin's), .mat or Parquet file (a ROS 2 trajectory is written, not read)")
     check_regular_file(path, kind)
     _check_file_budget(path, kind, text=suffix not in (".mat", ".parquet"))
     if suffix == ".mat":
@@ -472,9 +477,10 @@ def write_learned(path: str | Path, correction, meta: dict | None = None) -> Pat
                              "current_A": table.tolist(), **(meta or {})})
 
 
-def read_learned(path: str | Path, task: str | None = None):
+def read_learned(path: str | Path, task: str | None = None, meta: dict | None = None):
     """``(t0, dt, (n, 2) A)`` from a file :func:`write_learned` wrote; ParameterError if
-    it is not one, or (`task`: a task's name) if it was learned on another task."""
+    it is not one, or (`task`: a task's name) if it was learned on another task. `meta`,
+    a dict, receives the file's other entries (rig, task, plan_sha256, ...)."""
     from .errors import ParameterError
     path = check_regular_file(path, "learned file")
     try:
@@ -491,6 +497,8 @@ def read_learned(path: str | Path, task: str | None = None):
         raise ParameterError(f"learned file {str(path)!r} was learned on the task {tree['task']!r}, not on "
                              f"{task!r}: give another file (or none, to learn afresh)")
     from ._args import learned_correction
+    if meta is not None:
+        meta.update({k: v for k, v in tree.items() if k not in ("format", "t0_s", "dt_s", "columns", "current_A")})
     try:
         t0, dt = float(tree["t0_s"]), float(tree["dt_s"])
         table = np.asarray(tree["current_A"], float)

@@ -94,8 +94,8 @@ class Reference:
         samples, positions outside the strokes, or (with `check_rates`) velocities or
         accelerations given that their positions contradict: a column in other units
         than its header says (mm as m, a time in ms) moves the piston by a thousand
-        times what its rate integrates to. Rates that are zero throughout (a step's or
-        a hold's) are not checked.
+        times what its rate integrates to. Rates that are zero throughout are taken
+        only where their positions hold, or step in a few samples (a step reference).
         """
         from ._args import real, real_array, require_rig
         require_rig(rig)
@@ -137,7 +137,7 @@ class Reference:
                                      f"(t = {t[bad[0]]:.6g} s) is outside the stroke [{lo}, {hi}] m")
         if check_rates:
             for xn, vn, un in (("xp", "vp", "m"), ("xm", "vm", "m"), ("vp", "ap", "m/s"), ("vm", "am", "m/s")):
-                if vn in arrays and xn in arrays and np.any(arrays[vn] != 0.0):
+                if vn in arrays and xn in arrays and (np.any(arrays[vn] != 0.0) or _moves(arrays[xn])):
                     _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
         if dt is None:
             dt = float(np.median(dts))
@@ -257,6 +257,14 @@ class Reference:
 #: the two movements, plus a floor (0.1 mm, or 0.1 mm/s): finite differences or a
 #: logger's noise stay far inside; a unit or a column mixed up is off by orders
 RATE_TOLERANCE = 0.05
+
+
+def _moves(x) -> bool:
+    """Whether a column changes in more than 1 % of its samples (and more than two):
+    a motion, not a hold or a step."""
+    d = np.abs(np.diff(x))
+    tiny = 1e-9 * max(float(np.ptp(x)), 1e-12)
+    return int(np.count_nonzero(d > tiny)) > max(2, 0.01 * d.size)
 
 
 def _check_rate(t, x, v, xn, vn, unit) -> None:

@@ -549,7 +549,8 @@ def _read_toml(path: Path | str, what: str) -> dict[str, Any]:
     check_regular_file(path, what)
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read()
+        return tomllib.loads(data.decode("utf-8-sig"))       # a byte-order mark (Windows editors) skipped
     except UnicodeDecodeError:
         raise ParameterError(f"{what} {str(path)!r} is not UTF-8 text (binary, or UTF-16?): TOML "
                              "files are UTF-8") from None

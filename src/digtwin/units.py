@@ -68,7 +68,9 @@ UNITS: dict[str, tuple[float, str]] = {
     "mm/s": (MM, "m/s"),
     "cm/s": (1e-2, "m/s"),
     "m/s^2": (1.0, "m/s^2"),
+    "mm/s^2": (MM, "m/s^2"),
     "m/s^3": (1.0, "m/s^3"),
+    "mm/s^3": (MM, "m/s^3"),
     # force, pressure
     "N": (1.0, "N"),
     "kN": (1e3, "N"),

@@ -124,14 +124,15 @@ def _dig_cycles(args, rig, task, soil):
     if args.controller == "ilc" and args.cycles == 1 and not (args.learned and Path(args.learned).exists()):
         raise _UsageError("--controller ilc learns from one cycle to the next: give --cycles 2 or more (or a "
                           "--learned file to apply in one cycle)")
-    learned = None
+    learned, meta = None, {}
     if args.learned and Path(args.learned).exists():
-        learned = read_learned(args.learned, task=task.name)
+        learned = read_learned(args.learned, task=task.name, meta=meta)
+    digest = meta.get("plan_sha256")
     bar, update = _progress_bar("dig cycles")
     try:
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
                          soil_variation=_soil_variation(args), sensor_noise=_sensor_noise(args), learned=learned,
-                         progress=update)
+                         learned_plan=digest if isinstance(digest, str) else None, progress=update)
     finally:
         bar.close()
     out = Path(args.out)
@@ -149,7 +150,8 @@ def _dig_cycles(args, rig, task, soil):
                             "can act on: give --cycles 2 or more)")
     if args.learned and res.learned is not None:
         files.append(write_learned(_staged(args, args.learned, "--learned"), res.learned, {"rig": rig.name, "task": task.name,
-                                                               "cycles": args.cycles}))
+                                                               "cycles": args.cycles,
+                                                               "plan_sha256": res.plan_digest}))
     files.append(_write_summary(args, out / "summary.json", summary))
     lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"
              f"{', sensor noise' if args.sensor_noise else ''}):"]

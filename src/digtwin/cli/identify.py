@@ -129,6 +129,41 @@ def _write_record(out: Path, kind: str, act: str, data: dict) -> Path:
                      COLUMNS[kind])
 
 
+#: the formats of a record in an `identify all --from` folder
+RECORD_SUFFIXES = (".csv", ".mat", ".parquet")
+
+
+def _record_in(folder: Path, stem: str) -> Path:
+    """The record `stem` in the folder, in whichever format it is (the .csv path when
+    there is none); two of one record in different formats are refused."""
+    found = [folder / f"{stem}{x}" for x in RECORD_SUFFIXES if (folder / f"{stem}{x}").exists()]
+    if len(found) > 1:
+        raise _UsageError(f"--from {str(folder)!r} holds the record {stem} twice ({', '.join(p.name for p in found)}): "
+                          "keep one")
+    return found[0] if found else folder / f"{stem}.csv"
+
+
+def _dotted(tree: dict, prefix: str = "") -> list:
+    """The dotted names of a rig file's values (a leaf, or a {value, unit} table)."""
+    out = []
+    for k, v in tree.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict) and "value" not in v:
+            out += _dotted(v, name + ".")
+        else:
+            out.append(name)
+    return out
+
+
+def _kept_note(kept: list) -> str:
+    """What a merged file keeps from before that this run did not estimate."""
+    if not kept:
+        return ""
+    shown = ", ".join(kept[:6]) + (f" and {len(kept) - 6} more" if len(kept) > 6 else "")
+    return (f"\n    merged into the file, which keeps {len(kept)} earlier value(s) this run did not estimate: {shown} "
+            "(give a new file for this run's alone)")
+
+
 def _write_identified(args, overrides, spreads):
     """--write-rig and --write-spread: merge the estimates into the files; (files, text)."""
     from ..io import write_toml
@@ -136,17 +171,21 @@ def _write_identified(args, overrides, spreads):
     files, text = [], ""
     if args.write_rig:
         path = Path(args.write_rig)
-        tree = merge_overrides(_existing_toml(path, "rig file"), overrides, where=str(path))
+        old = _existing_toml(path, "rig file")
+        kept = sorted(k for k in _dotted(old) if k not in overrides)
+        tree = merge_overrides(old, overrides, where=str(path))
         files.append(write_toml(_staged(args, path, "--write-rig"), tree))
-        text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})"
+        text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})" + _kept_note(kept)
     if args.write_spread:
         from ..tasks.robustness import parse_spreads
         path = Path(args.write_spread)
         tree = _existing_toml(path, "uncertainty file")
+        kept = sorted(k for k in tree.get("spread", {}) if k not in spreads)
         tree.setdefault("spread", {}).update(spreads)
         parse_spreads(tree)                 # it must load: checked before it is written
         files.append(write_toml(_staged(args, path, "--write-spread"), tree))
-        text += f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
+        text += (f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
+                 + _kept_note(kept))
     return files, text
 
 
@@ -222,13 +261,14 @@ def _identify_all(args, rig, out):
     folder = None if args.simulate else Path(args.from_csv)
     if folder is not None and not folder.is_dir():
         raise _UsageError(f"identify all --from {str(folder)!r}: give the folder holding "
-                          "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv (as --out writes them)")
+                          "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv (as --out writes them; "
+                          ".mat and .parquet records too)")
     records, files, lines = {}, [], []
     bar, update = _progress_bar("identify all")
     try:
         todo = [(act, kind) for act in acts for kind in KINDS]
         for n, (act, kind) in enumerate(todo):
-            src = None if folder is None else folder / f"{kind}_{act}.csv"
+            src = None if folder is None else _record_in(folder, f"{kind}_{act}")
             if src is not None and not src.exists():
                 lines.append(f"{act} {kind}: no record {src.name}, skipped")
                 continue
@@ -240,7 +280,7 @@ def _identify_all(args, rig, out):
             if folder is None or not hasattr(exc, "record"):
                 raise
             kind, act = exc.record
-            raise ParameterError(f"--from {folder / f'{kind}_{act}.csv'}: {exc}") from None
+            raise ParameterError(f"--from {_record_in(folder, f'{kind}_{act}')}: {exc}") from None
         update(1.0)
     finally:
         bar.close()

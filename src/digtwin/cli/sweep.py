@@ -287,11 +287,16 @@ def _dask_client(args):
         from distributed import Client, LocalCluster
     except ImportError:
         raise _UsageError("--workers and --scheduler need dask.distributed: pip install 'digtwin[dask]'") from None
+    import logging
+    # Dask's own log lines (a task cancelled by Ctrl-C, a heartbeat to a scheduler that is
+    # shutting down) are not answers: the sweep reports every row's fate itself
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
     if args.scheduler:
         try:
             client = Client(args.scheduler, timeout=10)
         except (OSError, ValueError, TypeError) as exc:
             raise _UsageError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from None
         return client, None
-    cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.CRITICAL)
     return Client(cluster), cluster

@@ -240,6 +240,12 @@ def _normality(samples, what: str):
             "normal": bool(ad.pvalue > 0.05)}, None
 
 
+#: the relative half-width the flow-gain interval gets for its law's own error (its
+#: approximations): 5e-4, about four times the largest bias measured on the model's
+#: nearly noiseless records (1.3e-4 of qN, the horizontal at rest load)
+FLOW_LAW_ERROR = 5e-4
+
+
 def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure: float = 0.0,
                        leakage: float = 0.0, rated_drop: float | None = None, window=None,
                        transition_pressure: float = 0.0, compliance: float = 0.0) -> dict:
@@ -311,6 +317,11 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
     sp = float(np.std(pres) / np.sqrt(pls.size))
     dq_dpl = scale * (sgn * leakage / root + (area * abs(v) + sgn * leakage * pl) / root ** 3 * 0.5 * sgn / span)
     dq = tq * np.hypot(area * sv / root * scale, dq_dpl * sp)
+    # and the law's own error (its approximations: the chambers' pressures symmetric
+    # about half the supply, the flow steady over the window): on the model's own
+    # nearly noiseless records the estimate is off by 0.5e-4 to 1.3e-4 of qN, far
+    # outside the speed's interval alone
+    dq = float(np.hypot(dq, FLOW_LAW_ERROR * abs(q)))
     return {"nominal_flow_m3_s": float(q), "nominal_flow_ci_m3_s": [float(q - dq), float(q + dq)],
             "max_velocity_m_s": float(v), "load_pressure_Pa": pl}
 

@@ -155,6 +155,9 @@ STROKE_MARGIN = 0.1
 #: steps of that size (20 robust deviations of its sample-to-sample steps), is two runs
 #: joined or a glitch
 JUMP_FRACTION = 0.1
+#: how far past the valve's rated current a recorded current may reach: the controller
+#: clips its command at the rated current (a logger's offset or overshoot stays well below)
+CURRENT_MARGIN = 3.0
 #: the fewest samples a record may have: what the estimators need (the FRF's spectra,
 #: the friction and flow fits), said once here rather than by each in its own words
 MIN_SAMPLES = 64
@@ -205,6 +208,14 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
             if c < -0.5:
                 raise ParameterError(f"{where}: u - w falls as e rises (correlation {c:.2f}), where the loop makes "
                                      "u = w + K e with K > 0: the columns u and w swapped, or e written as y - r?")
+    if rig is not None and actuator is not None and kind in ("frf", "breakaway"):
+        rated = rig.actuator(actuator).valve.rated_current
+        for c in ("w", "u") if kind == "frf" else ("i",):
+            peak = float(np.max(np.abs(out[c])))
+            if peak > CURRENT_MARGIN * rated:
+                raise ParameterError(f"{where}: column {c} reaches {peak:.4g} A, {peak / rated:.0f} times the {actuator} "
+                                     f"valve's rated {rated * 1e3:.4g} mA (the controller clips at the rated current): "
+                                     "a current in mA written as A?")
     if rig is not None and actuator is not None:
         other = "tilt" if actuator == "horizontal" else "horizontal"
         for c, which in _POSITIONS[kind]:

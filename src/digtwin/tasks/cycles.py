@@ -74,10 +74,26 @@ class CyclesResult:
     design: object
     warnings: list = field(default_factory=list)
 
+    @property
+    def plan_digest(self) -> str:
+        """The fingerprint (:func:`plan_digest`) of the plan the ``learned`` correction fits."""
+        from ..reference import as_reference
+        return plan_digest(as_reference(self.trajectory.rig, self.trajectory))
+
     def errors(self) -> np.ndarray:
         """(cycles, 2) max |tracking error| [m]."""
         return np.array([[c["horizontal"]["max_error_mm"] * MM, c["tilt"]["max_error_mm"] * MM]
                          for c in self.cycles])
+
+
+def plan_digest(ref) -> str:
+    """SHA-256 of a plan's sample grid and its piston path (to 1 um): a learned
+    correction fits only the plan it was learned on, and two plans of one task and one
+    duration (its setpoints reversed, say) differ here."""
+    import hashlib
+    path = np.round(np.asarray(ref.table[:, :2]) / 1e-6).astype(np.int64)
+    head = f"{ref.t0:.9g}/{ref.dt:.9g}/{ref.table.shape[0]}".encode()
+    return hashlib.sha256(head + path.tobytes()).hexdigest()
 
 
 def _vary_soil(soil, rng, variation):
@@ -168,8 +184,8 @@ def replan_scale(design, sim, ref, theta, leakage, axis: int, margin: float = 0.
 
 def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None, planner: str = "optimal",
                soil=None, soil_variation: float = 0.2, sensor_noise: SensorNoise | None = SensorNoise(),
-               seed: int = 0, learned=None, replan: bool = True, gamma: float = 0.7,
-               progress=None) -> CyclesResult:
+               seed: int = 0, learned=None, learned_plan: str | None = None, replan: bool = True,
+               gamma: float = 0.7, progress=None) -> CyclesResult:
     """Run `cycles` dig cycles on `rig` (the machine) with a controller and a plan made
     on `design` (default `rig`: the controller knows the machine).
 
@@ -180,6 +196,8 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         density each by a uniform factor in 1 +- `soil_variation`)
     sensor_noise : SensorNoise or None; enters the loop and the measured error
     learned : a correction from an earlier session, (t0, dt, (n, 2) A), to start from
+    learned_plan : the :func:`plan_digest` of the plan `learned` was learned on (the
+        result's ``plan_digest``): refused unless this session's plan has it
     """
     from ..control import AdaptiveFeedforwardController, Controller, DesignedFor, LearnedFeedforward, make_controller
     from ..learning import design_ilc, ilc_update
@@ -219,6 +237,10 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                                  f"and this cycle's plan {grid.table.shape[0]} from {grid.t0:.6g} s every "
                                  f"{grid.dt:.6g} s ({traj.duration:.6g} s): a correction in time fits only the plan "
                                  "it was learned on (the same task, rig, limits and planner); start without it")
+        if learned_plan is not None and learned_plan != plan_digest(grid):
+            raise ParameterError("the learned feedforward was learned on another plan of this task (the same duration, "
+                                 "another path: setpoints changed or reordered?): a correction in time fits only the "
+                                 "plan it was learned on; start without it")
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning
