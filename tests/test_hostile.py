@@ -1261,3 +1261,13 @@ def test_eleventh_corpus_finds(tmp_path, capsys):
     with pytest.raises(Exception, match="holds the record flow_tilt twice"):
         _record_in(tmp_path, "flow_tilt")
     assert _record_in(tmp_path, "frf_tilt").name == "frf_tilt.csv"
+    # left alone by the note, then mended: the valve's speed at a low supply warned of
+    # before the run; the virtual FRF at another controller rate recorded at that rate
+    from digtwin.tasks.dig import setpoint_holding_check
+    low = digtwin.load_rig(overrides={"supply.pressure": "22 bar"})
+    assert any("scaled by the root of the 22 bar supply" in w for w in setpoint_holding_check(low, default_dig_task(low)))
+    assert not any("velocity limit" in w for w in setpoint_holding_check(R, default_dig_task(R)))
+    fast = digtwin.load_rig(overrides={"controller.sample_time": "0.5 ms"})
+    rec = run_experiment(fast, "frf", "tilt", seed=0)
+    assert np.allclose(np.diff(rec["t"]), 5e-4)
+    identify_record(fast, "frf", "tilt", rec, simulated=True)          # coherent: it fits

@@ -167,6 +167,15 @@ def _dig_cycles(args, rig, task, soil):
     _emit(args, summary, "\n".join(lines))
 
 
+def _open_line(s: dict) -> str:
+    """How much of the run each valve was fully open, when either was at all (a warning
+    follows from 10 %)."""
+    sat = s.get("valve_saturated_fraction", {})
+    if not any(v > 0 for v in sat.values()):
+        return ""
+    return "  valve fully open: " + ", ".join(f"{a} {100 * v:.1f} % of the run" for a, v in sat.items()) + "\n"
+
+
 def _cmd_dig(args):
     from ..io import write_text
     from ..plots import figure_dig_path, figure_plan_profiles, figure_simulation, figure_soil, save_figure
@@ -211,7 +220,7 @@ def _cmd_dig(args):
             f"({tr['tilt']['max_error_pct_stroke']:.2f} %); seed (P control): model 36 mm / 10 mm, rig 18 mm / 14 mm\n"
             f"  end-effector: {s['max_end_effector_tracking_error_mm']:.2f} mm max; energy from the supply "
             f"{s['energy_supply_J']:.0f} J; bucket fill {s['bucket_fill_kg']:.2f} kg\n"
-            f"  report: {out / 'report.html'}")
+            + _open_line(s) + f"  report: {out / 'report.html'}")
     for w in s.get("warnings", []):
         text += f"\n  warning: {w}"
     s = dict(s, files=[str(f) for f in files])

@@ -136,7 +136,8 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
     w = rng.normal(0.0, amplitude * act.valve.rated_current, n)
     w[:n0] = 0.0
     inj = {"wh": w} if k == 0 else {"wt": w}
-    opts = dict(method=_FRF_METHOD[0], rtol=_FRF_METHOD[1])
+    # recorded at the controller's rate, sample by sample with the injected noise
+    opts = dict(method=_FRF_METHOD[0], rtol=_FRF_METHOD[1], output_rate=1.0 / dt)
     clean = simulate(rig, ref.with_injection(**inj), **opts)
     x_clean = (clean.xp if k == 0 else clean.xm)[n0:]
     # the SNR counts the signal in the identification band (above 5 rad/s): below it the

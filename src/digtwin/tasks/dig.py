@@ -62,13 +62,20 @@ def setpoint_holding_check(rig, task) -> list[str]:
     from ..statics import holding_check
     labels = [f"setpoint {i + 1} ({sp.x:.3f}, {sp.y:.3f}) m" for i, sp in enumerate(task.setpoints)]
     out = holding_check(rig, task.pistons[:, 0], task.pistons[:, 1], labels=labels)
+    sup = rig.supply
     for k, a in enumerate(("horizontal", "tilt")):           # limits the valves cannot deliver
-        v, vmax = float(task.limits.velocity[k]), rig.actuator(a).max_speed
+        act = rig.actuator(a)
+        # without load at this supply: qN is rated at its pressure drop, the flow goes as its root
+        f = float(np.sqrt(max(sup.pressure - sup.return_pressure, 0.0) / act.valve.rated_pressure_drop))
+        v, vmax = float(task.limits.velocity[k]), act.max_speed * f
         if v > vmax:
-            from ..units import show_outside
+            from ..units import BAR, show_outside
             vs, _, ms = show_outside(v, None, vmax, 3)
+            how = ("qN/A without load" if abs(f - 1.0) < 1e-9 else
+                   f"qN/A without load, scaled by the root of the {(sup.pressure - sup.return_pressure) / BAR:.4g} bar "
+                   f"supply over the {act.valve.rated_pressure_drop / BAR:.4g} bar qN is rated at")
             out.append(f"the task's {a} velocity limit {vs} m/s is above what the {a} valve delivers "
-                       f"({ms} m/s, qN/A without load): the plan asks for more than the valve can give, "
+                       f"({ms} m/s, {how}): the plan asks for more than the valve can give, "
                        "the valve will saturate and the piston lag")
     return out
 
