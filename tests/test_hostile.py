@@ -1271,3 +1271,24 @@ def test_eleventh_corpus_finds(tmp_path, capsys):
     rec = run_experiment(fast, "frf", "tilt", seed=0)
     assert np.allclose(np.diff(rec["t"]), 5e-4)
     identify_record(fast, "frf", "tilt", rec, simulated=True)          # coherent: it fits
+
+
+def test_twelfth_corpus_finds(tmp_path, capsys):
+    """The twelfth corpus (165 cases, 32 interruptions; no traceback, hang or mixed
+    folder): `rig show`'s no-load speed blind to the supply and the valve's rated drop
+    (43 % high at a 140 bar rating); `plan --format mat` writing csv and json too; a
+    reference faster than the valve simulated without a word; robustness saying "too few
+    runs" when nothing varied."""
+    R = digtwin.load_rig()
+    code, out, err = _run(["plan", "--format", "mat", "--out", str(tmp_path / "p")], capsys)
+    assert code == 0, err
+    assert sorted(p.suffix for p in (tmp_path / "p").glob("trajectory*")) == [".mat"]
+    t = np.arange(0.0, 3.0, 1e-3)
+    xp = 0.02 + 0.1 * np.clip(t - 0.5, 0.0, 2.0)
+    vp = np.where((t > 0.5) & (t < 2.5), 0.1, 0.0)
+    with pytest.warns(PhysicsWarning, match="more than its valve delivers"):
+        digtwin.simulate(R, (t, xp, np.full_like(t, 0.142), vp, np.zeros_like(t)))
+    sp = tmp_path / "sp.toml"
+    sp.write_text('[spread]\n"supply.return_pressure" = { rel_sd = 0.1 }\n')
+    code, out, err = _run(["robustness", "--runs", "20", "--spread", str(sp), "--out", str(tmp_path / "r")], capsys)
+    assert code == 0 and "nothing varies" in out, (out, err)

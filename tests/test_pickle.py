@@ -54,6 +54,7 @@ def test_a_run_in_another_process_is_the_same_run(run):
     assert np.array_equal(there.states, here.states), "bit for bit"
 
 
+@pytest.mark.filterwarnings("ignore:the reference asks:digtwin.errors.PhysicsWarning")  # a sampled rig's weaker valve
 def test_the_batch_kernel_gives_each_run_as_simulate_does(run):
     """simulate_batch (parallel over runs, summaries only) against simulate run by run, on
     rigs drawn from the shipped uncertainty: errors to 1e-12 m, energy to 1e-9 relative."""

@@ -52,6 +52,7 @@ def test_static_hold_at_the_start_pose(rig):
     assert xm0 - r.xm[-1] == pytest.approx(offset, rel=0.01)
 
 
+@pytest.mark.filterwarnings("ignore:the reference asks:digtwin.errors.PhysicsWarning")  # a fast point-to-point move
 def test_energy_balance_without_losses(rig):
     lossless = digtwin.load_rig(overrides={
         "horizontal.friction.coulomb": 0, "horizontal.friction.viscous": 0,
@@ -68,6 +69,7 @@ def test_energy_balance_without_losses(rig):
     assert np.max(np.abs(W - dE)) < 0.005 * np.max(np.abs(dE))
 
 
+@pytest.mark.filterwarnings("ignore:the reference asks:digtwin.errors.PhysicsWarning")  # a fast point-to-point move
 @pytest.mark.parametrize("law", ["smooth", "lugre"])
 def test_energy_balance_with_losses(rig, law):
     """Hydraulic work less friction work plus end-stop work is the change of kinetic +

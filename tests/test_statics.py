@@ -41,6 +41,14 @@ def test_no_load_max_speeds(rig):
     vh, vt = digtwin.max_speeds(rig)
     assert vh == pytest.approx(0.0592, abs=5e-5)
     assert vt == pytest.approx(0.2346, abs=5e-5)
+    # at another supply, or another rated drop, the flow goes as the root of the drop (2.8):
+    # the twelfth corpus's step runs measured 0.0415 m/s (rated at 140 bar) and 0.0835 m/s (140 bar supply)
+    rated = rig.with_overrides({"horizontal.valve.rated_pressure_drop": "140 bar"})
+    high = rig.with_overrides({"supply.pressure": "140 bar"})
+    assert digtwin.max_speeds(rated)[0] == pytest.approx(vh / np.sqrt(2), rel=1e-12)
+    assert digtwin.max_speeds(high)[0] == pytest.approx(vh * np.sqrt(2), rel=1e-12)
+    assert digtwin.max_speeds(rated)[0] == pytest.approx(0.0415, rel=0.02)
+    assert digtwin.max_speeds(high)[0] == pytest.approx(0.0835, rel=0.02)
 
 
 def test_thesis_dynamic_masses_reproduce_app_a(rig):

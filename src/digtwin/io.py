@@ -527,20 +527,26 @@ TRAJECTORY_UNITS = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "a
                     "am": "m/s^2", "jp": "m/s^3", "jm": "m/s^3", "x": "m", "y": "m"}
 
 
-def export_trajectory(traj, out_dir: str | Path, rate: float = 1000.0, stem: str = "trajectory") -> list[Path]:
+def export_trajectory(traj, out_dir: str | Path, rate: float = 1000.0, stem: str = "trajectory",
+                      formats=("csv", "json", "mat")) -> list[Path]:
     """Write a planned trajectory as CSV, JSON (summary + samples) and .mat (a
-    ``[t xp xm]`` matrix ``ref`` for dSPACE/Simulink plus every column)."""
+    ``[t xp xm]`` matrix ``ref`` for dSPACE/Simulink plus every column), or those of
+    them in `formats`."""
     out_dir = Path(out_dir)
     s = traj.sample(rate)
     names = list(TRAJECTORY_UNITS)
-    data = np.column_stack([s[n] for n in names])
-    paths = [write_csv(out_dir / f"{stem}.csv", names, data, TRAJECTORY_UNITS)]
-    paths.append(write_json(out_dir / f"{stem}.json", {"summary": traj.summary(), "rate_Hz": rate,
-                                                       "units": TRAJECTORY_UNITS,
-                                                       "samples": {n: s[n] for n in names}}))
-    mat = {n: s[n] for n in names}
-    mat["ref"] = np.column_stack([s["t"], s["xp"], s["xm"]])
-    paths.append(write_mat(out_dir / f"{stem}.mat", mat))
+    paths = []
+    if "csv" in formats:
+        paths.append(write_csv(out_dir / f"{stem}.csv", names, np.column_stack([s[n] for n in names]),
+                               TRAJECTORY_UNITS))
+    if "json" in formats:
+        paths.append(write_json(out_dir / f"{stem}.json", {"summary": traj.summary(), "rate_Hz": rate,
+                                                           "units": TRAJECTORY_UNITS,
+                                                           "samples": {n: s[n] for n in names}}))
+    if "mat" in formats:
+        mat = {n: s[n] for n in names}
+        mat["ref"] = np.column_stack([s["t"], s["xp"], s["xm"]])
+        paths.append(write_mat(out_dir / f"{stem}.mat", mat))
     return paths
 
 

@@ -819,7 +819,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         xp0, xm0 = initial
     if y0 is None:
         y0 = initial_state(rig, xp0, xm0, formulation)
-    holding = _holding_warnings(rig, ref, y0[S_LOAD])
+    holding = _holding_warnings(rig, ref, y0[S_LOAD]) + _speed_warnings(rig, ref)
     for w in holding:
         warnings.warn(w, PhysicsWarning, stacklevel=2)
     cont = Ts == 0
@@ -1029,6 +1029,21 @@ def _within_strokes(rig, x, name) -> np.ndarray:
             v, lo, hi = show_outside(float(x[k]), 0.0, stroke)
             raise ParameterError(f"{name}: the {a} piston at {v} m is outside its stroke [{lo}, {hi}] m")
     return x
+
+
+def _speed_warnings(rig, ref) -> list[str]:
+    """Where the reference asks a piston for more speed than its valve delivers without
+    load at this supply (the valve will saturate and the piston lag)."""
+    from .statics import max_speeds
+    out = []
+    for k, (a, vmax) in enumerate(zip(("horizontal", "tilt"), max_speeds(rig))):
+        v = np.abs(ref.table[:, 2 + k])
+        i = int(np.argmax(v))
+        if v[i] > vmax * (1 + 1e-9):
+            out.append(f"the reference asks the {a} piston for {v[i]:.4g} m/s at t = {ref.t0 + i * ref.dt:.3f} s, "
+                       f"more than its valve delivers without load at this supply ({vmax:.4g} m/s): the valve will "
+                       "saturate and the piston lag")
+    return out
 
 
 def _holding_warnings(rig, ref, load_mass) -> list[str]:

@@ -103,11 +103,19 @@ def thesis_natural_frequency(rig, actuator: str, mass: float):
     return float(np.sqrt(4.0 * rig.supply.bulk_modulus * cyl.area ** 2 / (mass * cyl.area * cyl.stroke)))
 
 
+def supply_speed_factor(rig, actuator: str) -> float:
+    """How the valve's no-load flow at this supply compares with qN: the root of the
+    supply's drop (Ps - Pr) over the drop qN is rated at (2.8); 1 for the seed's rig."""
+    act = rig.actuator(actuator)
+    return float(np.sqrt(max(rig.supply.pressure - rig.supply.return_pressure, 0.0) / act.valve.rated_pressure_drop))
+
+
 def max_speeds(rig):
-    """No-load piston speeds at full valve opening, qN / A, ``(horizontal, tilt)`` [m/s]."""
+    """No-load piston speeds at full valve opening at this supply, qN / A scaled by
+    :func:`supply_speed_factor`, ``(horizontal, tilt)`` [m/s]."""
     from ._args import require_rig
     require_rig(rig)
-    return rig.horizontal.max_speed, rig.tilt.max_speed
+    return tuple(rig.actuator(a).max_speed * supply_speed_factor(rig, a) for a in ("horizontal", "tilt"))
 
 
 def holding_force(rig, actuator: str) -> float:

@@ -87,7 +87,11 @@ def _cmd_robustness(args):
                         " the sensor's step)" if args.sensor_noise else ""))
     known = [e for e in s["sensitivity"] if any(e[a]["index"] is not None for a in ("horizontal", "tilt"))]
     if not known:
-        lines.append("  what drives it: too few runs to tell (20 or more are needed)")
+        varied = [e["parameter"] for e in s["sensitivity"] if e["parameter"] not in s.get("not_varied", [])]
+        why = ("too few runs to tell (20 or more are needed)" if varied and s["runs"] < 20 else
+               "nothing varies (every spread parameter's nominal value is 0)" if not varied else
+               "the runs' errors do not spread enough to tell")
+        lines.append(f"  what drives it: {why}")
     else:
         lines.append("  what drives it (share of the max error's spread each parameter explains, "
                      "horizontal / tilt):")

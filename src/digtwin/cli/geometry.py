@@ -36,7 +36,7 @@ def _summary_text(s: dict) -> str:
            f"{s['linearised_modes_at_mid_stroke']['horizontal']['damping']:.3f}; tilt "
            f"{s['linearised_modes_at_mid_stroke']['tilt']['w0_rad_s']:.0f} rad/s, beta "
            f"{s['linearised_modes_at_mid_stroke']['tilt']['damping']:.3f}"] if s.get("linearised_modes_at_mid_stroke") else []),
-        f"  no-load max speed qN/A: horizontal {v['horizontal']:.4f} m/s, tilt {v['tilt']:.4f} m/s",
+        f"  no-load max speed at this supply (qN/A x sqrt((Ps - Pr)/dp_rated)): horizontal {v['horizontal']:.4f} m/s, tilt {v['tilt']:.4f} m/s",
         f"  workspace: {w['area_m2']:.4f} m^2, x in [{w['x_range_m'][0]:.3f}, {w['x_range_m'][1]:.3f}] m,"
         f" y in [{w['y_range_m'][0]:.3f}, {w['y_range_m'][1]:.3f}] m",
     ])

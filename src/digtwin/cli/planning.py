@@ -50,7 +50,7 @@ def _cmd_plan(args):
             check_output(traj.duration * 1000.0, len(TRAJECTORY_UNITS),
                          f"the trajectory of {traj.duration:.4g} s (1 kHz samples)",
                          "raise the task's limits for a shorter plan, write only --format ros2, or raise the budget")
-            files += [f for f in export_trajectory(traj, out) if f.suffix[1:] in formats]
+            files += export_trajectory(traj, out, formats=formats)
         if "ros2" in formats:
             from ..io import write_ros2_trajectory
             files.append(write_ros2_trajectory(out / "trajectory_ros2.yaml", traj, rate=100.0 if args.ros2_rate is None else args.ros2_rate))

@@ -187,7 +187,10 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                seed: int = 0, learned=None, learned_plan: str | None = None, replan: bool = True,
                gamma: float = 0.7, progress=None) -> CyclesResult:
     """Run `cycles` dig cycles on `rig` (the machine) with a controller and a plan made
-    on `design` (default `rig`: the controller knows the machine).
+    on `design` (default `rig`: the controller knows the machine). Each cycle starts
+    from rest at the plan's start (learning's identical initial condition: on the rig
+    the arm is brought back there between cycles); what changes from one to the next is
+    the learned correction, the sensor noise and the soil.
 
     Parameters
     ----------

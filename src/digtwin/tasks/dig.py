@@ -66,7 +66,8 @@ def setpoint_holding_check(rig, task) -> list[str]:
     for k, a in enumerate(("horizontal", "tilt")):           # limits the valves cannot deliver
         act = rig.actuator(a)
         # without load at this supply: qN is rated at its pressure drop, the flow goes as its root
-        f = float(np.sqrt(max(sup.pressure - sup.return_pressure, 0.0) / act.valve.rated_pressure_drop))
+        from ..statics import supply_speed_factor
+        f = supply_speed_factor(rig, a)
         v, vmax = float(task.limits.velocity[k]), act.max_speed * f
         if v > vmax:
             from ..units import BAR, show_outside

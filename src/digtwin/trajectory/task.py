@@ -45,6 +45,7 @@ import numpy as np
 from .. import units
 from ..units import show_outside
 from ..errors import ParameterError, UnreachableError
+from ..statics import supply_speed_factor
 
 __all__ = ["Setpoint", "Limits", "Task", "default_limits", "task_from_dict", "task_from_setpoints", "task_to_dict",
            "VELOCITY_MARGIN", "RISE_TIME", "JERK_RISE_TIME", "POSITION_MARGIN"]
@@ -380,8 +381,9 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
                 vs, los, his = show_outside(v, lo_ok, hi_ok, 3)
                 raise ParameterError(f"limit {a}.{name_} = {vs} {units[name_]} is out of range [{los}, "
                                      f"{his}] {units[name_]} ({span[0]:g} to {span[1]:g} times "
-                                     f"this rig's default {ref:.3g}: the valves deliver {rig.actuator(a).max_speed:.3g} "
-                                     "m/s at most)")
+                                     f"this rig's default {ref:.3g}: the {a} valve delivers "
+                                     f"{rig.actuator(a).max_speed * supply_speed_factor(rig, a):.3g} m/s at most "
+                                     "at this supply)")
         lo, hi = (float(v) for v in lim.position[k])
         stroke = rig.actuator(a).cylinder.stroke
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi <= stroke):
