@@ -1235,7 +1235,13 @@ def test_eleventh_corpus_finds(tmp_path, capsys):
     with pytest.raises(digtwin.ParameterError, match="learned on another plan"):
         run_cycles(R, default_dig_task(R), controller="ilc", cycles=1, learned=(0.0, 1e-3, np.zeros((n, 2))),
                    learned_plan="0" * 64)
-    assert len(plan_digest(ref)) == 64
+    # the fingerprint tells the plans apart that the grid does not: the same task planned
+    # again gives the same one, its setpoints reversed (the same 1.75 s) another
+    short = digtwin.task_from_setpoints(R, [(0.75, 0.0, "static"), (0.80, -0.22, "static")])
+    back = digtwin.task_from_setpoints(R, [(0.80, -0.22, "static"), (0.75, 0.0, "static")])
+    fwd, again, rev = (digtwin.reference.as_reference(R, digtwin.plan(R, k)) for k in (short, short, back))
+    assert plan_digest(fwd) == plan_digest(again)
+    assert fwd.table.shape == rev.table.shape and plan_digest(fwd) != plan_digest(rev)
     # currents in mA headed A
     t = np.arange(2000) * 1e-3
     rng = np.random.default_rng(2)

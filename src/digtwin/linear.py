@@ -427,8 +427,8 @@ def linearise_along(rig, result, times=None, *, every: float | None = None) -> l
     if result.settings.get("formulation") != "two-chamber":
         raise ParameterError("linearise_along needs a run of the two-chamber formulation")
     ran = getattr(result, "rig", None)
-    if ran is not None and ran.values() != rig.values():
-        mine, theirs = rig.values(), ran.values()
+    mine, theirs = rig.values(), (ran.values() if ran is not None else None)
+    if theirs is not None and theirs != mine:
         key = next(k for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k))
         raise ParameterError(f"result is a run of another rig ({key} = {theirs.get(key)!r} there, "
                              f"{mine.get(key)!r} in rig): linearise along a run of the same rig")
@@ -449,9 +449,10 @@ def linearise_along(rig, result, times=None, *, every: float | None = None) -> l
     if outside.size:
         raise ParameterError(f"times = {outside[0]:g} s is not within the run [{t[0]:g}, {t[-1]:g}] s")
     phys = result.physics() if hasattr(result, "physics") else {}
-    held = [w for w in phys.get("warnings", []) if "cavitated" in w or "supply" in w]
-    if held:
-        warnings.warn("linear models along a run the rig could not hold: " + "; ".join(held), PhysicsWarning,
+    unheld = [f"{k} at the cavitation floor for {v:.3g} s" for k, v in phys.get("cavitation_s", {}).items() if v > 0]
+    unheld += [f"{k} above the supply for {v:.3g} s" for k, v in phys.get("above_supply_s", {}).items() if v > 0]
+    if unheld:
+        warnings.warn("linear models along a run the rig could not hold: " + ", ".join(unheld), PhysicsWarning,
                       stacklevel=2)
     lugre = uses_lugre(rig)
     red = _RED_SEALS if lugre else _RED

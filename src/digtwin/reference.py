@@ -83,7 +83,7 @@ class Reference:
 
     @classmethod
     def from_arrays(cls, rig, t, xp, xm, vp=None, vm=None, ap=None, am=None, wh=None, wt=None,
-                    *, dt=None, check_rates: bool = True):
+                    *, dt=None):
         """Validate and resample arrays of a reference onto a uniform grid.
 
         Velocities and accelerations default to finite differences of the
@@ -91,8 +91,8 @@ class Reference:
         the median spacing of `t`.
 
         Raises ParameterError on NaN, a non-increasing time column, fewer than two
-        samples, positions outside the strokes, or (with `check_rates`) velocities or
-        accelerations given that their positions contradict: a column in other units
+        samples, positions outside the strokes, or velocities or accelerations given
+        that their positions contradict: a column in other units
         than its header says (mm as m, a time in ms) moves the piston by a thousand
         times what its rate integrates to. Rates that are zero throughout are taken
         only where their positions hold, or step in a few samples (a step reference).
@@ -135,10 +135,9 @@ class Reference:
                 v, lo, hi = show_outside(float(a[bad[0]]), 0.0, stroke)
                 raise ParameterError(f"reference column {name} = {v} m at row {bad[0]} "
                                      f"(t = {t[bad[0]]:.6g} s) is outside the stroke [{lo}, {hi}] m")
-        if check_rates:
-            for xn, vn, un in (("xp", "vp", "m"), ("xm", "vm", "m"), ("vp", "ap", "m/s"), ("vm", "am", "m/s")):
-                if vn in arrays and xn in arrays and (np.any(arrays[vn] != 0.0) or _moves(arrays[xn])):
-                    _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
+        for xn, vn, un in (("xp", "vp", "m"), ("xm", "vm", "m"), ("vp", "ap", "m/s"), ("vm", "am", "m/s")):
+            if vn in arrays and xn in arrays and (np.any(arrays[vn] != 0.0) or _moves(arrays[xn])):
+                _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
         if dt is None:
             dt = float(np.median(dts))
         if not (np.isfinite(dt) and dt > 0):

@@ -62,13 +62,12 @@ def setpoint_holding_check(rig, task) -> list[str]:
     from ..statics import holding_check
     labels = [f"setpoint {i + 1} ({sp.x:.3f}, {sp.y:.3f}) m" for i, sp in enumerate(task.setpoints)]
     out = holding_check(rig, task.pistons[:, 0], task.pistons[:, 1], labels=labels)
+    from ..statics import max_speeds, supply_speed_factor
     sup = rig.supply
-    for k, a in enumerate(("horizontal", "tilt")):           # limits the valves cannot deliver
+    for k, (a, vmax) in enumerate(zip(("horizontal", "tilt"), max_speeds(rig))):   # limits the valves cannot deliver
         act = rig.actuator(a)
-        # without load at this supply: qN is rated at its pressure drop, the flow goes as its root
-        from ..statics import supply_speed_factor
-        f = supply_speed_factor(rig, a)
-        v, vmax = float(task.limits.velocity[k]), act.max_speed * f
+        f = supply_speed_factor(rig, a)           # without load at this supply (2.8)
+        v = float(task.limits.velocity[k])
         if v > vmax:
             from ..units import BAR, show_outside
             vs, _, ms = show_outside(v, None, vmax, 3)
@@ -137,7 +136,10 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
         "bucket_fill_kg": float(sim.load_mass[-1] - sim.load_mass[0]),
         "cavitation_s": s["cavitation_s"], "above_supply_s": s["above_supply_s"],
         "valve_saturated_fraction": s["valve_saturated_fraction"],
-        "warnings": held + [w for w in s["warnings"] if not w.startswith("the supply cannot hold")],
+        # the setpoint check (held) already said what the reference's own checks say: a
+        # plan within the task's limits asks more speed of a valve only if a limit does
+        "warnings": held + [w for w in s["warnings"]
+                            if not w.startswith(("the supply cannot hold", "the reference asks"))],
         "simulation_wall_s": sim.stats["wall_s"], "planning_s": traj.compute_time_s,
         "seed_tables_6_1_6_2": SEED_RESULTS,
     }
