@@ -146,6 +146,7 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
         import numba
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     from ..control import make_controller
+    from ..reference import as_reference
     from ..simulate import BATCH_COLUMNS, simulate_batch
     from ..trajectory import plan
     from ..trajectory.task import task_from_dict
@@ -172,7 +173,7 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
                    task.limits.jerk.tobytes(), task.pistons.tobytes(), planner, tree_key,
                    prig.geometry, prig.horizontal.cylinder, prig.tilt.cylinder)
             if key not in plans:
-                plans[key] = _cached_plan(key, prig, task, planner, plan)
+                plans[key] = _cached_plan(key, prig, task, planner, plan, as_reference)
             from .dig import setpoint_holding_check
             row["warning"] = "; ".join(setpoint_holding_check(prig, task))
             groups.setdefault(key, []).append((idx, prig, row))
@@ -181,9 +182,9 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
                          "warning": ""}
     ctl = make_controller(controller)
     for key, members in groups.items():
-        traj = plans[key]
+        traj, ref = plans[key]
         try:
-            b = simulate_batch([m[1] for m in members], traj, ctl)
+            b = simulate_batch([m[1] for m in members], ref, ctl)
         except DigtwinError as exc:
             for idx, _, row in members:
                 rows[idx] = {**row, **{m: None for m in METRICS}, "status": "failed", "reason": _one_line(exc)}
@@ -204,17 +205,21 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
     return [rows[idx] for idx, _ in points]
 
 
-#: plans made in this process, kept for the next chunks (a worker runs many chunks of one
-#: sweep, most of them with the same plan): the key holds all a plan depends on
+#: plans made in this process, with their references sampled for the kernel, kept for the
+#: next chunks (a worker runs many chunks of one sweep, most of them with the same plan):
+#: the key holds all a plan depends on, the strokes its reference is checked against among it
 _PLANS: dict = {}
 _PLANS_KEPT = 32
 
 
-def _cached_plan(key, rig, task, planner, plan):
+def _cached_plan(key, rig, task, planner, plan, as_reference):
+    """``(trajectory, reference)``: sampling the plan is a chunk's largest cost after the
+    kernel (12 ms, a 14 s cycle at 1 kHz), so it is done once a plan, not once a chunk."""
     if key not in _PLANS:
         if len(_PLANS) >= _PLANS_KEPT:
             _PLANS.pop(next(iter(_PLANS)))
-        _PLANS[key] = plan(rig, task, method=planner)
+        traj = plan(rig, task, method=planner)
+        _PLANS[key] = (traj, as_reference(rig, traj))
     return _PLANS[key]
 
 
