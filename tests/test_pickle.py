@@ -76,3 +76,32 @@ def test_the_batch_kernel_gives_each_run_as_simulate_does(run):
         assert d["energy_supply"] == pytest.approx(s.energy_supply[-1] - s.energy_supply[0], rel=1e-9)
         assert d["peak_p1_t"] == pytest.approx(s.p1_t.max(), rel=1e-9)
         assert d["min_p2_h"] == pytest.approx(s.p2_h.min(), rel=1e-6, abs=1.0)
+
+
+@pytest.mark.filterwarnings("ignore::digtwin.errors.PhysicsWarning")   # the weak supply is the point
+def test_the_batch_kernel_counts_a_saturated_valve_as_simulate_does(run):
+    """At a supply too weak for the planned speed the valves open fully: the batch run's
+    share of the cycle at full opening is simulate's, sample for sample, and its warning
+    is simulate's words; a sweep row and a robustness run carry it."""
+    from digtwin.simulate import simulate_batch
+    rig, _, traj = run
+    weak = rig.with_overrides({"supply.pressure": {"value": 25e5, "unit": "Pa"}}, source="test")
+    ctl = FeedforwardController()
+    b = simulate_batch([rig, weak], traj, ctl)
+    d = [dict(zip(b["columns"], row)) for row in b["data"]]
+    for k, r in enumerate((rig, weak)):
+        ph = digtwin.simulate(r, traj, ctl).physics()
+        for a, ab in (("horizontal", "h"), ("tilt", "t")):
+            assert d[k][f"saturated_{ab}"] == pytest.approx(ph["valve_saturated_fraction"][a], abs=1e-12)
+        said = [w for w in ph["warnings"] if "saturated" in w]
+        assert said == [w for w in b["warnings"][k] if "saturated" in w]
+    assert d[0]["saturated_h"] < 0.1 and d[0]["saturated_t"] < 0.1 and not any("saturated" in w for w in b["warnings"][0])
+    assert max(d[1]["saturated_h"], d[1]["saturated_t"]) >= 0.1
+    from digtwin.tasks.sweep import run_chunk
+    import tomllib
+    from importlib import resources
+    tree = tomllib.loads(resources.files("digtwin").joinpath("data/dig_task.toml").read_text())
+    rows = run_chunk(rig, tree, [(0, {"supply.pressure": 25e5}), (1, {"supply.pressure": 65e5})])
+    assert rows[0]["status"] == "ok" and "saturated" in rows[0]["warning"]
+    assert max(rows[0]["saturated_h_fraction"], rows[0]["saturated_t_fraction"]) >= 0.1
+    assert "saturated" not in rows[1]["warning"] and rows[1]["saturated_h_fraction"] < 0.1

@@ -121,3 +121,20 @@ def test_identified_uncertainty_feeds_the_robustness_run(tmp_path, capsys):
     assert 0 < sp["tilt.valve.nominal_flow"][0] < 0.02 and 0 < sp["tilt.friction.coulomb"][0] < 0.05
     assert sp["tilt.friction.coulomb"][1].startswith("identified (breakaway, tilt)")
     assert main(["robustness", "--runs", "4", "--spread", str(spread), "--json"]) == 0
+
+
+@pytest.mark.filterwarnings("ignore::digtwin.errors.PhysicsWarning")   # the weak supply is the point
+def test_a_run_that_saturated_says_so_in_its_row(rig):
+    """Runs drawn around a supply too weak for the plan: each run's row says what its run
+    showed (a valve fully open), and the summary counts them; the batch and the run-by-run
+    paths agree on it."""
+    weak = rig.with_overrides({"supply.pressure": {"value": 25e5, "unit": "Pa"}}, source="test")
+    from digtwin.tasks import default_dig_task
+    task = default_dig_task(rig)                     # planned for the rig's own supply
+    r = run_robustness(weak, task, spreads={"supply.bulk_modulus": (0.05, "")}, runs=3)
+    _, rows = r.rows()
+    assert all("valve saturated (fully open)" in row[-1] for row in rows)
+    assert any("3 of 3 runs had a chamber cavitate or rise above the supply, or a valve fully open" in w
+               for w in r.summary["warnings"])
+    ok = run_robustness(rig, spreads={"supply.bulk_modulus": (0.05, "")}, runs=2)
+    assert not any("saturated" in row[-1] for row in ok.rows()[1])

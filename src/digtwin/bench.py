@@ -469,7 +469,7 @@ def bench_sweep(*, points: int = 768, repeats: int = 3, progress=None) -> dict:
     from .rig import load_rig
     from .simulate import simulate, simulate_batch
     from .tasks import default_dig_task
-    from .tasks.sweep import grid_points, run_chunk, run_sweep
+    from .tasks.sweep import grid_points, local_cluster, run_chunk, run_sweep
     from .trajectory import plan
     note = progress or (lambda m: None)
     rig = load_rig()
@@ -501,14 +501,13 @@ def bench_sweep(*, points: int = 768, repeats: int = 3, progress=None) -> dict:
     out["kernel_per_cycle_one_core_s"] = kern
     from contextlib import ExitStack
 
-    from distributed import Client, LocalCluster
+    from distributed import Client
     walls = {1: [], 2: []}
     client_cpu = {1: [], 2: []}
     with ExitStack() as stack:
         clients = {}
         for workers in (1, 2):
-            cl = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                                  dashboard_address=None))
+            cl = stack.enter_context(local_cluster(workers))
             clients[workers] = stack.enter_context(Client(cl))
             # every worker warm (imports, the compiled kernel loaded) before the clock starts
             clients[workers].run(run_chunk, rig, tree, list(enumerate(pts[:1])), "optimal", "feedforward", 1)

@@ -1122,7 +1122,7 @@ def _assemble(rig, ref, t, Y, I, P, form, settings, stats) -> SimulationResult:
 #: columns of the per-run summary of :func:`simulate_batch`
 BATCH_COLUMNS = ("status", "t_end", "max_error_p", "max_error_m", "rms_error_p", "rms_error_m",
                  "energy_supply", "peak_p1_h", "peak_p2_h", "peak_p1_t", "peak_p2_t",
-                 "min_p1_h", "min_p2_h", "min_p1_t", "min_p2_t", "nsteps")
+                 "min_p1_h", "min_p2_h", "min_p1_t", "min_p2_t", "nsteps", "saturated_h", "saturated_t")
 #: what a run's status code means
 BATCH_STATUS = {0: "ok", 1: "step size underflow", 2: "non-finite state", 3: "too many steps",
                 4: "could not start"}
@@ -1159,6 +1159,7 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
             pk[j] = y[S_P1H + j]
             mn[j] = y[S_P1H + j]
         w0 = y[S_WSUP]
+        sat_h, sat_t = 0, 0           # samples with the spool fully open (clipped at 1)
         done = 0
         h = h0
         status = 0
@@ -1178,6 +1179,10 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
                 for j in range(4):
                     pk[j] = max(pk[j], out_y[k, S_P1H + j])
                     mn[j] = min(mn[j], out_y[k, S_P1H + j])
+                if abs(out_y[k, S_XVH]) >= 0.999:
+                    sat_h += 1
+                if abs(out_y[k, S_XVT]) >= 0.999:
+                    sat_t += 1
             if info[0] != 0:
                 status = int(info[0])
                 break
@@ -1194,6 +1199,8 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
             out[r, 7 + j] = pk[j]
             out[r, 11 + j] = mn[j]
         out[r, 15] = info[3]
+        out[r, 16] = sat_h / max(cnt - 1, 1)       # the share of the samples after the first, as simulate's
+        out[r, 17] = sat_t / max(cnt - 1, 1)
 
 
 _batch_lugre = variant(_batch, "_batch_lugre", _integrate=_integrate_lugre, _control=_control)
@@ -1211,7 +1218,8 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
     the supply could not hold: a chamber at the cavitation floor, above the supply], ...]}``
     with the max and RMS tracking errors [m] (at the 1 kHz samples), the energy drawn
     from the supply [J], the peak and minimum chamber pressures [Pa] and a status (0
-    ok; otherwise the integrator's failure at ``t_end``). Two-chamber formulation, a
+    ok; otherwise the integrator's failure at ``t_end``) and the share of the run each
+    valve was fully open (``saturated_h``, ``saturated_t``). Two-chamber formulation, a
     sampled controller without online adaptation; the rigs' friction laws must agree
     (smooth or LuGre)."""
     from ._args import require_rig
@@ -1308,7 +1316,8 @@ def _batch_physics(rig, row) -> list[str]:
     """What a batch run's summary shows the oil or the supply could not hold: a chamber
     at the cavitation floor (within the choke's knee: the load sank, or the motion
     pulled oil faster than it could flow in), or above the supply pressure (the load
-    drove oil back into it)."""
+    drove oil back into it); and a valve fully open a tenth of the run or more, as
+    :meth:`SimulationResult.physics` says it."""
     col = {c: i for i, c in enumerate(BATCH_COLUMNS)}
     sup, out = rig.supply, []
     floor = sup.cavitation_pressure + sup.cavitation_knee
@@ -1321,4 +1330,7 @@ def _batch_physics(rig, row) -> list[str]:
         if hi > sup.pressure + sup.cavitation_knee:
             out.append(f"a {a} chamber rose to {hi / BAR:.1f} bar, above the {sup.pressure / BAR:.0f} bar supply: "
                        "the load drove oil back into it")
+    for a, ab in (("horizontal", "h"), ("tilt", "t")):
+        if row[col[f"saturated_{ab}"]] >= 0.1:
+            out.append(f"{a} valve saturated (fully open) {100 * row[col[f'saturated_{ab}']]:.0f} % of the run")
     return out

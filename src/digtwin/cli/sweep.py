@@ -149,7 +149,7 @@ def _cmd_sweep(args):
     partial = out.parent / f".{out.name}.sweep-rows.parquet"
     columns = ["point", *names, *METRICS, "status", "reason", "warning", "digest"]
     unit_of = {n: sweep_parameter(n).si for n in names}
-    unit_of.update({m: m.rsplit("_", 1)[1] for m in METRICS})
+    unit_of.update({m: "1" if m.endswith("_fraction") else m.rsplit("_", 1)[1] for m in METRICS})
     rows = {}
     redo = 0
     for src in (path, partial):
@@ -284,7 +284,7 @@ def _reusable(old: list, points: list, names: list, src, columns: list, key: str
 def _dask_client(args):
     """A Client on a LocalCluster of --workers processes, or on --scheduler."""
     try:
-        from distributed import Client, LocalCluster
+        from distributed import Client
     except ImportError:
         raise _UsageError("--workers and --scheduler need dask.distributed: pip install 'digtwin[dask]'") from None
     import logging
@@ -297,6 +297,6 @@ def _dask_client(args):
         except (OSError, ValueError, TypeError) as exc:
             raise _UsageError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from None
         return client, None
-    cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.CRITICAL)
+    from ..tasks.sweep import local_cluster
+    cluster = local_cluster(args.workers, silence_logs=logging.CRITICAL)
     return Client(cluster), cluster

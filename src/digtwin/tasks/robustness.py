@@ -231,6 +231,7 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     resolution = np.asarray(sensor_noise.step, float) if sensor_noise is not None else np.zeros(2)
     from .dig import setpoint_holding_check
     held = [[] if r is None else setpoint_holding_check(r, task) for r in rigs]   # what each cannot hold or deliver
+    seen = [[] for _ in rigs]          # what each run showed the oil, the supply or the valves could not give
     batch = None
     built = [i for i, r in enumerate(rigs) if r is not None]
     if not multi and getattr(ctl, "adapt_period", 0) <= 0 and built:
@@ -238,6 +239,8 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         ran = simulate_batch([rigs[i] for i in built], traj, ctl, soil=soil)   # every run at once, parallel
         batch = {"data": {i: ran["data"][k] for k, i in enumerate(built)},
                  "reasons": {i: ran["reasons"][k] for k, i in enumerate(built)}}
+        for k, i in enumerate(built):      # what the run showed: cavitation, above the supply, a valve fully open
+            seen[i] = ran["warnings"][k]
         if progress is not None:
             progress(1.0)
     for i, r in enumerate(rigs):
@@ -268,6 +271,7 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
                     worse_beyond.append(i)
             else:
                 sim = simulate(r, traj, ctl, **kwargs)
+                seen[i] = [w for w in sim.physics()["warnings"] if w not in sim.settings.get("warnings", [])]
                 for k, e in enumerate((sim.error_p, sim.error_m)):
                     errors[i, k] = np.max(np.abs(e))
                     rms[i, k] = np.sqrt(np.mean(e ** 2))
@@ -286,7 +290,9 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         "failures": failures,
         "warnings": setpoint_holding_check(rig, task) + (
             [f"{sum(bool(h) for h in held)} of {runs} sampled rigs cannot hold the load or deliver the task's speed "
-             "at some setpoint (see runs.csv, column warning)"] if any(held) else []),
+             "at some setpoint (see runs.csv, column warning)"] if any(held) else []) + (
+            [f"{sum(bool(w) for w in seen)} of {runs} runs had a chamber cavitate or rise above the supply, or a valve "
+             "fully open a tenth of the run or more (see runs.csv, column warning)"] if any(seen) else []),
         "not_varied": [n for n in names if rig.get(n) == 0.0],
         "log_error_sd": log_spread,
         "sensitivity": sens,
@@ -302,6 +308,6 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         summary["runs_with_a_cycle_worse_than_the_first"] = worse_than_first
         summary["runs_with_a_cycle_worse_than_the_first_by_more_than_the_sensor_step"] = worse_beyond
     res = RobustnessResult(summary, names, factors, errors, rms, traj, nominal)
-    res.held = held
+    res.held = [h + w for h, w in zip(held, seen)]
     res.per_cycle = per_cycle if multi else None
     return res

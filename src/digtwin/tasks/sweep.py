@@ -29,9 +29,10 @@ from ..errors import DigtwinError, ParameterError
 __all__ = ["SweepParameter", "sweep_parameter", "grid_points", "lhs_points", "run_chunk", "run_sweep",
            "METRICS", "sweep_key"]
 
-#: the summary of each point (SI), in row order after its parameters
+#: the summary of each point (SI; the share of the cycle each valve was fully open as a
+#: fraction), in row order after its parameters
 METRICS = ("cycle_time_s", "max_error_p_m", "max_error_m_m", "rms_error_p_m", "rms_error_m_m",
-           "energy_J", "peak_pressure_Pa", "min_pressure_Pa")
+           "energy_J", "peak_pressure_Pa", "min_pressure_Pa", "saturated_h_fraction", "saturated_t_fraction")
 
 _LIMIT_UNITS = {"min": "m", "max": "m", "velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3"}
 
@@ -201,6 +202,8 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
                          "energy_J": float(d[col["energy_supply"]]),
                          "peak_pressure_Pa": float(max(d[col[c]] for c in ("peak_p1_h", "peak_p2_h", "peak_p1_t", "peak_p2_t"))),
                          "min_pressure_Pa": float(min(d[col[c]] for c in ("min_p1_h", "min_p2_h", "min_p1_t", "min_p2_t"))),
+                         "saturated_h_fraction": float(d[col["saturated_h"]]),
+                         "saturated_t_fraction": float(d[col["saturated_t"]]),
                          "status": "ok", "reason": ""}
     return [rows[idx] for idx, _ in points]
 
@@ -229,6 +232,26 @@ def _one_line(exc) -> str:
 
 def _chunks(items: list, size: int) -> list:
     return [items[i:i + size] for i in range(0, len(items), size)]
+
+
+#: Dask's housekeeping, made sparse for a cluster of few processes on few cores: a worker's
+#: statistical profiler (a stack sample every 10 ms), the event loops' 20 ms health tick and
+#: the 0.5 s system monitor took, idle, 0.28 s of CPU in 2.4 s on a 2-core machine (6 % of
+#: it) between the client and 2 workers; 0.085 s so (measured with psutil, 2026-12-21)
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.admin.tick.interval": "200ms",
+                        "distributed.admin.system-monitor.interval": "1s"}
+
+
+def local_cluster(workers: int, **kwargs):
+    """A ``distributed.LocalCluster`` of `workers` one-thread processes for a sweep, with
+    :data:`LOCAL_CLUSTER_CONFIG` (given to its scheduler and, through their nannies, to
+    its workers). `kwargs` go to LocalCluster."""
+    import dask
+    from distributed import LocalCluster
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                            **kwargs)
 
 
 def run_sweep(rig, task_tree: dict, points: list[dict], *, planner: str = "optimal",
