@@ -1298,3 +1298,60 @@ def test_twelfth_corpus_finds(tmp_path, capsys):
     sp.write_text('[spread]\n"supply.return_pressure" = { rel_sd = 0.1 }\n')
     code, out, err = _run(["robustness", "--runs", "20", "--spread", str(sp), "--out", str(tmp_path / "r")], capsys)
     assert code == 0 and "nothing varies" in out, (out, err)
+
+
+def test_thirteenth_corpus_finds(tmp_path, capsys):
+    """The thirteenth corpus (275 cases, 32 interruptions; no traceback or hang): robustness
+    spreads on what the runs cannot vary (the controller's settings, the hardware its law
+    is built on) giving every run the nominal result; a single experiment into an
+    `identify all` folder keeping that run's combined summary of the record it replaced;
+    `linear` refusing an overdamped mode; a misspelt reference column dropped; learned
+    files with an impossible cycle count; the cycle count of a continued learning. (The
+    combined bulk modulus's interval: test_identify.)"""
+    sp = tmp_path / "sp.toml"
+    for key in ("controller.sample_time", "controller.kp_tilt", "tilt.sensor.position_gain",
+                "horizontal.valve.rated_current", "tilt.cylinder.cushion_length"):
+        sp.write_text(f'[spread]\n"supply.bulk_modulus" = 0.1\n"{key}" = 0.2\n')
+        code, out, err = _run(["robustness", "--runs", "3", "--spread", str(sp), "--out", str(tmp_path / "r")], capsys)
+        assert code == 2 and f"{key} does not enter the simulated plant" in err and "digtwin sweep" in err, err
+        assert err.count("\n") == 1 and not (tmp_path / "r").exists()
+    from digtwin.tasks.robustness import run_robustness
+    with pytest.raises(digtwin.ParameterError, match="controller.kp_horizontal does not enter"):
+        run_robustness(digtwin.load_rig(), spreads={"controller.kp_horizontal": (0.1, "")}, runs=2)
+    # a single experiment into an identify-all folder: the combined files of the record it
+    # replaced go, the rest stays; and the other way round
+    d = tmp_path / "id"
+    d.mkdir()
+    for name in ("identify_all.json", "report.html", "frf_horizontal.csv", "identify_flow_tilt.json"):
+        (d / name).write_text("{}\n")
+    (d / "manifest.json").write_text(json.dumps({"format": "digtwin output set", "version": 1, "run_id": "x",
+                                                 "command": "digtwin identify all --simulate", "files": [
+        {"name": n, "size": 3, "sha256": ""} for n in ("identify_all.json", "report.html", "frf_horizontal.csv")],
+        "foreign": [], "external": []}))
+    code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--simulate", "--out", str(d)], capsys)
+    assert code == 0, err
+    assert "removed identify_all.json, report.html" in out
+    names = {p.name for p in d.iterdir()}
+    assert "identify_all.json" not in names and "report.html" not in names and "frf_horizontal.csv" in names
+    assert "identify_flow_tilt.json" in names
+    from digtwin.outputset import verify
+    assert verify(d)["complete"], verify(d)
+    # an overdamped tilt mode (a 150 kg load the supply holds): an answer, not an error
+    code, out, err = _run(["linear", "--actuator", "tilt", "--set", "masses.load_mass=150", "--json"], capsys)
+    assert code == 0, err
+    d150 = json.loads(out)
+    assert d150["beta"] > 1 and d150["linearised_w0_rad_s"] is None and not d150["warnings"]
+    # a misspelt optional column is refused, not dropped
+    ref = tmp_path / "ref.csv"
+    ref.write_text("t [s],xp [m],xm [m],Vp [m/s]\n0,0.1,0.1,0\n0.001,0.1,0.1,5\n0.002,0.1,0.1,5\n")
+    code, out, err = _run(["simulate", str(ref)], capsys)
+    assert code == 2 and "'Vp' is not known; did you mean 'vp'?" in err, err
+    # learned files: an impossible cycle count is refused
+    from digtwin.io import read_learned, write_learned
+    lf = tmp_path / "l.json"
+    write_learned(lf, (0.0, 1e-3, np.zeros((3, 2))), {"cycles": -3})
+    with pytest.raises(digtwin.ParameterError, match="cycles = -3 must be a whole number >= 1"):
+        read_learned(lf)
+    write_learned(lf, (0.0, 1e-3, np.zeros((3, 2))), {"plan_sha256": "abc"})
+    with pytest.raises(digtwin.ParameterError, match="plan_sha256 = 'abc' must be the 64 hex digits"):
+        read_learned(lf)

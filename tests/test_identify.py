@@ -262,6 +262,10 @@ def test_identify_all_and_from_its_folder(tmp_path, capsys):
         "tilt.valve.nominal_flow"}
     for r in sim["estimates"]:
         assert abs(r["error_pct"]) < 2.0, r
+        # every interval holds the model's own value; the bulk modulus's does because the
+        # two FRF estimates' disagreement (one-mode fits at a coupled pose) widens it
+        assert r["ci95"][0] <= r["model"] <= r["ci95"][1], r
+    assert any(w.startswith("supply.bulk_modulus: the FRF estimates disagree") for w in sim["warnings"])
     report = (tmp_path / "id" / "report.html").read_text()
     assert report.count("<tr><td>") == 7 and report.count("<img") == 6     # FRF, friction, breakaway x 2
     rig = digtwin.load_rig(tmp_path / "rig.toml")
@@ -284,3 +288,20 @@ def test_identify_all_and_from_its_folder(tmp_path, capsys):
     assert main(["identify", "flow", "--actuator", "tilt", "--from", str(tmp_path / "id" / "flow_tilt.csv"),
                  "--write-rig", str(bad)]) == 2
     assert "nominal_flw" in capsys.readouterr().err and bad.read_text() == "[tilt.valve]\nnominal_flw = 19\n"
+
+
+def test_estimates_that_disagree_widen_their_mean_and_those_that_agree_do_not():
+    """The weighted mean of the FRF bulk moduli: where the estimates agree within their
+    intervals the mean's half-width is the inverse-variance one; where they scatter beyond
+    them it is widened by the PDG scale factor, so it holds what either interval missed."""
+    from digtwin.identify.workflow import Estimate, _weighted_mean
+    a = Estimate("supply.bulk_modulus", 0.830e9, (0.826e9, 0.834e9), "a")
+    b = Estimate("supply.bulk_modulus", 0.832e9, (0.828e9, 0.836e9), "b")
+    m, h, s = _weighted_mean([a, b])
+    assert s == 1.0 and m == pytest.approx(0.831e9) and h == pytest.approx(0.004e9 / np.sqrt(2))
+    c = Estimate("supply.bulk_modulus", 0.8218e9, (0.8215e9, 0.8220e9), "horizontal")
+    d = Estimate("supply.bulk_modulus", 0.8936e9, (0.8924e9, 0.8947e9), "tilt")
+    m, h, s = _weighted_mean([c, d])
+    assert s > 100 and m - h < 0.835e9 < m + h
+    chi2 = ((c.value - m) / (0.00025e9 / 1.959964)) ** 2 + ((d.value - m) / (0.00115e9 / 1.959964)) ** 2
+    assert s == pytest.approx(np.sqrt(chi2), rel=1e-6)

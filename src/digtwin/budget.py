@@ -35,7 +35,7 @@ def _budget(var: str, default: float) -> float:
     except (ValueError, KeyError, IndexError):
         raise ParameterError(f"{var} = {text!r} is not a size (e.g. 4294967296 or '4 GiB')") from None
     if not (math.isfinite(value) and value > 0):
-        raise ParameterError(f"{var} = {text!r} must be a positive size")
+        raise ParameterError(f"{var} = {text!r} must be a positive, finite size (e.g. 4294967296 or '4 GiB')")
     return value * factor
 
 

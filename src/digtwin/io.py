@@ -423,6 +423,13 @@ def read_record(path: str | Path, columns, *, required=(), what: str = "record",
     if missing:
         raise ParameterError(f"{what} {str(path)!r} lacks the column {missing[0]!r}; it needs "
                              + ", ".join(f"{c} [{columns[c]}]" for c in required))
+    def _plain(name):
+        return "".join(ch for ch in name.lower() if ch.isalnum())
+    for c in raw:                    # a known column misspelt would be dropped: refused instead
+        near = [k for k in columns if k not in raw and k != c and _plain(k) == _plain(c)]
+        if c not in columns and near:
+            raise ParameterError(f"{what} {str(path)!r}: column {c!r} is not known; did you mean {near[0]!r}? "
+                                 f"(a {what} has the columns {', '.join(columns)}; names are case-sensitive)")
     if unused is not None:           # the caller says which of the file's columns it did not use
         unused += [c for c in raw if c not in columns]
     out = {}
@@ -497,6 +504,17 @@ def read_learned(path: str | Path, task: str | None = None, meta: dict | None = 
         raise ParameterError(f"learned file {str(path)!r} was learned on the task {tree['task']!r}, not on "
                              f"{task!r}: give another file (or none, to learn afresh)")
     from ._args import learned_correction
+    cyc = tree.get("cycles", 1)
+    if isinstance(cyc, bool) or not isinstance(cyc, int) or cyc < 1:
+        raise ParameterError(f"learned file {str(path)!r}: cycles = {cyc!r} must be a whole number >= 1 (the cycles "
+                             "it was learned over; edited?)")
+    for key in ("rig", "task"):
+        if key in tree and not isinstance(tree[key], str):
+            raise ParameterError(f"learned file {str(path)!r}: {key} = {tree[key]!r:.40} must be a name (text)")
+    sha = tree.get("plan_sha256")
+    if sha is not None and not (isinstance(sha, str) and len(sha) == 64 and all(c in "0123456789abcdef" for c in sha)):
+        raise ParameterError(f"learned file {str(path)!r}: plan_sha256 = {sha!r:.40} must be the 64 hex digits of "
+                             "the plan's fingerprint (edited?)")
     if meta is not None:
         meta.update({k: v for k, v in tree.items() if k not in ("format", "t0_s", "dt_s", "columns", "current_A")})
     try:

@@ -252,6 +252,7 @@ class OutputSet:
         self.committed = False
         self._external = []     # (staged, final)
         self._inside = []       # (staged, final, option): files named into the folder by an option
+        self._dropped = set()   # the old set's files that the new one, keeping the rest, must not keep
 
     def __enter__(self):
         if self.target is not None:
@@ -282,6 +283,15 @@ class OutputSet:
         staged = final.parent / f".{final.name}.digtwin-{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
         self._external.append((staged, final))
         return staged
+
+    def drop(self, names) -> list:
+        """Leave the old set's files `names` out of the new set (a set that keeps what it
+        does not rewrite, where a kept file would describe one it rewrote); returns those
+        of them the folder holds now."""
+        self._dropped |= set(names)
+        if self.target is None or not self.target.is_dir():
+            return []
+        return sorted(n for n in names if (self.target / n).is_file())
 
     def shown(self, path) -> Path:
         """The final path of a staged file."""
@@ -327,7 +337,7 @@ class OutputSet:
         listed = set() if old is None else {e["name"] for e in old["files"]}
         carried = []
         for p in self.target.iterdir():
-            if p.is_dir() or p.name in ours or (self.dir / p.name).exists():
+            if p.is_dir() or p.name in ours or p.name in self._dropped or (self.dir / p.name).exists():
                 continue
             if p.name.startswith(".") and p.name.endswith(".tmp"):
                 continue                   # an older version's temporary file

@@ -647,7 +647,7 @@ class SimulationResult:
             for k, a in (("p1_h", "horizontal"), ("p1_t", "tilt")):
                 above[f"load_{a[0]}"] = float(np.sum(dt[np.abs(s[k]) > sup.pressure - sup.return_pressure]))
                 if above[f"load_{a[0]}"] > 0:
-                    warn.append(f"the {a} load pressure was beyond the supply's {(sup.pressure - sup.return_pressure) / BAR:.0f} "
+                    warn.append(f"the {a} load pressure was beyond the supply's {(sup.pressure - sup.return_pressure) / BAR:.3g} "
                                 f"bar for {above[f'load_{a[0]}']:.3g} s: the load exceeds what the supply can hold "
                                 "(the seed's model has no cavitation; use the two-chamber formulation)")
         else:
@@ -1328,7 +1328,7 @@ def _batch_physics(rig, row) -> list[str]:
             out.append(f"a {a} chamber reached the cavitation floor ({lo / BAR:.2f} bar): the oil could not hold "
                        "the load or follow the motion")
         if hi > sup.pressure + sup.cavitation_knee:
-            out.append(f"a {a} chamber rose to {hi / BAR:.1f} bar, above the {sup.pressure / BAR:.0f} bar supply: "
+            out.append(f"a {a} chamber rose to {hi / BAR:.1f} bar, above the {sup.pressure / BAR:.3g} bar supply: "
                        "the load drove oil back into it")
     for a, ab in (("horizontal", "h"), ("tilt", "t")):
         if row[col[f"saturated_{ab}"]] >= 0.1:

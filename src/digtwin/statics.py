@@ -148,6 +148,6 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
             where = labels(i) if callable(labels) else labels[i]
         more = f" ({over.size} of {f.size} poses)" if f.size > 1 else ""
         out.append(f"the supply cannot hold the load: at {where} the {name} cylinder needs {abs(f[i]):.0f} N, "
-                   f"the supply gives at most {cap:.0f} N ({rig.supply.pressure / 1e5:.0f} bar over "
+                   f"the supply gives at most {cap:.0f} N ({rig.supply.pressure / 1e5:.3g} bar over "
                    f"{rig.actuator(name).cylinder.area * 1e4:.2f} cm^2){more}; the load will sink")
     return out

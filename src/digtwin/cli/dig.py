@@ -36,13 +36,14 @@ def _cmd_robustness(args):
     from ..io import write_rows_csv
     from ..plots import figure_robustness, save_figure
     from ..rig import _read_toml
-    from ..tasks.robustness import parse_spreads, run_robustness
+    from ..tasks.robustness import check_spreads, parse_spreads, run_robustness
     rig = _rig(args)
     task = _task(args, rig)
     spreads = None
     if args.spread:
         try:
             spreads = parse_spreads(_read_toml(args.spread, "uncertainty file"))
+            check_spreads(rig, spreads)
         except ParameterError as exc:
             msg = str(exc)
             raise ParameterError(msg if args.spread in msg else f"--spread {args.spread}: {msg}") from None
@@ -154,7 +155,7 @@ def _dig_cycles(args, rig, task, soil):
                             "can act on: give --cycles 2 or more)")
     if args.learned and res.learned is not None:
         files.append(write_learned(_staged(args, args.learned, "--learned"), res.learned, {"rig": rig.name, "task": task.name,
-                                                               "cycles": args.cycles,
+                                                               "cycles": meta.get("cycles", 0) + args.cycles,
                                                                "plan_sha256": res.plan_digest}))
     files.append(_write_summary(args, out / "summary.json", summary))
     lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"

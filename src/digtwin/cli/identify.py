@@ -199,8 +199,9 @@ def _check_identify_args(args):
         raise _UsageError(f"--write-rig and --write-spread name the same file {args.write_rig!r}: a rig file and an "
                           "uncertainty file are two files")
     if args.simulate and args.at is not None:
-        raise _UsageError("--at names the pose a measured record was taken at: the virtual experiment runs at "
-                          "the rig's start pose, so --at goes with --from-csv")
+        raise _UsageError("--at names the pose a measured record was taken at: the virtual experiments run at "
+                          "their own poses (the FRF around the centre position, 4.2.1; the others at the start "
+                          "pose), so --at goes with --from-csv")
     if args.seed is not None and not args.simulate:
         raise _UsageError(f"--seed {args.seed} seeds the simulated sensor noise: it goes with --simulate (a measured "
                           "record has its own noise)")
@@ -212,6 +213,15 @@ def _check_identify_args(args):
         if not (np.isfinite(args.snr) and 0 < args.snr <= 200):
             raise _UsageError(f"--snr = {args.snr!r} dB must be in (0, 200] dB (the signal-to-noise ratio of the "
                               "simulated sensors; leave it out for the experiment's default)")
+
+
+def _dropped_note(names: list, why: str) -> str:
+    """Leave `names` of the folder's old set out of the new one (identify keeps the files
+    it does not rewrite, but not these, which describe ones it did) and say so."""
+    from ..outputset import OutputSet
+    oset = OutputSet.current
+    gone = oset.drop(names) if oset is not None else []
+    return f"\n  removed {', '.join(gone)} ({why})" if gone else ""
 
 
 def _cmd_identify(args):
@@ -244,6 +254,9 @@ def _cmd_identify(args):
     summary = r.summary()
     if out is not None:
         files.append(_write_summary(args, out / f"identify_{kind}_{act}.json", summary))
+        # an earlier `identify all` there combined the record and figures this run replaced
+        text += _dropped_note(["identify_all.json", "report.html"], "an earlier identify all's, which combined "
+                              f"the {kind} {act} record this run replaced")
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)
     summary["files"] = [str(f) for f in files]
@@ -295,6 +308,9 @@ def _identify_all(args, rig, out):
     summary = res.summary()
     if out is not None:
         files.append(_write_summary(args, out / "identify_all.json", summary))
+        # an earlier single experiment's summary there describes a record this run replaced
+        note += _dropped_note([f"identify_{r.kind}_{r.actuator}.json" for r in res.results.values()],
+                              "earlier single experiments' summaries, of records this run replaced")
     head = "identified (95 % intervals)" + (", against the model's own values:" if args.simulate else ":")
     rows = [head]
     from ..rig import field_specs
@@ -309,11 +325,13 @@ def _identify_all(args, rig, out):
         shown.append({"parameter": r["parameter"], "estimate": f"{e:.5g} {unit}", "interval": f"[{lo:.5g}, {hi:.5g}]",
                       **({"model": f"{units.from_si(r['model'], unit):.5g}", "error": f"{r['error_pct']:+.2f} %"}
                          if r.get("error_pct") is not None else {})})
+    rows += [f"  warning: {w}" for w in res.notes]
     if out is not None:
         from ..io import write_text
         from ..report import identify_report_html
         figs = [(Path(f), Path(f).stem.replace("_", ", ")) for f in files if str(f).endswith(".png")]
-        files.append(write_text(out / "report.html", identify_report_html(shown, figs, lines, _provenance(args))))
+        files.append(write_text(out / "report.html", identify_report_html(shown, figs, lines + [
+            f"warning: {w}" for w in res.notes], _provenance(args))))
     text = "\n".join(lines + rows) + note
     if files:
         text += "\nwrote " + ", ".join(str(f) for f in files)

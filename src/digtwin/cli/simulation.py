@@ -84,7 +84,8 @@ def _cmd_simulate(args):
             f"max |error|: horizontal {s['horizontal']['max_error_mm']:.2f} mm "
             f"({s['horizontal']['max_error_pct_stroke']:.2f} % of stroke), tilt "
             f"{s['tilt']['max_error_mm']:.2f} mm ({s['tilt']['max_error_pct_stroke']:.2f} %)\n"
-            f"energy drawn from the supply: {s['energy_supply_J']:.1f} J")
+            f"energy drawn from the supply: {s['energy_supply_J']:.1f} J"
+            + (" (less than none: the load drove oil back into the supply)" if s["energy_supply_J"] < 0 else ""))
     for w in s.get("warnings", []):
         text += f"\nwarning: {w}"
     if files:
@@ -103,8 +104,10 @@ def _cmd_linear(args):
     lin = linearise(rig, xp, xm)
     try:
         mode = lin.mode(args.actuator)
-    except DigtwinError as exc:
-        raise _UsageError(f"{exc} (xp = {xp * 1e3:.1f} mm, xm = {xm * 1e3:.1f} mm)") from None
+    except DigtwinError:
+        # its hydraulic poles are real: a heavy load's friction and leakage damp the mode
+        # past critical (the transfer model's beta says by how much); an answer, not an error
+        mode = {"w0": None, "damping": None}
     data = {"actuator": args.actuator, "xp_m": xp, "xm_m": xm,
             "c3_m_per_s": tm.c3, "c4_s2": tm.c4, "c5_s": tm.c5, "c0": tm.c0, "c6_Pa_s": tm.c6,
             "w0_rad_s": tm.w0, "beta": tm.beta, "pole_rad_s": tm.pole, "regime": tm.regime,
@@ -120,8 +123,10 @@ def _cmd_linear(args):
             f"  Pl/xv: c6 = {tm.c6:.4g} Pa s\n"
             f"  w0 = {tm.w0:.1f} rad/s, beta = {tm.beta:.3f}, slow pole {tm.pole:.2f} rad/s "
             f"(dynamic mass {tm.M:.1f} kg, seal stiffness {tm.K:.3g} N/m)\n"
-            f"  numerical linearisation of the nonlinear model: w0 = {mode['w0']:.1f} rad/s, "
-            f"damping {mode['damping']:.3f}")
+            + (f"  numerical linearisation of the nonlinear model: w0 = {mode['w0']:.1f} rad/s, "
+               f"damping {mode['damping']:.3f}" if mode["w0"] is not None else
+               f"  numerical linearisation of the nonlinear model: no oscillatory {args.actuator} mode (its poles "
+               "are real: overdamped at this operating point)"))
     from ..statics import holding_check
     warn = holding_check(rig, xp, xm)
     if tm.c3 <= 0:

@@ -346,6 +346,7 @@ class IdentifyAllResult:
     results: dict
     estimates: list
     skipped: list
+    notes: list = field(default_factory=list)      # what the combination found (estimates that disagree)
 
     def table(self) -> list:
         """Rows ``{parameter, estimate, ci95, source[, model, error_pct]}`` (SI)."""
@@ -358,10 +359,10 @@ class IdentifyAllResult:
         return _spreads(self.estimates, label)
 
     def warnings(self) -> list:
-        return [f"{r.actuator} {r.kind}: {w}" for r in self.results.values() for w in r.warnings]
+        return [f"{r.actuator} {r.kind}: {w}" for r in self.results.values() for w in r.warnings] + list(self.notes)
 
     def summary(self) -> dict:
-        return {"estimates": self.table(), "skipped": list(self.skipped),
+        return {"estimates": self.table(), "skipped": list(self.skipped), "warnings": list(self.notes),
                 "results": {k: r.summary() for k, r in self.results.items()}}
 
 
@@ -380,7 +381,7 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
             raise ParameterError(f"records key {key!r:.40} must be a pair (kind, actuator): kind one of "
                                  f"{', '.join(KINDS)}, actuator 'horizontal' or 'tilt'")
     order = sorted(records, key=lambda ka: (("horizontal", "tilt").index(ka[1]), KINDS.index(ka[0])))
-    results, merged, e_frf = {}, {}, []
+    results, merged, e_frf, notes = {}, {}, [], []
     for kind, act in order:
         try:
             r = identify_record(rig, kind, act, records[(kind, act)], simulated=simulated)
@@ -391,22 +392,52 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
         results[f"{kind}_{act}"] = r
         for e in r.estimates:
             if kind == "frf":
-                e_frf.append(e)
+                e_frf.append((act, e))
             elif not (kind == "friction" and e.parameter in merged and "breakaway" in merged[e.parameter].source):
                 merged[e.parameter] = e        # breakaway (after friction) sets the Coulomb friction
     if e_frf:
         # the seed took the plain mean of its two estimates (4.2.2); weighting each by its
         # interval keeps the better-determined one from being spoilt by the other
-        vals = np.array([e.value for e in e_frf])
-        half = np.array([max((e.ci[1] - e.ci[0]) / 2, 1e-12 * abs(e.value)) for e in e_frf])
-        wts = 1.0 / half ** 2
-        E = float(np.sum(wts * vals) / np.sum(wts))
-        hE = float(1.0 / np.sqrt(np.sum(wts)))
+        E, hE, scale = _weighted_mean([e for _, e in e_frf])
         acts = ", ".join(sorted({k.split("_")[1] for k in results if k.startswith("frf_")}))
+        how = "weighted by their intervals"
+        if scale > 1.0:
+            # estimates further apart than their intervals allow: something neither interval
+            # holds (a one-mode fit at a coupled pose, a linearisation the record does not
+            # follow) differs between them; the interval takes the scatter (the Particle
+            # Data Group's scale factor), and says so
+            shown = ", ".join(f"{a} {e.value / 1e9:.4g} GPa [{e.ci[0] / 1e9:.4g}, {e.ci[1] / 1e9:.4g}]"
+                              for a, e in e_frf)
+            notes.append(f"supply.bulk_modulus: the FRF estimates disagree beyond their intervals ({shown}): "
+                         f"the combined interval is widened {scale:.3g} times to their scatter (the PDG scale "
+                         "factor), and the fits' own warnings say what each record does not follow")
+            how += f", the interval widened {scale:.3g} times to their scatter"
         merged["supply.bulk_modulus"] = Estimate(
             "supply.bulk_modulus", E, (E - hE, E + hE),
-            f"identified: mean of the closed-loop FRF estimates of {acts}, weighted by their "
-            "intervals (4.6)", rig.supply.bulk_modulus if simulated else None)
+            f"identified: mean of the closed-loop FRF estimates of {acts}, {how} (4.6)",
+            rig.supply.bulk_modulus if simulated else None)
     skipped = [f"{k} {a}" for k in KINDS for a in ("horizontal", "tilt") if (k, a) not in records]
     ordered = sorted(merged.values(), key=lambda e: e.parameter)
-    return IdentifyAllResult(results, ordered, skipped)
+    return IdentifyAllResult(results, ordered, skipped, notes)
+
+
+#: the 97.5 % quantile of the normal distribution: a 95 % half-width in standard errors
+_Z95 = 1.959963984540054
+
+
+def _weighted_mean(estimates) -> tuple[float, float, float]:
+    """``(mean, 95 % half-width, scale)`` of estimates weighted by their intervals. Where
+    they scatter more than their intervals allow (chi-square over n - 1 degrees of
+    freedom above 1), the half-width is widened by the root of that ratio, the Particle
+    Data Group's scale factor (Review of Particle Physics, Introduction 5.2.2), and
+    `scale` says by how much (1 where they agree)."""
+    vals = np.array([e.value for e in estimates], float)
+    half = np.array([max((e.ci[1] - e.ci[0]) / 2, 1e-12 * abs(e.value)) for e in estimates])
+    wts = 1.0 / half ** 2
+    mean = float(np.sum(wts * vals) / np.sum(wts))
+    h = float(1.0 / np.sqrt(np.sum(wts)))
+    scale = 1.0
+    if len(vals) > 1:
+        chi2 = float(np.sum(wts * (vals - mean) ** 2)) * _Z95 ** 2     # half-widths are 1.96 standard errors
+        scale = max(1.0, float(np.sqrt(chi2 / (len(vals) - 1))))
+    return mean, h * scale, scale

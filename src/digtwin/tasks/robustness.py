@@ -194,6 +194,47 @@ def _stats(e):
             "max_mm": float(np.max(ok)) / MM}
 
 
+def check_spreads(rig, spreads) -> None:
+    """ParameterError for a spread parameter the runs cannot vary: one that leaves the
+    simulated plant's parameters as they are. The runs keep the plan and the controller
+    made for `rig` (their gains, sample time, and the sensor gain, amplifier gain and
+    rated current the control law is built on), so a spread there would give every run
+    the nominal one's result. Parameters at 0 are left to ``not_varied``."""
+    from ..plant.params import pack
+    from ..rig import field_specs
+    specs, P0 = field_specs(), None
+    for name, entry in spreads.items():
+        sd = entry[0] if isinstance(entry, (tuple, list)) else entry
+        try:
+            v = rig.get(name)
+        except (ParameterError, KeyError, AttributeError):
+            continue                                   # sample_rigs names an unknown key
+        if not sd or not isinstance(v, (int, float)) or isinstance(v, bool) or v == 0.0 or name not in specs:
+            continue
+        moved = None
+        for f in (1.01, 0.99):
+            try:
+                moved = rig.with_overrides({name: {"value": v * f, "unit": specs[name].si}}, source="spread check")
+                break
+            except ParameterError:
+                continue
+        if moved is None:
+            continue
+        P0 = pack(rig) if P0 is None else P0
+        if not np.array_equal(pack(moved), P0):
+            continue
+        if name.startswith("controller."):
+            why = "it is the controller's own setting, and every run keeps the controller designed for the nominal rig"
+        elif name.rsplit(".", 1)[-1] in ("position_gain", "amplifier_gain", "rated_current"):
+            why = ("the control law is built on it (its loop gain, its current scale), and every run keeps the "
+                   "controller designed for the nominal rig, so it is not simulated as a hardware error")
+        else:
+            why = "it shapes only the plan (its position limits), made once for the nominal rig"
+        raise ParameterError(f"uncertainty: {name} does not enter the simulated plant: {why}; a spread on it would "
+                             f"vary nothing (vary it with digtwin sweep --set {name}=LO:HI:N, which designs and "
+                             "plans each point on its own rig)")
+
+
 def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int = 0,
                    planner: str = "optimal", controller: str = "feedforward", soil=None,
                    cycles: int = 1, sensor_noise=None, soil_variation: float = 0.2,
@@ -212,6 +253,7 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     if not isinstance(runs, int) or runs < 2:
         raise ParameterError(f"runs = {runs!r} must be an integer >= 2")
     spreads = default_spreads() if spreads is None else spreads
+    check_spreads(rig, spreads)
     task = default_dig_task(rig) if task is None else task
     traj = plan(rig, task, method=planner)
     ctl = DesignedFor(make_controller("feedforward" if controller == "ilc" else controller), rig)
