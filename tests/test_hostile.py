@@ -1355,3 +1355,13 @@ def test_thirteenth_corpus_finds(tmp_path, capsys):
     write_learned(lf, (0.0, 1e-3, np.zeros((3, 2))), {"plan_sha256": "abc"})
     with pytest.raises(digtwin.ParameterError, match="plan_sha256 = 'abc' must be the 64 hex digits"):
         read_learned(lf)
+    # the thesis planner's sections all end at a limit: its active constraint is the
+    # first section's, whatever first guess of the end time the task gives
+    import tomllib
+    from importlib import resources
+    from digtwin.trajectory.task import task_from_dict
+    R = digtwin.load_rig()
+    tree = tomllib.loads(resources.files("digtwin").joinpath("data/dig_task.toml").read_text())
+    act = [digtwin.plan(R, task_from_dict(R, {**tree, "end_time": {"value": T, "unit": "s"}}, "x"),
+                        method="thesis").active for T in (10.0, 40.0)]
+    assert act[0] == act[1] and act[0]["t"] < 2.0, act

@@ -101,20 +101,26 @@ def plan_thesis(rig, task, *, tolerance: float = TOLERANCE, max_iterations: int 
                 break
             T *= nu                                     # (5.14)-(5.15)
         poly = _compose_section(path, m, T)
+        util = utilisation(poly, task.limits)          # of the section as it is kept
+        nu, name, axis = critical_factor(util)
         polys.append(poly.shifted(t_offset))
         sections.append((t_offset, t_offset + T))
         setpoint_times += list(t_offset + poly.breaks[1:])
         iterations.append(history)
         actives.append({"limit": name, "piston": axis, "t": util[name][axis]["t"] + t_offset,
-                        "section": len(sections) - 1})
+                        "section": len(sections) - 1, "factor": nu})
         t_offset += T
     breaks = np.concatenate([polys[0].breaks] + [p.breaks[1:] for p in polys[1:]])
     coeffs = np.concatenate([p.coeffs for p in polys])
     full = PiecewisePoly(breaks, coeffs)
     util = utilisation(full, task.limits)
-    nu, name, axis = critical_factor(util)
+    # every section is scaled until its own constraint is at its limit, so all of them tie
+    # to the tolerance: the trajectory's active constraint is the first section's at the
+    # top (not whichever the last digit of the maxima picks)
+    top = max(a["factor"] for a in actives)
+    first = next(a for a in actives if a["factor"] >= top - tolerance)
     traj = Trajectory(full, rig, task, "thesis", np.array(setpoint_times), sections,
-                      {"limit": name, "piston": axis, "t": util[name][axis]["t"]}, util,
+                      {"limit": first["limit"], "piston": first["piston"], "t": first["t"]}, util,
                       time.perf_counter() - t_start,
                       {"iterations": iterations, "section_active_constraints": actives})
     if check:
