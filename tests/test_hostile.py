@@ -1365,3 +1365,66 @@ def test_thirteenth_corpus_finds(tmp_path, capsys):
     act = [digtwin.plan(R, task_from_dict(R, {**tree, "end_time": {"value": T, "unit": "s"}}, "x"),
                         method="thesis").active for T in (10.0, 40.0)]
     assert act[0] == act[1] and act[0]["t"] < 2.0, act
+
+
+def test_fourteenth_corpus_finds(tmp_path, capsys):
+    """The fourteenth corpus (225 cases, 30 interruptions; no traceback, hang or mixed
+    folder): a step at t = 0 run as no step; --sample-time beside --set
+    controller.sample_time, and a rig file that did not hold the period run; --at against
+    the record's own positions; FRF currents in A headed [mA]; records in ms headed [s];
+    the toolbox session's indices, units and tolerances; Parquet "t [ms]" names; a
+    transposed .mat ref; robustness ILC over one cycle."""
+    code, out, err = _run(["simulate", "--step", "--to", "0.1,0.142", "--t-step", "0"], capsys)
+    assert code == 2 and "--t-step" in err and "nothing steps" in err, err
+    with pytest.raises(digtwin.ParameterError, match="t_step = 2 s: a step at the last sample"):
+        digtwin.Reference.step(digtwin.load_rig(), xp0=0.02, xm0=0.142, xp1=0.1, t_step=2.0, duration=2.0)
+    code, out, err = _run(["simulate", "--step", "--to", "0.1,0.142", "--set", "controller.sample_time=0.5ms",
+                           "--sample-time", "1ms"], capsys)
+    assert code == 2 and "give one" in err, err
+    code, out, err = _run(["simulate", "--step", "--to", "0.03,0.142", "--duration", "0.3", "--t-step", "0.1",
+                           "--sample-time", "0.5ms", "--out", str(tmp_path / "s")], capsys)
+    assert code == 0, err
+    assert digtwin.load_rig(tmp_path / "s" / "rig.toml").controller.sample_time == pytest.approx(5e-4)
+    # an FRF record: --at against its own positions; its currents in A headed [mA]
+    d = tmp_path / "id"
+    assert _run(["identify", "frf", "--actuator", "tilt", "--simulate", "--out", str(d)], capsys)[0] == 0
+    code, out, err = _run(["identify", "frf", "--actuator", "tilt", "--from", str(d / "frf_tilt.csv"),
+                           "--at", "0.202,0.02"], capsys)
+    assert code == 2 and "but the record's own y holds it at" in err, err
+    lines = (d / "frf_tilt.csv").read_text().splitlines()
+    (tmp_path / "ma.csv").write_text("\n".join([lines[0].replace("[A]", "[mA]")] + lines[1:]) + "\n")
+    code, out, err = _run(["identify", "frf", "--actuator", "tilt", "--from", str(tmp_path / "ma.csv")], capsys)
+    assert code == 2 and "times the tilt valve's no-load speed" in err, err
+    # a record in ms headed [s]
+    from digtwin.identify.workflow import check_record
+    t = np.arange(0.0, 4000.0, 2.0)
+    with pytest.raises(digtwin.ParameterError, match="column t steps 2 s a sample"):
+        check_record("flow", {"t": t, "x": np.linspace(0.01, 0.2, t.size), "dp": np.zeros_like(t)})
+    # the toolbox session
+    from digtwin.gui import ToolboxSession
+    s = ToolboxSession(digtwin.load_rig())
+    for bad, words in ((lambda: s.delete(100), "setpoint index i = 100 is out of range"),
+                       (lambda: s.delete(-1), "setpoint index i = -1"),
+                       (lambda: s.move(1.5, 0.9, -0.1), "must be a whole number"),
+                       (lambda: s.nearest(0.9, -0.1, -1), "tol = -1 m is out of range"),
+                       (lambda: s.set_limit_scale("150 %"), "limit scale = 1.5")):
+        with pytest.raises(digtwin.DigtwinError, match=words):
+            bad()
+    assert s.set_limit_scale("80 %") and s.limit_scale == pytest.approx(0.8)
+    sp = s.setpoints[1]
+    assert s.move(1, f"{sp.x * 1e3} mm", f"{sp.y} m") and s.setpoints[1].x == pytest.approx(sp.x)
+    # Parquet names with units; a transposed .mat ref
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import scipy.io
+    tt = np.arange(0.0, 500.0, 1.0)
+    pq.write_table(pa.table({"t [ms]": tt, "xp [mm]": np.full_like(tt, 20.0), "xm [mm]": np.full_like(tt, 142.0)}),
+                   tmp_path / "r.parquet")
+    from digtwin.io import read_record
+    r = read_record(tmp_path / "r.parquet", {"t": "s", "xp": "m", "xm": "m"}, required=("t", "xp", "xm"))
+    assert r["t"][-1] == pytest.approx(0.499) and r["xp"][0] == pytest.approx(0.02)
+    scipy.io.savemat(tmp_path / "rT.mat", {"ref": np.vstack([tt / 1e3, np.full_like(tt, 0.02), np.full_like(tt, 0.142)])})
+    code, out, err = _run(["simulate", str(tmp_path / "rT.mat")], capsys)
+    assert code == 2 and "ref (3, 500)" in err and "n x 3" in err, err
+    code, out, err = _run(["robustness", "--controller", "ilc", "--runs", "3"], capsys)
+    assert code == 2 and "cycles = 2 or more" in err, err

@@ -116,8 +116,8 @@ class ToolboxSession:
     def set_limit_scale(self, scale: float) -> bool:
         """The task's velocity, acceleration and jerk limits times `scale` (0 < scale <= 1:
         headroom for a rig that is weaker than its data sheet, see ``digtwin robustness``)."""
-        if not (np.isfinite(scale) and 0.0 < scale <= 1.0):
-            raise ParameterError(f"limit scale = {scale!r} must be in (0, 1]")
+        from ._args import real
+        scale = real(scale, "limit scale", "1", 0.0, 1.0, open_lo=True)      # 0.8 or "80 %"
         b = self._base_limits
         self.limit_scale = float(scale)
         self.limits = b.replace(velocity=b.velocity * scale, acceleration=b.acceleration * scale,
@@ -127,9 +127,22 @@ class ToolboxSession:
     # ---------------------------------------------------------------- edits
     def nearest(self, x: float, y: float, tol: float) -> int | None:
         """Index of the setpoint nearest to (x, y) within `tol` [m], or None."""
+        from ._args import real
+        x, y = self._xy(x, y)
+        tol = real(tol, "tol", "m", 0.0)
         d = [np.hypot(sp.x - x, sp.y - y) for sp in self.setpoints]
         i = int(np.argmin(d))
         return i if d[i] <= tol else None
+
+    def _xy(self, x, y) -> tuple[float, float]:
+        """A point's coordinates [m] (numbers, or strings with a unit: "0.9 m")."""
+        from ._args import real
+        return real(x, "x", "m"), real(y, "y", "m")
+
+    def _index(self, i, what: str = "setpoint") -> int:
+        """A setpoint's index, 0 to len - 1 (not negative: the ends are named by number)."""
+        from ._args import whole
+        return whole(i, f"{what} index i", 0, len(self.setpoints) - 1)
 
     def _reachable(self, x: float, y: float) -> None:
         if not bool(self.workspace.contains(x, y)):
@@ -148,6 +161,7 @@ class ToolboxSession:
 
     def insert(self, x: float, y: float) -> int:
         """Add a dynamic setpoint at (x, y) on the segment it is nearest to; its index."""
+        x, y = self._xy(x, y)
         self._reachable(x, y)
         p = np.array([x, y])
         pts = [np.array([sp.x, sp.y]) for sp in self.setpoints]
@@ -159,6 +173,8 @@ class ToolboxSession:
 
     def move(self, i: int, x: float, y: float) -> bool:
         """Move setpoint i to (x, y)."""
+        i = self._index(i)
+        x, y = self._xy(x, y)
         self._reachable(x, y)
         sp = self.setpoints[i]
         new = list(self.setpoints)
@@ -167,6 +183,7 @@ class ToolboxSession:
 
     def delete(self, i: int) -> bool:
         """Remove setpoint i (at least two stay; the new ends become static)."""
+        i = self._index(i)
         if len(self.setpoints) <= 2:
             raise ParameterError("a task needs at least 2 setpoints: none can be deleted")
         new = [sp for k, sp in enumerate(self.setpoints) if k != i]
@@ -177,6 +194,7 @@ class ToolboxSession:
 
     def toggle_kind(self, i: int) -> bool:
         """Static <-> dynamic; the first and last setpoints stay static."""
+        i = self._index(i)
         if i in (0, len(self.setpoints) - 1):
             raise ParameterError(f"setpoint {i} is an end of the task: it must stay static")
         sp = self.setpoints[i]
@@ -186,6 +204,7 @@ class ToolboxSession:
 
     def toggle_path(self, i: int) -> bool:
         """The segment arriving at setpoint i: spline <-> straight line."""
+        i = self._index(i)
         if i == 0:
             raise ParameterError("setpoint 0 starts the task: no segment arrives there")
         sp = self.setpoints[i]

@@ -296,7 +296,10 @@ def read_columns(path: str | Path) -> dict:
                                          f"{n} that differs from its column {i + 1}: keep one of the two")
                 out.setdefault(n, col)
         if not out:
-            raise ParameterError(f".mat file {str(path)!r} has no numeric column vectors")
+            shapes = ", ".join(f"{k} {v.shape}" for k, v in raw.items() if isinstance(v, np.ndarray))
+            raise ParameterError(f".mat file {str(path)!r} has no numeric column vectors"
+                                 + (f" (it holds {shapes}; a ref matrix is n x 3, [t xp xm], one row a sample)"
+                                    if shapes else ""))
         sizes = {v.size for v in out.values()}
         if len(sizes) > 1:
             raise ParameterError(f".mat file {str(path)!r} has columns of different lengths "
@@ -322,6 +325,19 @@ def read_columns(path: str | Path) -> dict:
             u = meta.get(b"unit", b"").decode()
             if u:
                 units[f.name] = u
+        for n in list(out):                  # a "t [ms]" name, as a CSV header has it (pandas writes them so)
+            name = n.strip()
+            if "[" in name and name.endswith("]"):
+                base, u = (part.strip() for part in name[:-1].split("[", 1))
+                if base in out:
+                    raise ParameterError(f"Parquet file {str(path)!r}: columns {base!r} and {n!r} name one column "
+                                         "twice")
+                if n in units and units[n] != u:
+                    raise ParameterError(f"Parquet file {str(path)!r}: column {n!r} has the unit {units[n]!r} in "
+                                         f"its metadata and {u!r} in its name: keep one")
+                out[base] = out.pop(n)
+                units.pop(n, None)
+                units[base] = u
         out["_units"] = units
         return out
     if suffix == ".json":

@@ -46,6 +46,11 @@ def _reference_from_args(args, rig):
     if not 0 <= t_step <= duration:
         shown = "0.5 (the default)" if args.t_step is None else repr(args.t_step)
         raise _UsageError(f"--t-step = {shown} must be a time in [0, --duration = {duration:g}] s")
+    if (xp1, xm1) != (xp0, xm0) and not 1e-3 * (1 - 1e-9) <= t_step <= duration - 1e-3 * (1 - 1e-9):
+        shown = "0.5 (the default)" if args.t_step is None else repr(args.t_step)
+        raise _UsageError(f"--t-step = {shown}: a step at the {'first' if t_step < 1e-3 else 'last'} 1 ms sample "
+                          f"{'starts the run at its target (a run starts at rest where its reference does)' if t_step < 1e-3 else 'comes as the run ends'}"
+                          f", so nothing steps: give a time in [1 ms, --duration - 1 ms = {duration - 1e-3:g} s]")
     return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
 
 
@@ -57,12 +62,19 @@ def _cmd_simulate(args):
     rig = _rig(args)
     ref = _reference_from_args(args, rig)
     st = None
+    if args.sample_time is not None and any(p.split("=", 1)[0].strip() == "controller.sample_time"
+                                            for p in args.set or ()):
+        raise _UsageError("--sample-time and --set controller.sample_time both give the controller's period: give "
+                          "one")
     if args.sample_time is not None:
         from ..control import MIN_SAMPLE_TIME
         st = _scalar(args.sample_time, "s", "sample-time")
         if not (st == 0.0 or MIN_SAMPLE_TIME * (1 - 1e-9) <= st <= 1.0):      # (10 us in us rounds below 1e-5)
             raise _UsageError(f"--sample-time = {args.sample_time!r} must be 0 (continuous) or a time in "
                               f"[{MIN_SAMPLE_TIME:g}, 1] s")
+        # the rig file the run writes holds the period it ran at (--rig it to run it again)
+        args._rig_obj = rig.with_overrides({"controller.sample_time": {"value": st, "unit": "s"}},
+                                           source="--sample-time")
     ctl = make_controller(args.controller, sample_time=st)
     bar, update = _progress_bar("simulate")
     try:

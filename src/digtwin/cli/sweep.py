@@ -192,8 +192,10 @@ def _cmd_sweep(args):
         bar.close()
         if state["pending"]:
             flush()
+        where = partial if partial.exists() else path       # nothing new computed: the folder's own rows
         args._interrupt_note = (f": {out} left as it was; {len(rows)} of {len(points)} rows, each complete, are kept "
-                                f"in {partial}: run the same command again to resume")
+                                f"in {where}: run the same command again to resume" if where.exists() else
+                                f": {out} left as it was; no row was complete")
         if client is not None:
             client.close()
         if cluster is not None:

@@ -54,11 +54,25 @@ def record_pose(rig, data: dict, actuator: str, column: str, at=None):
     note saying what was assumed (or None)."""
     import numpy as np
     from ..kinematics import check_strokes
+    k = 0 if actuator == "horizontal" else 1
     if at is not None:
         xp, xm = (float(v) for v in at)
         check_strokes(rig, xp, xm, "--at")
+        # a record whose own positions are absolute and hold another pose contradicts it
+        # (positions logged from a zero of their own, about 0, are what --at is for)
+        for col, i in ((column, k), ("x_other", 1 - k)):
+            if col not in data:
+                continue
+            mean = float(np.mean(data[col]))
+            stroke = (rig.horizontal, rig.tilt)[i].cylinder.stroke
+            tol = max(5e-3, 0.02 * stroke)
+            if abs(mean) > tol and abs(mean - (xp, xm)[i]) > tol:
+                raise ParameterError(f"--at {xp:g},{xm:g} puts the {('horizontal', 'tilt')[i]} piston at "
+                                     f"{(xp, xm)[i] * 1e3:.1f} mm, but the record's own {col} holds it at "
+                                     f"{mean * 1e3:.1f} mm (its mean): leave --at out (the pose is read from y and "
+                                     "x_other) or correct it; --at is for records whose positions are not "
+                                     "absolute")
         return (xp, xm), None
-    k = 0 if actuator == "horizontal" else 1
     x = float(np.mean(data[column]))
     note = None
     if "x_other" in data:
@@ -138,6 +152,12 @@ def _checked(rig, kind: str, data, actuator: str) -> dict:
     return check_record(kind, data, "data", rig, actuator)
 
 
+#: how far above the valve's no-load speed (qN / A at this supply) a fitted flow gain c3
+#: may come before the record is refused: a valve three times the rig file's is a finding,
+#: one a thousand times is a unit slip
+C3_MARGIN = 3.0
+
+
 def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_valve: bool = False,
                  hold: float | None = None, pole: bool = True) -> dict:
     """FRF estimate, fit and bulk modulus from an FRF record (columns t, w, u, y; x_other
@@ -176,6 +196,15 @@ def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_v
                              "(or leave it out to take the record's sample time)")
     (xp, xm), note = record_pose(rig, data, actuator, "y", pose)
     k = 0 if actuator == "horizontal" else 1
+    from ..statics import max_speeds
+    vmax = max_speeds(rig)[k]
+    if fit.c3_ > C3_MARGIN * vmax:
+        # c3 is the speed per unit spool opening: above the valve's no-load speed only by
+        # a valve larger than the rig file's, not by a thousand
+        raise ParameterError(f"the fitted flow gain c3 = {fit.c3_:.4g} m/s is {fit.c3_ / vmax:.3g} times the {actuator} "
+                             f"valve's no-load speed at this supply ({vmax:.3g} m/s, from its nominal_flow): check "
+                             "the units of the current columns u and w (values in A headed [mA]?) or the rig "
+                             "file's nominal_flow")
     M = dynamic_masses(rig, xp, xm)[k]
     x = (xp, xm)[k]
     c = act.cylinder

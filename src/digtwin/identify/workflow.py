@@ -163,6 +163,13 @@ CURRENT_MARGIN = 3.0
 MIN_SAMPLES = 64
 
 
+#: the longest sample period of an identification record [s]: 20 Hz is a tenth of the
+#: slowest logger the rig has used (the seed's 1 kHz, a 500 Hz one) and below what a
+#: breakaway ramp or a constant-speed run needs; a record slower than that is a time unit
+#: slip (ms headed [s]), not an experiment
+MAX_SAMPLE_PERIOD = 0.05
+
+
 def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=None,
                  actuator: str | None = None) -> dict:
     """The record's columns as float arrays, checked: every needed column present, all of
@@ -199,6 +206,12 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
         if bad.size:
             raise ParameterError(f"{where}: column {c} is not finite at row {int(bad[0])}")
         out[c] = a
+    if "t" in out and n > 1:
+        step = float(np.median(np.diff(out["t"])))
+        if step > MAX_SAMPLE_PERIOD:
+            raise ParameterError(f"{where}: column t steps {step:.4g} s a sample ({1 / step:.3g} Hz): the rig's "
+                                 f"experiments are logged at {1 / MAX_SAMPLE_PERIOD:.0f} Hz or faster (the seed's at 1 "
+                                 "kHz, a logger's at 500 Hz): a time in ms headed [s]?")
     if kind == "frf" and "e" in out:
         # the loop makes u = w + K e (K > 0, the controller's gain): with u and w swapped,
         # or e of the other sign, u - w falls as e rises

@@ -252,6 +252,9 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     from .dig import default_dig_task
     if not isinstance(runs, int) or runs < 2:
         raise ParameterError(f"runs = {runs!r} must be an integer >= 2")
+    if controller == "ilc" and cycles == 1:
+        raise ParameterError("controller 'ilc' learns from one cycle to the next: give cycles = 2 or more "
+                             "(--cycles N)")
     spreads = default_spreads() if spreads is None else spreads
     check_spreads(rig, spreads)
     task = default_dig_task(rig) if task is None else task
