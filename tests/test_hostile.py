@@ -1428,3 +1428,15 @@ def test_fourteenth_corpus_finds(tmp_path, capsys):
     assert code == 2 and "ref (3, 500)" in err and "n x 3" in err, err
     code, out, err = _run(["robustness", "--controller", "ilc", "--runs", "3"], capsys)
     assert code == 2 and "cycles = 2 or more" in err, err
+
+
+def test_a_record_of_the_other_actuator_is_warned_of(tmp_path, capsys):
+    """The records carry no actuator's name: the tilt's flow record read as the
+    horizontal's gives a qN 3.7 times the rig's, and says that it may be another
+    actuator's; the record read as its own does not."""
+    d = tmp_path / "f"
+    assert _run(["identify", "flow", "--actuator", "tilt", "--simulate", "--out", str(d)], capsys)[0] == 0
+    code, out, err = _run(["identify", "flow", "--actuator", "horizontal", "--from", str(d / "flow_tilt.csv")], capsys)
+    assert code == 0 and "the record of another actuator" in out and "3.69 times the rig file's 3.8 l/min" in out, out
+    code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--from", str(d / "flow_tilt.csv")], capsys)
+    assert code == 0 and "another actuator" not in out, out

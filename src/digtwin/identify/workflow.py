@@ -163,6 +163,10 @@ CURRENT_MARGIN = 3.0
 MIN_SAMPLES = 64
 
 
+#: an estimate this many times the rig file's value (or its inverse) gets a warning: a
+#: worn seal or a re-spooled valve moves a parameter by tens of percent, not threefold
+FAR_FACTOR = 3.0
+
 #: the longest sample period of an identification record [s]: 20 Hz is a tenth of the
 #: slowest logger the rig has used (the seed's 1 kHz, a 500 Hz one) and below what a
 #: breakaway ramp or a constant-speed run needs; a record slower than that is a time unit
@@ -346,6 +350,15 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
             except ParameterError as exc:
                 raise ParameterError(f"the {kind} record of the {actuator} actuator gives an estimate outside the "
                                      f"parameter's range: {exc}") from None
+        before = rig.get(e.parameter)
+        if isinstance(before, (int, float)) and before > 0 and not 1 / FAR_FACTOR <= e.value / before <= FAR_FACTOR:
+            # a finding, or the record of the other actuator (the records carry no name)
+            from .. import units
+            unit = "GPa" if e.parameter == "supply.bulk_modulus" else (spec.edge if spec is not None else "")
+            shown = (lambda v: f"{units.from_si(v, unit):.4g} {unit}") if unit else (lambda v: f"{v:.4g}")
+            warnings.append(f"{e.parameter} = {shown(e.value)} is {e.value / before:.3g} times the rig file's "
+                            f"{shown(before)}: if the rig is right, this is the record of another actuator or "
+                            "experiment (check the file's name)")
     return IdentifyResult(kind, actuator, res, ests, model, warnings, cols)
 
 
