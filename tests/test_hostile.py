@@ -1440,3 +1440,38 @@ def test_a_record_of_the_other_actuator_is_warned_of(tmp_path, capsys):
     assert code == 0 and "the record of another actuator" in out and "3.69 times the rig file's 3.8 l/min" in out, out
     code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--from", str(d / "flow_tilt.csv")], capsys)
     assert code == 0 and "another actuator" not in out, out
+
+
+def test_fifteenth_corpus_finds(tmp_path, capsys, monkeypatch):
+    """The fifteenth corpus (230 checks, 30 interruptions; no traceback, hang or silent
+    wrong number): identify results kept beside a rig.toml of another rig; a learned dig
+    run its folder could not run again (the run replaced the learned file it started
+    from); a bad DIGTWIN_MEMORY_BUDGET accepted by commands that allocate little."""
+    d = tmp_path / "idm"
+    assert _run(["identify", "flow", "--actuator", "tilt", "--simulate", "--set", "tilt.valve.nominal_flow=25",
+                 "--out", str(d)], capsys)[0] == 0
+    code, out, err = _run(["identify", "breakaway", "--actuator", "tilt", "--simulate", "--out", str(d)], capsys)
+    assert code == 2 and "holds identify results made with another rig (tilt.valve.nominal_flow = 25 l/min" in err
+    assert _run(["identify", "breakaway", "--actuator", "tilt", "--simulate", "--rig", str(d / "rig.toml"),
+                 "--out", str(d)], capsys)[0] == 0
+    # the learned state a dig run started from is in its set, and runs the same cycle again
+    L = tmp_path / "L.json"
+    first = []
+    for k in (1, 2):
+        code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", str(L),
+                               "--out", str(tmp_path / f"c{k}")], capsys)
+        assert code == 0, err
+        first.append(next(line for line in out.splitlines() if "cycle   1" in line))
+    c2 = tmp_path / "c2"
+    start = json.loads((c2 / "summary.json").read_text())["learned_start"]
+    assert start["file"] == "learned_start.json" and (c2 / "learned_start.json").is_file()
+    again = tmp_path / "again.json"
+    again.write_bytes((c2 / "learned_start.json").read_bytes())
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--rig", str(c2 / "rig.toml"), "--task",
+                           str(c2 / "task.toml"), "--learned", str(again), "--out", str(tmp_path / "c3")], capsys)
+    assert code == 0 and next(line for line in out.splitlines() if "cycle   1" in line) == first[1], (out, first)
+    assert json.loads(L.read_text())["cycles"] == 4          # two runs of two cycles
+    for bad in ("abc", "0", "nan"):
+        monkeypatch.setenv("DIGTWIN_MEMORY_BUDGET", bad)
+        code, out, err = _run(["linear", "--actuator", "tilt"], capsys)
+        assert code == 2 and "DIGTWIN_MEMORY_BUDGET" in err and err.count("\n") == 1, err

@@ -437,7 +437,8 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         unit = unit_in or unit
     if not _is_number(value):
         raise ParameterTypeError(f"rig parameter {spec.name} = {value!r:.60} has the wrong type "
-                             f"{type(value).__name__}: must be a number in {spec.edge}")
+                             f"{type(value).__name__}: must be a number in {unit or bare or spec.edge} (here) or a "
+                             "string with its unit")
     unit = unit or spec.edge
     if not units.known(unit):
         raise ParameterError(f"rig parameter {spec.name}: unknown unit {unit!r}; "

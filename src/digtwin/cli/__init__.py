@@ -139,6 +139,8 @@ def main(argv=None) -> int:
                 return exc.code if isinstance(exc.code, int) else 2
             args._argv = None if argv is None else list(argv)
             args._oset = None
+            from ..budget import memory_budget, output_budget
+            memory_budget(), output_budget()       # a bad DIGTWIN_*_BUDGET is refused by every command
             oset = _open_output_set(args)
             args._oset = oset
             args.func(args)

@@ -142,11 +142,21 @@ def _dig_cycles(args, rig, task, soil):
         bar.close()
     out = Path(args.out)
     files = _export_run(res, out)
+    start = None
+    if learned is not None:
+        # the learned state the run started from, in the set (the run replaces the file):
+        # --learned a copy of it to run the same cycles again
+        import hashlib
+        import shutil
+        shutil.copyfile(args.learned, out / "learned_start.json")
+        files.append(out / "learned_start.json")
+        start = {"file": "learned_start.json", "from": str(args.learned),
+                 "sha256": hashlib.sha256((out / "learned_start.json").read_bytes()).hexdigest()}
     files += save_figure(figure_cycles(res.cycles, title=f"{args.controller} controller, {args.cycles} cycles"),
                          out / "cycles")
     files += save_figure(figure_simulation(res.simulation), out / "pistons")
     summary = {"task": task.name, "planner": args.planner, "controller": {"name": args.controller},
-               "cycles": args.cycles, "per_cycle": res.cycles, "warnings": res.warnings,
+               "cycles": args.cycles, "learned_start": start, "per_cycle": res.cycles, "warnings": res.warnings,
                "ilc_design": None if res.design is None else res.design.as_dict(),
                "cycle_time_s": res.cycles[-1]["cycle_time_s"],
                "tracking": {a: res.cycles[-1][a] for a in ("horizontal", "tilt")}}

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import units
-from ..errors import ParameterError
+from ..errors import DigtwinError, ParameterError
 from ..identify.frf import MAX_DELAY
 from ._common import (_UsageError, _emit, _existing_toml, _pair, _progress_bar, _provenance, _rig, _scalar, _staged, _write_summary)
 
@@ -224,10 +224,44 @@ def _dropped_note(names: list, why: str) -> str:
     return f"\n  removed {', '.join(gone)} ({why})" if gone else ""
 
 
+def _check_same_rig(args, rig) -> None:
+    """Refuse to add results to a folder of identify results made with another rig: the
+    folder keeps the files a run does not rewrite, but its rig.toml is the new run's, and
+    the kept ones would be results of a rig the folder no longer names. A run of every
+    experiment on both actuators replaces them all."""
+    from ..outputset import OutputSet
+    from ..rig import load_rig
+    oset = OutputSet.current
+    target = getattr(oset, "target", None)
+    if target is None or not (target / "rig.toml").is_file() or (args.experiment == "all" and args.actuator is None):
+        return
+    kept = [p.name for p in target.iterdir() if p.suffix in (".csv", ".json") and p.name not in ("run.json",
+                                                                                                  "manifest.json")]
+    if not kept:
+        return
+    try:
+        there = load_rig(target / "rig.toml").values()
+    except (DigtwinError, OSError):
+        return                                  # not a rig file of ours: nothing to compare with
+    here = rig.values()
+    from ..rig import field_specs
+    specs = field_specs()
+    for k, v in here.items():
+        w = there.get(k)
+        same = v == w or (isinstance(v, float) and isinstance(w, float) and abs(v - w) <= 1e-12 * max(abs(v), abs(w)))
+        if not same:
+            edge = specs[k].edge if k in specs else ""
+            show = (lambda x: f"{units.from_si(x, edge):.6g} {edge}") if edge and isinstance(v, float) else repr
+            raise _UsageError(f"--out {target} holds identify results made with another rig ({k} = {show(w)} "
+                              f"there, {show(v)} here): the kept results would not match the folder's new "
+                              f"rig.toml; give another folder, or --rig {target / 'rig.toml'}")
+
+
 def _cmd_identify(args):
     from ..identify.workflow import identify_record
     rig = _rig(args)
     _check_identify_args(args)
+    _check_same_rig(args, rig)
     out = Path(args.out) if args.out else None
     if args.experiment == "all":
         return _identify_all(args, rig, out)

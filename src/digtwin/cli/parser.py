@@ -177,8 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     ide.set_defaults(func=_cmd_identify)
 
     bench = sub.add_parser("bench", help="benchmarks (ratios against a baseline in the same run)")
-    bench.add_argument("name", choices=("sim", "plan", "identify", "learn", "sweep", "all"),
-                       help="sim: the closed loop against SciPy; plan: the planners against TOPP-RA; identify: "
+    bench.add_argument("name", choices=("sim", "plan", "identify", "learn", "sweep", "all"), metavar="BENCHMARK",
+                       help="sim, plan, identify, learn, sweep or all. sim: the closed loop against SciPy; plan: the planners against TOPP-RA; identify: "
                             "FRF and friction estimation; learn: ILC and adaptation per cycle; sweep: dig cycles per hour "
                             "through sweep on Dask; all")
     bench.add_argument("--out", default="out/bench", help="folder for the JSON results")
