@@ -1475,3 +1475,35 @@ def test_fifteenth_corpus_finds(tmp_path, capsys, monkeypatch):
         monkeypatch.setenv("DIGTWIN_MEMORY_BUDGET", bad)
         code, out, err = _run(["linear", "--actuator", "tilt"], capsys)
         assert code == 2 and "DIGTWIN_MEMORY_BUDGET" in err and err.count("\n") == 1, err
+
+
+def test_sixteenth_corpus_finds(tmp_path, capsys):
+    """The sixteenth corpus (265 cases, 22 interruptions; no traceback, hang, mixed folder
+    or NaN): --t-step on a step that goes nowhere; a blend where it rounds no corner; a
+    zero rel_sd called "not enough spread"; a robustness folder without its spread; a
+    number below any float read as 0; a rounding residue printed as -0.0000."""
+    code, out, err = _run(["simulate", "--step", "--t-step", "1"], capsys)
+    assert code == 2 and "the step goes nowhere" in err, err
+    assert _run(["simulate", "--step", "--duration", "0.1"], capsys)[0] == 0            # a hold, as before
+    import tomllib
+    from importlib import resources
+    from digtwin.trajectory.task import task_from_dict
+    R = digtwin.load_rig()
+    tree = tomllib.loads(resources.files("digtwin").joinpath("data/dig_task.toml").read_text())
+    # (a blend where it rounds no corner stays a note of the plan: task files write every
+    # dynamic setpoint's blend, the task-wide default's too, and must read back)
+    k = next(i for i, sp in enumerate(tree["setpoints"]) if sp["kind"] == "dynamic" and sp.get("path", "spline") == "spline")
+    bad = {**tree, "setpoints": [dict(sp, blend=0.05) if i == k else sp for i, sp in enumerate(tree["setpoints"])]}
+    assert any("rounds no corner and is not used" in n for n in digtwin.plan(R, task_from_dict(R, bad, "x")).info["notes"])
+    sp = tmp_path / "sp.toml"
+    sp.write_text('[spread]\n"supply.bulk_modulus" = 0\n"tilt.valve.nominal_flow" = { rel_sd = 0.1, source = "s" }\n')
+    code, out, err = _run(["robustness", "--runs", "4", "--spread", str(sp), "--out", str(tmp_path / "r")], capsys)
+    assert code == 0 and "rel_sd is 0, so nothing moves them): supply.bulk_modulus" in out, out
+    again = tomllib.loads((tmp_path / "r" / "spread.toml").read_text())["spread"]
+    assert again == {"supply.bulk_modulus": {"rel_sd": 0.0}, "tilt.valve.nominal_flow": {"rel_sd": 0.1, "source": "s"}}
+    code, out2, err = _run(["robustness", "--runs", "4", "--spread", str(tmp_path / "r" / "spread.toml")], capsys)
+    assert out2.splitlines()[1:3] == out.splitlines()[1:3]          # the folder's spread runs the same rigs
+    code, out, err = _run(["rig", "show", "--set", "supply.pressure=1e-400"], capsys)
+    assert code == 2 and "below any float" in err, err
+    code, out, err = _run(["kinematics", "forward", "--xp", "0.02", "--xm", "0.142"], capsys)
+    assert code == 0 and "-0.0" not in out, out

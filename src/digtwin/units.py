@@ -218,6 +218,8 @@ def parse_quantity(text: str) -> tuple[float, str | None]:
     value = float(m.group(1))
     if not math.isfinite(value):
         raise ParameterError(f"{m.group(1).strip()!r} is not finite")
+    if value == 0.0 and any(c in "123456789" for c in m.group(1).lower().split("e")[0]):
+        raise ParameterError(f"{m.group(1).strip()!r} is below any float (it would be read as 0)")
     unit = m.group(2).strip()
     if not unit:
         return value, None

@@ -67,6 +67,11 @@ def _cmd_robustness(args):
         if s.get("per_cycle"):
             from ..plots import figure_robustness_cycles
             files += save_figure(figure_robustness_cycles(s), out / "robustness_cycles")
+        from ..io import write_toml
+        # the spread the runs were drawn from, as a file --spread reads (the folder runs again)
+        files.append(write_toml(out / "spread.toml", {"spread": {n: ({"rel_sd": e["rel_sd"], "source": e["source"]}
+                                                                    if e["source"] else {"rel_sd": e["rel_sd"]})
+                                                                for n, e in s["spreads"].items()}}))
         files.append(_write_summary(args, out / "robustness.json", s))
         s["files"] = [str(f) for f in files]
     lines = [f"robustness of task {s['task']} ({s['planner']} planner, {s['controller']['name']} controller "
@@ -90,7 +95,7 @@ def _cmd_robustness(args):
     if not known:
         varied = [e["parameter"] for e in s["sensitivity"] if e["parameter"] not in s.get("not_varied", [])]
         why = ("too few runs to tell (20 or more are needed)" if varied and s["runs"] < 20 else
-               "nothing varies (every spread parameter's nominal value is 0)" if not varied else
+               "nothing varies (every spread parameter's nominal value or rel_sd is 0)" if not varied else
                "the runs' errors do not spread enough to tell")
         lines.append(f"  what drives it: {why}")
     else:
@@ -102,7 +107,7 @@ def _cmd_robustness(args):
     for w in s.get("warnings", []):
         lines.append(f"  warning: {w}")
     if s.get("not_varied"):
-        lines.append("  not varied (their nominal value is 0, so a relative spread moves nothing): "
+        lines.append("  not varied (their nominal value or their rel_sd is 0, so nothing moves them): "
                      + ", ".join(s["not_varied"]))
     if s["failures"]:
         f0 = s['failures'][0]

@@ -24,8 +24,9 @@ def _summary_text(s: dict) -> str:
     return "\n".join([
         f"rig: {s['name']}",
         f"  start pose (4.17): xp = {sp['xp_m'] / units.MM:.1f} mm, xm = {sp['xm_m'] / units.MM:.1f} mm"
-        f" -> L = ({sp['x_m']:.4f}, {sp['y_m']:.4f}) m",
-        f"  static forces there: horizontal {f['horizontal']:.1f} N, tilt {f['tilt']:.1f} N (seed 4.3.3: F_C = 1135 N)",
+        f" -> L = ({_nz(sp['x_m'], 4):.4f}, {_nz(sp['y_m'], 4):.4f}) m",
+        f"  static forces there: horizontal {_nz(f['horizontal'], 1):.1f} N, tilt {_nz(f['tilt'], 1):.1f} N "
+        "(seed 4.3.3: F_C = 1135 N)",
         f"  beam + load: m1 = {cg['mass_kg']:.2f} kg, centre of gravity ({cg['x']:.3f}, {cg['y']:.3f}) m from B",
         f"  dynamic masses at mid-stroke: horizontal {dm['horizontal']:.1f} kg, tilt {dm['tilt']:.1f} kg"
         f" (thesis convention: {tm['horizontal']:.1f} kg, {tm['tilt']:.1f} kg; seed Mp = 185.4 kg)",
@@ -57,6 +58,11 @@ def _cmd_rig_show(args):
     _emit(args, {}, "\n".join(lines))
 
 
+def _nz(v: float, digits: int) -> float:
+    """`v` as shown at `digits` decimals, with a rounding residue's sign dropped (no -0.0000)."""
+    return float(round(float(v), digits)) + 0.0
+
+
 def _cmd_forward(args):
     from ..kinematics import forward_pose
     rig = _rig(args)
@@ -66,8 +72,9 @@ def _cmd_forward(args):
     data = {"xp_m": p.xp, "xm_m": p.xm, "x_m": p.x, "y_m": p.y, "beam_angle_rad": p.beam_angle,
             "psi_rad": p.psi, "phi_rad": p.phi}
     text = "\n".join(
-        f"xp = {a / units.MM:8.2f} mm, xm = {b / units.MM:8.2f} mm -> L = ({x:.4f}, {y:.4f}) m, "
-        f"beam {ba / units.DEG:+.2f} deg above horizontal, tilt actuator {ph / units.DEG:+.2f} deg from vertical"
+        f"xp = {a / units.MM:8.2f} mm, xm = {b / units.MM:8.2f} mm -> L = ({_nz(x, 4):.4f}, {_nz(y, 4):.4f}) m, "
+        f"beam {_nz(ba / units.DEG, 2):+.2f} deg above horizontal, tilt actuator {_nz(ph / units.DEG, 2):+.2f} deg "
+        "from vertical"
         for a, b, x, y, ba, ph in zip(*np.broadcast_arrays(*(np.atleast_1d(v) for v in (p.xp, p.xm, p.x, p.y,
                                                                                            p.beam_angle, p.phi)))))
     _emit(args, data, text)

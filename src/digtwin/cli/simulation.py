@@ -43,9 +43,14 @@ def _reference_from_args(args, rig):
     t_step = _scalar("0.5" if args.t_step is None else args.t_step, "s", "t-step")
     if not duration >= 0.002:
         raise _UsageError(f"--duration = {args.duration!r} must be a time of at least 2 ms (two samples)")
+    if (xp1, xm1) == (xp0, xm0) and args.t_step is None:
+        t_step = min(t_step, duration)        # a hold: the default step time has nothing to time
     if not 0 <= t_step <= duration:
         shown = "0.5 (the default)" if args.t_step is None else repr(args.t_step)
         raise _UsageError(f"--t-step = {shown} must be a time in [0, --duration = {duration:g}] s")
+    if (xp1, xm1) == (xp0, xm0) and args.t_step is not None:
+        raise _UsageError(f"--t-step {args.t_step}: the step goes nowhere (--to {'equals --start' if args.to else 'is not given'}),"
+                          " so it has no time: give --to XP,XM, or leave --t-step out for a hold")
     if (xp1, xm1) != (xp0, xm0) and not 1e-3 * (1 - 1e-9) <= t_step <= duration - 1e-3 * (1 - 1e-9):
         shown = "0.5 (the default)" if args.t_step is None else repr(args.t_step)
         raise _UsageError(f"--t-step = {shown}: a step at the {'first' if t_step < 1e-3 else 'last'} 1 ms sample "

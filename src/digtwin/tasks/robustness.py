@@ -194,6 +194,15 @@ def _stats(e):
             "max_mm": float(np.max(ok)) / MM}
 
 
+def _sd(entry) -> float:
+    """A spread entry's relative standard deviation: ``(rel_sd, source)`` or a number."""
+    return float(entry[0] if isinstance(entry, (tuple, list)) else entry)
+
+
+def _source(entry) -> str:
+    return str(entry[1]) if isinstance(entry, (tuple, list)) and len(entry) > 1 else ""
+
+
 def check_spreads(rig, spreads) -> None:
     """ParameterError for a spread parameter the runs cannot vary: one that leaves the
     simulated plant's parameters as they are. The runs keep the plan and the controller
@@ -338,7 +347,8 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
              "at some setpoint (see runs.csv, column warning)"] if any(held) else []) + (
             [f"{sum(bool(w) for w in seen)} of {runs} runs had a chamber cavitate or rise above the supply, or a valve "
              "fully open a tenth of the run or more (see runs.csv, column warning)"] if any(seen) else []),
-        "not_varied": [n for n in names if rig.get(n) == 0.0],
+        "not_varied": [n for n in names if rig.get(n) == 0.0 or not _sd(spreads[n])],
+        "spreads": {n: {"rel_sd": float(_sd(spreads[n])), "source": _source(spreads[n])} for n in names},
         "log_error_sd": log_spread,
         "sensitivity": sens,
     }
