@@ -466,7 +466,6 @@ def test_a_fresh_corpus_finds_one_line_answers(tmp_path, capsys):
         (["plan", str(lim)], ["horizontal.velocity", "out of range"]),
         (["plan", str(jerk)], ["horizontal.jerk", "out of range"]),
         (["simulate", "--step", "--duration", "2", "--sample-time", "1e-9"], ["--sample-time", "1e-05"]),
-        (["simulate", "--step", "--duration", "2", "--sample-time", "0.0007"], ["--sample-time", "output_rate"]),
         (["identify", "flow", "--actuator", "tilt", "--from-csv", str(flow)], ["80 bar", "supply"]),
         (["identify", "flow", "--actuator", "horizontal", "--simulate", "--set", "masses.load_mass=10000"],
          ["the supply cannot hold the load", "lower masses.load_mass"]),
@@ -477,6 +476,10 @@ def test_a_fresh_corpus_finds_one_line_answers(tmp_path, capsys):
         _one_line_error(code, err)
         for w in words:
             assert w in err, (argv, err)
+    # a 0.7 ms controller (no divisor of 1 ms) is recorded at its own rate: a run, not an error
+    code, out, err = _run(["simulate", "--step", "--to", "0.03,0.142", "--duration", "0.3", "--t-step", "0.1",
+                           "--sample-time", "0.0007"], capsys)
+    assert code == 0 and "output samples" not in out, (out, err)
     code, out, _ = _run(["kinematics", "backward", "--x", "0.9", "--y=-0.2,-0.1,0"], capsys)
     assert code == 0 and out.count("L = (0.9000") == 3, "every point printed"
     code, out, _ = _run(["linear", "--actuator", "tilt", "--set", "masses.load_mass=5000", "--json"], capsys)
@@ -1507,3 +1510,18 @@ def test_sixteenth_corpus_finds(tmp_path, capsys):
     assert code == 2 and "below any float" in err, err
     code, out, err = _run(["kinematics", "forward", "--xp", "0.02", "--xm", "0.142"], capsys)
     assert code == 0 and "-0.0" not in out, out
+
+
+def test_seventeenth_corpus_finds(tmp_path, capsys):
+    """The seventeenth corpus (190 cases, 11 interruptions; no traceback, hang or mixed
+    folder): a sweep's folder held the nominal rig's default limits in its task.toml, so
+    run again from it every point kept them (a 7.6 l/min valve's point at 14.35 s, not
+    7.82 s); now it holds the task as given."""
+    import pyarrow.parquet as pq
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _run(["sweep", "--set", "horizontal.valve.nominal_flow=3.8:7.6:2", "--out", str(a)], capsys)[0] == 0
+    assert _run(["sweep", "--set", "horizontal.valve.nominal_flow=3.8:7.6:2", "--rig", str(a / "rig.toml"),
+                 "--task", str(a / "task.toml"), "--out", str(b)], capsys)[0] == 0
+    ra, rb = (pq.read_table(d / "sweep.parquet").to_pydict() for d in (a, b))
+    assert ra["cycle_time_s"] == rb["cycle_time_s"] and ra["max_error_p_m"] == rb["max_error_p_m"]
+    assert ra["cycle_time_s"][1] < 0.6 * ra["cycle_time_s"][0]          # the bigger valve's own, faster plan

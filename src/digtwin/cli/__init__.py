@@ -237,7 +237,11 @@ def _write_provenance(args, folder: Path, started) -> None:
     if rig is not None:
         write_toml(folder / "rig.toml", rig.to_toml_dict())
     task = getattr(args, "_task_obj", None)
-    if task is not None:
+    if getattr(args, "_task_tree", None) is not None:
+        # the task as given (a sweep's points take their default limits from their own rigs:
+        # the nominal rig's, written out, would hold every point to them when run again)
+        write_toml(folder / "task.toml", args._task_tree)
+    elif task is not None:
         from ..trajectory import task_to_dict
         write_toml(folder / "task.toml", task_to_dict(task))
     end = _now()

@@ -129,6 +129,7 @@ def _cmd_sweep(args):
     tree = _read_toml(task_file, "task file")
     from ..trajectory.task import task_from_dict
     args._task_obj, args._task_file = task_from_dict(rig, tree, Path(task_file).stem), args.task or "(the shipped dig task)"
+    args._task_tree = tree
     if names and all(n.startswith("limits.") for n in names):
         # the task's limits on this one rig: a value the task itself refuses is refused
         # here, before anything runs (with swept rig parameters the range moves per point)
