@@ -427,11 +427,10 @@ def linearise_along(rig, result, times=None, *, every: float | None = None) -> l
     if result.settings.get("formulation") != "two-chamber":
         raise ParameterError("linearise_along needs a run of the two-chamber formulation")
     ran = getattr(result, "rig", None)
-    mine, theirs = rig.values(), (ran.values() if ran is not None else None)
-    if theirs is not None and theirs != mine:
-        key = next(k for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k))
-        raise ParameterError(f"result is a run of another rig ({key} = {theirs.get(key)!r} there, "
-                             f"{mine.get(key)!r} in rig): linearise along a run of the same rig")
+    key = rig.first_difference(ran) if ran is not None else None
+    if key is not None:
+        raise ParameterError(f"result is a run of another rig ({key} = {ran.values().get(key)!r} there, "
+                             f"{rig.values().get(key)!r} in rig): linearise along a run of the same rig")
     t = result.t
     if times is None:
         every = real(0.5 if every is None else every, "every", "s", 0.0, None, open_lo=True)

@@ -326,6 +326,17 @@ class Rig:
             out[n] = obj
         return out
 
+    def first_difference(self, other: "Rig", rtol: float = 0.0) -> str | None:
+        """The first parameter (by dotted name) whose value differs from `other`'s beyond
+        `rtol` (relative; 0: exactly), or None where the two rigs hold the same values."""
+        mine, theirs = self.values(), other.values()
+        for k in sorted(set(mine) | set(theirs)):
+            a, b = mine.get(k), theirs.get(k)
+            if a == b or (isinstance(a, float) and isinstance(b, float) and abs(a - b) <= rtol * max(abs(a), abs(b))):
+                continue
+            return k
+        return None
+
     def with_overrides(self, overrides: Mapping[str, Any], source: str = "override") -> "Rig":
         """A new rig with some values replaced; see :func:`load_rig` for the value forms
         (a bare number is SI: ``rig.with_overrides(rig.values())`` is the same rig)."""

@@ -163,6 +163,12 @@ def _overrides(pairs) -> dict:
     return out
 
 
+def _sets(args, key: str) -> bool:
+    """Whether a --set of this command gives rig parameter `key` (an option that gives the
+    same quantity is then refused: one of the two would win without a word)."""
+    return any(p.split("=", 1)[0].strip() == key for p in getattr(args, "set", None) or ())
+
+
 def _rig(args):
     from ..rig import load_rig
     rig = load_rig(getattr(args, "rig", None), _overrides(getattr(args, "set", None)))

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import units
 from ..derived import rig_summary
-from ._common import (_UsageError, _emit, _quantity, _rig, _scalar, _write_summary)
+from ._common import (_UsageError, _emit, _quantity, _rig, _scalar, _sets, _write_summary)
 
 
 # ---------------------------------------------------------------- rig summary
@@ -98,7 +98,7 @@ def _cmd_statics(args):
     xp = _quantity(args.xp, "m", "xp")
     xm = _quantity(args.xm, "m", "xm")
     load = None if args.load is None else _scalar(args.load, "kg", "load")
-    if load is not None and any(p.split("=", 1)[0].strip() == "masses.load_mass" for p in args.set or ()):
+    if load is not None and _sets(args, "masses.load_mass"):
         raise _UsageError("--load and --set masses.load_mass both give the load: give one")
     if load is not None:
         from ..rig import field_specs

@@ -240,19 +240,17 @@ def _check_same_rig(args, rig) -> None:
     if not kept:
         return
     try:
-        there = load_rig(target / "rig.toml").values()
+        old = load_rig(target / "rig.toml")
     except (DigtwinError, OSError):
         return                                  # not a rig file of ours: nothing to compare with
-    here = rig.values()
-    from ..rig import field_specs
-    specs = field_specs()
-    for k, v in here.items():
-        w = there.get(k)
-        same = v == w or (isinstance(v, float) and isinstance(w, float) and abs(v - w) <= 1e-12 * max(abs(v), abs(w)))
-        if not same:
-            edge = specs[k].edge if k in specs else ""
-            show = (lambda x: f"{units.from_si(x, edge):.6g} {edge}") if edge and isinstance(v, float) else repr
-            raise _UsageError(f"--out {target} holds identify results made with another rig ({k} = {show(w)} "
+    k = rig.first_difference(old, rtol=1e-12)   # (the file holds edge units: a rounding apart is the same)
+    if k is not None:
+        from ..rig import field_specs
+        specs = field_specs()
+        v, w = rig.values()[k], old.values().get(k)
+        edge = specs[k].edge if k in specs else ""
+        show = (lambda x: f"{units.from_si(x, edge):.6g} {edge}") if edge and isinstance(v, float) else repr
+        raise _UsageError(f"--out {target} holds identify results made with another rig ({k} = {show(w)} "
                               f"there, {show(v)} here): the kept results would not match the folder's new "
                               f"rig.toml; give another folder, or --rig {target / 'rig.toml'}")
 

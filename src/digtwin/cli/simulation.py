@@ -6,8 +6,8 @@ from pathlib import Path
 
 
 from .. import units
-from ..errors import DigtwinError
-from ._common import (_UsageError, _emit, _pair, _progress_bar, _rig, _scalar, _write_summary)
+from ..errors import DigtwinError, ParameterError
+from ._common import (_UsageError, _emit, _pair, _progress_bar, _rig, _scalar, _sets, _write_summary)
 
 
 def _reference_from_args(args, rig):
@@ -51,12 +51,14 @@ def _reference_from_args(args, rig):
     if (xp1, xm1) == (xp0, xm0) and args.t_step is not None:
         raise _UsageError(f"--t-step {args.t_step}: the step goes nowhere (--to {'equals --start' if args.to else 'is not given'}),"
                           " so it has no time: give --to XP,XM, or leave --t-step out for a hold")
-    if (xp1, xm1) != (xp0, xm0) and not 1e-3 * (1 - 1e-9) <= t_step <= duration - 1e-3 * (1 - 1e-9):
-        shown = "0.5 (the default)" if args.t_step is None else repr(args.t_step)
-        raise _UsageError(f"--t-step = {shown}: a step at the {'first' if t_step < 1e-3 else 'last'} 1 ms sample "
-                          f"{'starts the run at its target (a run starts at rest where its reference does)' if t_step < 1e-3 else 'comes as the run ends'}"
-                          f", so nothing steps: give a time in [1 ms, --duration - 1 ms = {duration - 1e-3:g} s]")
-    return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
+    try:
+        return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
+    except ParameterError as exc:
+        if not str(exc).startswith("t_step = "):
+            raise
+        # the step's own rule (no step at the first or last sample), named as the option
+        shown = " (the default)" if args.t_step is None else ""
+        raise _UsageError(f"--t-step{shown} {str(exc)[len('t_step'):].lstrip()}") from None
 
 
 def _cmd_simulate(args):
@@ -67,8 +69,7 @@ def _cmd_simulate(args):
     rig = _rig(args)
     ref = _reference_from_args(args, rig)
     st = None
-    if args.sample_time is not None and any(p.split("=", 1)[0].strip() == "controller.sample_time"
-                                            for p in args.set or ()):
+    if args.sample_time is not None and _sets(args, "controller.sample_time"):
         raise _UsageError("--sample-time and --set controller.sample_time both give the controller's period: give "
                           "one")
     if args.sample_time is not None:
