@@ -1305,15 +1305,15 @@ def test_twelfth_corpus_finds(tmp_path, capsys):
 
 def test_thirteenth_corpus_finds(tmp_path, capsys):
     """The thirteenth corpus (275 cases, 32 interruptions; no traceback or hang): robustness
-    spreads on what the runs cannot vary (the controller's settings, the hardware its law
-    is built on) giving every run the nominal result; a single experiment into an
+    spreads on what the runs cannot vary (the controller's settings, the plan-only
+    cushion length) giving every run the nominal result (a sensor gain, amplifier gain or
+    rated current is now varied as a calibration error: test_robustness); a single experiment into an
     `identify all` folder keeping that run's combined summary of the record it replaced;
     `linear` refusing an overdamped mode; a misspelt reference column dropped; learned
     files with an impossible cycle count; the cycle count of a continued learning. (The
     combined bulk modulus's interval: test_identify.)"""
     sp = tmp_path / "sp.toml"
-    for key in ("controller.sample_time", "controller.kp_tilt", "tilt.sensor.position_gain",
-                "horizontal.valve.rated_current", "tilt.cylinder.cushion_length"):
+    for key in ("controller.sample_time", "controller.kp_tilt", "tilt.cylinder.cushion_length"):
         sp.write_text(f'[spread]\n"supply.bulk_modulus" = 0.1\n"{key}" = 0.2\n')
         code, out, err = _run(["robustness", "--runs", "3", "--spread", str(sp), "--out", str(tmp_path / "r")], capsys)
         assert code == 2 and f"{key} does not enter the simulated plant" in err and "digtwin sweep" in err, err

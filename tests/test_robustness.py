@@ -138,3 +138,43 @@ def test_a_run_that_saturated_says_so_in_its_row(rig):
                for w in r.summary["warnings"])
     ok = run_robustness(rig, spreads={"supply.bulk_modulus": (0.05, "")}, runs=2)
     assert not any("saturated" in row[-1] for row in ok.rows()[1])
+
+
+def test_a_calibration_error_is_simulated_as_the_hardwares(rig):
+    """A sensor, amplifier or valve unlike the one the law was built on, holding the
+    start pose with the P controller (no friction-free analytic answer, but the ratios
+    are the loop's): the loop holds what its sensor says, so a tilt sensor 5 % high
+    holds the true piston 5 % short (its reading equals the nominal rig's true position);
+    twice the amplifier gain halves the leak's holding offset; a valve rated at 0.8 of the
+    current opens 1.25 times as far per ampere and scales it by 0.8. On its own rig
+    DesignedFor runs the law to the last bit. A robustness spread on a sensor gain gives
+    runs that differ."""
+    from digtwin import simulate
+    from digtwin.control import PController
+    from digtwin.kinematics import start_pose
+    from digtwin.reference import Reference
+    xp, xm = start_pose(rig)
+    t = np.arange(0.0, 3.0 + 1e-9, 1e-3)
+    ref = Reference.from_arrays(rig, t, np.full_like(t, xp), np.full_like(t, xm))
+    law = DesignedFor(PController(), rig)
+
+    def held(**over):
+        return simulate(rig.with_overrides(over) if over else rig, ref, law)
+
+    nominal = held()
+    own = simulate(rig, ref, PController())
+    np.testing.assert_array_equal(nominal.xm, own.xm)
+    np.testing.assert_array_equal(nominal.current_t, own.current_t)
+    offset = xm - nominal.xm[-1]
+    assert offset > 1e-3                           # the tilt leak needs an open valve
+    g = rig.tilt.sensor.position_gain
+    sensed = held(**{"tilt.sensor.position_gain": 1.05 * g})
+    assert sensed.xm[-1] * 1.05 == pytest.approx(nominal.xm[-1], abs=5e-5)
+    assert xm - sensed.xm[-1] > 0.04 * xm
+    amp = held(**{"tilt.valve.amplifier_gain": 2 * rig.tilt.valve.amplifier_gain})
+    assert (xm - amp.xm[-1]) / offset == pytest.approx(0.5, rel=0.02)
+    rated = held(**{"tilt.valve.rated_current": 0.8 * rig.tilt.valve.rated_current})
+    assert (xm - rated.xm[-1]) / offset == pytest.approx(0.8, rel=0.02)
+    # the robustness run varies it: the tilt errors differ from run to run
+    r = run_robustness(rig, spreads={"tilt.sensor.position_gain": (0.03, "")}, runs=4, seed=2)
+    assert np.ptp(r.errors[:, 1]) > 1e-3

@@ -45,6 +45,10 @@ C_BF = 18         # friction slope while moving [N s/m]  slots 18, 19
 C_V01 = 20        # dead volumes, stroke   slots 20..25 (V01, V02, S per axis)
 C_PS = 26         # supply, return pressure, bulk modulus: 26, 27, 28
 C_KPL = 29        # load-pressure feedback gain [A/Pa] 29, 30; its offsets Pl0 [Pa] 31, 32
+# the hardware the law drives, which may differ from what it was built on (DesignedFor):
+C_AMPR = 33       # true / believed amplifier gain [1]          slots 33, 34
+C_IVALVE = 35     # the valve's true rated current [A]          slots 35, 36
+C_XSCALE = 37     # true / believed position sensor gain [1]    slots 37, 38
 NC = 40
 
 
@@ -79,6 +83,9 @@ class Controller:
             C[C_SENSOR + k] = act.sensor.position_gain
             C[C_AMP + k] = act.valve.amplifier_gain
             C[C_IRATED + k] = act.valve.rated_current
+            C[C_AMPR + k] = 1.0
+            C[C_IVALVE + k] = act.valve.rated_current
+            C[C_XSCALE + k] = 1.0
         return C
 
     def describe(self, rig) -> dict:
@@ -261,7 +268,14 @@ class DesignedFor(Controller):
     """A controller designed for one rig (nominal or identified) and run on another:
     its parameters, gains and sample time all come from `design`, whatever plant is
     simulated. The general form of model mismatch (the feedforward's ``model`` is
-    the special case): the plant may differ, the controller cannot know it."""
+    the special case): the plant may differ, the controller cannot know it.
+
+    The hardware between the law and the plant is the simulated rig's: where its
+    position sensor, amplifier gain or valve rated current differ from `design`'s, the
+    law reads the sensor through the gain it believes (x_measured = x g_true / g_design),
+    its current goes out through the true amplifier (i = i_law a_true / a_design), and
+    the valve opens by i / i_rated,true (at most fully): a calibration error, which
+    feedback does not remove."""
 
     def __init__(self, inner: Controller, design):
         super().__init__()
@@ -274,7 +288,12 @@ class DesignedFor(Controller):
         return self.inner.sample_time(self.design)
 
     def parameters(self, rig) -> np.ndarray:
-        return self.inner.parameters(self.design)
+        C = np.array(self.inner.parameters(self.design), float)
+        for k, (true, built) in enumerate(((rig.horizontal, self.design.horizontal), (rig.tilt, self.design.tilt))):
+            C[C_AMPR + k] = true.valve.amplifier_gain / built.valve.amplifier_gain
+            C[C_IVALVE + k] = true.valve.rated_current
+            C[C_XSCALE + k] = true.sensor.position_gain / built.sensor.position_gain
+        return C
 
     def describe(self, rig) -> dict:
         return {**self.inner.describe(self.design), "designed_for": self.design.name}

@@ -30,7 +30,7 @@ import warnings
 import numpy as np
 from numba import njit, prange
 
-from .control import C_LEAD, Controller, PController, control_law
+from .control import C_AMPR, C_IVALVE, C_LEAD, C_XSCALE, Controller, PController, control_law
 from ._args import require_rig
 from .budget import check_allocation
 from .errors import ParameterError, ParameterTypeError, PhysicsWarning, SimulationError, UnreachableError
@@ -91,7 +91,10 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
         rowbuf[8 + k] = ref[i, 2 + k] * (1.0 - w) + ref[i + 1, 2 + k] * w
         rowbuf[10 + k] = ref[i, 4 + k] * (1.0 - w) + ref[i + 1, 4 + k] * w
     xp, xm, vp, vm = _pistons(y, P)
-    control_law(code, C, t, xp, xm, vp, vm, y[S_P1H], y[S_P2H], y[S_P1T], y[S_P2T], rowbuf, cur)
+    # the law reads the pistons through the sensors (their gain against the one it was built on)
+    sh = C[C_XSCALE]
+    st = C[C_XSCALE + 1]
+    control_law(code, C, t, xp * sh, xm * st, vp * sh, vm * st, y[S_P1H], y[S_P2H], y[S_P1T], y[S_P2T], rowbuf, cur)
     cur[0] += rowbuf[6]        # injected currents (FRF noise, open-loop commands)
     cur[1] += rowbuf[7]
     for k in range(2):
@@ -104,6 +107,19 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
 
 
 @njit(cache=True, inline="always")
+def _u(cur, C, k):
+    """The normalised opening valve k is commanded: the law's current through the true
+    amplifier (against the gain the law was built on) over the valve's own rated
+    current, at most fully open. The law's own rig: cur / rated, to the last bit."""
+    u = cur[k] * C[C_AMPR + k] / C[C_IVALVE + k]
+    if u > 1.0:
+        return 1.0
+    if u < -1.0:
+        return -1.0
+    return u
+
+
+@njit(cache=True, inline="always")
 def _pistons(y, P):
     xp, xm, vp, vm, j21, j22, sphi, cphi, sn, cs = mechanism(y[S_X1], y[S_PSI], y[S_DX1], y[S_DPSI], P)
     return xp, xm, vp, vm
@@ -113,7 +129,7 @@ def _pistons(y, P):
 def _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, dy):
     if cont:
         _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
-    plant_rhs(t, y, cur[0] / C[6], cur[1] / C[7], P, form, 0.0, 0.0, dy)
+    plant_rhs(t, y, _u(cur, C, 0), _u(cur, C, 1), P, form, 0.0, 0.0, dy)
 
 
 @njit(cache=True, inline="always")
@@ -249,8 +265,8 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
         # the multistep pair carries f(t, y) over the sample: the spools' rows, the only
         # ones the new command changes, are not used
         have_k1 = have_k1 and method == 2
-        uh = cur[0] / C[6]
-        ut = cur[1] / C[7]
+        uh = _u(cur, C, 0)
+        ut = _u(cur, C, 1)
         eh0 = y[S_XVH] - uh
         vh0 = y[S_XVH + 1]
         et0 = y[S_XVT] - ut
@@ -326,14 +342,14 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                     if cont:
                         _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k1)
                     else:   # the common case: the plant inlined
-                        plant_rhs(t, y, cur[0] / C[6], cur[1] / C[7], P, form, 0.0, 0.0, k1)
+                        plant_rhs(t, y, _u(cur, C, 0), _u(cur, C, 1), P, form, 0.0, 0.0, k1)
                     nfev += 1
                 for j in range(ns):
                     k3[j] = y[j] + h * k1[j]
                 if cont:
                     _f(t + h, k3, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k2)
                 else:
-                    plant_rhs(t + h, k3, cur[0] / C[6], cur[1] / C[7], P, form, 0.0, 0.0, k2)
+                    plant_rhs(t + h, k3, _u(cur, C, 0), _u(cur, C, 1), P, form, 0.0, 0.0, k2)
                 nfev += 1
                 err = 0.0
                 for j in range(ns):
@@ -411,12 +427,12 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                     _finish(info, 3 if h >= 1e-12 else (1 if finite else 2), t, nfev, nsteps, nrej, h)
                     return rec
         # the controller samples at t_end: its command holds over the next interval
-        u0h = cur[0] / C[6]
-        u0t = cur[1] / C[7]
+        u0h = _u(cur, C, 0)
+        u0t = _u(cur, C, 1)
         xp, xm = _control(t_end, y, P, form, C, code, ref, r0, rdt, rowbuf, cur)
         if method == 1 and not cont:
             # the plant is affine in u: carry the last stage across the sample
-            input_step(cur[0] / C[6] - u0h, cur[1] / C[7] - u0t, P, k1)
+            input_step(_u(cur, C, 0) - u0h, _u(cur, C, 1) - u0t, P, k1)
         if (k + 1) % rec_every == 0:
             out_t[rec] = t_end
             for j in range(ns):
@@ -510,8 +526,11 @@ def _equilibrium(rig, ref, formulation, P, form, C, code):
         step = np.zeros(2)
         for k in range(2):
             gain = C[C_AMP + k] * C[C_KP + k] * C[C_SENSOR + k] / C[C_IRATED + k]   # spool per metre
-            if gain > 0 and abs(cur[k]) < C[C_IRATED + k]:
-                step[k] = float(np.clip(x[k] - (hold[k] - cur[k] / C[C_IRATED + k]) / gain, 0.0, strokes[k])) - x[k]
+            # through the hardware (1 on the law's own rig, to the last bit)
+            gain *= C[C_XSCALE + k] * C[C_AMPR + k] * C[C_IRATED + k] / C[C_IVALVE + k]
+            u = cur[k] * C[C_AMPR + k] / C[C_IVALVE + k]
+            if gain > 0 and abs(cur[k]) < C[C_IRATED + k] and abs(u) < 1.0:
+                step[k] = float(np.clip(x[k] - (hold[k] - u) / gain, 0.0, strokes[k])) - x[k]
         if np.max(np.abs(step)) < 1e-10:          # converged: y is the state at x
             return float(x[0]), float(x[1]), y
         x += step
@@ -876,7 +895,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
                 lo = max(0, rec - n // rec_every - 1)
                 C = np.asarray(controller.adapt(rig, C.copy(), {
                     "t": out_t[lo:rec], "states": out_y[lo:rec], "currents": out_i[lo:rec, :2],
-                    "pistons": out_i[lo:rec, 4:6]}), float)
+                    "pistons": out_i[lo:rec, 4:6] * C[C_XSCALE:C_XSCALE + 2]}), float)
             if progress is not None:
                 progress(done / n_int)
         stats = {"nfev": int(info[2]), "nsteps": int(info[3]), "nreject": int(info[4])}

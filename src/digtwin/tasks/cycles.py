@@ -265,7 +265,10 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         sim = simulate(rig, noisy, ctl, **kw)
         n = min(sim.t.size, ref.table.shape[0])
         true_err = np.column_stack([ref.table[:n, 0] - sim.xp[:n], ref.table[:n, 1] - sim.xm[:n]])
-        meas_err = true_err - noise[:n]
+        # what the sensors show: their true gain against the one the controller was built on
+        scale = np.array([rig.horizontal.sensor.position_gain / design.horizontal.sensor.position_gain,
+                          rig.tilt.sensor.position_gain / design.tilt.sensor.position_gain])
+        meas_err = ref.table[:n, :2] - np.column_stack([sim.xp[:n], sim.xm[:n]]) * scale - noise[:n]
         moving = np.abs(ref.table[:n, 2:4]) > 1e-4
         rated = np.array([design.horizontal.valve.rated_current, design.tilt.valve.rated_current])
         cur = np.column_stack([sim.current_h[:n], sim.current_t[:n]])

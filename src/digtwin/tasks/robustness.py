@@ -205,13 +205,18 @@ def _source(entry) -> str:
 
 def check_spreads(rig, spreads) -> None:
     """ParameterError for a spread parameter the runs cannot vary: one that leaves the
-    simulated plant's parameters as they are. The runs keep the plan and the controller
-    made for `rig` (their gains, sample time, and the sensor gain, amplifier gain and
-    rated current the control law is built on), so a spread there would give every run
-    the nominal one's result. Parameters at 0 are left to ``not_varied``."""
+    simulated plant's parameters, and the hardware its controller drives, as they are.
+    The runs keep the plan and the controller made for `rig` (its gains and sample
+    time), so a spread there would give every run the nominal one's result. A sensor
+    gain, amplifier gain or rated current is varied as the hardware's error against the
+    controller's belief (see :class:`digtwin.control.DesignedFor`). Parameters at 0 are
+    left to ``not_varied``."""
+    from ..control import DesignedFor, PController
     from ..plant.params import pack
     from ..rig import field_specs
     specs, P0 = field_specs(), None
+    law = DesignedFor(PController(), rig)
+    C0 = law.parameters(rig)
     for name, entry in spreads.items():
         sd = entry[0] if isinstance(entry, (tuple, list)) else entry
         try:
@@ -230,13 +235,10 @@ def check_spreads(rig, spreads) -> None:
         if moved is None:
             continue
         P0 = pack(rig) if P0 is None else P0
-        if not np.array_equal(pack(moved), P0):
+        if not np.array_equal(pack(moved), P0) or not np.array_equal(law.parameters(moved), C0):
             continue
         if name.startswith("controller."):
             why = "it is the controller's own setting, and every run keeps the controller designed for the nominal rig"
-        elif name.rsplit(".", 1)[-1] in ("position_gain", "amplifier_gain", "rated_current"):
-            why = ("the control law is built on it (its loop gain, its current scale), and every run keeps the "
-                   "controller designed for the nominal rig, so it is not simulated as a hardware error")
         else:
             why = "it shapes only the plan (its position limits), made once for the nominal rig"
         raise ParameterError(f"uncertainty: {name} does not enter the simulated plant: {why}; a spread on it would "
