@@ -305,3 +305,32 @@ def test_estimates_that_disagree_widen_their_mean_and_those_that_agree_do_not():
     assert s > 100 and m - h < 0.835e9 < m + h
     chi2 = ((c.value - m) / (0.00025e9 / 1.959964)) ** 2 + ((d.value - m) / (0.00115e9 / 1.959964)) ** 2
     assert s == pytest.approx(np.sqrt(chi2), rel=1e-6)
+
+
+def test_the_combined_interval_covers_the_truth_at_its_analytic_rate():
+    """4000 pairs of independent Gaussian estimates (each σ drawn from 0.2-2 % of the
+    truth, each interval ±1.96 σ): the inverse-variance interval covers the truth in
+    95 % of them; the PDG-widened one in P(|Z| < 1.96 max(1, |Y|)) for independent
+    standard normals Z, Y (its mean and scatter are independent), 96.20 %, computed
+    here by quadrature. Where one estimate carries an error of 3 σ that its interval
+    does not hold, the widening recovers much of what it loses (46 % -> 77 %)."""
+    from scipy import integrate, stats
+    from digtwin.identify.workflow import Estimate, _weighted_mean
+    rng = np.random.default_rng(11)
+    n, truth, z = 4000, 0.85e9, 1.959963984540054
+    hit = np.zeros((n, 4), bool)
+    for i in range(n):
+        sd = truth * rng.uniform(0.002, 0.02, 2)
+        v = truth + sd * rng.normal(size=2)
+        for j, vals in enumerate((v, v + np.array([0.0, 3.0 * sd[1]]))):
+            m, h, scale = _weighted_mean([Estimate("supply.bulk_modulus", x, (x - z * s, x + z * s), "")
+                                          for x, s in zip(vals, sd)])
+            hit[i, 2 * j] = abs(m - truth) <= h
+            hit[i, 2 * j + 1] = abs(m - truth) <= h / scale
+    pdg = 0.95 * stats.chi2.cdf(1.0, 1) + integrate.quad(
+        lambda y: 2 * stats.norm.pdf(y) * (2 * stats.norm.cdf(z * y) - 1), 1.0, np.inf)[0]
+    tol = 4 * np.sqrt(0.05 * 0.95 / n)                  # four binomial standard errors
+    rate = hit.mean(axis=0)
+    assert pdg == pytest.approx(0.962, abs=1e-3)
+    assert rate[0] == pytest.approx(pdg, abs=tol) and rate[1] == pytest.approx(0.95, abs=tol)
+    assert rate[2] > rate[3] + 0.2
