@@ -1525,3 +1525,65 @@ def test_seventeenth_corpus_finds(tmp_path, capsys):
     ra, rb = (pq.read_table(d / "sweep.parquet").to_pydict() for d in (a, b))
     assert ra["cycle_time_s"] == rb["cycle_time_s"] and ra["max_error_p_m"] == rb["max_error_p_m"]
     assert ra["cycle_time_s"][1] < 0.6 * ra["cycle_time_s"][0]          # the bigger valve's own, faster plan
+
+
+def test_eighteenth_corpus_finds(tmp_path, capsys):
+    """The eighteenth corpus: a robustness run of several cycles dropped every run's
+    physics warnings (and `dig --cycles` never had them); a valve rated above the
+    controller's belief (or an amplifier weaker than it) left the drive at its current
+    limit for most of the run with the valve half open and no warning; a record with an
+    epoch's time stamps (1.7e12 ms, exact 1 ms steps) was refused as not uniform; a
+    resumed learning whose last cycle did worse wrote that correction back; the record of
+    a run with sensor noise held the noise-shifted reference and its error, against the
+    summary's true one; the supply's holding force quoted the supply pressure, not the
+    drop it was computed from."""
+    from digtwin.control import DesignedFor, FeedforwardController
+    from digtwin.identify.frf import _check_record
+    from digtwin.identify.workflow import check_record
+    from digtwin.tasks.cycles import SensorNoise, run_cycles
+    from digtwin.tasks.dig import default_dig_task
+    from digtwin.tasks.robustness import run_robustness
+    rig = digtwin.load_rig()
+    # cycles: what each cycle showed, said once for a run of cycles that showed the same
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicsWarning)     # said in the result, checked here
+        r = run_robustness(rig, spreads={"horizontal.valve.nominal_flow": (0.4, "")}, runs=3, seed=3, cycles=2)
+    assert r.factors[1, 0] < 0.5          # this seed's second rig: a valve of a third the flow
+    assert any(w.startswith("cycles 1-2 (the numbers of cycle 2): ") and "horizontal valve saturated (fully open)"
+               in w for w in r.held[1])
+    assert any("runs had a chamber cavitate" in w for w in r.summary["warnings"])
+    # the drive at its limit, the valve short of fully open
+    over = rig.with_overrides({"horizontal.valve.rated_current": 2.26 * rig.horizontal.valve.rated_current})
+    plan = digtwin.plan(rig, default_dig_task(rig))
+    s = digtwin.simulate(over, plan, DesignedFor(FeedforwardController(), rig)).summary()
+    assert s["horizontal"]["max_error_mm"] > 50 and s["valve_saturated_fraction"]["horizontal"] > 0.5
+    assert any("horizontal valve drive saturated" in w and "opens the valve only 44 %" in w for w in s["warnings"])
+    own = digtwin.simulate(rig, plan, DesignedFor(FeedforwardController(), rig)).summary()
+    assert own["valve_saturated_fraction"]["horizontal"] == 0.0 and not own["warnings"]
+    # an epoch's time stamps: read as what they are
+    n = 6000
+    t = np.round((1.7e9 + 1e-3 * np.arange(n)) * 1e3) * 1e-3          # ms since 1970, to s
+    assert np.ptp(np.diff(t)) > 1e-7
+    rec = check_record("flow", {"t": t, "x": np.linspace(0.05, 0.15, n), "dp": np.full(n, 1e5)})
+    assert rec["t"][0] == 0.0 and np.ptp(np.diff(rec["t"])) < 1e-15
+    assert _check_record(t, {"x": t * 0}, 1.0) == pytest.approx(1000.0, rel=1e-7)
+    single = (1e-3 * np.arange(n)).astype(np.float32).astype(float)       # a single-precision logger's
+    np.testing.assert_array_equal(check_record("flow", {**rec, "t": single})["t"], rec["t"])
+    with pytest.raises(digtwin.ParameterError, match="single-precision time resolves at 106 s: log the time in"):
+        check_record("flow", {**rec, "t": (100.0 + 1e-3 * np.arange(n)).astype(np.float32).astype(float)})
+    # a resumed learning: its last cycle held to the others
+    first = run_cycles(rig, cycles=3, sensor_noise=None)
+    again = run_cycles(rig, cycles=2, sensor_noise=None, learned=first.learned)
+    assert again.cycles[1]["horizontal"]["max_error_mm"] > 1.3 * again.cycles[0]["horizontal"]["max_error_mm"]
+    assert again.cycles[-1]["learning"] == "taken back"
+    assert any("cycle 2: the error grew" in w and "taken back" in w for w in again.warnings)
+    np.testing.assert_array_equal(again.learned[2], first.learned[2])     # the one it started from
+    # sensor noise: the record against the plan
+    noisy = run_cycles(rig, controller="feedforward", cycles=1, sensor_noise=SensorNoise(std=(2e-5, 2e-5)))
+    sim = noisy.simulation
+    assert np.max(np.abs(sim.error_p)) / 1e-3 == pytest.approx(noisy.cycles[0]["horizontal"]["max_error_mm"])
+    from digtwin.reference import as_reference
+    np.testing.assert_allclose(sim.xp_ref, as_reference(rig, noisy.trajectory).at(sim.t)[:, 0], rtol=0, atol=1e-12)
+    # the holding force's pressure
+    code, out, err = _run(["statics", "--xp", "0.2", "--xm", "0.142", "--set", "supply.return_pressure=69"], capsys)
+    assert code == 0 and "at most 107 N (1 bar over 10.70 cm^2: the 70 bar supply less the 69 bar return)" in out + err

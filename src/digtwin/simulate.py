@@ -106,6 +106,14 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
     return xp, xm
 
 
+def drive_reach(C) -> list:
+    """How far each valve opens at the law's current limit [1]: 1 (or more) where the
+    hardware is the law's own, less where a valve rated above the law's belief, or an
+    amplifier weaker than it, leaves the valve short of fully open however hard the law
+    drives (a calibration error: :class:`digtwin.control.DesignedFor`)."""
+    return [float(C[C_AMPR + k] * C[6 + k] / C[C_IVALVE + k]) for k in range(2)]
+
+
 @njit(cache=True, inline="always")
 def _u(cur, C, k):
     """The normalised opening valve k is commanded: the law's current through the true
@@ -598,6 +606,19 @@ class SimulationResult:
             self._complete = True
         return self._series
 
+    def against(self, reference) -> "SimulationResult":
+        """The same run held against another reference: ``xp_ref``, ``xm_ref`` and the
+        errors from `reference` (a :class:`digtwin.reference.Reference`) at the run's
+        samples, everything else as it was. Where the loop was given a shifted reference
+        (a noisy sensor's r - n), the plan's error is the true one."""
+        import copy
+        rows = reference.at(self.t)
+        out = copy.copy(self)
+        out._series = dict(self._series)
+        out._series.update({"xp_ref": rows[:, 0], "xm_ref": rows[:, 1], "error_p": rows[:, 0] - self._series["xp"],
+                            "error_m": rows[:, 1] - self._series["xm"]})
+        return out
+
     def __getattr__(self, name):
         if name.startswith("_") or name not in SERIES_UNITS:
             raise AttributeError(name)
@@ -680,10 +701,15 @@ class SimulationResult:
                     warn.append(f"{label} was above the supply pressure for {above[k]:.3g} s: the load drives oil "
                                 "back through the valve")
         sat = {}
-        for k, a in ((S_XVH, "horizontal"), (S_XVT, "tilt")):
-            sat[a] = float(np.sum(dt[np.abs(self.states[:, k]) >= 0.999])) / dur      # the opening is clipped at 1
+        reach = self.settings.get("drive_reach", [1.0, 1.0])
+        limit = self.settings.get("current_limit_A", [np.inf, np.inf])
+        for j, (k, a) in enumerate(((S_XVH, "horizontal"), (S_XVT, "tilt"))):
+            full = np.abs(self.states[:, k]) >= 0.999             # the opening is clipped at 1
+            if reach[j] < 0.999:    # the law's current at its limit, the valve short of fully open
+                full |= np.abs(s[f"current_{a[0]}"]) >= 0.999 * limit[j]
+            sat[a] = float(np.sum(dt[full])) / dur
             if sat[a] >= 0.1:
-                warn.append(f"{a} valve saturated (fully open) {100 * sat[a]:.0f} % of the run")
+                warn.append(_saturated(a, sat[a], reach[j]))
         return {"cavitation_s": cav, "above_supply_s": above, "valve_saturated_fraction": sat, "warnings": warn}
 
     def table(self, names=None):
@@ -921,7 +947,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     if integrator == "compiled" and name == "abm2" and Ts == 0:
         name = "abm2 (heun-euler: a continuous controller changes the command within a step)"
     settings = {"integrator": integrator, "method": name, "formulation": formulation, "rtol": rtol,
-                "warnings": holding,
+                "warnings": holding, "current_limit_A": [float(C[6]), float(C[7])], "drive_reach": drive_reach(C),
                 "sample_time_s": Ts, "output_rate_Hz": output_rate, "t_end_s": t_end,
                 "controller": controller.describe(rig),
                 "soil": None if soil is None else soil.describe()}
@@ -1179,6 +1205,8 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
             mn[j] = y[S_P1H + j]
         w0 = y[S_WSUP]
         sat_h, sat_t = 0, 0           # samples with the spool fully open (clipped at 1)
+        short_h = C[C_AMPR] * C[6] / C[C_IVALVE] < 0.999
+        short_t = C[C_AMPR + 1] * C[7] / C[C_IVALVE + 1] < 0.999
         done = 0
         h = h0
         status = 0
@@ -1198,9 +1226,10 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
                 for j in range(4):
                     pk[j] = max(pk[j], out_y[k, S_P1H + j])
                     mn[j] = min(mn[j], out_y[k, S_P1H + j])
-                if abs(out_y[k, S_XVH]) >= 0.999:
+                # fully open, or the law's current at its limit where that opens the valve less
+                if abs(out_y[k, S_XVH]) >= 0.999 or (short_h and abs(out_i[k, 0]) >= 0.999 * C[6]):
                     sat_h += 1
-                if abs(out_y[k, S_XVT]) >= 0.999:
+                if abs(out_y[k, S_XVT]) >= 0.999 or (short_t and abs(out_i[k, 1]) >= 0.999 * C[7]):
                     sat_t += 1
             if info[0] != 0:
                 status = int(info[0])
@@ -1281,6 +1310,7 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
         raise ParameterError(f"rtol = {rtol!r} must be a relative tolerance in (0, 1)")
     form = _formulation("two-chamber")
     refs, Y0, Ps, Cs, At = [], [], [], [], []
+    reach = [(1.0, 1.0)] * len(rigs)
     reasons = [""] * len(rigs)
     soil = None if soil is None else soil.validate()
     for k, r in enumerate(rigs):
@@ -1292,6 +1322,7 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
                 ref = base.with_injection(wh=base.table[:, 6] + inj[:, 0], wt=base.table[:, 7] + inj[:, 1])
             P = pack(r, soil=soil)
             C = np.asarray(controller.parameters(r), float)
+            reach[k] = drive_reach(C)
             y0 = None
             if initial is None:
                 xp0, xm0, y0 = _equilibrium(r, ref, "two-chamber", P, form, C, controller.code)
@@ -1327,11 +1358,21 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
         if out[k, 0] != 0:
             reasons[k] = f"simulation failed at t = {out[k, 1]:.6f} s ({BATCH_STATUS[int(out[k, 0])]})"
     return {"columns": BATCH_COLUMNS, "data": out, "status": [BATCH_STATUS[int(s)] for s in out[:, 0]],
-            "reasons": reasons, "warnings": [_batch_physics(rigs[k], out[k]) if k in started and out[k, 0] == 0
+            "reasons": reasons, "warnings": [_batch_physics(rigs[k], out[k], reach[k]) if k in started and out[k, 0] == 0
                                              else [] for k in range(len(rigs))]}
 
 
-def _batch_physics(rig, row) -> list[str]:
+def _saturated(actuator: str, share: float, reach: float) -> str:
+    """The warning of a valve that could give no more: fully open, or (`reach` < 1) its
+    drive at the law's current limit with the valve short of fully open."""
+    if reach < 0.999:
+        return (f"{actuator} valve drive saturated {100 * share:.0f} % of the run: the controller's current at its "
+                f"limit opens the valve only {100 * reach:.0f} % (the valve's rated current or the amplifier's gain "
+                "is not what the controller was built on)")
+    return f"{actuator} valve saturated (fully open) {100 * share:.0f} % of the run"
+
+
+def _batch_physics(rig, row, reach=(1.0, 1.0)) -> list[str]:
     """What a batch run's summary shows the oil or the supply could not hold: a chamber
     at the cavitation floor (within the choke's knee: the load sank, or the motion
     pulled oil faster than it could flow in), or above the supply pressure (the load
@@ -1349,7 +1390,7 @@ def _batch_physics(rig, row) -> list[str]:
         if hi > sup.pressure + sup.cavitation_knee:
             out.append(f"a {a} chamber rose to {hi / BAR:.1f} bar, above the {sup.pressure / BAR:.3g} bar supply: "
                        "the load drove oil back into it")
-    for a, ab in (("horizontal", "h"), ("tilt", "t")):
+    for j, (a, ab) in enumerate((("horizontal", "h"), ("tilt", "t"))):
         if row[col[f"saturated_{ab}"]] >= 0.1:
-            out.append(f"{a} valve saturated (fully open) {100 * row[col[f'saturated_{ab}']]:.0f} % of the run")
+            out.append(_saturated(a, row[col[f"saturated_{ab}"]], reach[j]))
     return out

@@ -136,6 +136,10 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
     xm = np.atleast_1d(np.asarray(xm, float))
     fh, ft = (np.atleast_1d(f) for f in static_forces(rig, xp, xm, load_mass))
     out = []
+    sup = rig.supply          # the pressure the force is held by: the supply's less the return's
+    drop = f"{(sup.pressure - sup.return_pressure) / 1e5:.3g} bar"
+    less = "" if sup.return_pressure == 0 else (f": the {sup.pressure / 1e5:.3g} bar supply less the "
+                                                f"{sup.return_pressure / 1e5:.3g} bar return")
     for name, f in (("horizontal", fh), ("tilt", ft)):
         cap = holding_force(rig, name)
         over = np.flatnonzero(np.abs(f) > cap)
@@ -148,6 +152,6 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
             where = labels(i) if callable(labels) else labels[i]
         more = f" ({over.size} of {f.size} poses)" if f.size > 1 else ""
         out.append(f"the supply cannot hold the load: at {where} the {name} cylinder needs {abs(f[i]):.0f} N, "
-                   f"the supply gives at most {cap:.0f} N ({rig.supply.pressure / 1e5:.3g} bar over "
-                   f"{rig.actuator(name).cylinder.area * 1e4:.2f} cm^2){more}; the load will sink")
+                   f"the supply gives at most {cap:.0f} N ({drop} over "
+                   f"{rig.actuator(name).cylinder.area * 1e4:.2f} cm^2{less}){more}; the load will sink")
     return out

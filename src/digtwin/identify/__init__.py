@@ -180,7 +180,8 @@ def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_v
     act = rig.actuator(actuator)
     frf = estimate_frf(data["t"], data["w"], data["u"], data["y"])
     if hold is None:
-        T = float(np.median(np.diff(np.asarray(data["t"], float))))
+        tt = np.asarray(data["t"], float)
+        T = float((tt[-1] - tt[0]) / (tt.size - 1))       # the mean step (its time stamps may jitter)
     else:
         from .._args import real
         T = real(hold, "hold", "s", 0.0, 1.0, open_lo=True)

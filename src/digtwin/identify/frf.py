@@ -82,14 +82,17 @@ def _check_record(t, cols: dict, min_duration: float = 5.0):
     if np.any(dt <= 0):
         i = int(np.flatnonzero(dt <= 0)[0])
         raise ParameterError(f"record time column is not increasing at row {i + 1}")
-    if np.max(np.abs(dt - np.median(dt))) > 1e-6 * np.median(dt) + 1e-9:
+    # uniform to a millionth of a step, or to what the time stamps resolve: a double at
+    # an epoch's 1.7e9 s holds 2.4e-7 s, so a logger's exact 1 ms steps read back jitter
+    resolved = 4.0 * float(np.spacing(np.max(np.abs(t))))
+    if np.max(np.abs(dt - np.median(dt))) > 1e-6 * np.median(dt) + 1e-9 + resolved:
         i = int(np.argmax(np.abs(dt - np.median(dt))))
         raise ParameterError(f"record time column is not uniform at row {i + 1}: step {dt[i]:.6g} s, "
                              f"median {np.median(dt):.6g} s")
     if t[-1] - t[0] < min_duration:
         shown, lo, _ = show_outside(float(t[-1] - t[0]), float(min_duration), None, 3)
         raise ParameterError(f"record is {shown} s long: at least {lo} s are needed")
-    return float(1.0 / np.median(dt))
+    return float((t.size - 1) / (t[-1] - t[0]))       # the mean rate: a resolution's jitter averages out
 
 
 def _welch_averages(n: int, nperseg: int) -> float:

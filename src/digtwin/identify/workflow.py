@@ -178,7 +178,9 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
                  actuator: str | None = None) -> dict:
     """The record's columns as float arrays, checked: every needed column present, all of
     one length, finite; with `rig` and `actuator`, the positions within the strokes (to
-    a tenth of the stroke and 5 mm). Raises ParameterError naming the column."""
+    a tenth of the stroke and 5 mm). Its time counts from its first sample: a logger's
+    time stamps since an epoch (1.7e9 s) would leave the estimators' fits in t
+    ill-conditioned. Raises ParameterError naming the column."""
     _kind(kind)
     if not isinstance(data, Mapping):
         raise ParameterError(f"{where} = {data!r:.60} must be a record: a mapping of column names to arrays (SI)")
@@ -211,6 +213,22 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
             raise ParameterError(f"{where}: column {c} is not finite at row {int(bad[0])}")
         out[c] = a
     if "t" in out and n > 1:
+        t = out["t"]
+        # the time from the first sample. Stamps within a thousandth of a step of an even
+        # grid are an even logger's, rounded where they were stored (a double at an epoch's
+        # 1.7e9 s holds 2.4e-7 s, a single-precision time at 10 s 1e-6 s): the grid is
+        # taken; a thousandth of a millisecond step shifts a 300 rad/s phase by 3e-4 rad
+        out["t"] = t - t[0]
+        if np.all(np.diff(t) > 0):
+            grid = (t[-1] - t[0]) / (n - 1) * np.arange(n)
+            off = float(np.max(np.abs(out["t"] - grid)))
+            step = (t[-1] - t[0]) / (n - 1)
+            if off <= max(1e-3 * step, 8.0 * float(np.spacing(np.max(np.abs(t))))):
+                out["t"] = grid
+            elif off <= 8.0 * float(np.spacing(np.float32(np.max(np.abs(t))))):
+                raise ParameterError(f"{where}: column t is {off:.3g} s off an even {step:.6g} s grid, what a "
+                                     f"single-precision time resolves at {np.max(np.abs(t)):.4g} s: log the time "
+                                     "in double precision (or as a sample count)")
         step = float(np.median(np.diff(out["t"])))
         if step > MAX_SAMPLE_PERIOD:
             raise ParameterError(f"{where}: column t steps {step:.4g} s a sample ({1 / step:.3g} Hz): the rig's "

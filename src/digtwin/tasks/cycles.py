@@ -20,7 +20,8 @@ tracking error. Two things a practitioner does on top of the update law:
   new plan;
 * **stop learning when it stops helping**: if a cycle's error (the measured error's
   2-norm) grows by more than 10 % over the best so far, the last update is taken back,
-  learning stops and a warning says so.
+  learning stops and a warning says so; the last cycle too, so that what is written back
+  for the next session is never a correction that made the tracking worse.
 
 Numerical core: no files; the learned correction is returned (and given back through
 ``learned``) as ``(t0, dt, array (n, 2))``.
@@ -263,6 +264,8 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         if soil_k is not None:
             kw["soil"] = soil_k
         sim = simulate(rig, noisy, ctl, **kw)
+        if sensor_noise is not None:
+            sim = sim.against(ref)    # its record against the plan: the true error, not the noisy one
         n = min(sim.t.size, ref.table.shape[0])
         true_err = np.column_stack([ref.table[:n, 0] - sim.xp[:n], ref.table[:n, 1] - sim.xm[:n]])
         # what the sensors show: their true gain against the one the controller was built on
@@ -274,7 +277,9 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         cur = np.column_stack([sim.current_h[:n], sim.current_t[:n]])
         sat = [float(np.mean(np.abs(cur[moving[:, a], a]) >= 0.99 * rated[a])) if moving[:, a].any() else 0.0
                for a in range(2)]
-        entry = {"cycle": k + 1, "cycle_time_s": float(traj.duration),
+        # what the cycle showed the oil, the supply or the valves could not give
+        shown = [w for w in sim.physics()["warnings"] if w not in sim.settings.get("warnings", [])]
+        entry = {"cycle": k + 1, "cycle_time_s": float(traj.duration), "warnings": shown,
                  "horizontal": {"max_error_mm": float(np.max(np.abs(true_err[:, 0]))) / MM,
                                 "rms_error_mm": float(np.sqrt(np.mean(true_err[:, 0] ** 2))) / MM},
                  "tilt": {"max_error_mm": float(np.max(np.abs(true_err[:, 1]))) / MM,
@@ -286,6 +291,15 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         out.append(entry)
         if progress is not None:
             progress((k + 1) / cycles)
+        if learning and active and k == cycles - 1 and np.isfinite(best_norm):
+            # the last cycle is held to the others too: the correction written back is the
+            # one that did best, not one that made the tracking worse
+            norm = float(np.sqrt(np.mean(meas_err ** 2)))
+            if norm > 1.1 * best_norm:
+                correction = prev_correction
+                entry["learning"] = "taken back"
+                warnings.append(f"cycle {k + 1}: the error grew ({norm / MM:.4g} mm rms against {best_norm / MM:.4g} "
+                                "mm): its correction is taken back, and what was learned is the one before it")
         if not learning or k == cycles - 1:
             continue
         theta = np.asarray(getattr(inner, "theta", np.ones(2)), float)
@@ -331,7 +345,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         norm = float(np.sqrt(np.mean(meas_err ** 2)))
         if norm > 1.1 * best_norm:
             correction, active = prev_correction, False
-            warnings.append(f"cycle {k + 1}: the error grew ({norm / MM:.3f} mm rms against {best_norm / MM:.3f} mm): "
+            warnings.append(f"cycle {k + 1}: the error grew ({norm / MM:.4g} mm rms against {best_norm / MM:.4g} mm): "
                             "the last update is taken back and learning stopped")
             continue
         best_norm = min(best_norm, norm)
@@ -340,4 +354,23 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         if adapting:
             upd = _after_settling(upd, ref.t[:n], inner.settled_after(design))
         correction = (ref.t0, ref.dt, upd)
+    warnings += _cycle_warnings(out)
     return CyclesResult(out, traj, sim, correction if learning else None, ilc, warnings)
+
+
+def _cycle_warnings(cycles) -> list:
+    """One line for each run of consecutive cycles whose physics warnings say the same
+    (their numbers aside), with the last of them's numbers: a thousand cycles with a
+    saturated valve give one line, not a thousand."""
+    import re
+    lines, start, key, prev = [], None, None, None
+    for c in cycles + [None]:
+        k = None if c is None or not c["warnings"] else re.sub(r"\d+(\.\d+)?", "#", "; ".join(c["warnings"]))
+        if k != key:
+            if key is not None:
+                first, last = start["cycle"], prev["cycle"]
+                which = f"cycle {first}" if first == last else f"cycles {first}-{last} (the numbers of cycle {last})"
+                lines.append(f"{which}: " + "; ".join(prev["warnings"]))
+            start, key = c, k
+        prev = c
+    return lines

@@ -317,6 +317,8 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
                 cr = run_cycles(r, task, controller=controller, cycles=cycles, design=rig, planner=planner,
                                 soil=soil, soil_variation=soil_variation, sensor_noise=sensor_noise, seed=seed + i)
                 e = cr.errors()
+                # what its cycles showed (the oil, the supply, the valves) and where they re-planned
+                seen[i] = [w for w in cr.warnings if w not in held[i]]
                 per_cycle[i] = e
                 cycle_times[i] = [c["cycle_time_s"] for c in cr.cycles]
                 errors[i] = e[-1]
@@ -348,7 +350,8 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
             [f"{sum(bool(h) for h in held)} of {runs} sampled rigs cannot hold the load or deliver the task's speed "
              "at some setpoint (see runs.csv, column warning)"] if any(held) else []) + (
             [f"{sum(bool(w) for w in seen)} of {runs} runs had a chamber cavitate or rise above the supply, or a valve "
-             "fully open a tenth of the run or more (see runs.csv, column warning)"] if any(seen) else []),
+             "fully open (or its drive at its limit) a tenth of the run or more, or re-planned (see runs.csv, "
+             "column warning)"] if any(seen) else []),
         "not_varied": [n for n in names if rig.get(n) == 0.0 or not _sd(spreads[n])],
         "spreads": {n: {"rel_sd": float(_sd(spreads[n])), "source": _source(spreads[n])} for n in names},
         "log_error_sd": log_spread,
