@@ -16,10 +16,13 @@ class Terminated(BaseException):
 _SEEN = []
 
 
-def on_sigterm(signum, frame):
-    if not _SEEN:             # once: a second signal must not cut the answer to the first short
+def on_signal(signum, frame):
+    """SIGINT or SIGTERM before the command's own handlers take over: the first raises,
+    a second (of either kind) is only noted, so that it cannot replace the first's
+    answer (a SIGTERM's 143 turned into 130 by a Ctrl-C 1 ms later)."""
+    if not _SEEN:
         _SEEN.append(signum)
-        raise Terminated()
+        raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
 
 
 def main() -> int:
@@ -37,10 +40,8 @@ def main() -> int:
     except KeyboardInterrupt:      # pragma: no cover - a handler installed by someone else
         sys.stderr.write("digtwin: interrupted (SIGINT) while starting: nothing written\n")
         return 130
-    if signal.SIGTERM in own:
-        signal.signal(signal.SIGTERM, on_sigterm)
-    if signal.SIGINT in own:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+    for s in own:
+        signal.signal(s, on_signal)
     stage = "as it ended"
     try:
         code = cli_main()

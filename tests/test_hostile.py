@@ -1587,3 +1587,110 @@ def test_eighteenth_corpus_finds(tmp_path, capsys):
     # the holding force's pressure
     code, out, err = _run(["statics", "--xp", "0.2", "--xm", "0.142", "--set", "supply.return_pressure=69"], capsys)
     assert code == 0 and "at most 107 N (1 bar over 10.70 cm^2: the 70 bar supply less the 69 bar return)" in out + err
+
+
+def test_eighteenth_corpus_finds_more(tmp_path, capsys):
+    """The eighteenth corpus, further: run_robustness, run_cycles and DesignedFor took
+    bad spreads, seeds, cycle counts and arguments to a deep TypeError or ran them (a
+    negative rel_sd recorded, cycles = -3 run as one); a controller slower than 1 kHz
+    (a legal 2 ms) ran in no command, the advice naming an option the CLI lacks;
+    --learned and --write-rig through a symbolic link replaced the link and left the
+    file it points to as it was; a flow record's dp in bar headed [Pa] gave the flow gain
+    18 % low with a tight interval."""
+    from digtwin.control import DesignedFor, PController
+    from digtwin.tasks.cycles import run_cycles
+    from digtwin.tasks.robustness import run_robustness
+    rig = digtwin.load_rig()
+    sd = {"tilt.sensor.position_gain": (0.05, "")}
+    for kw, words in ((dict(spreads={"tilt.sensor.position_gain": (0.05,)}), "must be (rel_sd, source)"),
+                      (dict(spreads="x"), "spreads = 'x' must be a mapping"),
+                      (dict(spreads={"tilt.sensor.position_gain": -0.05}), "rel_sd = -0.05 must be a number in [0, 1]"),
+                      (dict(spreads={"tilt.sensor.position_gain": float("nan")}), "rel_sd = nan must be a number"),
+                      (dict(spreads=sd, seed=-1), "seed = -1 is out of range"),
+                      (dict(spreads=sd, seed="a"), "seed = 'a' must be a whole number"),
+                      (dict(spreads=sd, cycles=-3), "cycles = -3 is out of range [1, 1000]"),
+                      (dict(spreads=sd, cycles=2.0), "cycles = 2.0 must be a whole number"),
+                      (dict(spreads=sd, sensor_noise=True), "sensor_noise = True must be a")):
+        with pytest.raises(DigtwinError, match=re.escape(words)):
+            run_robustness(rig, runs=2, **kw)
+    with pytest.raises(DigtwinError, match="seed = 'x' must be a whole number"):
+        run_cycles(rig, cycles=2, seed="x")
+    for args, words in (((PController(), "rig"), "design = 'rig' must be a digtwin Rig"),
+                        ((None, rig), "inner = None must be a digtwin.control.Controller")):
+        with pytest.raises(DigtwinError, match=re.escape(words)):
+            DesignedFor(*args)
+    # a 2 ms controller: recorded at its own 500 Hz where one run is made, refused (saying
+    # why) where the cycles compare with the plan's 1 ms samples
+    code, out, err = _run(["simulate", "--step", "--to", "0.05,0.12", "--duration", "1", "--sample-time", "0.002",
+                           "--out", str(tmp_path / "s"), "--json"], capsys)
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["settings"]["output_rate_Hz"] == 500.0 and s["settings"]["sample_time_s"] == 0.002
+    code, out, err = _run(["dig", "--set", "controller.sample_time=2", "--cycles", "2", "--controller", "ilc",
+                           "--out", str(tmp_path / "d")], capsys)
+    assert code == 2 and "does not divide the plan's 0.001 s samples" in err and err.count("\n") == 1
+    # through a symbolic link: the file it points to gets the new content, the link stays
+    (tmp_path / "real").mkdir()
+    (tmp_path / "real" / "rig.toml").write_text("[masses]\nload_mass = 1.0\n")
+    link = tmp_path / "rig_link.toml"
+    link.symlink_to(tmp_path / "real" / "rig.toml")
+    from digtwin.identify.experiments import full_opening_run
+    rec = full_opening_run(rig, "tilt")
+    csv = tmp_path / "flow.csv"
+    np.savetxt(csv, np.column_stack([rec["t"], rec["x"], rec["dp"]]), delimiter=",", comments="",
+               header="t [s],x [m],dp [Pa]")
+    code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--from-csv", str(csv), "--write-rig",
+                           str(link)], capsys)
+    assert code == 0, err
+    assert link.is_symlink() and "nominal_flow" in (tmp_path / "real" / "rig.toml").read_text()
+    assert "load_mass = 1.0" in (tmp_path / "real" / "rig.toml").read_text()
+    # dp in bar headed [Pa]: refused, the tilt carries the beam at every pose
+    bad = tmp_path / "flow_bar.csv"
+    np.savetxt(bad, np.column_stack([rec["t"], rec["x"], rec["dp"] / 1e5]), delimiter=",", comments="",
+               header="t [s],x [m],dp [Pa]")
+    code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--from-csv", str(bad)], capsys)
+    assert code == 2 and "a pressure in bar headed [Pa]?" in err and err.count("\n") == 1
+
+
+def test_eighteenth_corpus_finds_last(tmp_path, capsys):
+    """The eighteenth corpus, last: a reference file with a second of rows missing was
+    bridged by a straight line without a word; a learned file written after a re-plan fit
+    a plan the next session would never make (refused as another task's); `dig --cycles`
+    had no cavitation, above-supply or saturation in its summary; an FRF hint blamed the
+    record's sample time for a --hold given."""
+    rig = digtwin.load_rig()
+    t = np.arange(0.0, 3.0, 1e-3)
+    keep = (t < 1.0) | (t >= 2.0)
+    xp = 0.05 + 0.05 * np.sin(t)
+    ref = Reference.from_arrays(rig, t[keep], xp[keep], np.full(keep.sum(), 0.14))
+    assert len(ref.notes) == 1 and "longest 1.001 s from t = 0.999 s: bridged by a straight line" in ref.notes[0]
+    assert not Reference.from_arrays(rig, t, xp, np.full(t.size, 0.14)).notes
+    assert not Reference.from_arrays(rig, [0.0, 1.0, 5.0], [0.05, 0.06, 0.07], [0.14] * 3).notes   # knots
+    with pytest.warns(PhysicsWarning, match="bridged by a straight line"):
+        sim = digtwin.simulate(rig, ref)
+    assert any("bridged by a straight line" in w for w in sim.summary()["warnings"])
+    # a learned file of a re-planned plan: the next session plans with its limits
+    task = tmp_path / "fast.toml"
+    task.write_text('name = "fast"\n[limits.horizontal]\nvelocity = 0.07\n'
+                    '[[setpoints]]\nx = 0.75\ny = 0.0\nkind = "static"\n'
+                    '[[setpoints]]\nx = 0.90\ny = -0.15\nkind = "dynamic"\n'
+                    '[[setpoints]]\nx = 1.0\ny = -0.05\nkind = "static"\n')
+    learned = tmp_path / "L.json"
+    for k, n in enumerate((3, 2)):
+        code, out, err = _run(["dig", "--task", str(task), "--controller", "ilc", "--cycles", str(n), "--learned",
+                               str(learned), "--out", str(tmp_path / f"d{k}"), "--json"], capsys)
+        assert code == 0, err
+        s = json.loads(out)
+        if k == 0:
+            assert s["per_cycle"][0]["replanned"] and "replanned_limits" in json.loads(learned.read_text())
+            # the physics of the last cycle, as one cycle's summary has them; each cycle's in per_cycle
+            assert set(s["valve_saturated_fraction"]) == {"horizontal", "tilt"} and "cavitation_s" in s
+            assert any("horizontal valve saturated (fully open)" in w for w in s["per_cycle"][0]["warnings"])
+            first = s["per_cycle"][-1]
+        else:
+            assert s["per_cycle"][0]["cycle_time_s"] == pytest.approx(first["cycle_time_s"])
+            assert s["per_cycle"][0]["horizontal"]["max_error_mm"] < 0.1
+    # --hold given: the hint names it
+    from digtwin.identify.frf import TransferFunctionFit
+    fit = TransferFunctionFit(600.0, 0.7, 2e-3, 0.01, hold_given=True)
+    assert fit.hold_given

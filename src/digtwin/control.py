@@ -278,6 +278,12 @@ class DesignedFor(Controller):
     feedback does not remove."""
 
     def __init__(self, inner: Controller, design):
+        from ._args import require_rig
+        if not isinstance(inner, Controller):
+            from .errors import ParameterTypeError
+            raise ParameterTypeError(f"inner = {inner!r:.60} must be a digtwin.control.Controller (e.g. "
+                                     "make_controller('feedforward'))")
+        require_rig(design, "design")
         super().__init__()
         self.inner = inner
         self.design = design

@@ -224,6 +224,21 @@ class _Held:
         return False
 
 
+def through_link(path, option: str | None = None) -> Path:
+    """The file to write for `path`: a symbolic link's target (the file the user keeps,
+    which a rename over the link would leave as it was, the link replaced), else `path`.
+    ParameterError when the link points into a folder that does not exist."""
+    final = Path(path)
+    if not final.is_symlink():
+        return final
+    target = Path(os.path.realpath(final))
+    if not target.parent.is_dir():
+        what = f"{option} {final}" if option else str(final)
+        raise ParameterError(f"{what} is a symbolic link to {target}, whose folder does not exist: make it, or "
+                             "give the file itself")
+    return target
+
+
 class OutputSet:
     """Stage a command's output folder (and its files elsewhere) and commit them together.
 
@@ -269,7 +284,7 @@ class OutputSet:
         """Where to write `path` (a file outside the folder, given by `option`) so that it
         lands with the set. A file named into the folder itself joins the set at the
         commit, unless the set wrote a file of that name (then nothing is committed)."""
-        final = Path(path)
+        final = through_link(path, option)
         if self.target is not None and final.parent.resolve() == self.target.resolve():
             inside = self.dir / ".inside"
             inside.mkdir(exist_ok=True)

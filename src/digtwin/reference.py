@@ -39,6 +39,8 @@ class Reference:
     t0: float
     dt: float
     table: np.ndarray
+    #: what the resampling did that the run should say (a gap bridged by a straight line)
+    notes: tuple = ()
 
     @property
     def t(self) -> np.ndarray:
@@ -151,6 +153,15 @@ class Reference:
                                  f"({t[-1] - t[0]:g} s): give a dt that fits at least twice")
         tu = t[0] + dt * np.arange(n)
         uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=1e-9 * dt)
+        notes = ()
+        step = float(np.median(dts))
+        if not uniform and np.mean(np.abs(dts - step) <= 1e-6 * step) >= 0.5 and np.max(dts) > 10 * step:
+            # an evenly sampled reference with rows missing: the run follows a straight line
+            # across the gap, a path the file does not hold
+            gaps = np.flatnonzero(dts > 10 * step)
+            g = int(gaps[np.argmax(dts[gaps])])
+            notes = (f"the reference has {gaps.size} gap(s) longer than 10 of its {step:.3g} s steps, the longest "
+                     f"{dts[g]:.4g} s from t = {t[g]:.6g} s: bridged by a straight line (rows missing?)",)
 
         def resample(a):
             return a.copy() if uniform else np.interp(tu, t, a)
@@ -168,7 +179,7 @@ class Reference:
             w = arrays.get(wname)
             if w is not None:
                 table[:, 6 + k] = resample(w)
-        return cls(float(t[0]), float(dt), table)
+        return cls(float(t[0]), float(dt), table, notes)
 
     @classmethod
     def step(cls, rig, *, xp0, xm0, xp1=None, xm1=None, t_step=0.1, duration=2.0, dt=1e-3):
@@ -255,7 +266,7 @@ class Reference:
                     raise ParameterError(f"injected current {'wh' if k == 0 else 'wt'} must be a finite "
                                          f"array of {table.shape[0]} samples")
                 table[:, 6 + k] = w
-        return Reference(self.t0, self.dt, table)
+        return Reference(self.t0, self.dt, table, self.notes)
 
 
 #: how far a given rate may integrate from its own column, as a fraction of the larger of

@@ -722,7 +722,7 @@ class SimulationResult:
 # ---------------------------------------------------------------- API
 def simulate(rig, reference, controller: Controller | None = None, *, integrator: str = "compiled",
              formulation: str = "two-chamber", t_end: float | None = None, rtol: float | None = None,
-             output_rate: float = 1000.0, initial=None, method: str | None = None,
+             output_rate: float | None = None, initial=None, method: str | None = None,
              max_steps: int | None = None, soil=None, progress=None, state_scale=None) -> SimulationResult:
     """Run the closed loop.
 
@@ -745,9 +745,10 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         With a sampled controller no step is longer than its period: on the dig
         cycle at 1 kHz every rtol from 1e-5 up takes the same one step per sample
         (the tolerance binds below, e.g. 2507 steps instead of 1752 at 1e-7).
-    output_rate : float
+    output_rate : float, optional
         samples per second of the result [Hz]; with a sampled controller it must
-        divide the controller rate. The run's last instant is always recorded; below
+        divide the controller rate. Default 1 kHz, or the controller's own rate where
+        its period does not divide 1 ms (a 2 ms controller: 500 Hz). The run's last instant is always recorded; below
         the controller rate the summary's errors and pressures are those of the output
         samples, and it says so (``note``).
     initial : (xp, xm), optional
@@ -805,6 +806,9 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     t0 = ref.t0
     from ._args import real, whole
     t_end = ref.t0 + ref.duration if t_end is None else real(t_end, "t_end", "s")
+    if output_rate is None:
+        # 1 kHz, or the controller's own rate where its period does not divide 1 ms
+        output_rate = 1000.0 if Ts <= 0 or abs(1e-3 / Ts - round(1e-3 / Ts)) < 1e-9 * (1e-3 / Ts) else 1.0 / Ts
     output_rate = real(output_rate, "output_rate", "Hz", 0.0, None, open_lo=True)
     if rtol is not None:
         rtol = real(rtol, "rtol", "-")
@@ -828,7 +832,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         if rec_every < 1 or abs(rec_every * Ts - dt_out) > 1e-9 * dt_out:
             raise ParameterError(f"the controller's sample time {Ts:g} s (controller.sample_time, --sample-time) "
                                  f"must divide the output interval {dt_out:g} s (output_rate = {output_rate:g} Hz): "
-                                 "e.g. 1 ms, 0.5 ms or 0.1 ms")
+                                 f"record at the controller's own rate ({1.0 / Ts:.6g} Hz) or a whole fraction of it")
         T = Ts
     else:
         rec_every = 1
@@ -864,7 +868,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         xp0, xm0 = initial
     if y0 is None:
         y0 = initial_state(rig, xp0, xm0, formulation)
-    holding = _holding_warnings(rig, ref, y0[S_LOAD]) + _speed_warnings(rig, ref)
+    holding = list(getattr(ref, "notes", ())) + _holding_warnings(rig, ref, y0[S_LOAD]) + _speed_warnings(rig, ref)
     for w in holding:
         warnings.warn(w, PhysicsWarning, stacklevel=2)
     cont = Ts == 0

@@ -142,7 +142,8 @@ def _dig_cycles(args, rig, task, soil):
     try:
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
                          soil_variation=_soil_variation(args), sensor_noise=_sensor_noise(args), learned=learned,
-                         learned_plan=digest if isinstance(digest, str) else None, progress=update)
+                         learned_plan=digest if isinstance(digest, str) else None, progress=update,
+                         learned_limits=_learned_limits(args, meta) if learned is not None else None)
     finally:
         bar.close()
     out = Path(args.out)
@@ -165,13 +166,20 @@ def _dig_cycles(args, rig, task, soil):
                "ilc_design": None if res.design is None else res.design.as_dict(),
                "cycle_time_s": res.cycles[-1]["cycle_time_s"],
                "tracking": {a: res.cycles[-1][a] for a in ("horizontal", "tilt")}}
+    # the last cycle's physics, as one cycle's summary has them (each cycle's warnings are
+    # in per_cycle and, grouped, in warnings)
+    phys = res.simulation.physics()
+    summary.update({k: phys[k] for k in ("cavitation_s", "above_supply_s", "valve_saturated_fraction")})
     if args.learned and res.learned is None:
         res.warnings.append(f"nothing was learned to write to {args.learned} (learning needs a cycle whose error it "
                             "can act on: give --cycles 2 or more)")
     if args.learned and res.learned is not None:
         files.append(write_learned(_staged(args, args.learned, "--learned"), res.learned, {"rig": rig.name, "task": task.name,
                                                                "cycles": meta.get("cycles", 0) + args.cycles,
-                                                               "plan_sha256": res.plan_digest}))
+                                                               "plan_sha256": res.plan_digest,
+                                                               # the re-planned limits the correction fits
+                                                               **({"replanned_limits": res.learned_limits}
+                                                                  if res.learned_limits else {})}))
     files.append(_write_summary(args, out / "summary.json", summary))
     lines = [f"dig cycles ({args.planner} planner, {args.controller} controller{', soil' if soil else ''}"
              f"{', sensor noise' if args.sensor_noise else ''}):"]
@@ -180,11 +188,26 @@ def _dig_cycles(args, rig, task, soil):
                      f"{c['horizontal']['max_error_mm']:.3f} mm, tilt {c['tilt']['max_error_mm']:.3f} mm "
                      f"(rms {c['horizontal']['rms_error_mm']:.3f} / {c['tilt']['rms_error_mm']:.3f} mm)"
                      + (" re-planned" if c["replanned"] else ""))
+    if _open_line(summary):
+        lines.append("  last cycle's " + _open_line(summary).strip())
     for w in res.warnings:
         lines.append(f"  note: {w}")
     lines.append("wrote " + ", ".join(str(f) for f in files))
     summary["files"] = [str(f) for f in files]
     _emit(args, summary, "\n".join(lines))
+
+
+def _learned_limits(args, meta: dict):
+    """The re-planned limits a learned file was learned on (None: the task as given)."""
+    lim = meta.get("replanned_limits")
+    if lim is None:
+        return None
+    from ..tasks.cycles import check_learned_limits
+    try:
+        check_learned_limits(lim)
+    except ParameterError as exc:
+        raise ParameterError(f"--learned {args.learned}: {exc}") from None
+    return lim
 
 
 def _open_line(s: dict) -> str:

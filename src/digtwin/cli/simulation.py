@@ -84,11 +84,11 @@ def _cmd_simulate(args):
     ctl = make_controller(args.controller, sample_time=st)
     bar, update = _progress_bar("simulate")
     try:
-        # a controller faster than 1 kHz is recorded at its own rate: its errors between
-        # the 1 ms samples are seen
+        # a sampled controller is recorded at its own rate: a faster one's errors between
+        # the 1 ms samples are seen, a slower one (2 ms) has no samples between its own
         period = ctl.sample_time(rig)
         res = simulate(rig, ref, ctl, integrator=args.integrator, formulation=args.formulation,
-                       output_rate=max(1000.0, 1.0 / period) if period > 0 else 1000.0, progress=update)
+                       output_rate=1.0 / period if period > 0 else 1000.0, progress=update)
     finally:
         bar.close()
     summary = {"summary": res.summary(), "settings": res.settings, "stats": res.stats}

@@ -186,7 +186,7 @@ def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_v
         from .._args import real
         T = real(hold, "hold", "s", 0.0, 1.0, open_lo=True)
     fit = TransferFunctionFit(act.valve.natural_frequency, act.valve.damping, T, act.valve.rated_current,
-                              delay=delay, fit_valve=fit_valve, pole=pole).fit(frf)
+                              delay=delay, fit_valve=fit_valve, pole=pole, hold_given=hold is not None).fit(frf)
     if hold is not None and T * fit.band_[1] > np.pi:
         # a controller that holds its output for T cannot drive a response above its own
         # Nyquist frequency pi/T: the hold's model e^{-jwT/2} sinc(wT/2) has passed its

@@ -234,8 +234,9 @@ class TransferFunctionFit:
 
     def __init__(self, valve_wn: float, valve_zeta: float, sample_time: float, rated_current: float,
                  min_coherence: float = 0.9, band=None, delay=None, fit_valve: bool = False,
-                 pole: bool = True):
+                 pole: bool = True, hold_given: bool = False):
         self.valve_wn, self.valve_zeta = float(valve_wn), float(valve_zeta)
+        self.hold_given = bool(hold_given)      # the hold declared (--hold), not the record's step
         self.sample_time, self.rated_current = float(sample_time), float(rated_current)
         self.min_coherence = float(min_coherence)
         self.band = band
@@ -472,7 +473,9 @@ class TransferFunctionFit:
         if not (bad_fit or structured or hints):
             return out
         if not hints:
-            hints = ["the record's time column and units (the hold is taken from its sample time)",
+            hints = [(f"the declared hold of {self.sample_time * 1e3:.4g} ms (--hold) against the record's own "
+                      "sample time" if self.hold_given else
+                      "the record's time column and units (the hold is taken from its sample time)"),
                      "another mode in the band (the other actuator couples away from the start pose)",
                      "a nonlinearity: repeat at another excitation amplitude"]
         lead = "the fit does not explain the record" if (bad_fit or structured) else \

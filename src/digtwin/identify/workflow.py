@@ -349,6 +349,19 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
             raise ParameterError(f"the flow record of the {actuator} actuator moves against a load pressure of "
                                  f"{pl / 1e5:.4g} bar, beyond what the supply gives ({span / 1e5:.4g} bar): no flow "
                                  "gain follows from it (check the record's dp unit, or the rig's supply.pressure)")
+        # the load the actuator carries at the record's position, wherever the other one is:
+        # a load pressure a hundredth of the least of it is a unit slip, not a measurement
+        from ..statics import static_forces
+        k = 0 if actuator == "horizontal" else 1
+        x = float(np.clip(np.median(cols["x"]), 0.0, act.cylinder.stroke))
+        other = np.linspace(0.0, (rig.horizontal, rig.tilt)[1 - k].cylinder.stroke, 41)
+        f = static_forces(rig, *((np.full_like(other, x), other) if k == 0 else (other, np.full_like(other, x))))[k]
+        least = float(np.min(np.abs(f))) / act.cylinder.area
+        if least > 0.1 * span and abs(pl) < 0.01 * least:
+            raise ParameterError(f"the flow record of the {actuator} actuator moves against a load pressure of "
+                                 f"{pl:.3g} Pa, where the {actuator} cylinder carries at least {least / 1e5:.3g} bar "
+                                 "at this position (the beam's weight, wherever the other actuator is): a pressure "
+                                 "in bar headed [Pa]? (check the record's dp unit)")
         if simulated:
             model = {"nominal_flow_m3_s": act.valve.nominal_flow}
         ests.append(Estimate(f"{actuator}.valve.nominal_flow", res["nominal_flow_m3_s"],

@@ -74,6 +74,10 @@ class CyclesResult:
     learned: object
     design: object
     warnings: list = field(default_factory=list)
+    #: the velocity, acceleration and jerk limits [SI, per axis] of the re-planned task the
+    #: ``learned`` correction fits (None: the task as given): for the next session's
+    #: ``learned_limits``
+    learned_limits: dict | None = None
 
     @property
     def plan_digest(self) -> str:
@@ -186,7 +190,7 @@ def replan_scale(design, sim, ref, theta, leakage, axis: int, margin: float = 0.
 def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None, planner: str = "optimal",
                soil=None, soil_variation: float = 0.2, sensor_noise: SensorNoise | None = SensorNoise(),
                seed: int = 0, learned=None, learned_plan: str | None = None, replan: bool = True,
-               gamma: float = 0.7, progress=None) -> CyclesResult:
+               gamma: float = 0.7, progress=None, learned_limits=None) -> CyclesResult:
     """Run `cycles` dig cycles on `rig` (the machine) with a controller and a plan made
     on `design` (default `rig`: the controller knows the machine). Each cycle starts
     from rest at the plan's start (learning's identical initial condition: on the rig
@@ -202,6 +206,9 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     learned : a correction from an earlier session, (t0, dt, (n, 2) A), to start from
     learned_plan : the :func:`plan_digest` of the plan `learned` was learned on (the
         result's ``plan_digest``): refused unless this session's plan has it
+    learned_limits : the re-planned limits `learned` was learned on (the result's
+        ``learned_limits``): the task is planned with them, as the session that learnt
+        it ended
     """
     from ..control import AdaptiveFeedforwardController, Controller, DesignedFor, LearnedFeedforward, make_controller
     from ..learning import design_ilc, ilc_update
@@ -211,8 +218,15 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     from .dig import default_dig_task
     if not isinstance(cycles, int) or isinstance(cycles, bool) or not 1 <= cycles <= 1000:
         raise ParameterError(f"cycles = {cycles!r} must be an integer from 1 to 1000")
+    from .._args import real, whole
+    from ..errors import ParameterTypeError
+    soil_variation = real(soil_variation, "soil_variation", "-", 0.0, 1.0)
     if not (0.0 <= soil_variation < 1.0):
         raise ParameterError(f"soil_variation = {soil_variation!r} must be in [0, 1)")
+    seed = whole(seed, "seed", 0)
+    if sensor_noise is not None and not isinstance(sensor_noise, SensorNoise):
+        raise ParameterTypeError(f"sensor_noise = {sensor_noise!r:.40} must be a digtwin.tasks.cycles.SensorNoise "
+                                 "or None")
     design = rig if design is None else design
     task = default_dig_task(design) if task is None else task
     learning = controller == "ilc"
@@ -225,6 +239,9 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     ilc = design_ilc(design, gamma=gamma) if learning else None
     correction = learned if learning else None
     rng = np.random.default_rng(seed)
+    replanned = None
+    if learned is not None and learned_limits is not None:
+        task, replanned = _with_limits(task, learned_limits), learned_limits
     traj = plan(design, task, method=planner)
     if learned is not None:
         t0l, dtl, tab = learned
@@ -245,6 +262,14 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
             raise ParameterError("the learned feedforward was learned on another plan of this task (the same duration, "
                                  "another path: setpoints changed or reordered?): a correction in time fits only the "
                                  "plan it was learned on; start without it")
+    Ts = inner.sample_time(design)
+    grid = as_reference(design, traj).dt
+    if Ts > 0 and abs(grid / Ts - round(grid / Ts)) > 1e-9 * grid / Ts:
+        # each cycle is compared with the plan, and learnt from, at the plan's samples
+        raise ParameterError(f"the controller's sample time {Ts:g} s (controller.sample_time) does not divide the "
+                             f"plan's {grid:g} s samples, at which the cycles are compared and learnt from: give "
+                             f"a period of {grid:g} s or a whole fraction of it (a single run, digtwin simulate or "
+                             "dig without --cycles, takes any)")
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning
@@ -263,7 +288,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         soil_k = _vary_soil(soil, rng, soil_variation)
         if soil_k is not None:
             kw["soil"] = soil_k
-        sim = simulate(rig, noisy, ctl, **kw)
+        sim = simulate(rig, noisy, ctl, output_rate=1.0 / grid, **kw)
         if sensor_noise is not None:
             sim = sim.against(ref)    # its record against the plan: the true error, not the noisy one
         n = min(sim.t.size, ref.table.shape[0])
@@ -330,6 +355,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                 if not np.any(keep[2]):
                     keep = None
             traj = new_traj
+            replanned = {k: [float(v) for v in getattr(cur_task.limits, k)] for k in ("velocity", "acceleration", "jerk")}
             correction, prev_correction, best_norm = keep, None, np.inf
             entry["replanned"] = True
             warnings.append(f"cycle {k + 1}: the {' and '.join(('horizontal', 'tilt')[a] for a in weak)} valve "
@@ -355,7 +381,29 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
             upd = _after_settling(upd, ref.t[:n], inner.settled_after(design))
         correction = (ref.t0, ref.dt, upd)
     warnings += _cycle_warnings(out)
-    return CyclesResult(out, traj, sim, correction if learning else None, ilc, warnings)
+    return CyclesResult(out, traj, sim, correction if learning else None, ilc, warnings,
+                        replanned if learning and correction is not None else None)
+
+
+def _with_limits(task, limits):
+    """`task` with the velocity, acceleration and jerk limits of `limits` ({name: [h, t]} SI)."""
+    return dataclasses.replace(task, limits=task.limits.replace(**check_learned_limits(limits)))
+
+
+def check_learned_limits(limits) -> dict:
+    """``{velocity, acceleration, jerk: array (2,)}`` from a learned file's re-planned limits;
+    ParameterError naming what is wrong."""
+    from collections.abc import Mapping
+    if not isinstance(limits, Mapping) or set(limits) != {"velocity", "acceleration", "jerk"}:
+        raise ParameterError(f"learned_limits = {limits!r:.80} must hold velocity, acceleration and jerk, each "
+                             "[horizontal, tilt] (SI)")
+    arrays = {}
+    for k, v in limits.items():
+        a = np.asarray(v, float) if isinstance(v, (list, tuple, np.ndarray)) else np.array([np.nan])
+        if a.shape != (2,) or not np.all(np.isfinite(a) & (a > 0)):
+            raise ParameterError(f"learned_limits {k} = {v!r:.60} must be two positive numbers [horizontal, tilt] (SI)")
+        arrays[k] = a
+    return arrays
 
 
 def _cycle_warnings(cycles) -> list:

@@ -41,7 +41,7 @@ class DigResult:
 def _path_error(traj, sim):
     """Max distance [m] of the executed end-effector from the planned one at the same
     time, and from the planned path (closest point)."""
-    s = traj.sample(1000.0)
+    s = traj.sample(sim.settings.get("output_rate_Hz", 1000.0))      # at the run's own samples
     n = min(s["t"].size, sim.t.size)
     ex, ey = sim.x_L[:n], sim.y_L[:n]
     tracking = float(np.max(np.hypot(ex - s["x"][:n], ey - s["y"][:n])))

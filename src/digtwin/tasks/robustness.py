@@ -19,7 +19,7 @@ from importlib import resources
 
 import numpy as np
 
-from ..errors import ParameterError, SimulationError
+from ..errors import ParameterError, ParameterTypeError, SimulationError
 from ..units import MM
 
 __all__ = ["default_spreads", "parse_spreads", "sample_rigs", "run_robustness", "RobustnessResult"]
@@ -72,6 +72,25 @@ def parse_spreads(tree) -> dict[str, tuple[float, str]]:
     return out
 
 
+def as_spreads(spreads) -> dict[str, tuple[float, str]]:
+    """The API's spreads, ``{name: (rel_sd, source)}`` (or ``name: rel_sd``, or ``name:
+    {"rel_sd": ..., "source": ...}``), checked as an uncertainty file's entries are."""
+    from collections.abc import Mapping
+    if not isinstance(spreads, Mapping):
+        raise ParameterTypeError(f"spreads = {spreads!r:.60} must be a mapping {{rig parameter: (rel_sd, source)}}")
+    table = {}
+    for name, entry in spreads.items():
+        if isinstance(entry, (tuple, list)):
+            if len(entry) != 2:
+                raise ParameterError(f"spreads[{name!r}] = {entry!r:.60} must be (rel_sd, source), a rel_sd, or "
+                                     "{'rel_sd': ..., 'source': ...}")
+            entry = {"rel_sd": entry[0], "source": entry[1]}
+        if isinstance(entry, (np.floating, np.integer)):
+            entry = entry.item()
+        table[name] = entry
+    return parse_spreads({"spread": table})
+
+
 def default_spreads() -> dict[str, tuple[float, str]]:
     """The shipped uncertainty of the default rig (``data/uncertainty.toml``)."""
     text = resources.files("digtwin").joinpath("data/uncertainty.toml").read_text()
@@ -83,8 +102,12 @@ def sample_rigs(rig, spreads, runs: int, seed: int = 0, failed: list | None = No
     returns ``(rigs, names, factors)`` with factors (runs, len(names)). With a list
     `failed`, a sample that makes no valid rig (a geometry that cannot be assembled, say)
     is None in `rigs` and ``(run, reason)`` in `failed`; without, it raises."""
+    from .._args import whole
     from ..rig import field_specs
     specs = field_specs()
+    spreads = as_spreads(spreads)
+    runs = whole(runs, "runs", 1)
+    seed = whole(seed, "seed", 0)
     names = list(spreads)
     sd = np.array([spreads[n][0] for n in names])
     rng = np.random.default_rng(seed)
@@ -261,12 +284,22 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     from ..simulate import simulate
     from ..trajectory import plan
     from .dig import default_dig_task
-    if not isinstance(runs, int) or runs < 2:
+    from .._args import real, whole
+    from .cycles import SensorNoise
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 2:
         raise ParameterError(f"runs = {runs!r} must be an integer >= 2")
+    seed = whole(seed, "seed", 0)
+    cycles = whole(cycles, "cycles", 1, 1000)
+    soil_variation = real(soil_variation, "soil_variation", "-", 0.0, 1.0)
+    if not 0.0 <= soil_variation < 1.0:
+        raise ParameterError(f"soil_variation = {soil_variation!r} must be in [0, 1)")
+    if sensor_noise is not None and not isinstance(sensor_noise, SensorNoise):
+        raise ParameterTypeError(f"sensor_noise = {sensor_noise!r:.40} must be a digtwin.tasks.cycles.SensorNoise "
+                                 "or None")
     if controller == "ilc" and cycles == 1:
         raise ParameterError("controller 'ilc' learns from one cycle to the next: give cycles = 2 or more "
                              "(--cycles N)")
-    spreads = default_spreads() if spreads is None else spreads
+    spreads = default_spreads() if spreads is None else as_spreads(spreads)
     check_spreads(rig, spreads)
     task = default_dig_task(rig) if task is None else task
     traj = plan(rig, task, method=planner)
