@@ -1694,3 +1694,67 @@ def test_eighteenth_corpus_finds_last(tmp_path, capsys):
     from digtwin.identify.frf import TransferFunctionFit
     fit = TransferFunctionFit(600.0, 0.7, 2e-3, 0.01, hold_given=True)
     assert fit.hold_given
+
+
+def test_nineteenth_corpus_finds(tmp_path, capsys):
+    """The nineteenth corpus: a learned file's re-planned limits were taken unchecked
+    (1e300 m/s, true); a loop of symbolic links as --learned or --write-rig ended in an
+    internal error; a reference's gap went without a note where the logger's stamps
+    jitter; the GUI session took a task that is no Task, and an unknown method."""
+    from digtwin.gui import ToolboxSession
+    from digtwin.tasks.cycles import _with_limits
+    from digtwin.tasks.dig import default_dig_task
+    rig = digtwin.load_rig()
+    task = default_dig_task(rig)
+    ok = {"velocity": [0.04, 0.1], "acceleration": [0.1, 0.5], "jerk": [1.0, 5.0]}
+    assert _with_limits(task, ok, rig).limits.velocity.tolist() == [0.04, 0.1]
+    for bad, words in (({**ok, "velocity": [1e300, 1e300]}, "limit horizontal.velocity = 1e+300 m/s is out of range"),
+                       ({**ok, "velocity": [True, True]}, "velocity = [True, True] must be two positive numbers"),
+                       ({**ok, "jerk": ["1", "1"]}, "jerk = ['1', '1'] must be two positive numbers"),
+                       ({"velocity": [1, 1]}, "must hold velocity, acceleration and jerk")):
+        with pytest.raises(digtwin.ParameterError, match=re.escape(words)):
+            _with_limits(task, bad, rig)
+    a, b = tmp_path / "loopA", tmp_path / "loopB"
+    b.symlink_to(a)
+    a.symlink_to(b)
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", str(a),
+                           "--out", str(tmp_path / "d")], capsys)
+    assert code == 2 and f"--learned {a} is a loop of symbolic links" in err and err.count("\n") == 1
+    assert not (tmp_path / "d").exists()
+    t = np.arange(0.0, 3.0, 1e-3)
+    keep = (t < 1.0) | (t >= 1.4)
+    tt = t[keep].copy()
+    tt[1:-1] += np.random.default_rng(1).uniform(-2e-5, 2e-5, tt.size - 2)     # a logger's 2 % jitter
+    ref = Reference.from_arrays(rig, tt, 0.05 + 0.05 * np.sin(tt), np.full(tt.size, 0.14))
+    assert len(ref.notes) == 1 and "the longest 0.401 s" in ref.notes[0]
+    with pytest.raises(digtwin.errors.ParameterTypeError, match="task = 'dig' must be a digtwin Task"):
+        ToolboxSession(rig, task="dig")
+    with pytest.raises(digtwin.ParameterError, match="method = 'bogus' is not known"):
+        ToolboxSession(rig, method="bogus")
+
+
+def test_nineteenth_corpus_finds_periods():
+    """The nineteenth corpus, controller periods: robustness of several cycles at a 2 ms
+    period failed every run (the CLI's summary line then an internal error) where the
+    cycles refuse it once; a sweep over controller.sample_time ran each chunk at its
+    first point's period (the 3 ms row held the 1 ms row's error)."""
+    import tomllib
+    from importlib import resources
+    from digtwin.control import FeedforwardController
+    from digtwin.simulate import simulate_batch
+    from digtwin.tasks.robustness import run_robustness
+    from digtwin.tasks.sweep import run_chunk
+    rig = digtwin.load_rig()
+    slow = rig.with_overrides({"controller.sample_time": "2 ms"})
+    with pytest.raises(digtwin.ParameterError, match="does not divide the plan's 0.001 s samples"):
+        run_robustness(slow, spreads={"supply.bulk_modulus": 0.05}, runs=2, cycles=2)
+    tree = tomllib.loads(resources.files("digtwin").joinpath("data/dig_task.toml").read_text())
+    rows = run_chunk(rig, tree, [(0, {"controller.sample_time": 1e-3}), (1, {"controller.sample_time": 3e-3})])
+    three = rig.with_overrides({"controller.sample_time": "3 ms"})
+    alone = digtwin.simulate(three, digtwin.plan(three, digtwin.trajectory.task.task_from_dict(three, tree)),
+                             FeedforwardController())
+    assert rows[1]["max_error_p_m"] == pytest.approx(np.max(np.abs(alone.error_p)), rel=1e-6)
+    assert rows[1]["max_error_p_m"] > 1.5 * rows[0]["max_error_p_m"]
+    traj = digtwin.plan(rig, digtwin.trajectory.task.task_from_dict(rig, tree))
+    with pytest.raises(digtwin.ParameterError, match=r"rigs\[1\]'s controller runs every 0.003 s"):
+        simulate_batch([rig, three], traj, FeedforwardController())

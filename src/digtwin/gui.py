@@ -62,9 +62,19 @@ class ToolboxSession:
     """
 
     def __init__(self, rig, task: Task | None = None, method: str = "optimal"):
+        from ._args import require_rig
+        from .errors import ParameterTypeError
+        from .trajectory import PLANNERS
+        require_rig(rig)
+        if method not in PLANNERS:
+            raise ParameterError(f"method = {method!r} is not known: choose one of "
+                                 + ", ".join(repr(k) for k in PLANNERS))
         if task is None:
             from .tasks.dig import default_dig_task
             task = default_dig_task(rig)
+        if not isinstance(task, Task):
+            raise ParameterTypeError(f"task = {task!r:.60} must be a digtwin Task (digtwin.load_task(rig, file), "
+                                     "or None for the dig task)")
         self.rig = rig
         self.name = task.name
         self.limits = task.limits

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import ctypes
 import datetime
+import errno
 import hashlib
 import json
 import os
@@ -231,9 +232,14 @@ def through_link(path, option: str | None = None) -> Path:
     final = Path(path)
     if not final.is_symlink():
         return final
+    what = f"{option} {final}" if option else str(final)
+    try:
+        os.stat(final)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise ParameterError(f"{what} is a loop of symbolic links: give a file, or a link to one") from None
     target = Path(os.path.realpath(final))
     if not target.parent.is_dir():
-        what = f"{option} {final}" if option else str(final)
         raise ParameterError(f"{what} is a symbolic link to {target}, whose folder does not exist: make it, or "
                              "give the file itself")
     return target

@@ -155,9 +155,9 @@ class Reference:
         uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=1e-9 * dt)
         notes = ()
         step = float(np.median(dts))
-        if not uniform and np.mean(np.abs(dts - step) <= 1e-6 * step) >= 0.5 and np.max(dts) > 10 * step:
-            # an evenly sampled reference with rows missing: the run follows a straight line
-            # across the gap, a path the file does not hold
+        if not uniform and np.median(np.abs(dts - step)) <= 0.1 * step and np.max(dts) > 10 * step:
+            # an evenly sampled reference (a logger's jitter aside) with rows missing: the run
+            # follows a straight line across the gap, a path the file does not hold
             gaps = np.flatnonzero(dts > 10 * step)
             g = int(gaps[np.argmax(dts[gaps])])
             notes = (f"the reference has {gaps.size} gap(s) longer than 10 of its {step:.3g} s steps, the longest "

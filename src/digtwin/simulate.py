@@ -1306,6 +1306,10 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
                              "run it with simulate()")
     base = as_reference(rigs[0], reference)
     Ts = controller.sample_time(rigs[0])
+    other = next((k for k, r in enumerate(rigs) if controller.sample_time(r) != Ts), None)
+    if other is not None:          # one call steps every run at one period
+        raise ParameterError(f"simulate_batch: rigs[{other}]'s controller runs every {controller.sample_time(rigs[other]):g} "
+                             f"s, rigs[0]'s every {Ts:g} s: batch rigs of one controller period together")
     if Ts <= 0:
         raise ParameterError("simulate_batch needs a sampled controller (sample_time > 0)")
     mcode, rdef = METHODS[method]

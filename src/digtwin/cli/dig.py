@@ -80,13 +80,16 @@ def _cmd_robustness(args):
         m = {k: ("-" if v is None else f"{v:.2f}") for k, v in s["max_error"][a].items()}
         lines.append(f"  {a}: max |error| nominal {s['nominal'][a]['max_error_mm']:.2f} mm; over the rigs median "
                      f"{m['median_mm']} mm, 95 % {m['p95_mm']} mm, worst {m['max_mm']} mm")
+    def mm(v):                   # a statistic of no run (every run failed) is "-"
+        import math
+        return "-" if v is None or not math.isfinite(v) else f"{v:.3f}"
     for pc in s.get("per_cycle", []):
         m = pc["max_error"]
         ct = pc["cycle_time_s"]
         span = f", up to {ct['max']:.2f} s" if ct["max"] > ct["median"] + 0.005 else ""
         lines.append(f"  cycle {pc['cycle']:3d} ({ct['median']:.2f} s{span}): horizontal 95 % "
-                     f"{m['horizontal']['p95_mm']:.3f} mm, worst {m['horizontal']['max_mm']:.3f} mm; tilt 95 % "
-                     f"{m['tilt']['p95_mm']:.3f} mm, worst {m['tilt']['max_mm']:.3f} mm")
+                     f"{mm(m['horizontal']['p95_mm'])} mm, worst {mm(m['horizontal']['max_mm'])} mm; tilt 95 % "
+                     f"{mm(m['tilt']['p95_mm'])} mm, worst {mm(m['tilt']['max_mm'])} mm")
     if s.get("per_cycle"):
         lines.append(f"  runs with a later cycle worse than the first: {len(s['runs_with_a_cycle_worse_than_the_first'])}"
                      + (f" ({len(s['runs_with_a_cycle_worse_than_the_first_by_more_than_the_sensor_step'])} by more than"
@@ -143,7 +146,7 @@ def _dig_cycles(args, rig, task, soil):
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
                          soil_variation=_soil_variation(args), sensor_noise=_sensor_noise(args), learned=learned,
                          learned_plan=digest if isinstance(digest, str) else None, progress=update,
-                         learned_limits=_learned_limits(args, meta) if learned is not None else None)
+                         learned_limits=_learned_limits(args, meta, task, rig) if learned is not None else None)
     finally:
         bar.close()
     out = Path(args.out)
@@ -197,14 +200,15 @@ def _dig_cycles(args, rig, task, soil):
     _emit(args, summary, "\n".join(lines))
 
 
-def _learned_limits(args, meta: dict):
-    """The re-planned limits a learned file was learned on (None: the task as given)."""
+def _learned_limits(args, meta: dict, task, rig):
+    """The re-planned limits a learned file was learned on (None: the task as given),
+    checked as the task's own are."""
     lim = meta.get("replanned_limits")
     if lim is None:
         return None
-    from ..tasks.cycles import check_learned_limits
+    from ..tasks.cycles import _with_limits
     try:
-        check_learned_limits(lim)
+        _with_limits(task, lim, rig)
     except ParameterError as exc:
         raise ParameterError(f"--learned {args.learned}: {exc}") from None
     return lim

@@ -241,7 +241,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     rng = np.random.default_rng(seed)
     replanned = None
     if learned is not None and learned_limits is not None:
-        task, replanned = _with_limits(task, learned_limits), learned_limits
+        task, replanned = _with_limits(task, learned_limits, design), learned_limits
     traj = plan(design, task, method=planner)
     if learned is not None:
         t0l, dtl, tab = learned
@@ -262,14 +262,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
             raise ParameterError("the learned feedforward was learned on another plan of this task (the same duration, "
                                  "another path: setpoints changed or reordered?): a correction in time fits only the "
                                  "plan it was learned on; start without it")
-    Ts = inner.sample_time(design)
-    grid = as_reference(design, traj).dt
-    if Ts > 0 and abs(grid / Ts - round(grid / Ts)) > 1e-9 * grid / Ts:
-        # each cycle is compared with the plan, and learnt from, at the plan's samples
-        raise ParameterError(f"the controller's sample time {Ts:g} s (controller.sample_time) does not divide the "
-                             f"plan's {grid:g} s samples, at which the cycles are compared and learnt from: give "
-                             f"a period of {grid:g} s or a whole fraction of it (a single run, digtwin simulate or "
-                             "dig without --cycles, takes any)")
+    grid = check_cycle_period(inner, design, traj)
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning
@@ -385,9 +378,30 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                         replanned if learning and correction is not None else None)
 
 
-def _with_limits(task, limits):
-    """`task` with the velocity, acceleration and jerk limits of `limits` ({name: [h, t]} SI)."""
-    return dataclasses.replace(task, limits=task.limits.replace(**check_learned_limits(limits)))
+def check_cycle_period(controller, rig, traj) -> float:
+    """The plan's sample period [s], at which the cycles are compared with it and learnt
+    from; ParameterError where `controller`'s period on `rig` does not divide it."""
+    from ..reference import as_reference
+    Ts = controller.sample_time(rig)
+    grid = as_reference(rig, traj).dt
+    if Ts > 0 and abs(grid / Ts - round(grid / Ts)) > 1e-9 * grid / Ts:
+        raise ParameterError(f"the controller's sample time {Ts:g} s (controller.sample_time) does not divide the "
+                             f"plan's {grid:g} s samples, at which the cycles are compared and learnt from: give "
+                             f"a period of {grid:g} s or a whole fraction of it (a single run, digtwin simulate or "
+                             "dig without --cycles, takes any)")
+    return grid
+
+
+def _with_limits(task, limits, rig):
+    """`task` with the velocity, acceleration and jerk limits of `limits` ({name: [h, t]} SI),
+    checked as a task file's are (within the span of `rig`'s default limits)."""
+    from ..trajectory.task import _validate
+    arrays = check_learned_limits(limits)
+    try:
+        new = _validate(rig, task.setpoints, task.limits.replace(**arrays), task.name, task.end_time)
+    except ParameterError as exc:
+        raise ParameterError(f"learned_limits: {exc}") from None
+    return dataclasses.replace(new, soil=task.soil)
 
 
 def check_learned_limits(limits) -> dict:
@@ -399,9 +413,11 @@ def check_learned_limits(limits) -> dict:
                              "[horizontal, tilt] (SI)")
     arrays = {}
     for k, v in limits.items():
-        a = np.asarray(v, float) if isinstance(v, (list, tuple, np.ndarray)) else np.array([np.nan])
+        ok = isinstance(v, (list, tuple, np.ndarray)) and all(
+            isinstance(e, (int, float, np.integer, np.floating)) and not isinstance(e, (bool, np.bool_)) for e in v)
+        a = np.asarray(v, float) if ok else np.array([np.nan])
         if a.shape != (2,) or not np.all(np.isfinite(a) & (a > 0)):
-            raise ParameterError(f"learned_limits {k} = {v!r:.60} must be two positive numbers [horizontal, tilt] (SI)")
+            raise ParameterError(f"learned_limits: {k} = {v!r:.60} must be two positive numbers [horizontal, tilt] (SI)")
         arrays[k] = a
     return arrays
 

@@ -304,6 +304,10 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     task = default_dig_task(rig) if task is None else task
     traj = plan(rig, task, method=planner)
     ctl = DesignedFor(make_controller("feedforward" if controller == "ilc" else controller), rig)
+    multi = cycles > 1 or controller == "ilc" or sensor_noise is not None
+    if multi:                     # a period the cycles cannot run at is refused once, not per rig
+        from .cycles import check_cycle_period
+        check_cycle_period(ctl, rig, traj)
     kwargs = {} if soil is None else {"soil": soil}
     nominal = simulate(rig, traj, ctl, **kwargs)
     unbuilt = []
@@ -312,7 +316,6 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     errors = np.full((runs, 2), np.nan)
     rms = np.full((runs, 2), np.nan)
     failures = []
-    multi = cycles > 1 or controller == "ilc" or sensor_noise is not None
     per_cycle = np.full((runs, max(1, cycles), 2), np.nan)
     cycle_times = np.full((runs, max(1, cycles)), np.nan)
     worse_than_first, worse_beyond = [], []

@@ -153,6 +153,7 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
     from ..trajectory.task import task_from_dict
     from ..trajectory.task import default_limits
     rows, groups, plans, tasks = {}, {}, {}, {}
+    ctl = make_controller(controller)
     tree_key = json.dumps(task_tree, sort_keys=True, default=str)     # once, not per point
     col = {c: i for i, c in enumerate(BATCH_COLUMNS)}
     for idx, point in points:
@@ -177,12 +178,12 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
                 plans[key] = _cached_plan(key, prig, task, planner, plan, as_reference)
             from .dig import setpoint_holding_check
             row["warning"] = "; ".join(setpoint_holding_check(prig, task))
-            groups.setdefault(key, []).append((idx, prig, row))
+            # one compiled call runs one controller period: points of other periods apart
+            groups.setdefault((key, ctl.sample_time(prig)), []).append((idx, prig, row))
         except DigtwinError as exc:
             rows[idx] = {**row, **{m: None for m in METRICS}, "status": "failed", "reason": _one_line(exc),
                          "warning": ""}
-    ctl = make_controller(controller)
-    for key, members in groups.items():
+    for (key, _), members in groups.items():
         traj, ref = plans[key]
         try:
             b = simulate_batch([m[1] for m in members], ref, ctl)
