@@ -77,8 +77,9 @@ def test_fmu_with_the_controller_inside(tmp_path, capsys):
     t = np.arange(0.0, T + 1e-9, 1e-3)
     ref = Reference.from_arrays(rig, t, np.where(t >= 0.2, xp0 + 0.02, xp0), np.where(t >= 0.2, xm0 - 0.01, xm0),
                                 np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), dt=1e-3)
-    r = simulate(rig, ref, PController(), initial=(xp0, xm0), method="bogacki-shampine")
+    r = simulate(rig, ref, PController(), method="bogacki-shampine")      # both at the loop's equilibrium
     n = min(out.size, r.t.size)
     assert abs(out["xp"][n - 1] - (xp0 + 0.02)) < 0.01           # the P loop brings it near the reference
     assert np.max(np.abs(out["xp"][:n] - r.xp[:n])) < 1e-9
     assert np.max(np.abs(out["xm"][:n] - r.xm[:n])) < 1e-9
+    assert xm0 - out["xm"][0] == pytest.approx(2.35e-3, abs=0.05e-3)      # the P loop's holding offset, from the start

@@ -1737,7 +1737,12 @@ def test_nineteenth_corpus_finds_periods():
     """The nineteenth corpus, controller periods: robustness of several cycles at a 2 ms
     period failed every run (the CLI's summary line then an internal error) where the
     cycles refuse it once; a sweep over controller.sample_time ran each chunk at its
-    first point's period (the 3 ms row held the 1 ms row's error)."""
+    first point's period (the 3 ms row held the 1 ms row's error); a period that does not
+    divide the run rounded its end (0.501 s beside t_end 0.5, or short of it); the FMU's
+    stepper took a step of a billion periods, and with the controller inside started off
+    its loop's equilibrium (2.35 mm from simulate); the friction, flow and breakaway
+    experiments ran at a 2 ms controller's rate (a breakaway of 7.4 N for 16.2 N); a
+    slow controller's record said nothing of its sparse samples."""
     import tomllib
     from importlib import resources
     from digtwin.control import FeedforwardController
@@ -1758,3 +1763,21 @@ def test_nineteenth_corpus_finds_periods():
     traj = digtwin.plan(rig, digtwin.trajectory.task.task_from_dict(rig, tree))
     with pytest.raises(digtwin.ParameterError, match=r"rigs\[1\]'s controller runs every 0.003 s"):
         simulate_batch([rig, three], traj, FeedforwardController())
+    # a run whose period does not divide it ends at the first sample at or after its end, and says so
+    ref = Reference.step(rig, xp0=0.02, xm0=0.142, xp1=0.05, xm1=0.142, t_step=0.1, duration=0.5)
+    r = digtwin.simulate(three, ref, FeedforwardController())
+    s = r.summary()
+    assert s["duration_s"] == pytest.approx(0.501) and r.settings["t_end_s"] == pytest.approx(0.501)
+    assert any("the run ends at 0.501 s" in w for w in s["warnings"])
+    assert "at the controller's own 333.333 Hz samples" in s["note"]
+    # the co-simulation stepper: a step of a billion periods refused; the loop's equilibrium at the start
+    from digtwin.simulate import PlantStepper
+    with pytest.raises(digtwin.ParameterError, match="controller periods of 0.001 s, over the 2e"):
+        PlantStepper(rig, inputs="references").step(1e6, 0.02, 0.142)
+    st = PlantStepper(rig, inputs="references")
+    held = digtwin.simulate(rig, Reference.step(rig, xp0=0.02, xm0=0.142, duration=0.2))
+    assert st.outputs()["xm"] == pytest.approx(held.xm[0], abs=1e-12) and 0.142 - held.xm[0] > 2e-3
+    # the virtual experiments that log at 1 kHz refuse a period that does not divide it
+    from digtwin.identify.experiments import breakaway_runs
+    with pytest.raises(digtwin.ParameterError, match="virtual breakaway experiment logs at 1 kHz"):
+        breakaway_runs(slow, "tilt")

@@ -645,6 +645,10 @@ class SimulationResult:
             # what the record holds: the errors between its samples are not seen
             out["note"] = (f"errors and pressures from the {rate:g} Hz output samples; the controller ran at "
                            f"{1.0 / Ts:g} Hz (record at its rate, output_rate = {1.0 / Ts:g}, for every sample)")
+        elif Ts and Ts > 1e-3 * (1 + 1e-9):
+            # a run is recorded at its controller's samples: a slow one's are far apart
+            out["note"] = (f"errors and pressures at the controller's own {1.0 / Ts:g} Hz samples: the motion between "
+                           "them is not in the record")
         for key, err, stroke in (("horizontal", s["error_p"], self.rig.horizontal.cylinder.stroke),
                                  ("tilt", s["error_m"], self.rig.tilt.cylinder.stroke)):
             emax = float(np.max(np.abs(err)))
@@ -837,12 +841,15 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     else:
         rec_every = 1
         T = dt_out
-    n_int = int(round((t_end - t0) / T))
+    # the periods that cover [t0, t_end]: the run ends at the first sample at or after
+    # t_end (a 0.5 s reference at a 3 ms period runs 167 periods, to 0.501 s)
+    n_int = int(np.ceil(min((t_end - t0) / T, 1e18) - 1e-9))
+    t_run = t0 + n_int * T
     if n_int > MAX_INTERVALS:
         raise ParameterError(f"a {t_end - t0:.4g} s run at a {T:g} s controller period is {n_int:.3g} periods, over "
                              f"the {MAX_INTERVALS:.0e} a run may take (hours of computing): shorten the run or "
                              "lengthen the controller's sample time")
-    if n_int < 1:
+    if n_int < 1 or t_end - t0 < T * (1.0 - 1e-9):
         raise ParameterError(f"the run lasts {t_end - t0:.3g} s, shorter than one "
                              f"{'controller period' if Ts > 0 else 'output interval'} ({T:g} s): "
                              "give a reference (or t_end) at least that long")
@@ -944,6 +951,9 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
                            out_y, out_i, progress)
         name = method or "Radau"
     stats["wall_s"] = time.perf_counter() - wall
+    if abs(t_run - t_end) > 1e-9 * max(1.0, abs(t_end)):
+        holding = holding + [f"the run ends at {t_run:.6g} s, the first controller sample at or after the "
+                             f"asked end {t_end:.6g} s (a {T:g} s period does not divide the {t_end - t0:.6g} s run)"]
     # the compiled kernel refuses every non-finite step itself (status 2); SciPy does not
     if integrator != "compiled" and not np.all(np.isfinite(out_y)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(out_y), axis=1))[0])
@@ -952,7 +962,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         name = "abm2 (heun-euler: a continuous controller changes the command within a step)"
     settings = {"integrator": integrator, "method": name, "formulation": formulation, "rtol": rtol,
                 "warnings": holding, "current_limit_A": [float(C[6]), float(C[7])], "drive_reach": drive_reach(C),
-                "sample_time_s": Ts, "output_rate_Hz": output_rate, "t_end_s": t_end,
+                "sample_time_s": Ts, "output_rate_Hz": output_rate, "t_end_s": t_run,
                 "controller": controller.describe(rig),
                 "soil": None if soil is None else soil.describe()}
     return _assemble(rig, ref, out_t, out_y, out_i, P, form, settings, stats)
@@ -971,7 +981,9 @@ class PlantStepper:
         step, limited to the rated current); "references": piston references [m] go
         to `controller` (default the rig's P controller) inside.
     initial : (xp, xm), optional
-        piston positions at rest to start from [m]; default the start pose (4.17).
+        piston positions at rest to start from [m]; default the start pose (4.17), and
+        with "references" the loop's equilibrium there, as :func:`simulate` starts (a P
+        loop holds a leaking, loaded tilt 2.35 mm short of its reference).
     method, rtol : as in :func:`simulate`; default Bogacki-Shampine 3(2), rtol 1e-6.
 
     ``step(h, u1, u2)`` advances by h [s]; ``outputs()`` gives the pistons, their
@@ -1012,6 +1024,16 @@ class PlantStepper:
                 raise ParameterError(f"initial = {initial!r:.60} must be the two piston positions (xp, xm) [m]")
             xp0, xm0 = _within_strokes(rig, ini, "initial")
         self.y = initial_state(rig, float(xp0), float(xm0))
+        if inputs == "references" and initial is None:
+            # the loop at rest with its references at the start pose: where simulate starts
+            from .reference import Reference
+            held = Reference.from_arrays(rig, [0.0, 1.0], [xp0, xp0], [xm0, xm0], [0.0, 0.0], [0.0, 0.0],
+                                         [0.0, 0.0], [0.0, 0.0])
+            try:
+                xa, xb, y0 = _equilibrium(rig, held, "two-chamber", self._P, self._form, self._C, self._code)
+                self.y = y0 if y0 is not None else initial_state(rig, xa, xb)
+            except UnreachableError:
+                pass                      # no equilibrium: at rest at the pose, as given
         for line in holding_check(rig, xp0, xm0):
             warnings.warn(f"PlantStepper starts where the rig cannot hold its load: {line}", PhysicsWarning,
                           stacklevel=2)
@@ -1044,10 +1066,13 @@ class PlantStepper:
         if cont:
             n, T = 1, h
         else:
-            n = int(round(h / self.Ts))
+            n = int(round(min(h / self.Ts, 1e18)))
             if n < 1 or abs(n * self.Ts - h) > 1e-9 * h:
                 raise ParameterError(f"step size h = {h:g} s must be a multiple of the controller period "
                                      f"{self.Ts:g} s")
+            if n > MAX_INTERVALS:
+                raise ParameterError(f"step size h = {h:g} s is {n:.3g} controller periods of {self.Ts:g} s, over "
+                                     f"the {MAX_INTERVALS:.0e} a run may take: take shorter steps")
             T = self.Ts
         out_t, out_y, out_i = self._rec
         info = self._info

@@ -58,6 +58,18 @@ def _begin(rig, actuator, snr_db, seed) -> int:
     return _axis(actuator)
 
 
+def _logged_at_1khz(rig, what: str) -> None:
+    """The constant-speed, breakaway and full-opening experiments log at the seed's 1 kHz;
+    a controller whose period does not divide 1 ms would leave them a record of its own,
+    coarser rate (half a breakaway ramp's pairs lost at 2 ms): refused, saying why."""
+    from ..errors import ParameterError
+    Ts = rig.controller.sample_time
+    if Ts > 0 and abs(1e-3 / Ts - round(1e-3 / Ts)) > 1e-9 * 1e-3 / Ts:
+        raise ParameterError(f"controller.sample_time = {Ts * 1e3:g} ms: the virtual {what} experiment logs at 1 kHz "
+                             "(the seed's logger), and the controller's period must divide its 1 ms samples "
+                             "(1 ms or a whole fraction); the FRF experiment runs at any period")
+
+
 def _noise_std(signal_, snr_db):
     if snr_db is None:
         return 0.0
@@ -182,6 +194,7 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     20 dB less."""
     from ..simulate import simulate
     k = _begin(rig, actuator, snr_db, seed)
+    _logged_at_1khz(rig, "constant-speed friction")
     rig = _presliding(rig, (actuator,), "friction test: the LuGre law of the same friction")
     act = rig.actuator(actuator)
     xp0, xm0 = start_pose(rig)
@@ -264,6 +277,7 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     position noise as in :func:`velocity_runs` (5 um rms at 40 dB)."""
     from ..simulate import simulate
     k = _begin(rig, actuator, snr_db, seed)
+    _logged_at_1khz(rig, "full-opening flow")
     act = rig.actuator(actuator)
     xp0, xm0 = start_pose(rig)
     start = [xp0, xm0]
@@ -324,6 +338,7 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
     ramp_time = real(ramp_time, "ramp_time", "s", 0.0, None, open_lo=True)
     pause = real(pause, "pause", "s", 0.0)
     k = _begin(rig, actuator, snr_db, seed)
+    _logged_at_1khz(rig, "breakaway")
     if rig.actuator(actuator).friction.law == "smooth":
         rig = rig.with_overrides({f"{actuator}.friction.law": "lugre"}, source="breakaway test: LuGre law")
     act = rig.actuator(actuator)
