@@ -192,3 +192,31 @@ def test_identify_all_from_an_empty_folder_is_an_error(tmp_path, capsys):
     assert not (tmp_path / "rig.toml").exists()
     assert main(["identify", "frf", "--actuator", "tilt", "--simulate", "--snr", "-20"]) == 2
     assert "--snr" in capsys.readouterr().err
+
+
+def test_a_logger_with_epoch_time_stamps_identifies_as_one_from_zero(tmp_path):
+    """The independent simulator's 500 Hz horizontal FRF record in the logger's units (ms,
+    mm, mA), its time column the integer milliseconds since 1970 such a logger writes
+    (1.7e12 ms: a double in seconds resolves 2.4e-7 s there, so its exact 2 ms steps read
+    back jittered): the same w0, beta and bulk modulus as the record counted from 0, and
+    the truth within the stated accuracy at 40 dB."""
+    plant, rig, pose = matched("horizontal")
+    rec = L.frf_record(plant, x0=pose[0], fs_ctrl=500, snr_db=40, seed=3, units=LOGGER_UNITS, amplitude=0.01)
+    names = list(rec.columns)
+    header = ",".join(rec.header())
+    files = {}
+    for label, offset in (("zero", 0.0), ("epoch", 1.7e12)):
+        data = np.column_stack([np.round(rec.columns[n] + offset) if n == "t" else rec.columns[n] for n in names])
+        files[label] = tmp_path / f"{label}.csv"
+        np.savetxt(files[label], data, delimiter=",", fmt="%.17g", header=header, comments="")
+    need = [c for c in COLUMNS["frf"] if c not in OPTIONAL_COLUMNS["frf"]]
+    got = {k: identify_record(rig, "frf", "horizontal", read_record(p, COLUMNS["frf"], required=need), at=pose)
+           for k, p in files.items()}
+    assert np.ptp(np.diff(read_record(files["epoch"], COLUMNS["frf"], required=need)["t"])) > 1e-7   # jittered
+    zero, epoch = (g.result for g in (got["zero"], got["epoch"]))
+    assert epoch["hold_s"] == pytest.approx(2e-3, rel=1e-8)      # the span to a 2.4e-7 s stamp
+    assert epoch["fit"].w0_ == pytest.approx(zero["fit"].w0_, rel=1e-6)
+    assert epoch["fit"].beta_ == pytest.approx(zero["fit"].beta_, rel=1e-6)
+    assert epoch["bulk_modulus_Pa"] == pytest.approx(zero["bulk_modulus_Pa"], rel=1e-6)
+    err = _frf_errors(got["epoch"], rec.truth)
+    assert all(abs(v) <= FRF_ACC[40][k] for k, v in err.items()), err

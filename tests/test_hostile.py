@@ -1690,10 +1690,12 @@ def test_eighteenth_corpus_finds_last(tmp_path, capsys):
         else:
             assert s["per_cycle"][0]["cycle_time_s"] == pytest.approx(first["cycle_time_s"])
             assert s["per_cycle"][0]["horizontal"]["max_error_mm"] < 0.1
-    # --hold given: the hint names it
+    # --hold given: the hint for an unexplained fit names the hold declared, not the record's
     from digtwin.identify.frf import TransferFunctionFit
-    fit = TransferFunctionFit(600.0, 0.7, 2e-3, 0.01, hold_given=True)
-    assert fit.hold_given
+    declared = TransferFunctionFit(600.0, 0.7, 2e-3, 0.01, hold_given=True)._unexplained_hints()[0]
+    taken = TransferFunctionFit(600.0, 0.7, 1e-3, 0.01)._unexplained_hints()[0]
+    assert declared.startswith("the declared hold of 2 ms (--hold)") and "taken from its sample time" not in declared
+    assert "the hold is taken from its sample time" in taken
 
 
 def test_nineteenth_corpus_finds(tmp_path, capsys):

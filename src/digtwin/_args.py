@@ -7,7 +7,16 @@ import numpy as np
 
 from .errors import ParameterError, ParameterTypeError
 
-__all__ = ["require_rig", "real_array", "real", "load_mass", "whole", "learned_correction"]
+__all__ = ["require_rig", "real_array", "real", "load_mass", "whole", "learned_correction", "divides"]
+
+
+def divides(period: float, interval: float) -> bool:
+    """Whether `interval` is a whole number of `period`s (to 1e-9 of one), a period of 0
+    (a continuous controller) dividing every interval."""
+    if period <= 0:
+        return True
+    q = interval / period
+    return abs(q - round(q)) <= 1e-9 * q
 
 
 def whole(value, name: str, lo: int, hi: int | None = None) -> int:

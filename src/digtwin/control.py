@@ -295,11 +295,17 @@ class DesignedFor(Controller):
 
     def parameters(self, rig) -> np.ndarray:
         C = np.array(self.inner.parameters(self.design), float)
+        C[C_XSCALE:C_XSCALE + 2] = self.sensor_scale(rig)
         for k, (true, built) in enumerate(((rig.horizontal, self.design.horizontal), (rig.tilt, self.design.tilt))):
             C[C_AMPR + k] = true.valve.amplifier_gain / built.valve.amplifier_gain
             C[C_IVALVE + k] = true.valve.rated_current
-            C[C_XSCALE + k] = true.sensor.position_gain / built.sensor.position_gain
         return C
+
+    def sensor_scale(self, rig) -> np.ndarray:
+        """What the law reads per metre of piston on `rig` against what it believes
+        ``(horizontal, tilt)`` [1]: the true position sensors' gains over the design's."""
+        return np.array([rig.horizontal.sensor.position_gain / self.design.horizontal.sensor.position_gain,
+                         rig.tilt.sensor.position_gain / self.design.tilt.sensor.position_gain])
 
     def describe(self, rig) -> dict:
         return {**self.inner.describe(self.design), "designed_for": self.design.name}

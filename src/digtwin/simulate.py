@@ -30,7 +30,7 @@ import warnings
 import numpy as np
 from numba import njit, prange
 
-from .control import C_AMPR, C_IVALVE, C_LEAD, C_XSCALE, Controller, PController, control_law
+from .control import C_AMPR, C_IRATED, C_IVALVE, C_LEAD, C_XSCALE, Controller, PController, control_law
 from ._args import require_rig
 from .budget import check_allocation
 from .errors import ParameterError, ParameterTypeError, PhysicsWarning, SimulationError, UnreachableError
@@ -106,12 +106,19 @@ def _control(t, y, P, form, C, code, ref, r0, rdt, rowbuf, cur):
     return xp, xm
 
 
-def drive_reach(C) -> list:
-    """How far each valve opens at the law's current limit [1]: 1 (or more) where the
+@njit(cache=True)
+def _reach(C, k):
+    """How far valve k opens at the law's current limit [1]: 1 (or more) where the
     hardware is the law's own, less where a valve rated above the law's belief, or an
     amplifier weaker than it, leaves the valve short of fully open however hard the law
     drives (a calibration error: :class:`digtwin.control.DesignedFor`)."""
-    return [float(C[C_AMPR + k] * C[6 + k] / C[C_IVALVE + k]) for k in range(2)]
+    return C[C_AMPR + k] * C[C_IRATED + k] / C[C_IVALVE + k]
+
+
+def drive_reach(C) -> list:
+    """:func:`_reach` of both valves."""
+    C = np.asarray(C, float)
+    return [float(_reach(C, k)) for k in range(2)]
 
 
 @njit(cache=True, inline="always")
@@ -349,15 +356,15 @@ def _integrate(y, t0, n_int, T, rec_every, P, form, C, code, ref, r0, rdt, cont,
                 if not have_k1:
                     if cont:
                         _f(t, y, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k1)
-                    else:   # the common case: the plant inlined
-                        plant_rhs(t, y, _u(cur, C, 0), _u(cur, C, 1), P, form, 0.0, 0.0, k1)
+                    else:   # the common case: the plant inlined, the openings of the sample
+                        plant_rhs(t, y, uh, ut, P, form, 0.0, 0.0, k1)
                     nfev += 1
                 for j in range(ns):
                     k3[j] = y[j] + h * k1[j]
                 if cont:
                     _f(t + h, k3, P, form, C, code, ref, r0, rdt, cont, cur, rowbuf, k2)
                 else:
-                    plant_rhs(t + h, k3, _u(cur, C, 0), _u(cur, C, 1), P, form, 0.0, 0.0, k2)
+                    plant_rhs(t + h, k3, uh, ut, P, form, 0.0, 0.0, k2)
                 nfev += 1
                 err = 0.0
                 for j in range(ns):
@@ -536,7 +543,7 @@ def _equilibrium(rig, ref, formulation, P, form, C, code):
             gain = C[C_AMP + k] * C[C_KP + k] * C[C_SENSOR + k] / C[C_IRATED + k]   # spool per metre
             # through the hardware (1 on the law's own rig, to the last bit)
             gain *= C[C_XSCALE + k] * C[C_AMPR + k] * C[C_IRATED + k] / C[C_IVALVE + k]
-            u = cur[k] * C[C_AMPR + k] / C[C_IVALVE + k]
+            u = _u(cur, C, k)
             if gain > 0 and abs(cur[k]) < C[C_IRATED + k] and abs(u) < 1.0:
                 step[k] = float(np.clip(x[k] - (hold[k] - u) / gain, 0.0, strokes[k])) - x[k]
         if np.max(np.abs(step)) < 1e-10:          # converged: y is the state at x
@@ -808,11 +815,11 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
             raise ParameterError(f"controller injection must be a finite ({ref.table.shape[0]}, 2) array of currents")
         ref = ref.with_injection(wh=ref.table[:, 6] + inj[:, 0], wt=ref.table[:, 7] + inj[:, 1])
     t0 = ref.t0
-    from ._args import real, whole
+    from ._args import divides, real, whole
     t_end = ref.t0 + ref.duration if t_end is None else real(t_end, "t_end", "s")
     if output_rate is None:
         # 1 kHz, or the controller's own rate where its period does not divide 1 ms
-        output_rate = 1000.0 if Ts <= 0 or abs(1e-3 / Ts - round(1e-3 / Ts)) < 1e-9 * (1e-3 / Ts) else 1.0 / Ts
+        output_rate = 1000.0 if divides(Ts, 1e-3) else 1.0 / Ts
     output_rate = real(output_rate, "output_rate", "Hz", 0.0, None, open_lo=True)
     if rtol is not None:
         rtol = real(rtol, "rtol", "-")
@@ -1027,8 +1034,7 @@ class PlantStepper:
         if inputs == "references" and initial is None:
             # the loop at rest with its references at the start pose: where simulate starts
             from .reference import Reference
-            held = Reference.from_arrays(rig, [0.0, 1.0], [xp0, xp0], [xm0, xm0], [0.0, 0.0], [0.0, 0.0],
-                                         [0.0, 0.0], [0.0, 0.0])
+            held = Reference.step(rig, xp0=xp0, xm0=xm0, duration=1.0)
             try:
                 xa, xb, y0 = _equilibrium(rig, held, "two-chamber", self._P, self._form, self._C, self._code)
                 self.y = y0 if y0 is not None else initial_state(rig, xa, xb)
@@ -1234,8 +1240,8 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
             mn[j] = y[S_P1H + j]
         w0 = y[S_WSUP]
         sat_h, sat_t = 0, 0           # samples with the spool fully open (clipped at 1)
-        short_h = C[C_AMPR] * C[6] / C[C_IVALVE] < 0.999
-        short_t = C[C_AMPR + 1] * C[7] / C[C_IVALVE + 1] < 0.999
+        short_h = _reach(C, 0) < 0.999
+        short_t = _reach(C, 1) < 0.999
         done = 0
         h = h0
         status = 0

@@ -62,9 +62,10 @@ def _logged_at_1khz(rig, what: str) -> None:
     """The constant-speed, breakaway and full-opening experiments log at the seed's 1 kHz;
     a controller whose period does not divide 1 ms would leave them a record of its own,
     coarser rate (half a breakaway ramp's pairs lost at 2 ms): refused, saying why."""
+    from .._args import divides
     from ..errors import ParameterError
     Ts = rig.controller.sample_time
-    if Ts > 0 and abs(1e-3 / Ts - round(1e-3 / Ts)) > 1e-9 * 1e-3 / Ts:
+    if not divides(Ts, 1e-3):
         raise ParameterError(f"controller.sample_time = {Ts * 1e3:g} ms: the virtual {what} experiment logs at 1 kHz "
                              "(the seed's logger), and the controller's period must divide its 1 ms samples "
                              "(1 ms or a whole fraction); the FRF experiment runs at any period")

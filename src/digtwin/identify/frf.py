@@ -473,17 +473,21 @@ class TransferFunctionFit:
         if not (bad_fit or structured or hints):
             return out
         if not hints:
-            hints = [(f"the declared hold of {self.sample_time * 1e3:.4g} ms (--hold) against the record's own "
-                      "sample time" if self.hold_given else
-                      "the record's time column and units (the hold is taken from its sample time)"),
-                     "another mode in the band (the other actuator couples away from the start pose)",
-                     "a nonlinearity: repeat at another excitation amplitude"]
+            hints = self._unexplained_hints()
         lead = "the fit does not explain the record" if (bad_fit or structured) else \
             "the fit explains the record better with another structure"
         out.append(f"{lead}: chi2_red = {self.chi2_red_:.3g} "
                    f"(p = {self.chi2_p_:.2g}), residuals {'structured' if structured else 'random'} "
                    f"(runs test p = {self.runs_p_:.2g}); " + "; ".join(hints))
         return out
+
+    def _unexplained_hints(self) -> list:
+        """What to check when neither a delay nor a fitted valve explains the record."""
+        return [(f"the declared hold of {self.sample_time * 1e3:.4g} ms (--hold) against the record's own "
+                 "sample time" if self.hold_given else
+                 "the record's time column and units (the hold is taken from its sample time)"),
+                "another mode in the band (the other actuator couples away from the start pose)",
+                "a nonlinearity: repeat at another excitation amplitude"]
 
     def frequency_response(self, w):
         """The fitted H at `w` [rad/s] (m per A)."""

@@ -220,9 +220,9 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
         # taken; a thousandth of a millisecond step shifts a 300 rad/s phase by 3e-4 rad
         out["t"] = t - t[0]
         if np.all(np.diff(t) > 0):
-            grid = (t[-1] - t[0]) / (n - 1) * np.arange(n)
-            off = float(np.max(np.abs(out["t"] - grid)))
             step = (t[-1] - t[0]) / (n - 1)
+            grid = step * np.arange(n)
+            off = float(np.max(np.abs(out["t"] - grid)))
             if off <= max(1e-3 * step, 8.0 * float(np.spacing(np.max(np.abs(t))))):
                 out["t"] = grid
             elif off <= 8.0 * float(np.spacing(np.float32(np.max(np.abs(t))))):

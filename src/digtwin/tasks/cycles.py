@@ -218,15 +218,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     from .dig import default_dig_task
     if not isinstance(cycles, int) or isinstance(cycles, bool) or not 1 <= cycles <= 1000:
         raise ParameterError(f"cycles = {cycles!r} must be an integer from 1 to 1000")
-    from .._args import real, whole
-    from ..errors import ParameterTypeError
-    soil_variation = real(soil_variation, "soil_variation", "-", 0.0, 1.0)
-    if not (0.0 <= soil_variation < 1.0):
-        raise ParameterError(f"soil_variation = {soil_variation!r} must be in [0, 1)")
-    seed = whole(seed, "seed", 0)
-    if sensor_noise is not None and not isinstance(sensor_noise, SensorNoise):
-        raise ParameterTypeError(f"sensor_noise = {sensor_noise!r:.40} must be a digtwin.tasks.cycles.SensorNoise "
-                                 "or None")
+    seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise)
     design = rig if design is None else design
     task = default_dig_task(design) if task is None else task
     learning = controller == "ilc"
@@ -263,6 +255,8 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                                  "another path: setpoints changed or reordered?): a correction in time fits only the "
                                  "plan it was learned on; start without it")
     grid = check_cycle_period(inner, design, traj)
+    # what the sensors show per metre: their true gain against the one the controller was built on
+    scale = DesignedFor(inner, design).sensor_scale(rig)
     from .dig import setpoint_holding_check
     warnings, out = setpoint_holding_check(rig, task), []
     best_norm, prev_correction, active = np.inf, None, learning
@@ -286,9 +280,6 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
             sim = sim.against(ref)    # its record against the plan: the true error, not the noisy one
         n = min(sim.t.size, ref.table.shape[0])
         true_err = np.column_stack([ref.table[:n, 0] - sim.xp[:n], ref.table[:n, 1] - sim.xm[:n]])
-        # what the sensors show: their true gain against the one the controller was built on
-        scale = np.array([rig.horizontal.sensor.position_gain / design.horizontal.sensor.position_gain,
-                          rig.tilt.sensor.position_gain / design.tilt.sensor.position_gain])
         meas_err = ref.table[:n, :2] - np.column_stack([sim.xp[:n], sim.xm[:n]]) * scale - noise[:n]
         moving = np.abs(ref.table[:n, 2:4]) > 1e-4
         rated = np.array([design.horizontal.valve.rated_current, design.tilt.valve.rated_current])
@@ -378,13 +369,28 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                         replanned if learning and correction is not None else None)
 
 
+def check_cycle_args(seed, soil_variation, sensor_noise) -> tuple:
+    """``(seed, soil_variation)`` checked, and `sensor_noise` a SensorNoise or None: the
+    arguments the cycles take (run_robustness checks them before drawing any rig)."""
+    from .._args import real, whole
+    from ..errors import ParameterTypeError
+    soil_variation = real(soil_variation, "soil_variation", "-", 0.0, 1.0)
+    if not (0.0 <= soil_variation < 1.0):
+        raise ParameterError(f"soil_variation = {soil_variation!r} must be in [0, 1)")
+    if sensor_noise is not None and not isinstance(sensor_noise, SensorNoise):
+        raise ParameterTypeError(f"sensor_noise = {sensor_noise!r:.40} must be a digtwin.tasks.cycles.SensorNoise "
+                                 "or None")
+    return whole(seed, "seed", 0), soil_variation
+
+
 def check_cycle_period(controller, rig, traj) -> float:
     """The plan's sample period [s], at which the cycles are compared with it and learnt
     from; ParameterError where `controller`'s period on `rig` does not divide it."""
+    from .._args import divides
     from ..reference import as_reference
     Ts = controller.sample_time(rig)
     grid = as_reference(rig, traj).dt
-    if Ts > 0 and abs(grid / Ts - round(grid / Ts)) > 1e-9 * grid / Ts:
+    if not divides(Ts, grid):
         raise ParameterError(f"the controller's sample time {Ts:g} s (controller.sample_time) does not divide the "
                              f"plan's {grid:g} s samples, at which the cycles are compared and learnt from: give "
                              f"a period of {grid:g} s or a whole fraction of it (a single run, digtwin simulate or "

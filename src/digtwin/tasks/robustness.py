@@ -284,18 +284,12 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     from ..simulate import simulate
     from ..trajectory import plan
     from .dig import default_dig_task
-    from .._args import real, whole
-    from .cycles import SensorNoise
+    from .._args import whole
+    from .cycles import check_cycle_args
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 2:
         raise ParameterError(f"runs = {runs!r} must be an integer >= 2")
-    seed = whole(seed, "seed", 0)
     cycles = whole(cycles, "cycles", 1, 1000)
-    soil_variation = real(soil_variation, "soil_variation", "-", 0.0, 1.0)
-    if not 0.0 <= soil_variation < 1.0:
-        raise ParameterError(f"soil_variation = {soil_variation!r} must be in [0, 1)")
-    if sensor_noise is not None and not isinstance(sensor_noise, SensorNoise):
-        raise ParameterTypeError(f"sensor_noise = {sensor_noise!r:.40} must be a digtwin.tasks.cycles.SensorNoise "
-                                 "or None")
+    seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise)
     if controller == "ilc" and cycles == 1:
         raise ParameterError("controller 'ilc' learns from one cycle to the next: give cycles = 2 or more "
                              "(--cycles N)")
