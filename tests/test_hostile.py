@@ -1783,3 +1783,22 @@ def test_nineteenth_corpus_finds_periods():
     from digtwin.identify.experiments import breakaway_runs
     with pytest.raises(digtwin.ParameterError, match="virtual breakaway experiment logs at 1 kHz"):
         breakaway_runs(slow, "tilt")
+
+
+def test_twentieth_corpus_finds(tmp_path, capsys):
+    """The twentieth stop's finds: a horizontal flow record's dp in bar headed [Pa] (its
+    static load passes through zero, so the tilt's check could not tell) gave the flow
+    gain 1.6 % off with a 0.05 % interval."""
+    from digtwin.identify.experiments import full_opening_run
+    rig = digtwin.load_rig()
+    rec = full_opening_run(rig, "horizontal")
+    for scale, ok in ((1.0, True), (1e-3, True), (1e-5, False)):        # Pa, kPa headed Pa (not told), bar
+        csv = tmp_path / f"flow_{scale:g}.csv"
+        np.savetxt(csv, np.column_stack([rec["t"], rec["x"], rec["dp"] * scale]), delimiter=",", comments="",
+                   header="t [s],x [m],dp [Pa]")
+        code, out, err = _run(["identify", "flow", "--actuator", "horizontal", "--from-csv", str(csv)], capsys)
+        if ok:
+            assert code == 0, err
+        else:
+            assert code == 2 and "the horizontal seals alone need 0.43 bar to move" in err, err
+            assert "a pressure in bar headed [Pa]?" in err and err.count("\n") == 1

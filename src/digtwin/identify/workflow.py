@@ -362,6 +362,15 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
                                  f"{pl:.3g} Pa, where the {actuator} cylinder carries at least {least / 1e5:.3g} bar "
                                  "at this position (the beam's weight, wherever the other actuator is): a pressure "
                                  "in bar headed [Pa]? (check the record's dp unit)")
+        # where the static load passes through zero (the horizontal), the seals still need
+        # their Coulomb force to move: a record whose dp never reaches a hundredth of it
+        # (the valve opening, the piston accelerating, running) is a unit slip too
+        peak, seal = float(np.max(np.abs(cols["dp"]))), act.friction.coulomb / act.cylinder.area
+        if seal > 0 and peak < 0.01 * seal:
+            raise ParameterError(f"the flow record of the {actuator} actuator has |dp| at most {peak:.3g} Pa, where "
+                                 f"the {actuator} seals alone need {seal / 1e5:.3g} bar to move (the rig's "
+                                 f"{actuator}.friction.coulomb over its area): a pressure in bar headed [Pa]? "
+                                 "(check the record's dp unit)")
         if simulated:
             model = {"nominal_flow_m3_s": act.valve.nominal_flow}
         ests.append(Estimate(f"{actuator}.valve.nominal_flow", res["nominal_flow_m3_s"],
