@@ -13,6 +13,36 @@ fmpy = pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
 
+_RUNNER = """
+import os, pickle, sys
+import fmpy
+args, kw = pickle.load(open(sys.argv[1], "rb"))
+out = fmpy.simulate_fmu(*args, **kw)
+with open(sys.argv[2] + ".part", "wb") as f:
+    pickle.dump(out, f)
+os.replace(sys.argv[2] + ".part", sys.argv[2])
+"""
+
+
+def _simulate_fmu(path, **kw):
+    """fmpy.simulate_fmu in its own process, as the README advises for a Python importer:
+    pythonfmu's runtime freed inside a Python host may abort it at exit, after its results
+    (upstream NTNU-IHB/PythonFMU#228); the results are taken once written whole."""
+    import os
+    import pickle
+    import subprocess
+    import sys
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        job, res = os.path.join(d, "job.pkl"), os.path.join(d, "out.pkl")
+        with open(job, "wb") as f:
+            pickle.dump(((path,), kw), f)
+        p = subprocess.run([sys.executable, "-c", _RUNNER, job, res], capture_output=True, text=True, timeout=600)
+        assert os.path.exists(res), f"the FMPy run failed (exit {p.returncode}): {p.stderr[-2000:]}"
+        with open(res, "rb") as f:
+            return pickle.load(f)
+
+
 def _fmu(tmp_path, capsys, *extra):
     from digtwin.cli import main
     assert main(["export", "fmu", "--out", str(tmp_path / "f"), *extra]) == 0
@@ -34,7 +64,7 @@ def test_fmu_with_currents_matches_simulate(tmp_path, capsys):
     it = np.where(t >= 0.3, -0.006, 0.0)
     sig = np.zeros(t.size, dtype=[("time", float), ("i_h", float), ("i_t", float)])
     sig["time"], sig["i_h"], sig["i_t"] = t, ih, it
-    out = fmpy.simulate_fmu(path, stop_time=T, step_size=1e-3, input=sig, output_interval=1e-3,
+    out = _simulate_fmu(path, stop_time=T, step_size=1e-3, input=sig, output_interval=1e-3,
                             output=["xp", "xm", "p1_h", "p2_t", "y_L"])
     rig = digtwin.load_rig()
     xp0, xm0 = digtwin.start_pose(rig)
@@ -54,7 +84,7 @@ def test_fmu_with_currents_matches_simulate(tmp_path, capsys):
 def test_fmu_parameters_change_the_plant(tmp_path, capsys):
     """A parameter set by the importer reaches the model: a heavier load sinks faster."""
     path = _fmu(tmp_path, capsys)
-    runs = [fmpy.simulate_fmu(path, stop_time=0.5, step_size=1e-3, output=["xm"],
+    runs = [_simulate_fmu(path, stop_time=0.5, step_size=1e-3, output=["xm"],
                               start_values={} if m is None else {"masses_load_mass": m}) for m in (None, 20.0)]
     rig = digtwin.load_rig(overrides={"masses.load_mass": 20.0})
     xp0, xm0 = digtwin.start_pose(rig)
@@ -73,7 +103,7 @@ def test_fmu_with_the_controller_inside(tmp_path, capsys):
     T = 1.0
     sig = np.array([(0.0, xp0, xm0), (0.2, xp0, xm0), (0.2, xp0 + 0.02, xm0 - 0.01), (T, xp0 + 0.02, xm0 - 0.01)],
                    dtype=[("time", float), ("xp_ref", float), ("xm_ref", float)])
-    out = fmpy.simulate_fmu(path, stop_time=T, step_size=1e-3, input=sig, output=["xp", "xm"], output_interval=1e-3)
+    out = _simulate_fmu(path, stop_time=T, step_size=1e-3, input=sig, output=["xp", "xm"], output_interval=1e-3)
     t = np.arange(0.0, T + 1e-9, 1e-3)
     ref = Reference.from_arrays(rig, t, np.where(t >= 0.2, xp0 + 0.02, xp0), np.where(t >= 0.2, xm0 - 0.01, xm0),
                                 np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), dt=1e-3)

@@ -1802,3 +1802,21 @@ def test_twentieth_corpus_finds(tmp_path, capsys):
         else:
             assert code == 2 and "the horizontal seals alone need 0.43 bar to move" in err, err
             assert "a pressure in bar headed [Pa]?" in err and err.count("\n") == 1
+
+
+def test_twentieth_corpus_finds_references():
+    """The twentieth corpus: a reference's rows past its last whole median step were cut
+    (a final move at 2.9 s of rows 0, 1, 2 s never ran), and uneven knots were resampled
+    at their median step, passing between them (a 50 mm knot at 1.5 s of rows 0, 1, 1.5,
+    3 s became 30 mm)."""
+    rig = digtwin.load_rig()
+    r = Reference.from_arrays(rig, [0, 1, 2, 2.9], [0.02, 0.02, 0.02, 0.05], [0.142] * 4)
+    assert r.duration == pytest.approx(2.9) and r.at(np.array([2.9]))[0, 0] == pytest.approx(0.05)
+    r = Reference.from_arrays(rig, [0, 1, 1.5, 3], [0.02, 0.02, 0.05, 0.02], [0.142] * 4)
+    assert r.at(np.array([1.5]))[0, 0] == pytest.approx(0.05) and r.dt == rig.controller.sample_time
+    # even rows keep their own step; a last row off the grid is covered, held less than a step
+    r = Reference.from_arrays(rig, [0, 1, 2, 3], [0.02, 0.03, 0.04, 0.05], [0.142] * 4)
+    assert r.dt == 1.0 and r.duration == 3.0
+    t = np.append(np.arange(0.0, 1.0, 1e-3), 1.0005)
+    r = Reference.from_arrays(rig, t, np.linspace(0.02, 0.05, t.size), np.full(t.size, 0.142))
+    assert r.duration == pytest.approx(1.0005, abs=1e-3) and r.at(np.array([r.duration]))[0, 0] == pytest.approx(0.05)

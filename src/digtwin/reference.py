@@ -90,7 +90,9 @@ class Reference:
 
         Velocities and accelerations default to finite differences of the
         positions, the injected currents `wh`, `wt` [A] to zero. `dt` defaults to
-        the median spacing of `t`.
+        the median spacing of `t` for evenly spaced rows; uneven rows (knots) are resampled
+        at the rig's controller period where that is finer, so no row falls between grid
+        points. The grid covers the last row (holding it less than a step past it).
 
         Raises ParameterError on NaN, a non-increasing time column, fewer than two
         samples, positions outside the strokes, or velocities or accelerations given
@@ -142,12 +144,18 @@ class Reference:
                 _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
         if dt is None:
             dt = float(np.median(dts))
+            if np.max(np.abs(dts - dt)) > 1e-9 * dt and dt > rig.controller.sample_time:
+                # uneven rows (knots): a grid of their median step would pass between some of
+                # them; the controller's period keeps each within a sample of where it was
+                dt = float(rig.controller.sample_time)
         if not (np.isfinite(dt) and dt > 0):
             raise ParameterError(f"reference sample spacing dt = {dt!r} s must be > 0")
         from .budget import check_allocation
         check_allocation((t[-1] - t[0]) / dt + 1, 10, f"the reference ({t[-1] - t[0]:.4g} s resampled every {dt:.3g} s)",
                          "give a reference with fewer, evenly spaced rows")
         n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
+        if t[0] + dt * (n - 1) < t[-1] - 1e-9 * dt:
+            n += 1      # the grid covers the last row (held past it by less than a step), never cuts it
         if n < 2:
             raise ParameterError(f"reference sample spacing dt = {dt:g} s is longer than the reference "
                                  f"({t[-1] - t[0]:g} s): give a dt that fits at least twice")
@@ -304,8 +312,12 @@ def as_reference(rig, reference) -> Reference:
         return reference.validate(rig)
     if hasattr(reference, "sample"):
         s = reference.sample(1000.0)
-        return Reference.from_arrays(rig, s["t"], s["xp"], s["xm"], s.get("vp"), s.get("vm"),
-                                     s.get("ap"), s.get("am"), dt=1e-3)
+        # the plan on its whole 1 ms grid: the plan ends at rest, and its last partial step
+        # (under 1 ms, a motion below 1e-9 m) is no sample; learned corrections and their
+        # plan digests are on this grid
+        n = s["t"].size - (s["t"].size > 2 and s["t"][-1] - s["t"][-2] < 1e-3 * (1 - 1e-9))
+        return Reference.from_arrays(rig, *(None if s.get(k) is None else s[k][:n]
+                                            for k in ("t", "xp", "xm", "vp", "vm", "ap", "am")), dt=1e-3)
     if isinstance(reference, (tuple, list)) and len(reference) >= 3:
         return Reference.from_arrays(rig, *reference)
     raise ParameterTypeError(f"reference = {reference!r:.60} must be a Reference, a trajectory with .sample(rate), "
