@@ -1820,3 +1820,65 @@ def test_twentieth_corpus_finds_references():
     t = np.append(np.arange(0.0, 1.0, 1e-3), 1.0005)
     r = Reference.from_arrays(rig, t, np.linspace(0.02, 0.05, t.size), np.full(t.size, 0.142))
     assert r.duration == pytest.approx(1.0005, abs=1e-3) and r.at(np.array([r.duration]))[0, 0] == pytest.approx(0.05)
+
+
+def test_twentieth_corpus_finds_side_files(tmp_path, capsys, monkeypatch):
+    """The twentieth corpus, files beside a set: a side file (--learned, --write-rig) that
+    could not be replaced at the swap left the new set swapped in, the side file old, and
+    the line saying "left as it was"; a full disk under a side file sent the user to
+    --out; a learned file without its plan_sha256 was taken by another path of the same
+    task and length."""
+    import digtwin.cli as cli
+    from digtwin.outputset import OutputSet as OS
+
+    def old_set(name):
+        with OS(tmp_path / name, command="old") as s:
+            (s.dir / "a.txt").write_text("old\n")
+        return json.loads((tmp_path / name / MANIFEST).read_text())["run_id"]
+
+    # the second side file cannot be replaced (a folder stands in its way): the first is put
+    # back, the folder keeps its old set, nothing is left beside them
+    old_set("X")
+    (tmp_path / "one.toml").write_text("old one\n")
+    (tmp_path / "two").mkdir()
+    (tmp_path / "two" / "keep").write_text("x")
+    with pytest.raises(OSError):
+        with OS(tmp_path / "X", command="new") as s:
+            (s.dir / "a.txt").write_text("new\n")
+            s.external(tmp_path / "one.toml", "--write-rig").write_text("new one\n")
+            s.external(tmp_path / "fresh.toml", "--write-spread").write_text("fresh\n")
+            s.external(tmp_path / "two", "--learned").write_text("new two\n")
+    assert (tmp_path / "X" / "a.txt").read_text() == "old\n" and verify(tmp_path / "X")["complete"]
+    assert (tmp_path / "one.toml").read_text() == "old one\n" and not (tmp_path / "fresh.toml").exists()
+    _no_strays(tmp_path)
+    # the folder cannot be swapped in: the side files replaced before it are put back
+    monkeypatch.setattr(OS, "_swap_in", lambda self: (_ for _ in ()).throw(OSError(errno.EXDEV, "cross-device", "X")))
+    with pytest.raises(OSError):
+        with OS(tmp_path / "X", command="new") as s:
+            (s.dir / "a.txt").write_text("new\n")
+            s.external(tmp_path / "one.toml", "--write-rig").write_text("new one\n")
+    monkeypatch.undo()
+    assert (tmp_path / "X" / "a.txt").read_text() == "old\n" and (tmp_path / "one.toml").read_text() == "old one\n"
+    _no_strays(tmp_path)
+    # a full disk under a side file: the line names that file and its option
+    small = tmp_path / "small"
+    small.mkdir()
+    monkeypatch.setattr(cli, "_free_bytes", lambda p: 0.0 if small in Path(p).parents else 1e12)
+    s = OS(tmp_path / "Y", command="t").__enter__()
+    s.external(small / "est.toml", "--write-rig")
+    line = cli._os_error(OSError(errno.ENOSPC, "No space left on device"))
+    s.abort()
+    assert line.startswith(f"{small / 'est.toml'}: No space left on device") and "give --write-rig on another" in line
+    monkeypatch.undo()
+    # a learned file without its plan's fingerprint is refused, naming the key
+    learned = tmp_path / "L.json"
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", str(learned),
+                           "--out", str(tmp_path / "d")], capsys)
+    assert code == 0, err
+    tree = json.loads(learned.read_text())
+    tree.pop("plan_sha256")
+    (tmp_path / "nosha.json").write_text(json.dumps(tree))
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", str(tmp_path / "nosha.json"),
+                           "--out", str(tmp_path / "d2")], capsys)
+    assert code == 2 and "holds no plan_sha256" in err and err.count("\n") == 1
+    assert not (tmp_path / "d2").exists()

@@ -11,7 +11,10 @@ held back while the swap runs, so an interrupted command leaves X holding the co
 previous set (and the staging folder removed), a finished one the complete new set.
 
 Files outside the folder that belong to the same run (``--write-rig``, ``--learned``)
-are staged beside their targets and renamed into place in the same held-back step.
+are staged beside their targets and renamed into place in the same held-back step,
+before the folder, each old file kept aside (a hard link) until the folder is in: a
+file that cannot be replaced, or a folder that cannot be swapped, puts back what was
+replaced, so the folder and its files land together or not at all.
 
 A folder is one command's set: files in X that no set of digtwin's listed (a user's
 notes) are carried into the new set by hard link (copied where links fail); a folder
@@ -274,6 +277,7 @@ class OutputSet:
         self._external = []     # (staged, final)
         self._inside = []       # (staged, final, option): files named into the folder by an option
         self._dropped = set()   # the old set's files that the new one, keeping the rest, must not keep
+        self._options = {}      # final path of an external file -> the option that named it
 
     def __enter__(self):
         if self.target is not None:
@@ -303,7 +307,13 @@ class OutputSet:
         _recover(final)
         staged = final.parent / f".{final.name}.digtwin-{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
         self._external.append((staged, final))
+        self._options[final] = option
         return staged
+
+    def places(self):
+        """(path, option) of where this set writes: the folder, then each external file."""
+        out = [] if self.target is None else [(self.link or self.target, self.option)]
+        return out + [(final, self._options.get(final)) for _, final in self._external]
 
     def drop(self, names) -> list:
         """Leave the old set's files `names` out of the new set (a set that keeps what it
@@ -390,18 +400,65 @@ class OutputSet:
         with _Held():
             if self.dir is not None:
                 self._manifest(self._carry_foreign())
-                if not self.target.exists():
-                    os.rename(self.dir, self.target)
-                elif _exchange(self.dir, self.target):
-                    shutil.rmtree(self.dir, ignore_errors=True)       # now the old set
-                else:
-                    old = self.target.parent / f".{self.target.name}.old-{uuid.uuid4().hex[:8]}"
-                    os.rename(self.target, old)
-                    os.rename(self.dir, self.target)
-                    shutil.rmtree(old, ignore_errors=True)
-            for staged, final in self._external:
-                os.replace(staged, final)
+            # the files outside the folder first, each old one kept aside until the folder is
+            # in: a file that cannot be replaced (or a folder that cannot be swapped) puts
+            # back what was replaced, so the set and its files land together or not at all
+            kept = []           # (final, its old content aside or None: it did not exist)
+            try:
+                for staged, final in self._external:
+                    aside = None
+                    if final.exists():
+                        aside = staged.with_name(staged.name[:-len(".tmp")] + ".old.tmp")
+                        try:
+                            os.link(final, aside)
+                        except OSError:
+                            try:
+                                shutil.copy2(final, aside)
+                            except BaseException:
+                                aside.unlink(missing_ok=True)
+                                raise
+                    try:
+                        os.replace(staged, final)
+                    except BaseException:
+                        if aside is not None:
+                            aside.unlink(missing_ok=True)
+                        raise
+                    kept.append((final, aside))
+                if self.dir is not None:
+                    self._swap_in()
+            except BaseException:
+                for final, aside in reversed(kept):
+                    try:
+                        if aside is None:
+                            final.unlink(missing_ok=True)
+                        else:
+                            os.replace(aside, final)
+                    except OSError:
+                        pass
+                raise
+            finally:
+                for _, aside in kept:
+                    if aside is not None:
+                        try:
+                            aside.unlink(missing_ok=True)
+                        except OSError:
+                            pass
             self.committed = True
+
+    def _swap_in(self) -> None:
+        if not self.target.exists():
+            os.rename(self.dir, self.target)
+        elif _exchange(self.dir, self.target):
+            shutil.rmtree(self.dir, ignore_errors=True)       # now the old set
+        else:
+            old = self.target.parent / f".{self.target.name}.old-{uuid.uuid4().hex[:8]}"
+            os.rename(self.target, old)
+            try:
+                os.rename(self.dir, self.target)
+            except BaseException:
+                os.rename(old, self.target)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
 
     def abort(self) -> None:
         if self.committed:

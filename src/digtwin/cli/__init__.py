@@ -268,6 +268,19 @@ def _one_line(exc) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def _free_bytes(path) -> float:
+    """Free bytes on the disk of `path` (its nearest existing folder); inf if unknown."""
+    import os
+    p = Path(path)
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        st = os.statvfs(p if p.is_dir() else p.parent)
+    except (OSError, AttributeError):
+        return float("inf")
+    return float(st.f_bavail * st.f_frsize)
+
+
 def _os_error(exc: OSError) -> str:
     """An OSError as one line naming the file and what went wrong."""
     import errno
@@ -278,11 +291,22 @@ def _os_error(exc: OSError) -> str:
     if name is not None and s is not None:
         for staged, final in s.renames():
             name = str(name).replace(str(staged), str(final))
-            if Path(name).parent == staged.parent and staged.name in Path(name).name:
-                name = str(final)             # a temporary file of the staged one
+            if Path(name).parent == staged.parent and staged.name.removesuffix(".tmp") in Path(name).name:
+                name = str(final)             # a temporary file of the staged one (or the old one aside)
     if name is not None and ".staging-" in str(name):
         name = str(name).split(".staging-")[0].rstrip(".") or name
-    hint = {errno.ENOSPC: ": free space on that disk, or give --out on another one",
+    option = "--out"
+    if s is not None:
+        places = s.places()
+        if name is None and exc.errno == errno.ENOSPC:
+            # a write that names no file: the disk that is full is the one to name
+            full = [(p, o) for p, o in places if _free_bytes(p) < 1 << 20]
+            if full:
+                name = str(full[0][0])
+        for p, o in places:
+            if name is not None and o and (Path(name) == Path(p) or Path(p) in Path(name).parents):
+                option = o
+    hint = {errno.ENOSPC: f": free space on that disk, or give {option} on another one",
             errno.EACCES: ": no permission; choose a folder you can write",
             errno.EROFS: ": the file system is read-only; choose another folder",
             errno.EDQUOT: ": the disk quota is used up"}.get(exc.errno, "")

@@ -141,6 +141,12 @@ def _dig_cycles(args, rig, task, soil):
     if args.learned and Path(args.learned).exists():
         learned = read_learned(args.learned, task=task.name, meta=meta)
     digest = meta.get("plan_sha256")
+    if learned is not None and digest is None:
+        # the file's only tie to the path it was learned on: without it another path of the
+        # same task and length would take its currents
+        raise _UsageError(f"--learned {args.learned} holds no plan_sha256 (the fingerprint of the plan it was learned "
+                          "on, which digtwin writes with it): it cannot be matched to this plan; give the file as "
+                          "digtwin wrote it, or a new name to learn afresh")
     bar, update = _progress_bar("dig cycles")
     try:
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
