@@ -1882,3 +1882,33 @@ def test_twentieth_corpus_finds_side_files(tmp_path, capsys, monkeypatch):
                            "--out", str(tmp_path / "d2")], capsys)
     assert code == 2 and "holds no plan_sha256" in err and err.count("\n") == 1
     assert not (tmp_path / "d2").exists()
+
+
+def test_twentieth_corpus_finds_slow_periods():
+    """The twentieth corpus, slow controllers: a legal 1 s period failed every dig (a step
+    budget of 1000 per period, where the plant takes about one step per millisecond at
+    any period); the batch kernel (sweep, robustness) ran round(duration / Ts) periods,
+    stopping short of the plan's end without a word where simulate runs to the first
+    sample after it; a robustness rig drawn with a stroke the plan leaves ended the whole
+    run in a line about a setpoint."""
+    from digtwin.control import FeedforwardController
+    from digtwin.simulate import BATCH_COLUMNS, simulate_batch, step_budget
+    from digtwin.tasks import default_dig_task
+    from digtwin.tasks.robustness import run_robustness
+    assert step_budget(10, 1e-3) == 10_000 and step_budget(10, 1.0) == 10_000_000
+    rig = digtwin.load_rig(overrides={"controller.sample_time": "1 s"})
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    r = digtwin.simulate(rig, traj, FeedforwardController())
+    assert r.t[-1] == pytest.approx(np.ceil(traj.duration)) and np.all(np.isfinite(r.xp))
+    slow = digtwin.load_rig(overrides={"controller.sample_time": "130 ms"})
+    alone = digtwin.simulate(slow, traj, FeedforwardController())
+    b = simulate_batch([slow], traj, FeedforwardController())
+    row = dict(zip(BATCH_COLUMNS, b["data"][0]))
+    assert row["t_end"] == pytest.approx(alone.t[-1]) and row["t_end"] > traj.duration
+    s = alone.summary()
+    assert row["energy_supply"] == pytest.approx(s["energy_supply_J"], rel=1e-4)
+    assert any("the run ends at 14.43 s" in w for w in b["warnings"][0])
+    res = run_robustness(digtwin.load_rig(), spreads={"tilt.cylinder.stroke": 1.0}, runs=8)
+    fails = res.summary["failures"]
+    bad = [f for f in fails if "beyond this rig's tilt.cylinder.stroke" in f["error"]]
+    assert bad and len(fails) == len(bad) and np.isfinite(res.errors).sum() == 2 * (8 - len(bad))

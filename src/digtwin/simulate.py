@@ -781,7 +781,8 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         scale); default :func:`digtwin.plant.params.state_scale` (0.1 m, 0.1 rad, ...).
         Motions of micrometres (an FRF at rest) need smaller position scales.
     max_steps : int, optional
-        step budget of the compiled integrator; default 1000 per sample interval.
+        step budget of the compiled integrator; default 1000 per sample interval or
+        per millisecond of the run, whichever is more (:func:`step_budget`).
         Exceeding it (a problem too stiff for an explicit method) is an error.
     progress : callable, optional
         ``progress(fraction)`` called as the run advances.
@@ -850,7 +851,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
         T = dt_out
     # the periods that cover [t0, t_end]: the run ends at the first sample at or after
     # t_end (a 0.5 s reference at a 3 ms period runs 167 periods, to 0.501 s)
-    n_int = int(np.ceil(min((t_end - t0) / T, 1e18) - 1e-9))
+    n_int = periods(t_end - t0, T)
     t_run = t0 + n_int * T
     if n_int > MAX_INTERVALS:
         raise ParameterError(f"a {t_end - t0:.4g} s run at a {T:g} s controller period is {n_int:.3g} periods, over "
@@ -923,7 +924,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
             chunk = max(rec_every, int(round(controller.adapt_period / T)) // rec_every * rec_every)
         done = 0
         rec = 1
-        budget = 1000 * n_int if max_steps is None else int(max_steps)
+        budget = step_budget(n_int, T) if max_steps is None else int(max_steps)
         while done < n_int:
             n = min(chunk, n_int - done)
             rec = kernel(y, t0 + done * T, n, T, rec_every, P, form, C, code, ref.table,
@@ -1084,7 +1085,7 @@ class PlantStepper:
         info = self._info
         info[:] = 0.0
         self._kernel(self.y, self.t, n, T, n, self._P, self._form, self._C, self._code, table, self.t, h,
-                     cont, self._mcode, self._rtol, self._atol, min(self._h, T), 1000 * n, out_t, out_y, out_i,
+                     cont, self._mcode, self._rtol, self._atol, min(self._h, T), step_budget(n, T), out_t, out_y, out_i,
                      0, info)
         if info[0] != 0:
             _fail(info[1], self.y, {1: "step size underflow", 2: "non-finite state",
@@ -1249,7 +1250,7 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
             n = min(chunk, n_int - done)
             info[0] = 0.0
             rec = _integrate(y, t0 + done * T, n, T, 1, P, form, C, code, ref, r0, rdt, cont, method,
-                             rtol, atol, h, 1000 * n, out_t, out_y, out_i, 0, info)
+                             rtol, atol, h, int(1000 * n * max(1.0, T / 1e-3)), out_t, out_y, out_i, 0, info)
             for k in range(rec):
                 ep = out_i[k, 2] - out_i[k, 4]
                 em = out_i[k, 3] - out_i[k, 5]
@@ -1377,10 +1378,14 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
         Cs.append(C)
         At.append(rtol * _state_scale(r))
         refs.append(ref.table)
-    n_int = int(round(base.duration / Ts))
+    n_int = periods(base.duration, Ts)          # as simulate runs it: to the first sample at or after the end
     if n_int > MAX_INTERVALS:
         raise ParameterError(f"a {base.duration:.4g} s run at a {Ts:g} s controller period is {n_int:.3g} periods, "
                              f"over the {MAX_INTERVALS:.0e} a run may take: shorten the reference")
+    t_run = base.t0 + n_int * Ts
+    ends = ([f"the run ends at {t_run:.6g} s, the first controller sample at or after the reference's end "
+             f"{base.t0 + base.duration:.6g} s (a {Ts:g} s period does not divide the {base.duration:.6g} s run)"]
+            if abs(n_int * Ts - base.duration) > 1e-9 * max(1.0, base.duration) else [])
     chunk = max(1, int(round(chunk_s / Ts)))
     out = np.full((len(rigs), len(BATCH_COLUMNS)), np.nan)
     out[:, 0] = 4
@@ -1397,8 +1402,8 @@ def simulate_batch(rigs, reference, controller: Controller | None = None, *, rto
         if out[k, 0] != 0:
             reasons[k] = f"simulation failed at t = {out[k, 1]:.6f} s ({BATCH_STATUS[int(out[k, 0])]})"
     return {"columns": BATCH_COLUMNS, "data": out, "status": [BATCH_STATUS[int(s)] for s in out[:, 0]],
-            "reasons": reasons, "warnings": [_batch_physics(rigs[k], out[k], reach[k]) if k in started and out[k, 0] == 0
-                                             else [] for k in range(len(rigs))]}
+            "reasons": reasons, "warnings": [_batch_physics(rigs[k], out[k], reach[k]) + ends
+                                             if k in started and out[k, 0] == 0 else [] for k in range(len(rigs))]}
 
 
 def _saturated(actuator: str, share: float, reach: float) -> str:
@@ -1409,6 +1414,22 @@ def _saturated(actuator: str, share: float, reach: float) -> str:
                 f"limit opens the valve only {100 * reach:.0f} % (the valve's rated current or the amplifier's gain "
                 "is not what the controller was built on)")
     return f"{actuator} valve saturated (fully open) {100 * share:.0f} % of the run"
+
+
+def periods(duration: float, T: float) -> int:
+    """The controller periods of `T` [s] that cover a run of `duration` [s]: the run ends
+    at the first sample at or after its end (a 0.5 s reference at a 3 ms period runs
+    167 periods, to 0.501 s)."""
+    return int(np.ceil(min(duration / T, 1e18) - 1e-9))
+
+
+def step_budget(n: int, T: float) -> int:
+    """The compiled integrator's default step budget for `n` periods of `T` [s]: 1000
+    steps per period or per millisecond of the run, whichever is more (the plant's own
+    time scale sets the steps, about one per millisecond here, not the controller's:
+    a 1 s period takes about as many steps per second as a 1 ms one). The batch kernel
+    computes the same inline."""
+    return int(1000 * n * max(1.0, T / 1e-3))
 
 
 def _batch_physics(rig, row, reach=(1.0, 1.0)) -> list[str]:

@@ -114,7 +114,7 @@ def _cmd_robustness(args):
                      + ", ".join(s["not_varied"]))
     if s["failures"]:
         f0 = s['failures'][0]
-        lines.append(f"  {len(s['failures'])} runs failed (see runs.csv, column reason), e.g. run {f0['run']}: {f0['error']}")
+        lines.append(f"  {len(s['failures'])} run{'s' if len(s['failures']) != 1 else ''} failed (see runs.csv, column reason), e.g. run {f0['run']}: {f0['error']}")
     if files:
         lines.append("wrote " + ", ".join(str(f) for f in files))
     _emit(args, s, "\n".join(lines))

@@ -269,6 +269,16 @@ def check_spreads(rig, spreads) -> None:
                              "plans each point on its own rig)")
 
 
+def _outside_strokes(r, table) -> str:
+    """Why the plan's piston path (a reference table) leaves rig `r`'s strokes, or ''."""
+    for k, (a, name) in enumerate(((r.horizontal, "horizontal"), (r.tilt, "tilt"))):
+        reach = float(np.max(table[:, k]))
+        if reach > a.cylinder.stroke:
+            return (f"the plan's {name} piston reaches {reach * 1e3:.1f} mm, beyond this rig's {name}.cylinder.stroke "
+                    f"= {a.cylinder.stroke * 1e3:.1f} mm (drawn): the task cannot run on it")
+    return ""
+
+
 def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int = 0,
                    planner: str = "optimal", controller: str = "feedforward", soil=None,
                    cycles: int = 1, sensor_noise=None, soil_variation: float = 0.2,
@@ -316,7 +326,24 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     # what the position sensors resolve: one quantisation step (none without sensor noise)
     resolution = np.asarray(sensor_noise.step, float) if sensor_noise is not None else np.zeros(2)
     from .dig import setpoint_holding_check
-    held = [[] if r is None else setpoint_holding_check(r, task) for r in rigs]   # what each cannot hold or deliver
+    from ..errors import UnreachableError
+    from ..reference import as_reference
+    table = as_reference(rig, traj).table
+    held = []                          # what each cannot hold or deliver
+    for i, r in enumerate(rigs):
+        if r is None:
+            held.append([])
+            continue
+        # a rig drawn with strokes the plan leaves cannot run it: that run fails, the others go on
+        why = _outside_strokes(r, table)
+        if not why:
+            try:
+                held.append(setpoint_holding_check(r, task))
+                continue
+            except UnreachableError as exc:
+                why = f"the task does not fit this rig: {exc}"
+        rigs[i], why_not[i] = None, why
+        held.append([])
     seen = [[] for _ in rigs]          # what each run showed the oil, the supply or the valves could not give
     batch = None
     built = [i for i, r in enumerate(rigs) if r is not None]
