@@ -1912,3 +1912,34 @@ def test_twentieth_corpus_finds_slow_periods():
     fails = res.summary["failures"]
     bad = [f for f in fails if "beyond this rig's tilt.cylinder.stroke" in f["error"]]
     assert bad and len(fails) == len(bad) and np.isfinite(res.errors).sum() == 2 * (8 - len(bad))
+
+
+def test_twentieth_corpus_finds_records(tmp_path, capsys):
+    """The twentieth corpus, records: a tilt flow record with dp logged as p2 - p1 gave the
+    flow gain 33 % low, where the beam's weight fixes the load's sign."""
+    from digtwin.identify.experiments import full_opening_run
+    rig = digtwin.load_rig()
+    rec = full_opening_run(rig, "tilt")
+    csv = tmp_path / "flow_neg.csv"
+    np.savetxt(csv, np.column_stack([rec["t"], rec["x"], -rec["dp"]]), delimiter=",", comments="",
+               header="t [s],x [m],dp [Pa]")
+    code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--from-csv", str(csv)], capsys)
+    assert code == 2 and "dp logged as p2 - p1?" in err and err.count("\n") == 1, err
+
+
+def test_twentieth_corpus_finds_breakaway_without_x_other():
+    """The twentieth corpus: a breakaway record without its optional x_other gave Fc 4 %
+    high with an interval 40 half-widths from the truth, without a word (the gravity
+    load's change over the ramps not removed). No load is still subtracted (a one-axis
+    bench has none, tests/test_foreign_records.py), but the interval now covers the rig
+    file's mechanism with the other actuator anywhere over its stroke, and a note says so."""
+    from digtwin.identify.experiments import breakaway_runs
+    from digtwin.identify.workflow import identify_record
+    rig = digtwin.load_rig()
+    for a in ("tilt", "horizontal"):
+        d = dict(breakaway_runs(rig, a))
+        d.pop("x_other")
+        r = identify_record(rig, "breakaway", a, d, simulated=True)
+        e = r.estimates[0]
+        assert e.ci[0] <= e.model <= e.ci[1] and abs(e.value / e.model - 1) < 0.05
+        assert any("the record has no x_other" in w for w in r.warnings)

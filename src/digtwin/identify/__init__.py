@@ -311,8 +311,29 @@ def identify_breakaway(rig, data: dict, actuator: str) -> dict:
     x, xo = float(np.median(data["x"])), float(np.median(data.get("x_other", [start_pose(rig)[1 - k]])))
     pose = (x, xo) if k == 0 else (xo, x)
     mass = float(dynamic_masses(rig, *pose)[k])
-    return estimate_breakaway(data["t"], data["x"], data["i"], data["dp"], area=act.cylinder.area,
-                              static_force=static, mass=mass)
+    plain = estimate_breakaway(data["t"], data["x"], data["i"], data["dp"], area=act.cylinder.area,
+                               static_force=static, mass=mass)
+    if static is not None:
+        return plain
+    # without x_other no statics is subtracted (a one-axis bench has none of the rig file's
+    # mechanism); on the rig file's two-axis mechanism the gravity load changes over the
+    # ramps (which the up and down breakaways do not cancel where the piston moves), by
+    # how much depends on where the other actuator is: the interval covers both cases,
+    # the other actuator anywhere over its stroke
+    other = (rig.horizontal, rig.tilt)[1 - k].cylinder.stroke
+    ests = [plain]
+    for xo in (start_pose(rig)[1 - k], *np.linspace(0.0, other, 9)):
+        load = _static_load(rig, {**data, "x_other": np.full(len(data["x"]), xo)}, k)
+        ests.append(estimate_breakaway(data["t"], data["x"], data["i"], data["dp"], area=act.cylinder.area,
+                                       static_force=load, mass=mass))
+    res = dict(plain)
+    vals = [e["coulomb_N"] for e in ests[1:]]
+    res["coulomb_ci_N"] = [min(e["coulomb_ci_N"][0] for e in ests), max(e["coulomb_ci_N"][1] for e in ests)]
+    res["warnings"] = list(res.get("warnings", [])) + [
+        f"the record has no x_other: no gravity load is subtracted (as on a one-axis bench); on this rig's "
+        f"mechanism, with the {('tilt', 'horizontal')[k]} piston anywhere over its stroke, Fc would be "
+        f"{min(vals):.4g} to {max(vals):.4g} N, which the interval covers (give x_other to narrow it)"]
+    return res
 
 
 def identify_flow(rig, data: dict, actuator: str, window=None) -> dict:

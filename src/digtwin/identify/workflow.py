@@ -362,6 +362,14 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
                                  f"{pl:.3g} Pa, where the {actuator} cylinder carries at least {least / 1e5:.3g} bar "
                                  "at this position (the beam's weight, wherever the other actuator is): a pressure "
                                  "in bar headed [Pa]? (check the record's dp unit)")
+        # the same load has one sign at every pose: a load pressure of the other sign, beyond
+        # what the seals' friction at the run's speed could give, is p1 and p2 swapped
+        seals = (act.friction.coulomb + act.friction.viscous * abs(float(res["max_velocity_m_s"]))) / act.cylinder.area
+        if least > max(0.1 * span, seals) and (np.all(f > 0) or np.all(f < 0)) and pl * np.sign(f[0]) < 0:
+            raise ParameterError(f"the flow record of the {actuator} actuator moves against a load pressure of "
+                                 f"{pl / 1e5:.3g} bar, where the {actuator} cylinder carries {least / 1e5:.3g} bar or more "
+                                 f"of the other sign at this position (the beam's weight; the seals give at most "
+                                 f"{seals / 1e5:.2g} bar at its speed): dp logged as p2 - p1? (dp is p1 - p2)")
         # where the static load passes through zero (the horizontal), the seals still need
         # their Coulomb force to move: a record whose dp never reaches a hundredth of it
         # (the valve opening, the piston accelerating, running) is a unit slip too
