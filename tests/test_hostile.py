@@ -1814,6 +1814,8 @@ def test_twentieth_corpus_finds_references():
     assert r.duration == pytest.approx(2.9) and r.at(np.array([2.9]))[0, 0] == pytest.approx(0.05)
     r = Reference.from_arrays(rig, [0, 1, 1.5, 3], [0.02, 0.02, 0.05, 0.02], [0.142] * 4)
     assert r.at(np.array([1.5]))[0, 0] == pytest.approx(0.05) and r.dt == rig.controller.sample_time
+    cont = rig.with_overrides({"controller.sample_time": 0.0})          # continuous: a 1 ms grid
+    assert Reference.from_arrays(cont, [0, 1, 1.5, 3], [0.02, 0.02, 0.05, 0.02], [0.142] * 4).dt == 1e-3
     # even rows keep their own step; a last row off the grid is covered, held less than a step
     r = Reference.from_arrays(rig, [0, 1, 2, 3], [0.02, 0.03, 0.04, 0.05], [0.142] * 4)
     assert r.dt == 1.0 and r.duration == 3.0
@@ -1943,3 +1945,27 @@ def test_twentieth_corpus_finds_breakaway_without_x_other():
         e = r.estimates[0]
         assert e.ci[0] <= e.model <= e.ci[1] and abs(e.value / e.model - 1) < 0.05
         assert any("the record has no x_other" in w for w in r.warnings)
+
+
+def test_twentieth_corpus_finds_designs():
+    """The twentieth corpus: a pressure-feedback controller given its own sample time
+    (--sample-time 0.05) ran the 1 ms design's gains and reported its margins (GM 6 dB,
+    PM 45 deg) for a loop whose margins at 50 ms are negative; the GUI's limit scale
+    printed its unit "1" after value and range ("= 0 1 is out of range (0, 1] 1")."""
+    from digtwin.control import PressureFeedbackController
+    from digtwin.feedback import loop_margins
+    from digtwin.gui import ToolboxSession
+    rig = digtwin.load_rig()
+    slow = rig.with_overrides({"controller.sample_time": "50 ms"})
+    a, b = PressureFeedbackController(sample_time=0.05).describe(rig), PressureFeedbackController().describe(slow)
+    assert a["kp_V_per_V"] == b["kp_V_per_V"] and a["margins"] == b["margins"]
+    act = slow.tilt
+    told = a["margins"]["tilt"]
+    check = loop_margins(slow, "tilt", a["kp_V_per_V"][1] * act.sensor.position_gain * act.valve.amplifier_gain,
+                         a["kpl_A_per_Pa"][1])
+    assert told == check and told["gain_margin_dB"] >= 6.0 - 1e-6 and told["phase_margin_deg"] >= 45 - 1e-6
+    s = ToolboxSession(rig)
+    with pytest.raises(digtwin.ParameterError, match=re.escape("limit scale = 1.2 ('120 %') is out of range (0, 1]")):
+        s.set_limit_scale("120 %")
+    with pytest.raises(digtwin.ParameterError, match=re.escape("limit scale = 0 is out of range (0, 1]")):
+        s.set_limit_scale(0)

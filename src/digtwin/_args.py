@@ -82,6 +82,14 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
     return arr
 
 
+def _plain_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
 def real(value, name: str, unit: str, lo: float | None = None, hi: float | None = None,
          open_lo: bool = False) -> float:
     """`value` as one finite float within [lo, hi] (or (lo, hi] with `open_lo`)."""
@@ -89,13 +97,15 @@ def real(value, name: str, unit: str, lo: float | None = None, hi: float | None 
     if arr.ndim != 0 and arr.size != 1:
         raise ParameterError(f"{name} = {_show(value)} must be one number [{unit}]")
     v = float(arr.reshape(()))
+    u = "" if unit in ("", "-", "1") else f" {unit}"            # a dimensionless number shown bare
+    given = f" ({value.strip()!r})" if isinstance(value, str) and not _plain_number(value) else ""
     if not np.isfinite(v):
-        raise ParameterError(f"{name} = {v!r} {unit} is not finite")
+        raise ParameterError(f"{name} = {v!r}{u}{given} is not finite")
     if (lo is not None and (v < lo or (open_lo and v == lo))) or (hi is not None and v > hi):
         from .units import show_outside
         vs, los, his = show_outside(v, lo, hi)
-        raise ParameterError(f"{name} = {vs} {unit} is out of range {'(' if open_lo else '['}{los}, {his}"
-                             f"{')' if hi is None else ']'} {unit}")
+        raise ParameterError(f"{name} = {vs}{u}{given} is out of range {'(' if open_lo else '['}{los}, {his}"
+                             f"{')' if hi is None else ']'}{u}")
     return v
 
 

@@ -222,9 +222,18 @@ class PressureFeedbackController(PController):
     #: designs by rig (its parameter values), shared: a design takes a second
     _designs: dict = {}
 
+    def _at_period(self, rig):
+        """`rig` with this controller's own period (a sample_time given here): the loop is
+        designed, and its margins told, for the period it runs at."""
+        Ts = self.sample_time(rig)
+        if Ts == rig.controller.sample_time:
+            return rig
+        return rig.with_overrides({"controller.sample_time": Ts}, source="the controller's sample_time")
+
     def design(self, rig):
-        """The linear-model design for `rig` (cached)."""
+        """The linear-model design for `rig` at this controller's period (cached)."""
         from .feedback import design_feedback
+        rig = self._at_period(rig)
         key = tuple(sorted(rig.values().items()))
         if key not in PressureFeedbackController._designs:
             if len(PressureFeedbackController._designs) > 64:
@@ -259,7 +268,8 @@ class PressureFeedbackController(PController):
         kp, kpl = self.gains(rig)
         d = {"name": self.name, "sample_time_s": self.sample_time(rig), "kp_V_per_V": list(kp),
              "kpl_A_per_Pa": list(kpl)}
-        d["margins"] = {a: loop_margins(rig, a, kp[k] * act.sensor.position_gain * act.valve.amplifier_gain, kpl[k])
+        at = self._at_period(rig)
+        d["margins"] = {a: loop_margins(at, a, kp[k] * act.sensor.position_gain * act.valve.amplifier_gain, kpl[k])
                         for k, (a, act) in enumerate((("horizontal", rig.horizontal), ("tilt", rig.tilt)))}
         return d
 

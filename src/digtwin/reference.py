@@ -144,10 +144,11 @@ class Reference:
                 _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
         if dt is None:
             dt = float(np.median(dts))
-            if np.max(np.abs(dts - dt)) > 1e-9 * dt and dt > rig.controller.sample_time:
+            fine = rig.controller.sample_time or 1e-3      # a continuous controller: 1 ms
+            if np.max(np.abs(dts - dt)) > 1e-9 * dt and dt > fine:
                 # uneven rows (knots): a grid of their median step would pass between some of
                 # them; the controller's period keeps each within a sample of where it was
-                dt = float(rig.controller.sample_time)
+                dt = float(fine)
         if not (np.isfinite(dt) and dt > 0):
             raise ParameterError(f"reference sample spacing dt = {dt!r} s must be > 0")
         from .budget import check_allocation
