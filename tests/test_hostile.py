@@ -1788,7 +1788,7 @@ def test_nineteenth_corpus_finds_periods():
 def test_twentieth_corpus_finds(tmp_path, capsys):
     """The twentieth stop's finds: a horizontal flow record's dp in bar headed [Pa] (its
     static load passes through zero, so the tilt's check could not tell) gave the flow
-    gain 1.6 % off with a 0.05 % interval."""
+    gain 5.2 % high with a 0.05 % interval."""
     from digtwin.identify.experiments import full_opening_run
     rig = digtwin.load_rig()
     rec = full_opening_run(rig, "horizontal")
@@ -1969,3 +1969,42 @@ def test_twentieth_corpus_finds_designs():
         s.set_limit_scale("120 %")
     with pytest.raises(digtwin.ParameterError, match=re.escape("limit scale = 0 is out of range (0, 1]")):
         s.set_limit_scale(0)
+
+
+def test_twentieth_corpus_finds_arguments(tmp_path, capsys):
+    """The twentieth corpus, arguments: --learned X/learned_start.json --out X wrote the
+    state a run ended with under the set's name for the one it started from; --cycles
+    said [1, 10000] and refused 1001 with another range; a continuous controller or a
+    period below 10 us in robustness and sweep became rows that all failed (or a line
+    naming simulate_batch); NumPy counts refused; learned_limits without learned, and a
+    replan of "no", taken silently; a --write-rig file that does not load went unnamed."""
+    from digtwin.tasks.cycles import run_cycles
+    from digtwin.tasks.robustness import run_robustness
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned",
+                           str(tmp_path / "DX" / "learned_start.json"), "--out", str(tmp_path / "DX")], capsys)
+    assert code == 2 and "keeps the learned state a run starts from as learned_start.json" in err
+    assert not (tmp_path / "DX").exists()
+    code, out, err = _run(["dig", "--cycles", "1001", "--out", str(tmp_path / "c")], capsys)
+    assert code == 2 and "--cycles" in err and "[1, 1000]" in err and err.count("\n") == 1
+    for argv, words in ((["robustness", "--runs", "2", "--set", "controller.sample_time=0"],
+                         "controller.sample_time = 0 (continuous): sweeps and robustness run a sampled controller"),
+                        (["sweep", "--set", "controller.sample_time=0", "--set", "masses.load_mass=0:1:2"],
+                         "the rig's controller.sample_time = 0 (continuous)"),
+                        (["sweep", "--set", "controller.sample_time=0.0005:0.003:3"],
+                         "sweep axis controller.sample_time: controller.sample_time = 0.0005 ms must be at least")):
+        code, out, err = _run([*argv, "--out", str(tmp_path / "s")], capsys)
+        assert code == 2 and words in err and err.count("\n") == 1, err
+        assert not (tmp_path / "s").exists()
+    rig = digtwin.load_rig()
+    res = run_robustness(rig, spreads={"supply.bulk_modulus": 0.05}, runs=np.int64(2))
+    assert np.all(np.isfinite(res.errors))
+    with pytest.raises(digtwin.ParameterError, match="learned_limits are the limits a learned correction"):
+        run_cycles(rig, controller="ilc", cycles=np.int64(2), sensor_noise=None,
+                   learned_limits={"velocity": [0.01, 0.05], "acceleration": [0.1, 0.1], "jerk": [1, 1]})
+    with pytest.raises(digtwin.errors.ParameterTypeError, match="replan = 'no' must be True or False"):
+        run_cycles(rig, controller="ilc", cycles=2, sensor_noise=None, replan="no")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[controler]\nx = 1\n")
+    code, out, err = _run(["identify", "breakaway", "--actuator", "tilt", "--simulate", "--write-rig", str(bad)], capsys)
+    assert code == 2 and f"--write-rig {bad}: the rig file it merges the estimates into does not load" in err
+    assert bad.read_text() == "[controler]\nx = 1\n"

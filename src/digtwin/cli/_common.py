@@ -313,7 +313,7 @@ def _task_options(p, task_help: str, out_help: str, out_default):
 
 
 def _cycle_options(p):
-    p.add_argument("--cycles", type=_int_type(1, 10000, "a number of cycles"), default=1, help="dig cycles in a row on the same rig (default 1)")
+    p.add_argument("--cycles", type=_int_type(1, 1000, "a number of cycles"), default=1, help="dig cycles in a row on the same rig (default 1)")
     p.add_argument("--sensor-noise", action="store_true",
                    help="position sensors with noise (5 um rms) and 16-bit quantisation, in the loop")
     p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation", "-"), default=None,

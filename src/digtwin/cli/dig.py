@@ -137,6 +137,14 @@ def _dig_cycles(args, rig, task, soil):
     if args.controller == "ilc" and args.cycles == 1 and not (args.learned and Path(args.learned).exists()):
         raise _UsageError("--controller ilc learns from one cycle to the next: give --cycles 2 or more (or a "
                           "--learned file to apply in one cycle)")
+    from ..outputset import OutputSet
+    target = OutputSet.current.target if OutputSet.current is not None else None
+    if (args.learned and target is not None and Path(args.learned).name == "learned_start.json"
+            and Path(args.learned).absolute().parent.resolve() == target.resolve()):
+        # the set's own name for the state a run started from: never the state it ends with
+        raise _UsageError(f"--learned {args.learned}: the output set of --out {target} keeps the learned state a "
+                          "run starts from as learned_start.json: give the learned file another name (or put it "
+                          "outside the folder)")
     learned, meta = None, {}
     if args.learned and Path(args.learned).exists():
         learned = read_learned(args.learned, task=task.name, meta=meta)

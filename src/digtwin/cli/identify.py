@@ -166,6 +166,7 @@ def _kept_note(kept: list) -> str:
 
 def _write_identified(args, overrides, spreads):
     """--write-rig and --write-spread: merge the estimates into the files; (files, text)."""
+    from ..errors import DigtwinError
     from ..io import write_toml
     from ..rig import merge_overrides
     files, text = [], ""
@@ -173,7 +174,11 @@ def _write_identified(args, overrides, spreads):
         path = Path(args.write_rig)
         old = _existing_toml(path, "rig file")
         kept = sorted(k for k in _dotted(old) if k not in overrides)
-        tree = merge_overrides(old, overrides, where=str(path))
+        try:
+            tree = merge_overrides(old, overrides, where=str(path))
+        except DigtwinError as exc:
+            raise _UsageError(f"--write-rig {path}: the rig file it merges the estimates into does not load: "
+                              f"{' '.join(str(exc).split())} (fix the file, or give a new one)") from None
         files.append(write_toml(_staged(args, path, "--write-rig"), tree))
         text += f"\n  wrote the estimates to {path} (use: digtwin dig --rig {path})" + _kept_note(kept)
     if args.write_spread:
@@ -182,7 +187,11 @@ def _write_identified(args, overrides, spreads):
         tree = _existing_toml(path, "uncertainty file")
         kept = sorted(k for k in tree.get("spread", {}) if k not in spreads)
         tree.setdefault("spread", {}).update(spreads)
-        parse_spreads(tree)                 # it must load: checked before it is written
+        try:
+            parse_spreads(tree)                 # it must load: checked before it is written
+        except DigtwinError as exc:
+            raise _UsageError(f"--write-spread {path}: the uncertainty file it merges the intervals into does not "
+                              f"load: {' '.join(str(exc).split())} (fix the file, or give a new one)") from None
         files.append(write_toml(_staged(args, path, "--write-spread"), tree))
         text += (f"\n  wrote the estimates' uncertainty to {path} (use: digtwin robustness --spread {path})"
                  + _kept_note(kept))

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, ParameterTypeError
 from ..units import MM
 
 __all__ = ["SensorNoise", "CyclesResult", "run_cycles", "replan_scale", "remap_along_path", "LEARNING_CONTROLLERS"]
@@ -216,8 +216,13 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     from ..simulate import simulate
     from ..trajectory import plan
     from .dig import default_dig_task
-    if not isinstance(cycles, int) or isinstance(cycles, bool) or not 1 <= cycles <= 1000:
-        raise ParameterError(f"cycles = {cycles!r} must be an integer from 1 to 1000")
+    from .._args import whole
+    cycles = whole(cycles, "cycles", 1, 1000)
+    if not isinstance(replan, (bool, np.bool_)):
+        raise ParameterTypeError(f"replan = {replan!r:.40} must be True or False")
+    if learned_limits is not None and learned is None:
+        raise ParameterError("learned_limits are the limits a learned correction was learned on: they go with "
+                             "learned (give both, or plan the task with its own limits)")
     seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise)
     design = rig if design is None else design
     task = default_dig_task(design) if task is None else task

@@ -296,8 +296,7 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     from .dig import default_dig_task
     from .._args import whole
     from .cycles import check_cycle_args
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 2:
-        raise ParameterError(f"runs = {runs!r} must be an integer >= 2")
+    runs = whole(runs, "runs", 2)
     cycles = whole(cycles, "cycles", 1, 1000)
     seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise)
     if controller == "ilc" and cycles == 1:
@@ -309,6 +308,9 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     traj = plan(rig, task, method=planner)
     ctl = DesignedFor(make_controller("feedforward" if controller == "ilc" else controller), rig)
     multi = cycles > 1 or controller == "ilc" or sensor_noise is not None
+    if not multi:                 # every rig at once in the batch kernel: a sampled controller
+        from .sweep import check_sampled
+        check_sampled(ctl.sample_time(rig), "the rig's ")
     if multi:                     # a period the cycles cannot run at is refused once, not per rig
         from .cycles import check_cycle_period
         check_cycle_period(ctl, rig, traj)

@@ -59,9 +59,25 @@ class SweepParameter:
                 _spec(self.name).check(float(value))
             except ParameterError as exc:
                 raise ParameterError(f"{at}{exc}") from None
+            if self.name == "controller.sample_time":
+                check_sampled(float(value), at)
         elif not np.isfinite(value) or (self.name.rsplit(".", 1)[1] not in ("min", "max") and value <= 0):
             raise ParameterError(f"{at}task limit {self.name} = {value:g} {self.si} must be finite"
                                  + ("" if self.name.endswith(("min", "max")) else " and above zero"))
+
+
+def check_sampled(Ts: float, at: str = "") -> None:
+    """ParameterError unless `Ts` [s] is a sampled controller's period the batch kernel
+    (sweep, robustness) steps: at least 10 us (0, continuous, runs in simulate and dig)."""
+    from ..rig import _MIN_SAMPLE_TIME
+    if Ts == 0.0:
+        raise ParameterError(f"{at}controller.sample_time = 0 (continuous): sweeps and robustness run a sampled "
+                             "controller, all rigs at once; give a period, e.g. 1 ms (dig and simulate run it "
+                             "continuous)")
+    if Ts < _MIN_SAMPLE_TIME * (1 - 1e-9):
+        raise ParameterError(f"{at}controller.sample_time = {Ts * 1e3:g} ms must be at least "
+                             f"{_MIN_SAMPLE_TIME * 1e3:g} ms (a {1 / _MIN_SAMPLE_TIME / 1e3:g} kHz controller); "
+                             "a bare number is read in ms")
 
 
 def sweep_parameter(name: str) -> SweepParameter:
@@ -268,6 +284,8 @@ def run_sweep(rig, task_tree: dict, points: list[dict], *, planner: str = "optim
         raise ParameterError(f"planner = {planner!r} must be 'optimal' or 'thesis'")
     if not isinstance(chunk, int) or chunk < 1:
         raise ParameterError(f"chunk = {chunk!r} must be a whole number >= 1")
+    if any("controller.sample_time" not in p for p in points) or not points:
+        check_sampled(rig.controller.sample_time, "the rig's ")      # the period of the points that keep it
     done = set(int(i) for i in done)
     todo = [(i, p) for i, p in enumerate(points) if i not in done]
     total, finished, out = len(todo), 0, []
