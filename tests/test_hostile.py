@@ -1792,7 +1792,7 @@ def test_twentieth_corpus_finds(tmp_path, capsys):
     from digtwin.identify.experiments import full_opening_run
     rig = digtwin.load_rig()
     rec = full_opening_run(rig, "horizontal")
-    for scale, ok in ((1.0, True), (1e-3, True), (1e-5, False)):        # Pa, kPa headed Pa (not told), bar
+    for scale, ok in ((1.0, True), (1e-3, False), (1e-5, False)):       # Pa, kPa headed Pa, bar headed Pa
         csv = tmp_path / f"flow_{scale:g}.csv"
         np.savetxt(csv, np.column_stack([rec["t"], rec["x"], rec["dp"] * scale]), delimiter=",", comments="",
                    header="t [s],x [m],dp [Pa]")
@@ -1801,7 +1801,7 @@ def test_twentieth_corpus_finds(tmp_path, capsys):
             assert code == 0, err
         else:
             assert code == 2 and "the horizontal seals alone need 0.43 bar to move" in err, err
-            assert "a pressure in bar headed [Pa]?" in err and err.count("\n") == 1
+            assert "a pressure in bar or kPa headed [Pa]?" in err and err.count("\n") == 1
 
 
 def test_twentieth_corpus_finds_references():

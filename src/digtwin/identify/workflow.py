@@ -371,13 +371,13 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
                                  f"of the other sign at this position (the beam's weight; the seals give at most "
                                  f"{seals / 1e5:.2g} bar at its speed): dp logged as p2 - p1? (dp is p1 - p2)")
         # where the static load passes through zero (the horizontal), the seals still need
-        # their Coulomb force to move: a record whose dp never reaches a hundredth of it
+        # their Coulomb force to move: a record whose dp never reaches a tenth of it
         # (the valve opening, the piston accelerating, running) is a unit slip too
         peak, seal = float(np.max(np.abs(cols["dp"]))), act.friction.coulomb / act.cylinder.area
-        if seal > 0 and peak < 0.01 * seal:
+        if seal > 0 and peak < 0.1 * seal:
             raise ParameterError(f"the flow record of the {actuator} actuator has |dp| at most {peak:.3g} Pa, where "
                                  f"the {actuator} seals alone need {seal / 1e5:.3g} bar to move (the rig's "
-                                 f"{actuator}.friction.coulomb over its area): a pressure in bar headed [Pa]? "
+                                 f"{actuator}.friction.coulomb over its area): a pressure in bar or kPa headed [Pa]? "
                                  "(check the record's dp unit)")
         if simulated:
             model = {"nominal_flow_m3_s": act.valve.nominal_flow}
