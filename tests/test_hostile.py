@@ -2008,3 +2008,23 @@ def test_twentieth_corpus_finds_arguments(tmp_path, capsys):
     code, out, err = _run(["identify", "breakaway", "--actuator", "tilt", "--simulate", "--write-rig", str(bad)], capsys)
     assert code == 2 and f"--write-rig {bad}: the rig file it merges the estimates into does not load" in err
     assert bad.read_text() == "[controler]\nx = 1\n"
+
+
+def test_twenty_first_corpus_finds(tmp_path, capsys):
+    """The twenty-first corpus: a learned file's dt_s edited by a hair was refused with
+    two grids that printed alike and without the file's name; an edited replanned_limits
+    was reported as learned_limits, a key the file does not have."""
+    learned = tmp_path / "L.json"
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", str(learned),
+                           "--out", str(tmp_path / "d")], capsys)
+    assert code == 0, err
+    for key, value, words in (("dt_s", 0.0010000001, "every dt_s = 0.0010000001 s, and this cycle's plan 14347 from 0 s "
+                                                     "every 0.001 s"),
+                              ("replanned_limits", "x", "replanned_limits = 'x' must hold velocity")):
+        tree = json.loads(learned.read_text())
+        tree[key] = value
+        edited = tmp_path / f"ed_{key}.json"
+        edited.write_text(json.dumps(tree))
+        code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", str(edited),
+                               "--out", str(tmp_path / "e")], capsys)
+        assert code == 2 and f"--learned {edited}: " in err and words in err and err.count("\n") == 1, err

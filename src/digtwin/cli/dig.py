@@ -161,6 +161,10 @@ def _dig_cycles(args, rig, task, soil):
                          soil_variation=_soil_variation(args), sensor_noise=_sensor_noise(args), learned=learned,
                          learned_plan=digest if isinstance(digest, str) else None, progress=update,
                          learned_limits=_learned_limits(args, meta, task, rig) if learned is not None else None)
+    except ParameterError as exc:
+        if learned is not None and str(exc).startswith("the learned feedforward"):
+            raise ParameterError(f"--learned {args.learned}: {exc}") from None     # the file it is about
+        raise
     finally:
         bar.close()
     out = Path(args.out)
@@ -222,7 +226,7 @@ def _learned_limits(args, meta: dict, task, rig):
         return None
     from ..tasks.cycles import _with_limits
     try:
-        _with_limits(task, lim, rig)
+        _with_limits(task, lim, rig, "replanned_limits")
     except ParameterError as exc:
         raise ParameterError(f"--learned {args.learned}: {exc}") from None
     return lim

@@ -251,10 +251,15 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         # at the wrong moment
         if (abs(t0l - grid.t0) > 1e-9 * grid.dt or abs(dtl - grid.dt) > 1e-9 * grid.dt
                 or rows != grid.table.shape[0]):
-            raise ParameterError(f"the learned feedforward holds {rows} samples from {t0l:.6g} s every {dtl:.6g} s, "
-                                 f"and this cycle's plan {grid.table.shape[0]} from {grid.t0:.6g} s every "
-                                 f"{grid.dt:.6g} s ({traj.duration:.6g} s): a correction in time fits only the plan "
-                                 "it was learned on (the same task, rig, limits and planner); start without it")
+            # shown with the digits that tell them apart (an edited dt_s of 0.0010000001)
+            prec = next(p for p in range(6, 18) if (f"{t0l:.{p}g}", f"{dtl:.{p}g}") != (f"{grid.t0:.{p}g}",
+                                                                                  f"{grid.dt:.{p}g}")
+                        or rows != grid.table.shape[0] or p == 17)
+            raise ParameterError(f"the learned feedforward holds {rows} samples from t0_s = {t0l:.{prec}g} s every "
+                                 f"dt_s = {dtl:.{prec}g} s, and this cycle's plan {grid.table.shape[0]} from "
+                                 f"{grid.t0:.{prec}g} s every {grid.dt:.{prec}g} s ({traj.duration:.6g} s): a "
+                                 "correction in time fits only the plan it was learned on (the same task, rig, "
+                                 "limits and planner); start without it")
         if learned_plan is not None and learned_plan != plan_digest(grid):
             raise ParameterError("the learned feedforward was learned on another plan of this task (the same duration, "
                                  "another path: setpoints changed or reordered?): a correction in time fits only the "
@@ -403,24 +408,25 @@ def check_cycle_period(controller, rig, traj) -> float:
     return grid
 
 
-def _with_limits(task, limits, rig):
+def _with_limits(task, limits, rig, name: str = "learned_limits"):
     """`task` with the velocity, acceleration and jerk limits of `limits` ({name: [h, t]} SI),
-    checked as a task file's are (within the span of `rig`'s default limits)."""
+    checked as a task file's are (within the span of `rig`'s default limits); errors name
+    them `name` (a learned file's key: replanned_limits)."""
     from ..trajectory.task import _validate
-    arrays = check_learned_limits(limits)
+    arrays = check_learned_limits(limits, name)
     try:
         new = _validate(rig, task.setpoints, task.limits.replace(**arrays), task.name, task.end_time)
     except ParameterError as exc:
-        raise ParameterError(f"learned_limits: {exc}") from None
+        raise ParameterError(f"{name}: {exc}") from None
     return dataclasses.replace(new, soil=task.soil)
 
 
-def check_learned_limits(limits) -> dict:
+def check_learned_limits(limits, name: str = "learned_limits") -> dict:
     """``{velocity, acceleration, jerk: array (2,)}`` from a learned file's re-planned limits;
     ParameterError naming what is wrong."""
     from collections.abc import Mapping
     if not isinstance(limits, Mapping) or set(limits) != {"velocity", "acceleration", "jerk"}:
-        raise ParameterError(f"learned_limits = {limits!r:.80} must hold velocity, acceleration and jerk, each "
+        raise ParameterError(f"{name} = {limits!r:.80} must hold velocity, acceleration and jerk, each "
                              "[horizontal, tilt] (SI)")
     arrays = {}
     for k, v in limits.items():
@@ -428,7 +434,7 @@ def check_learned_limits(limits) -> dict:
             isinstance(e, (int, float, np.integer, np.floating)) and not isinstance(e, (bool, np.bool_)) for e in v)
         a = np.asarray(v, float) if ok else np.array([np.nan])
         if a.shape != (2,) or not np.all(np.isfinite(a) & (a > 0)):
-            raise ParameterError(f"learned_limits: {k} = {v!r:.60} must be two positive numbers [horizontal, tilt] (SI)")
+            raise ParameterError(f"{name}: {k} = {v!r:.60} must be two positive numbers [horizontal, tilt] (SI)")
         arrays[k] = a
     return arrays
 
