@@ -2028,3 +2028,16 @@ def test_twenty_first_corpus_finds(tmp_path, capsys):
         code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", str(edited),
                                "--out", str(tmp_path / "e")], capsys)
         assert code == 2 and f"--learned {edited}: " in err and words in err and err.count("\n") == 1, err
+
+
+def test_twenty_first_corpus_finds_epoch_csv(tmp_path, capsys):
+    """The twenty-first corpus: simulate of an epoch-stamped reference (t0 = 1.7e9 s) wrote
+    simulation.csv with ten digits, its 1 ms samples merged into whole seconds."""
+    t = 1.7e9 + np.arange(0.0, 0.5, 1e-3)
+    ref = tmp_path / "ref.csv"
+    np.savetxt(ref, np.column_stack([t, 0.02 + 0.01 * (t - t[0]), np.full(t.size, 0.142)]), delimiter=",",
+               header="t [s],xp [m],xm [m]", comments="", fmt="%.17g")
+    code, out, err = _run(["simulate", str(ref), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    back = np.loadtxt(tmp_path / "o" / "simulation.csv", delimiter=",", skiprows=1)[:, 0]
+    assert np.all(np.diff(back) > 0) and np.allclose(np.diff(back), 1e-3, atol=1e-6)

@@ -109,9 +109,19 @@ def write_csv(path: str | Path, names, data, units=None) -> Path:
     in brackets (``xp [m]``) when `units` maps names to units."""
     header = ",".join(f"{n} [{units[n]}]" if units and n in units else n for n in names)
 
+    arr = np.asarray(data, float)
+    fmt = "%.10g"
+    if arr.ndim == 2 and arr.shape[0] > 1:
+        # ten digits, unless they would merge a time column's neighbouring samples (a time
+        # counted from an epoch's 1.7e9 s in 1 ms steps): then all seventeen
+        big = np.max(np.abs(arr), axis=0)
+        step = np.abs(np.diff(arr, axis=0))
+        step = np.min(np.where(step > 0, step, np.inf), axis=0)
+        fmt = ["%.17g" if str(n) in ("t", "time") and np.isfinite(st) and st < 1e-8 * b else "%.10g"
+               for n, st, b in zip(names, step, big)]
+
     def w(tmp):
-        np.savetxt(tmp, np.asarray(data, float), delimiter=",", header=header, comments="",
-                   fmt="%.10g")
+        np.savetxt(tmp, arr, delimiter=",", header=header, comments="", fmt=fmt)
     return atomic_write(path, w)
 
 
