@@ -2041,3 +2041,21 @@ def test_twenty_first_corpus_finds_epoch_csv(tmp_path, capsys):
     assert code == 0, err
     back = np.loadtxt(tmp_path / "o" / "simulation.csv", delimiter=",", skiprows=1)[:, 0]
     assert np.all(np.diff(back) > 0) and np.allclose(np.diff(back), 1e-3, atol=1e-6)
+
+
+def test_twenty_first_corpus_finds_api(tmp_path):
+    """The twenty-first corpus, API: run_cycles' unknown controller listed every choice
+    but 'ilc', its default; a learned_plan of 123 or 'zz' was ignored without learned and
+    reported as another plan with it; ToolboxSession.save named --out for its out_dir."""
+    from digtwin.gui import ToolboxSession
+    from digtwin.tasks.cycles import run_cycles
+    rig = digtwin.load_rig()
+    with pytest.raises(digtwin.ParameterError, match="controller = 'ILC' is not known: choose one of 'ilc', 'p'"):
+        run_cycles(rig, cycles=2, controller="ILC")
+    with pytest.raises(digtwin.ParameterError, match="learned_plan is the fingerprint .* it goes with learned"):
+        run_cycles(rig, cycles=2, learned_plan="zz")
+    with pytest.raises(digtwin.ParameterError, match="learned_plan = 123 must be the 64 hex digits"):
+        run_cycles(rig, cycles=2, learned=(0.0, 1e-3, np.zeros((4, 2))), learned_plan=123)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(digtwin.ParameterError, match="out_dir = .*afile' is a file, not a folder"):
+        ToolboxSession(rig).save(tmp_path / "afile")

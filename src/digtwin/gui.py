@@ -249,7 +249,7 @@ class ToolboxSession:
         from .outputset import OutputSet
         from .plots import figure_plan_path, figure_plan_profiles, save_figure
         from .trajectory import task_to_dict
-        with OutputSet(out_dir, command="digtwin gui: Save") as oset:
+        with OutputSet(out_dir, command="digtwin gui: Save", option="out_dir") as oset:
             out = oset.dir
             files = [write_toml(out / "task.toml", task_to_dict(self.task()))]
             if self.trajectory is not None:

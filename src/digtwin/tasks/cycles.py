@@ -232,7 +232,20 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     elif isinstance(controller, Controller):
         inner = controller
     else:
+        from ..control import CONTROLLERS
+        if not isinstance(controller, str) or controller not in CONTROLLERS:
+            raise ParameterError(f"controller = {controller!r:.40} is not known: choose one of "
+                                 + ", ".join(repr(k) for k in (*LEARNING_CONTROLLERS, *CONTROLLERS))
+                                 + ", or a digtwin Controller")
         inner = make_controller(controller)
+    if learned_plan is not None:
+        if learned is None:
+            raise ParameterError("learned_plan is the fingerprint of the plan a learned correction was learned on: "
+                                 "it goes with learned (give both)")
+        if not (isinstance(learned_plan, str) and len(learned_plan) == 64
+                and all(c in "0123456789abcdef" for c in learned_plan)):
+            raise ParameterError(f"learned_plan = {learned_plan!r:.70} must be the 64 hex digits of a plan's "
+                                 "fingerprint (a CyclesResult's plan_digest)")
     ilc = design_ilc(design, gamma=gamma) if learning else None
     correction = learned if learning else None
     rng = np.random.default_rng(seed)
