@@ -2059,3 +2059,20 @@ def test_twenty_first_corpus_finds_api(tmp_path):
     (tmp_path / "afile").write_text("x")
     with pytest.raises(digtwin.ParameterError, match="out_dir = .*afile' is a file, not a folder"):
         ToolboxSession(rig).save(tmp_path / "afile")
+
+
+def test_twenty_first_corpus_finds_sweep_resume():
+    """The twenty-first corpus: a sweep resumed under a larger memory budget kept the rows
+    that had failed on the smaller one."""
+    from digtwin.cli.sweep import _digest, _reusable
+    from digtwin.tasks.sweep import METRICS
+    cols = ["point", "masses.load_mass", *METRICS, "status", "reason", "warning", "digest"]
+    rows = []
+    for i, why in enumerate(("over the memory budget of 100 KiB (DIGTWIN_MEMORY_BUDGET)", "simulation failed")):
+        r = {"point": i, "masses.load_mass": float(i), **{m: None for m in METRICS}, "status": "failed",
+             "reason": why, "warning": ""}
+        r["digest"] = _digest(r, cols, "k")
+        rows.append(r)
+    kept, bad = _reusable(rows, [{"masses.load_mass": 0.0}, {"masses.load_mass": 1.0}], ["masses.load_mass"], "f",
+                          cols, "k")
+    assert list(kept) == [1] and bad == 0

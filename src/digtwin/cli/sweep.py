@@ -261,7 +261,8 @@ def _reusable(old: list, points: list, names: list, src, columns: list, key: str
     """The earlier rows this sweep may keep: ``({point: row}, how many were dropped)``.
     A row is kept when its point number is one of this sweep's, its parameters are that
     point's values, an "ok" row's results are finite and its digest matches its values
-    (no row edited by hand); the others are computed again."""
+    (no row edited by hand); the others are computed again, and so is a row that failed
+    on the memory budget (DIGTWIN_MEMORY_BUDGET: the machine's, not the point's)."""
     import math
 
     from ..tasks.sweep import METRICS
@@ -277,6 +278,8 @@ def _reusable(old: list, points: list, names: list, src, columns: list, key: str
             ok = all(isinstance(r.get(m), (int, float)) and math.isfinite(r[m]) for m in METRICS)
         if ok:
             ok = r.get("digest") == _digest(r, columns, key)
+        if ok and r.get("status") != "ok" and "DIGTWIN_MEMORY_BUDGET" in str(r.get("reason", "")):
+            continue            # failed on this machine's budget, not on the point: computed again
         if ok:
             kept[i] = r
         else:
