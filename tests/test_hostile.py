@@ -2076,3 +2076,16 @@ def test_twenty_first_corpus_finds_sweep_resume():
     kept, bad = _reusable(rows, [{"masses.load_mass": 0.0}, {"masses.load_mass": 1.0}], ["masses.load_mass"], "f",
                           cols, "k")
     assert list(kept) == [1] and bad == 0
+
+
+def test_twenty_first_corpus_finds_burst_with_knots():
+    """The twenty-first corpus: a 10 us burst among three knots over 600 s (1003 rows) was
+    resampled at the burst's step over the whole span and refused as 4.47 GiB; now at the
+    controller's period. A jittered logger keeps its own step."""
+    rig = digtwin.load_rig()
+    t = np.concatenate([np.arange(0, 0.01, 1e-5), [10, 100, 600]])
+    r = Reference.from_arrays(rig, t, np.where(t < 50, 0.02, 0.03), np.full(t.size, 0.142))
+    assert r.dt == rig.controller.sample_time and r.at(np.array([600.0]))[0, 0] == pytest.approx(0.03)
+    t = np.arange(0, 2, 5e-4)
+    t[1:-1] += np.random.default_rng(0).uniform(-1e-5, 1e-5, t.size - 2)
+    assert Reference.from_arrays(rig, t, 0.02 + 0.01 * t, np.full(t.size, 0.142)).dt == pytest.approx(5e-4, rel=1e-2)

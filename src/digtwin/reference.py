@@ -145,9 +145,11 @@ class Reference:
         if dt is None:
             dt = float(np.median(dts))
             fine = rig.controller.sample_time or 1e-3      # a continuous controller: 1 ms
-            if np.max(np.abs(dts - dt)) > 1e-9 * dt and dt > fine:
+            uneven = np.max(np.abs(dts - dt)) > 1e-9 * dt
+            if uneven and (dt > fine or (t[-1] - t[0]) / dt > 10 * t.size):
                 # uneven rows (knots): a grid of their median step would pass between some of
-                # them; the controller's period keeps each within a sample of where it was
+                # them, or (a dense burst among knots) fill the whole span at the burst's step;
+                # the controller's period keeps each row within a sample of where it was
                 dt = float(fine)
         if not (np.isfinite(dt) and dt > 0):
             raise ParameterError(f"reference sample spacing dt = {dt!r} s must be > 0")
