@@ -2089,3 +2089,19 @@ def test_twenty_first_corpus_finds_burst_with_knots():
     t = np.arange(0, 2, 5e-4)
     t[1:-1] += np.random.default_rng(0).uniform(-1e-5, 1e-5, t.size - 2)
     assert Reference.from_arrays(rig, t, 0.02 + 0.01 * t, np.full(t.size, 0.142)).dt == pytest.approx(5e-4, rel=1e-2)
+
+
+def test_twenty_first_corpus_finds_single_precision_references():
+    """The twenty-first corpus: a reference's single-precision stamps (1.7 as 1.70000005 s)
+    ran one controller period past its end, and an evenly sampled float32 logger's 10 ms
+    file was taken as uneven (resampled at 1 ms, 1.701 s); stamps within a thousandth of a
+    step of an even grid are now that grid, as a record's are."""
+    rig = digtwin.load_rig()
+    t = (np.arange(171) * 0.01).astype(np.float32).astype(float)
+    r = Reference.from_arrays(rig, t, 0.02 + 0.01 * t, np.full(t.size, 0.142))
+    assert r.dt == 0.01 and r.table.shape[0] == 171 and r.duration == pytest.approx(1.7, abs=1e-12)
+    r = Reference.from_arrays(rig, [0, 0.5, 1.0, float(np.float32(1.7))], [0.02, 0.02, 0.05, 0.05],
+                              [0.142, 0.142, 0.15, 0.15])
+    assert r.duration == pytest.approx(1.7, abs=1e-12)
+    s = digtwin.simulate(rig, r).summary()
+    assert s["duration_s"] == pytest.approx(1.7) and not any("the run ends at" in w for w in s["warnings"])

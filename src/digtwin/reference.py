@@ -29,6 +29,10 @@ _COLUMNS = ("xp", "xm", "vp", "vm", "ap", "am", "wh", "wt")
 DIG_LIKE_POINTS = ((0.75, 0.0), (0.80, -0.25), (1.00, -0.28), (1.05, -0.10), (0.75, 0.0))
 
 
+#: stamps within this fraction of a step of an even grid are taken as that grid
+SNAP = 1e-3
+
+
 @dataclass(frozen=True)
 class Reference:
     """Piston references on a uniform grid (SI).
@@ -144,8 +148,13 @@ class Reference:
                 _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
         if dt is None:
             dt = float(np.median(dts))
+            # the shortest decimal within a millionth (a logger's 0.01 s step, read back from
+            # single-precision stamps as 0.0099999905)
+            dt = next((v for v in (float(f"{dt:.{p}g}") for p in range(1, 16)) if abs(v - dt) <= 1e-6 * dt), dt)
             fine = rig.controller.sample_time or 1e-3      # a continuous controller: 1 ms
-            uneven = np.max(np.abs(dts - dt)) > 1e-9 * dt
+            # stamps within a thousandth of a step of an even grid are that grid (an epoch's
+            # 1.7e9 s in a double, a single-precision logger's), as a record's are
+            uneven = np.max(np.abs(dts - dt)) > SNAP * dt
             if uneven and (dt > fine or (t[-1] - t[0]) / dt > 10 * t.size):
                 # uneven rows (knots): a grid of their median step would pass between some of
                 # them, or (a dense burst among knots) fill the whole span at the burst's step;
@@ -157,13 +166,13 @@ class Reference:
         check_allocation((t[-1] - t[0]) / dt + 1, 10, f"the reference ({t[-1] - t[0]:.4g} s resampled every {dt:.3g} s)",
                          "give a reference with fewer, evenly spaced rows")
         n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
-        if t[0] + dt * (n - 1) < t[-1] - 1e-9 * dt:
+        if t[0] + dt * (n - 1) < t[-1] - SNAP * dt:
             n += 1      # the grid covers the last row (held past it by less than a step), never cuts it
         if n < 2:
             raise ParameterError(f"reference sample spacing dt = {dt:g} s is longer than the reference "
                                  f"({t[-1] - t[0]:g} s): give a dt that fits at least twice")
         tu = t[0] + dt * np.arange(n)
-        uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=1e-9 * dt)
+        uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=SNAP * dt)
         notes = ()
         step = float(np.median(dts))
         if not uniform and np.median(np.abs(dts - step)) <= 0.1 * step and np.max(dts) > 10 * step:
