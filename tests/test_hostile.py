@@ -2105,3 +2105,22 @@ def test_twenty_first_corpus_finds_single_precision_references():
     assert r.duration == pytest.approx(1.7, abs=1e-12)
     s = digtwin.simulate(rig, r).summary()
     assert s["duration_s"] == pytest.approx(1.7) and not any("the run ends at" in w for w in s["warnings"])
+
+
+def test_twenty_first_corpus_finds_task_units(tmp_path, capsys):
+    """The twenty-first corpus: a task value carrying its own unit beside a 'unit' key that
+    says another ("40 mm/s" with unit = "cm/s", or "bar") dropped the key silently, where a
+    rig file refuses the same."""
+    import tomllib
+    from importlib import resources
+    import tomli_w
+    tree = tomllib.loads(resources.files("digtwin").joinpath("data/dig_task.toml").read_text())
+    tree.setdefault("limits", {}).setdefault("horizontal", {})["velocity"] = {"value": "40 mm/s", "unit": "cm/s"}
+    f = tmp_path / "t.toml"
+    f.write_text(tomli_w.dumps(tree))
+    code, out, err = _run(["plan", "--task", str(f), "--out", str(tmp_path / "p")], capsys)
+    assert code == 2 and "value '40 mm/s' carries the unit 'mm/s' and 'unit' says 'cm/s'" in err, err
+    tree["limits"]["horizontal"]["velocity"] = {"value": "40 mm/s", "unit": "mm/s"}        # the same unit twice: fine
+    f.write_text(tomli_w.dumps(tree))
+    code, out, err = _run(["plan", "--task", str(f), "--out", str(tmp_path / "p")], capsys)
+    assert code == 0, err

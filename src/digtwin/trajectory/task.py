@@ -150,10 +150,14 @@ def _number(value, si: str, where: str) -> float:
         unit = value.get("unit")
         value = value["value"]
     if isinstance(value, str):
+        text = value
         try:
             value, unit2 = units.parse_quantity(value)
         except ValueError as exc:
             raise ParameterError(f"task {where} = {value!r} is not a number: {exc}") from None
+        if unit2 and unit and units.normalise(unit) != units.normalise(unit2):
+            raise ParameterError(f"task {where}: value {text!r} carries the unit {unit2!r} and 'unit' says "
+                                 f"{unit!r}: give the unit once")
         unit = unit2 or unit
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f"task {where} = {value!r} has the wrong type: must be a number in {si}")
