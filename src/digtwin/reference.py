@@ -165,12 +165,14 @@ class Reference:
         from .budget import check_allocation
         check_allocation((t[-1] - t[0]) / dt + 1, 10, f"the reference ({t[-1] - t[0]:.4g} s resampled every {dt:.3g} s)",
                          "give a reference with fewer, evenly spaced rows")
-        n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
-        if t[0] + dt * (n - 1) < t[-1] - SNAP * dt:
-            n += 1      # the grid covers the last row (held past it by less than a step), never cuts it
+        n = int(np.floor((t[-1] - t[0]) / dt + SNAP)) + 1
         if n < 2:
+            # (checked before the grid is stretched to cover the last row: a 10 s dt on a 1.7 s
+            # reference would otherwise run 10 s)
             raise ParameterError(f"reference sample spacing dt = {dt:g} s is longer than the reference "
                                  f"({t[-1] - t[0]:g} s): give a dt that fits at least twice")
+        if t[0] + dt * (n - 1) < t[-1] - SNAP * dt:
+            n += 1      # the grid covers the last row (held past it by less than a step), never cuts it
         tu = t[0] + dt * np.arange(n)
         uniform = tu.size == t.size and np.allclose(tu, t, rtol=0, atol=SNAP * dt)
         notes = ()
