@@ -2124,3 +2124,51 @@ def test_twenty_first_corpus_finds_task_units(tmp_path, capsys):
     f.write_text(tomli_w.dumps(tree))
     code, out, err = _run(["plan", "--task", str(f), "--out", str(tmp_path / "p")], capsys)
     assert code == 0, err
+
+
+def test_twenty_first_corpus_finds_dt_longer_than_reference():
+    """The twenty-first corpus: `Reference.from_arrays(..., dt=10)` on a 1.7 s reference was
+    stretched to cover its last row and ran 10 s; a dt longer than the reference is refused
+    before the grid is stretched."""
+    rig = digtwin.load_rig()
+    t = np.arange(171) * 0.01
+    with pytest.raises(digtwin.ParameterError, match="dt = 10 s is longer than the reference"):
+        Reference.from_arrays(rig, t, 0.02 + 0.01 * t, np.full(t.size, 0.142), dt=10.0)
+    r = Reference.from_arrays(rig, t, 0.02 + 0.01 * t, np.full(t.size, 0.142), dt=1.0)
+    assert r.duration == pytest.approx(2.0)        # two steps cover 1.7 s: held 0.3 s past it
+
+
+def test_twenty_first_corpus_finds_typed_times(tmp_path, capsys):
+    """The twenty-first corpus: typed time columns lost their unit (a timedelta64[ms] array in
+    the API, a Parquet duration[ms] column in the CLI, read as their counts of ms: a 1.7 s
+    reference ran 1700 s). They are read in seconds; a timestamp as seconds since the epoch."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from digtwin import io
+    rig = digtwin.load_rig()
+    ms = np.arange(171) * 10
+    x = 0.02 + 1e-5 * ms
+    r = Reference.from_arrays(rig, ms.astype("timedelta64[ms]"), x, np.full(ms.size, 0.142))
+    assert r.duration == pytest.approx(1.7) and r.dt == pytest.approx(0.01)
+    stamps = np.datetime64("2026-12-24T10:00:00", "ms") + ms.astype("timedelta64[ms]")
+    r = Reference.from_arrays(rig, stamps, x, np.full(ms.size, 0.142))
+    assert r.duration == pytest.approx(1.7, abs=1e-6) and r.t0 == pytest.approx(1798106400.0, abs=1e-6)   # date -d 2026-12-24T10:00Z +%s
+    with pytest.raises(digtwin.ParameterError, match="xp .* is a time"):
+        Reference.from_arrays(rig, ms * 1e-3, ms.astype("timedelta64[ms]"), np.full(ms.size, 0.142))
+    for typ, name in ((pa.duration("ms"), "d"), (pa.timestamp("us"), "ts"), (pa.duration("ms"), "t [ms]")):
+        t = pa.array(ms.astype("timedelta64[ms]")) if typ == pa.duration("ms") else pa.array(stamps).cast(typ)
+        f = tmp_path / f"{name[:2].strip()}.parquet"
+        pq.write_table(pa.table({name: t, "xp": x, "xm": np.full(ms.size, 0.142)}), f)
+        cols = io.read_columns(f)
+        base = name.split("[")[0].strip()
+        assert cols["_units"][base] == "s" and cols[base][-1] - cols[base][0] == pytest.approx(1.7, abs=1e-6)
+    f = tmp_path / "ref.parquet"
+    pq.write_table(pa.table({"t": pa.array(ms.astype("timedelta64[ms]")), "xp": x, "xm": np.full(ms.size, 0.142)}), f)
+    code, out, err = _run(["simulate", str(f), "--out", str(tmp_path / "s")], capsys)
+    assert code == 0, err
+    assert json.loads((tmp_path / "s" / "summary.json").read_text())["summary"]["duration_s"] == pytest.approx(1.7)
+    bad = tmp_path / "bad.parquet"
+    pq.write_table(pa.table({"t [mm]": pa.array(ms.astype("timedelta64[ms]")), "xp": x,
+                             "xm": np.full(ms.size, 0.142)}), bad)
+    code, out, err = _run(["simulate", str(bad)], capsys)
+    assert code == 2 and "duration[ms] column (a time)" in err and "'mm'" in err, err

@@ -73,6 +73,15 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
         complex_ = False
     if complex_:
         raise ParameterTypeError(f"{name} = {_show(value)} is complex: it must be real [{unit}]")
+    if isinstance(value, (list, tuple)) and value and isinstance(value[0], (np.timedelta64, np.datetime64)):
+        value = np.asarray(value)
+    kind = getattr(getattr(value, "dtype", None), "kind", None)
+    if kind in ("m", "M"):
+        # a typed time (timedelta64[ms], datetime64): its count of ticks is not seconds
+        if unit != "s":
+            raise ParameterTypeError(f"{name} = {_show(value)} is a time ({value.dtype}): it must be numbers [{unit}]")
+        from .units import typed_seconds
+        return np.asarray(typed_seconds(value), dtype=float)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):

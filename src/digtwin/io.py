@@ -324,10 +324,18 @@ def read_columns(path: str | Path) -> dict:
             table = pq.read_table(path)
         except (OSError, ValueError) as exc:
             raise ParameterError(f"Parquet file {str(path)!r} cannot be read: {exc}") from None
-        out = {}
+        import pyarrow as pa
+        from .units import typed_seconds
+        out, typed = {}, set()
         for n in table.column_names:
             try:
-                out[n] = np.asarray(table.column(n).to_numpy(zero_copy_only=False), dtype=float)
+                col = table.column(n)
+                if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
+                    # a typed time: its ticks (ms, us) are not seconds; a timestamp's zone is UTC's
+                    out[n] = typed_seconds(col.to_numpy(zero_copy_only=False))
+                    typed.add(n)
+                    continue
+                out[n] = np.asarray(col.to_numpy(zero_copy_only=False), dtype=float)
             except (TypeError, ValueError, ArithmeticError):
                 raise ParameterError(f"Parquet file {str(path)!r}: column {n!r} is not a column of numbers "
                                      f"(its type is {table.schema.field(n).type})") from None
@@ -335,7 +343,10 @@ def read_columns(path: str | Path) -> dict:
         for f in table.schema:
             meta = f.metadata or {}
             u = meta.get(b"unit", b"").decode()
-            if u:
+            if f.name in typed:
+                _typed_unit(path, f.name, f.type, u)
+                units[f.name] = "s"
+            elif u:
                 units[f.name] = u
         for n in list(out):                  # a "t [ms]" name, as a CSV header has it (pandas writes them so)
             name = n.strip()
@@ -344,7 +355,10 @@ def read_columns(path: str | Path) -> dict:
                 if base in out:
                     raise ParameterError(f"Parquet file {str(path)!r}: columns {base!r} and {n!r} name one column "
                                          "twice")
-                if n in units and units[n] != u:
+                if n in typed:
+                    _typed_unit(path, n, table.schema.field(n).type, u)
+                    u = "s"
+                elif n in units and units[n] != u:
                     raise ParameterError(f"Parquet file {str(path)!r}: column {n!r} has the unit {units[n]!r} in "
                                          f"its metadata and {u!r} in its name: keep one")
                 out[base] = out.pop(n)
@@ -355,6 +369,16 @@ def read_columns(path: str | Path) -> dict:
     if suffix == ".json":
         return _read_json_columns(path)
     return read_csv_columns(path)
+
+
+def _typed_unit(path, name, typ, unit) -> None:
+    """A duration or timestamp column carries its own time unit (read into seconds); a unit
+    its name or metadata gives beside it must be a time, which the type's ticks then override."""
+    from . import units as u_
+    from .errors import ParameterError
+    if unit and not (u_.known(unit) and u_.compatible(unit, "s")):
+        raise ParameterError(f"Parquet file {str(path)!r}: column {name!r} is a {typ} column (a time) but "
+                             f"its unit is given as {unit!r}: a time column is in seconds or another time unit")
 
 
 def _read_json_columns(path) -> dict:

@@ -245,3 +245,18 @@ def show_outside(value: float, lo: float | None, hi: float | None, digits: int =
             return v, a, b
     return fmt(value, 17), fmt(lo, 17), fmt(hi, 17)
 
+
+
+def typed_seconds(values):
+    """A typed time array (NumPy ``timedelta64`` / ``datetime64`` of any resolution, as
+    pandas and Parquet's duration and timestamp columns give them) in seconds as floats:
+    a duration as its length, a timestamp since the Unix epoch. ``None`` for an array of
+    any other type. (Read as plain numbers, a ``timedelta64[ms]`` column is its count of
+    milliseconds: a 1.7 s reference would run 1700 s.)"""
+    import numpy as np
+    a = np.asarray(values)
+    if a.dtype.kind == "m":
+        return a / np.timedelta64(1, "s")          # NaT -> nan
+    if a.dtype.kind == "M":
+        return (a - np.datetime64(0, "s")) / np.timedelta64(1, "s")
+    return None
