@@ -172,7 +172,11 @@ def test_interrupted_runs_leave_the_old_set_or_the_new_one(tmp_path):
         if code == 0:
             assert err.strip() == "" or "interrupted" in err
         else:
-            assert code == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], (code, err)
+            # two signals pending at once (both held back during the swap) are delivered in
+            # signal-number order, SIGINT first: either may be the one answered
+            sigs = {sig} if again is None else {sig, again[0]}
+            assert code in {{signal.SIGINT: 130, signal.SIGTERM: 143}[s] for s in sigs}, (code, err)
+            assert f"({'SIGINT' if code == 130 else 'SIGTERM'})" in err, err
             assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
         v = verify(tmp_path / "out/x")
         assert v["complete"], v["reason"]
