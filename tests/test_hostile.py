@@ -2176,3 +2176,22 @@ def test_twenty_first_corpus_finds_typed_times(tmp_path, capsys):
                              "xm": np.full(ms.size, 0.142)}), bad)
     code, out, err = _run(["simulate", str(bad)], capsys)
     assert code == 2 and "duration[ms] column (a time)" in err and "'mm'" in err, err
+
+
+def test_twenty_second_corpus_finds_side_files_on_the_set(tmp_path, capsys, monkeypatch):
+    """The twenty-second corpus: a side file naming the --out folder itself (`--write-rig I3
+    --out I3`, `--learned LL --out LL`) exited 0 with the set's records and figures lost and
+    the file left as a staging folder beside it; one naming the set's manifest.json
+    overwrote it (or was overwritten). Both are refused, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    cases = [(["identify", "breakaway", "--actuator", "tilt", "--simulate", "--out", "I3", "--write-rig", "I3"],
+              "--write-rig = 'I3' is the --out folder itself"),
+             (["identify", "breakaway", "--actuator", "tilt", "--simulate", "--out", "X", "--write-spread",
+               "X/manifest.json"], "writes a manifest.json of its own"),
+             (["dig", "--controller", "ilc", "--cycles", "2", "--learned", "LL", "--out", "LL"],
+              "--learned = 'LL' is the --out folder itself")]
+    for argv, msg in cases:
+        code, out, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        assert msg in err, err
+    assert sorted(os.listdir(tmp_path)) == []

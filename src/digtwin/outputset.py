@@ -179,6 +179,12 @@ def check_output_folder(path, option: str = "--out") -> Path:
     return p
 
 
+def _default_name(option) -> str:
+    """A file name to suggest for a file an option writes."""
+    return {"--write-rig": "identified_rig.toml", "--write-spread": "spread.toml",
+            "--learned": "learned.json"}.get(option or "", "file")
+
+
 def _exchange(a: Path, b: Path) -> bool:
     """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
     if not sys.platform.startswith("linux"):
@@ -295,6 +301,15 @@ class OutputSet:
         lands with the set. A file named into the folder itself joins the set at the
         commit, unless the set wrote a file of that name (then nothing is committed)."""
         final = through_link(path, option)
+        what = f"{option} = {str(path)!r}" if option else repr(str(path))
+        if self.target is not None and final.resolve() == self.target.resolve():
+            raise ParameterError(f"{what} is the {self.option} folder itself, which the output set replaces: "
+                                 f"give a file name (e.g. {self.option} {self.target.name} and "
+                                 f"{option or 'the file'} {self.target.name}/{_default_name(option)})")
+        if self.target is not None and final.parent.resolve() == self.target.resolve() and final.name == MANIFEST:
+            raise ParameterError(f"{what}: the output set of {self.option} {self.target} writes a {MANIFEST} "
+                                 "of its own (the list of its files), and one of the two would be lost: give the "
+                                 "file another name or put it outside the folder")
         if self.target is not None and final.parent.resolve() == self.target.resolve():
             inside = self.dir / ".inside"
             inside.mkdir(exist_ok=True)
