@@ -2195,3 +2195,13 @@ def test_twenty_second_corpus_finds_side_files_on_the_set(tmp_path, capsys, monk
         _one_line_error(code, err)
         assert msg in err, err
     assert sorted(os.listdir(tmp_path)) == []
+
+
+def test_twenty_second_corpus_finds_reference_file_named(tmp_path, capsys):
+    """The twenty-second corpus: a reference file's time column not increasing (a repeated
+    stamp) was refused without naming the file, as its other rows' errors are."""
+    f = tmp_path / "duprow.csv"
+    f.write_text("t [s],xp [m],xm [m]\n0,0.02,0.142\n1,0.02,0.142\n1,0.03,0.142\n2,0.03,0.142\n")
+    code, out, err = _run(["simulate", str(f)], capsys)
+    _one_line_error(code, err)
+    assert "duprow.csv': time column is not increasing at row 2" in err and "samples from 0" in err, err

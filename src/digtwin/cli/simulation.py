@@ -28,8 +28,18 @@ def _reference_from_args(args, rig):
         if unused:
             args._notes = [f"column(s) {', '.join(unused)} of {args.reference} not used (a reference uses "
                            f"{', '.join(si)})"]
-        return Reference.from_arrays(rig, conv["t"], conv["xp"], conv["xm"], conv.get("vp"),
-                                     conv.get("vm"), conv.get("ap"), conv.get("am"))
+        try:
+            return Reference.from_arrays(rig, conv["t"], conv["xp"], conv["xm"], conv.get("vp"),
+                                         conv.get("vm"), conv.get("ap"), conv.get("am"))
+        except ParameterError as exc:
+            msg = str(exc)
+            if not msg.startswith("reference "):
+                raise
+            # the file named, as a reading error names it; its rows are the samples, from 0
+            msg = msg[len("reference "):]
+            if " row " in msg:
+                msg += " (rows count the samples from 0)"
+            raise ParameterError(f"reference {args.reference!r}: {msg}") from None
     if not args.step:
         raise _UsageError("give a REFERENCE.csv (columns t, xp, xm) or --step")
     xp0, xm0 = start_pose(rig) if args.start is None else _pair(args.start, "start")
