@@ -2189,7 +2189,9 @@ def test_twenty_second_corpus_finds_side_files_on_the_set(tmp_path, capsys, monk
              (["identify", "breakaway", "--actuator", "tilt", "--simulate", "--out", "X", "--write-spread",
                "X/manifest.json"], "writes a manifest.json of its own"),
              (["dig", "--controller", "ilc", "--cycles", "2", "--learned", "LL", "--out", "LL"],
-              "--learned = 'LL' is the --out folder itself")]
+              "--learned = 'LL' is the --out folder itself"),
+             (["identify", "breakaway", "--actuator", "tilt", "--simulate", "--out", "P/sub", "--write-rig", "P"],
+              "--write-rig = 'P' is a folder above the --out folder 'P/sub'")]
     for argv, msg in cases:
         code, out, err = _run(argv, capsys)
         _one_line_error(code, err)

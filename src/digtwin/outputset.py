@@ -288,7 +288,9 @@ class OutputSet:
     def __enter__(self):
         if self.target is not None:
             check_output_folder(self.target, self.option)
+            made = [q for q in (self.target.parent, *self.target.parent.parents) if not q.exists()]
             self.target.parent.mkdir(parents=True, exist_ok=True)
+            self._made = made               # the parents this set made, removed if it aborts empty
             _recover(self.target)
             self.dir = self.target.parent / f".{self.target.name}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}"
             OutputSet.current = self          # first: an error making the folder names the target
@@ -296,20 +298,30 @@ class OutputSet:
         OutputSet.current = self
         return self
 
-    def external(self, path, option: str | None = None) -> Path:
-        """Where to write `path` (a file outside the folder, given by `option`) so that it
-        lands with the set. A file named into the folder itself joins the set at the
-        commit, unless the set wrote a file of that name (then nothing is committed)."""
+    def check_external(self, path, option: str | None = None) -> Path:
+        """Refuse, before any work, a file outside the folder (given by `option`) that the
+        set would lose or that would take the set's place: the folder itself, a folder
+        above it, the set's own manifest. Returns its final path."""
         final = through_link(path, option)
         what = f"{option} = {str(path)!r}" if option else repr(str(path))
         if self.target is not None and final.resolve() == self.target.resolve():
             raise ParameterError(f"{what} is the {self.option} folder itself, which the output set replaces: "
                                  f"give a file name (e.g. {self.option} {self.target.name} and "
                                  f"{option or 'the file'} {self.target.name}/{_default_name(option)})")
+        if self.target is not None and final.resolve() in self.target.resolve().parents:
+            raise ParameterError(f"{what} is a folder above the {self.option} folder {str(self.link or self.target)!r}"
+                                 ": give a file name")
         if self.target is not None and final.parent.resolve() == self.target.resolve() and final.name == MANIFEST:
             raise ParameterError(f"{what}: the output set of {self.option} {self.target} writes a {MANIFEST} "
                                  "of its own (the list of its files), and one of the two would be lost: give the "
                                  "file another name or put it outside the folder")
+        return final
+
+    def external(self, path, option: str | None = None) -> Path:
+        """Where to write `path` (a file outside the folder, given by `option`) so that it
+        lands with the set. A file named into the folder itself joins the set at the
+        commit, unless the set wrote a file of that name (then nothing is committed)."""
+        final = self.check_external(path, option)
         if self.target is not None and final.parent.resolve() == self.target.resolve():
             inside = self.dir / ".inside"
             inside.mkdir(exist_ok=True)
@@ -480,6 +492,11 @@ class OutputSet:
             return
         if self.dir is not None:
             shutil.rmtree(self.dir, ignore_errors=True)
+            for q in getattr(self, "_made", ()):            # deepest first; kept if anything is in it
+                try:
+                    q.rmdir()
+                except OSError:
+                    break
         for staged, _ in self._external:
             try:
                 staged.unlink()

@@ -145,6 +145,8 @@ def _dig_cycles(args, rig, task, soil):
         raise _UsageError(f"--learned {args.learned}: the output set of --out {target} keeps the learned state a "
                           "run starts from as learned_start.json: give the learned file another name (or put it "
                           "outside the folder)")
+    if args.learned and OutputSet.current is not None:
+        OutputSet.current.check_external(args.learned, "--learned")
     learned, meta = None, {}
     if args.learned and Path(args.learned).exists():
         learned = read_learned(args.learned, task=task.name, meta=meta)

@@ -207,6 +207,11 @@ def _check_identify_args(args):
     if args.write_rig and args.write_spread and Path(args.write_rig).resolve() == Path(args.write_spread).resolve():
         raise _UsageError(f"--write-rig and --write-spread name the same file {args.write_rig!r}: a rig file and an "
                           "uncertainty file are two files")
+    from ..outputset import OutputSet
+    if OutputSet.current is not None:           # the set's own places refused before any work
+        for o, v in (("--write-rig", args.write_rig), ("--write-spread", args.write_spread)):
+            if v is not None:
+                OutputSet.current.check_external(v, o)
     if args.simulate and args.at is not None:
         raise _UsageError("--at names the pose a measured record was taken at: the virtual experiments run at "
                           "their own poses (the FRF around the centre position, 4.2.1; the others at the start "
