@@ -2207,3 +2207,25 @@ def test_twenty_second_corpus_finds_reference_file_named(tmp_path, capsys):
     code, out, err = _run(["simulate", str(f)], capsys)
     _one_line_error(code, err)
     assert "duprow.csv': time column is not increasing at row 2" in err and "samples from 0" in err, err
+
+
+def test_twenty_second_corpus_finds_thesis_records(tmp_path, capsys):
+    """The twenty-second corpus: a thesis-formulation run wrote its load pressure as chamber
+    1's (at -4.5 bar, under the cavitation floor) and zeros as chamber 2's. Its record holds
+    pl_h, pl_t, and asking it for a chamber pressure says why there is none."""
+    rig = digtwin.load_rig()
+    ref = Reference.step(rig, xp0=0.2, xm0=0.142, xp1=0.21, xm1=0.15, t_step=0.1, duration=0.5)
+    r = digtwin.simulate(rig, ref, formulation="thesis")
+    names, data = r.table()
+    assert "pl_h" in names and "pl_t" in names and not any(n[:2] in ("p1", "p2") for n in names)
+    s = r.summary()
+    assert s["peak_pressure_bar"]["load_t"] == pytest.approx(float(np.max(r.pl_t)) / 1e5)
+    with pytest.raises(AttributeError, match="one load pressure per actuator"):
+        r.p1_h
+    r2 = digtwin.simulate(rig, ref)
+    assert "p1_h" in r2.table()[0] and "pl_h" not in r2.table()[0]
+    code, out, err = _run(["simulate", "--step", "--to", "0.21,0.15", "--duration", "0.5", "--t-step", "0.1", "--formulation", "thesis",
+                           "--out", str(tmp_path / "th")], capsys)
+    assert code == 0, err
+    head = (tmp_path / "th" / "simulation.csv").read_text().splitlines()[0]
+    assert "pl_h [Pa]" in head and "p1_h" not in head and "p2_t" not in head

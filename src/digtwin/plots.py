@@ -122,7 +122,7 @@ def figure_simulation(result):
         ax = axes[2, k]
         suffix = "h" if k == 0 else "t"
         if result.settings.get("formulation") == "thesis":
-            ax.plot(t, s[f"p1_{suffix}"] / BAR, lw=1.0, label="load pressure Pl")
+            ax.plot(t, s[f"pl_{suffix}"] / BAR, lw=1.0, label="load pressure Pl")
         else:
             ax.plot(t, s[f"p1_{suffix}"] / BAR, lw=1.0, label="p1")
             ax.plot(t, s[f"p2_{suffix}"] / BAR, lw=1.0, label="p2")

@@ -559,6 +559,7 @@ SERIES_UNITS = {
     "t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s",
     "xp_ref": "m", "xm_ref": "m", "error_p": "m", "error_m": "m",
     "p1_h": "Pa", "p2_h": "Pa", "p1_t": "Pa", "p2_t": "Pa",
+    "pl_h": "Pa", "pl_t": "Pa",          # the thesis formulation's load pressures, in place of p1, p2
     "spool_h": "-", "spool_t": "-", "current_h": "A", "current_t": "A",
     "force_hyd_h": "N", "force_hyd_t": "N", "friction_h": "N", "friction_t": "N",
     "stop_h": "N", "stop_t": "N", "flow_supply_h": "m^3/s", "flow_supply_t": "m^3/s",
@@ -582,6 +583,9 @@ class SimulationResult:
         self.states = states
         self.rig = rig
         self.settings = settings
+        # the seed's formulation (2.13) has one load pressure per actuator, no chambers: its
+        # record holds pl_h, pl_t where the two-chamber model's holds p1, p2
+        self.thesis = settings.get("formulation") == "thesis"
         self.stats = stats
         self._P = P
         self._form = form
@@ -589,8 +593,9 @@ class SimulationResult:
                         "xp_ref": record[:, 2], "xm_ref": record[:, 3],
                         "error_p": record[:, 2] - record[:, 4], "error_m": record[:, 3] - record[:, 5],
                         "current_h": record[:, 0], "current_t": record[:, 1],
-                        "p1_h": states[:, S_P1H], "p2_h": states[:, S_P2H],
-                        "p1_t": states[:, S_P1T], "p2_t": states[:, S_P2T],
+                        **({"pl_h": states[:, S_P1H], "pl_t": states[:, S_P1T]} if self.thesis else
+                           {"p1_h": states[:, S_P1H], "p2_h": states[:, S_P2H],
+                            "p1_t": states[:, S_P1T], "p2_t": states[:, S_P2T]}),
                         "work_hydraulic": states[:, S_WHYD], "work_friction": states[:, S_WFRIC],
                         "work_stops": states[:, S_WSTOP], "energy_supply": states[:, S_WSUP],
                         "load_mass": states[:, S_LOAD]}
@@ -629,6 +634,10 @@ class SimulationResult:
     def __getattr__(self, name):
         if name.startswith("_") or name not in SERIES_UNITS:
             raise AttributeError(name)
+        if name[:2] in ("p1", "p2", "pl") and name not in self._series:
+            raise AttributeError(f"{name}: the {'thesis' if self.thesis else 'two-chamber'} formulation's record holds "
+                                 + ("one load pressure per actuator (pl_h, pl_t), no chamber pressures" if self.thesis
+                                    else "the chamber pressures p1_h, p2_h, p1_t, p2_t, no load pressure"))
         if name in self._series:
             return self._series[name]
         return self.series[name]
@@ -664,7 +673,7 @@ class SimulationResult:
                         "max_error_pct_stroke": 100 * emax / stroke,
                         "rms_error_pct_stroke": 100 * erms / stroke}
         if self.settings.get("formulation") == "thesis":
-            peaks = {"load_h": s["p1_h"], "load_t": s["p1_t"]}
+            peaks = {"load_h": s["pl_h"], "load_t": s["pl_t"]}
         else:
             peaks = {k: s[k] for k in ("p1_h", "p2_h", "p1_t", "p2_t")}
         out["peak_pressure_bar"] = {k: float(np.max(v)) / BAR for k, v in peaks.items()}
@@ -695,7 +704,7 @@ class SimulationResult:
                  "p1_t": "tilt chamber 1", "p2_t": "tilt chamber 2"}
         cav, above, warn = {}, {}, list(self.settings.get("warnings", []))
         if self.settings.get("formulation") == "thesis":
-            for k, a in (("p1_h", "horizontal"), ("p1_t", "tilt")):
+            for k, a in (("pl_h", "horizontal"), ("pl_t", "tilt")):
                 above[f"load_{a[0]}"] = float(np.sum(dt[np.abs(s[k]) > sup.pressure - sup.return_pressure]))
                 if above[f"load_{a[0]}"] > 0:
                     warn.append(f"the {a} load pressure was beyond the supply's {(sup.pressure - sup.return_pressure) / BAR:.3g} "
@@ -725,8 +734,8 @@ class SimulationResult:
 
     def table(self, names=None):
         """``(names, 2-D array)`` of the series, for export."""
-        names = list(SERIES_UNITS) if names is None else list(names)
         series = self.series
+        names = [n for n in SERIES_UNITS if n in series] if names is None else list(names)
         return names, np.column_stack([series[n] for n in names])
 
 
