@@ -2229,3 +2229,25 @@ def test_twenty_second_corpus_finds_thesis_records(tmp_path, capsys):
     assert code == 0, err
     head = (tmp_path / "th" / "simulation.csv").read_text().splitlines()[0]
     assert "pl_h [Pa]" in head and "p1_h" not in head and "p2_t" not in head
+
+
+def test_twenty_second_corpus_finds_reference_arrays(tmp_path, capsys):
+    """The twenty-second corpus: float32 1 kHz stamps in the API ran one sample long (the
+    median of their rounded steps, 0.99998713 ms, was taken for the step: 1.001 s for
+    1.0 s); an (n, 1) time column was "1001 samples: at least 2 are needed"; a Parquet null
+    was reported as a nan the file does not hold."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    rig = digtwin.load_rig()
+    for T in (1.0, 2.5, 14.347):
+        t = np.arange(0, T + 5e-4, 1e-3).astype(np.float32)
+        r = digtwin.simulate(rig, (t, np.full(t.size, 0.02), np.full(t.size, 0.142)))
+        assert r.summary()["duration_s"] == pytest.approx(T, abs=1e-9) and r.t.size == t.size
+    t = np.arange(0, 1.0005, 0.001)
+    with pytest.raises(digtwin.ParameterError, match=r"shape \(1001, 1\): give a 1-D array"):
+        digtwin.simulate(rig, (t[:, None], np.full(t.size, 0.02), np.full(t.size, 0.142)))
+    f = tmp_path / "null.parquet"
+    pq.write_table(pa.table({"t": [0.0, 1.0, 2.0], "xp": [0.02, None, 0.02], "xm": [0.142] * 3}), f)
+    code, out, err = _run(["simulate", str(f)], capsys)
+    _one_line_error(code, err)
+    assert "column 'xp' has 1 null value(s), the first at row 1" in err, err

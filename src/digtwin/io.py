@@ -328,8 +328,14 @@ def read_columns(path: str | Path) -> dict:
         from .units import typed_seconds
         out, typed = {}, set()
         for n in table.column_names:
+            col = table.column(n)
+            if col.null_count:
+                import pyarrow.compute as pc
+                first = int(pc.index(pc.is_null(col), True).as_py())
+                raise ParameterError(f"Parquet file {str(path)!r}: column {n!r} has {col.null_count} null value(s), "
+                                     f"the first at row {first} (counting from 0): a record's samples are numbers "
+                                     "(drop or fill the rows)")
             try:
-                col = table.column(n)
                 if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
                     # a typed time: its ticks (ms, us) are not seconds; a timestamp's zone is UTC's
                     out[n] = typed_seconds(col.to_numpy(zero_copy_only=False))

@@ -116,7 +116,10 @@ class Reference:
         cols = {k: (None if v is None else real_array(v, f"reference column {k}", units_of[k]))
                 for k, v in (("xp", xp), ("xm", xm), ("vp", vp), ("vm", vm), ("ap", ap), ("am", am), ("wh", wh),
                              ("wt", wt))}
-        if t.ndim != 1 or t.size < 2:
+        if t.ndim != 1:
+            raise ParameterError(f"reference time column has the shape {t.shape}: give a 1-D array of times [s]"
+                                 + (" (a column vector: ravel it)" if t.ndim == 2 and 1 in t.shape else ""))
+        if t.size < 2:
             raise ParameterError(f"reference time column has {t.size} samples: at least 2 are needed")
         arrays = {}
         for name, col in cols.items():
@@ -124,7 +127,9 @@ class Reference:
                 continue
             a = np.asarray(col, float)
             if a.shape != t.shape:
-                raise ParameterError(f"reference column {name} has {a.size} samples, the time column {t.size}")
+                raise ParameterError(f"reference column {name} has {a.size} samples, the time column {t.size}"
+                                     if a.ndim == 1 else f"reference column {name} has the shape {a.shape}: give a "
+                                     f"1-D array of {t.size} samples, as the time column")
             arrays[name] = a
         for name, a in {"t": t, **arrays}.items():
             bad = np.flatnonzero(~np.isfinite(a))
@@ -148,6 +153,11 @@ class Reference:
                 _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)
         if dt is None:
             dt = float(np.median(dts))
+            span_step = float(t[-1] - t[0]) / (t.size - 1)
+            if np.max(np.abs(t - (t[0] + span_step * np.arange(t.size)))) <= SNAP * span_step:
+                # stamps on an even grid: its step is the span's share, not the median of
+                # rounded differences (a float32 logger's 1 ms read as 0.99998713 ms)
+                dt = span_step
             # the shortest decimal within a millionth (a logger's 0.01 s step, read back from
             # single-precision stamps as 0.0099999905)
             dt = next((v for v in (float(f"{dt:.{p}g}") for p in range(1, 16)) if abs(v - dt) <= 1e-6 * dt), dt)
