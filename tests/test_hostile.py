@@ -2251,3 +2251,29 @@ def test_twenty_second_corpus_finds_reference_arrays(tmp_path, capsys):
     code, out, err = _run(["simulate", str(f)], capsys)
     _one_line_error(code, err)
     assert "column 'xp' has 1 null value(s), the first at row 1" in err, err
+
+
+def test_twenty_second_corpus_finds_an_old_set_that_stays(tmp_path, capsys, monkeypatch):
+    """The twenty-second corpus: an old set that cannot be removed after the swap (a file
+    made immutable) stayed beside the folder as a hidden staging folder, without a word.
+    The command still succeeds (the folder holds the new set) and says what is left."""
+    import digtwin.outputset as outputset
+    monkeypatch.chdir(tmp_path)
+    assert main(["linear", "--actuator", "tilt", "--out", "IM"]) == 0
+    capsys.readouterr()
+    real = shutil.rmtree
+
+    def stuck(path, ignore_errors=False, onerror=None):
+        if onerror is not None:
+            onerror(os.unlink, str(Path(path) / "rig.toml"), (PermissionError, PermissionError(1, "Operation not "
+                                                                                               "permitted"), None))
+            return
+        return real(path, ignore_errors=ignore_errors)
+
+    monkeypatch.setattr(outputset.shutil, "rmtree", stuck)
+    code, out, err = _run(["linear", "--actuator", "horizontal", "--out", "IM"], capsys)
+    monkeypatch.setattr(outputset.shutil, "rmtree", real)
+    assert code == 0 and verify(tmp_path / "IM")["complete"]
+    left = [p for p in tmp_path.iterdir() if p.name.startswith(".IM.")]
+    assert len(left) == 1 and f"it is left as {left[0].name}" in err and "Operation not permitted" in err, err
+    assert len(err.strip().splitlines()) == 1

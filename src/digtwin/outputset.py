@@ -284,6 +284,7 @@ class OutputSet:
         self._inside = []       # (staged, final, option): files named into the folder by an option
         self._dropped = set()   # the old set's files that the new one, keeping the rest, must not keep
         self._options = {}      # final path of an external file -> the option that named it
+        self.leftover = []      # (folder, why): an old set the commit could not remove
 
     def __enter__(self):
         if self.target is not None:
@@ -476,7 +477,7 @@ class OutputSet:
         if not self.target.exists():
             os.rename(self.dir, self.target)
         elif _exchange(self.dir, self.target):
-            shutil.rmtree(self.dir, ignore_errors=True)       # now the old set
+            self._remove_old(self.dir)       # now the old set
         else:
             old = self.target.parent / f".{self.target.name}.old-{uuid.uuid4().hex[:8]}"
             os.rename(self.target, old)
@@ -485,7 +486,16 @@ class OutputSet:
             except BaseException:
                 os.rename(old, self.target)
                 raise
-            shutil.rmtree(old, ignore_errors=True)
+            self._remove_old(old)
+
+    def _remove_old(self, folder: Path) -> None:
+        """Remove the old set, swapped out; what cannot be removed (a file made immutable, a
+        folder without write permission) is said, not left without a word."""
+        errors = []
+        shutil.rmtree(folder, onerror=lambda fn, path, exc: errors.append((path, exc[1])))
+        if folder.exists():
+            why = next((getattr(e, "strerror", None) or str(e) for _, e in errors), "unknown")
+            self.leftover.append((folder, why))
 
     def abort(self) -> None:
         if self.committed:

@@ -151,6 +151,9 @@ def main(argv=None) -> int:
                 check_interrupt()
                 args._oset = None
                 oset.__exit__(None, None, None)
+                for folder, why in oset.leftover:
+                    _say(f"digtwin: warning: {oset.target} holds the complete new set, but the old one could not "
+                         f"be removed ({why}): it is left as {folder}; remove it by hand")
                 check_interrupt()             # a signal during the swap: the new set is whole, and said so
                 pending = getattr(args, "_pending", None)
                 if pending is not None:
