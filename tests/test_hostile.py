@@ -2277,3 +2277,23 @@ def test_twenty_second_corpus_finds_an_old_set_that_stays(tmp_path, capsys, monk
     left = [p for p in tmp_path.iterdir() if p.name.startswith(".IM.")]
     assert len(left) == 1 and f"it is left as {left[0].name}" in err and "Operation not permitted" in err, err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_twenty_second_corpus_finds_simulate_budgets(tmp_path, capsys, monkeypatch):
+    """The twenty-second corpus: `simulate --out` of a 44 s run at 10 us passed the 2 GiB
+    memory check (the record alone, 1.97 GiB) and peaked at 6.3 GB writing 2.1 GB of files;
+    DIGTWIN_OUTPUT_BUDGET did not apply to simulate. Both are checked before the run, the
+    record's files counted as a copy per writer."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(["simulate", "--step", "--duration", "44", "--sample-time", "10us", "--out", "big"], capsys)
+    _one_line_error(code, err)
+    assert "DIGTWIN_OUTPUT_BUDGET" in err and "--sample-time" in err, err
+    monkeypatch.setenv("DIGTWIN_OUTPUT_BUDGET", "100 GiB")
+    code, out, err = _run(["simulate", "--step", "--duration", "44", "--sample-time", "10us", "--out", "big"], capsys)
+    _one_line_error(code, err)
+    assert "and its files" in err and "DIGTWIN_MEMORY_BUDGET" in err, err
+    monkeypatch.setenv("DIGTWIN_OUTPUT_BUDGET", "10 KiB")
+    code, out, err = _run(["simulate", "--step", "--duration", "1", "--out", "ob"], capsys)
+    _one_line_error(code, err)
+    assert "1001 samples" in err and not (tmp_path / "ob").exists()
+    assert _run(["simulate", "--step", "--duration", "1"], capsys)[0] == 0       # no files: no output budget

@@ -942,7 +942,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
             if info[0] != 0:
                 _fail(info[1], y, {1: "step size underflow", 2: "non-finite state",
                                    3: f"more than max_steps = {budget} steps: too stiff for the "
-                                      "explicit integrator; try integrator='scipy'"}[int(info[0])])
+                                      "explicit integrator; try integrator='scipy' (CLI: --integrator scipy)"}[int(info[0])])
             h = info[5]
             done += n
             if adapting and done < n_int:

@@ -92,11 +92,24 @@ def _cmd_simulate(args):
         args._rig_obj = rig.with_overrides({"controller.sample_time": {"value": st, "unit": "s"}},
                                            source="--sample-time")
     ctl = make_controller(args.controller, sample_time=st)
+    period = ctl.sample_time(rig)
+    # the record (at the controller's rate) and, with --out, its files: the series computed,
+    # their table, and a copy for each writer (CSV, Parquet, .mat) at once - about three
+    # times the run's own record; both refused before the run, in the CLI's own terms
+    from ..budget import check_allocation, check_output
+    from ..plant.params import state_count
+    rows = ref.duration * (1.0 / period if period > 0 else 1000.0) + 1
+    what = f"the record of a {ref.duration:.4g} s run every {period if period > 0 else 1e-3:g} s"
+    hint = "shorten the run (--duration, or the reference) or lengthen the controller's --sample-time"
+    if args.out:
+        check_output(rows, len(SERIES_UNITS), what, hint + ", or raise the budget")
+    check_allocation(rows, (3 if args.out else 1) * (state_count(rig) + 7 + len(SERIES_UNITS)),
+                     what + (" and its files" if args.out else ""),
+                     hint + (" (or leave --out out for the summary alone)" if args.out else ""))
     bar, update = _progress_bar("simulate")
     try:
         # a sampled controller is recorded at its own rate: a faster one's errors between
         # the 1 ms samples are seen, a slower one (2 ms) has no samples between its own
-        period = ctl.sample_time(rig)
         res = simulate(rig, ref, ctl, integrator=args.integrator, formulation=args.formulation,
                        output_rate=1.0 / period if period > 0 else 1000.0, progress=update)
     finally:
