@@ -2297,3 +2297,17 @@ def test_twenty_second_corpus_finds_simulate_budgets(tmp_path, capsys, monkeypat
     _one_line_error(code, err)
     assert "1001 samples" in err and not (tmp_path / "ob").exists()
     assert _run(["simulate", "--step", "--duration", "1"], capsys)[0] == 0       # no files: no output budget
+
+
+def test_twenty_second_corpus_finds_step_times(tmp_path, capsys):
+    """The twenty-second corpus: `--t-step 2.9999999` was echoed as '3 s'; `--t-step 0.0006`
+    was refused as a step at the first sample, though (as 1.0006 lands at 1.001) it lands
+    on the second; a step lands on the first sample at or after t_step."""
+    code, out, err = _run(["simulate", "--step", "--to", "0.1,0.15", "--duration", "3", "--t-step=2.9999999"], capsys)
+    _one_line_error(code, err)
+    assert "--t-step = '2.9999999'" in err and "last sample" in err, err
+    rig = digtwin.load_rig()
+    r = Reference.step(rig, xp0=0.02, xm0=0.142, xp1=0.1, t_step=0.0006, duration=0.01)
+    assert r.table[0, 0] == 0.02 and r.table[1, 0] == 0.1
+    with pytest.raises(digtwin.ParameterError, match=r"t_step = 0 s: a step at the first sample"):
+        Reference.step(rig, xp0=0.02, xm0=0.142, xp1=0.1, t_step=0.0, duration=0.01)

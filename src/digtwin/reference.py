@@ -224,12 +224,15 @@ class Reference:
         xp0, xm0 = real(xp0, "xp0", "m"), real(xm0, "xm0", "m")
         xp1 = xp0 if xp1 is None else real(xp1, "xp1", "m")
         xm1 = xm0 if xm1 is None else real(xm1, "xm1", "m")
-        if (xp1 != xp0 or xm1 != xm0) and not dt * (1 - 1e-9) <= t_step <= duration - dt * (1 - 1e-9):
+        if (xp1 != xp0 or xm1 != xm0) and not 0.0 < t_step <= duration - dt * (1 - 1e-9):
             # a run starts at rest where its reference starts: a step at the first sample
-            # is a run at the target, one at the last a run that never sees it
-            raise ParameterError(f"t_step = {t_step:g} s: a step at the {'first' if t_step < dt else 'last'} sample "
-                                 f"{'starts the run at its target' if t_step < dt else 'comes as the run ends'}, so "
-                                 f"nothing steps: give t_step in [{dt:g}, {duration - dt:g}] s (dt to duration - dt)")
+            # is a run at the target, one at the last a run that never sees it (the step
+            # lands on the first sample at or after t_step: 0.0006 s on 1 ms samples at 1 ms)
+            first = t_step <= 0.0
+            raise ParameterError(f"t_step = {t_step:g} s: a step at the {'first' if first else 'last'} sample "
+                                 f"{'starts the run at its target' if first else 'comes as the run ends'}, so "
+                                 f"nothing steps: give t_step in (0, {duration - dt:g}] s (after the start, at the "
+                                 "latest duration - dt)")
         check_allocation(duration / dt + 1, 10, f"a {duration:.4g} s step reference every {dt:g} s",
                          "shorten the run (--duration) or lengthen dt")
         t = np.arange(0.0, duration + 0.5 * dt, dt)

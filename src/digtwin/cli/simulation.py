@@ -68,7 +68,10 @@ def _reference_from_args(args, rig):
             raise
         # the step's own rule (no step at the first or last sample), named as the option
         shown = " (the default)" if args.t_step is None else ""
-        raise _UsageError(f"--t-step{shown} {str(exc)[len('t_step'):].lstrip()}") from None
+        rest = str(exc)[len('t_step'):].lstrip()
+        if args.t_step is not None and rest.startswith("= ") and ": " in rest:
+            rest = f"= {args.t_step!r}" + rest[rest.index(":"):]     # as given (2.9999999 is not 3)
+        raise _UsageError(f"--t-step{shown} {rest}") from None
 
 
 def _cmd_simulate(args):
