@@ -2311,3 +2311,25 @@ def test_twenty_second_corpus_finds_step_times(tmp_path, capsys):
     assert r.table[0, 0] == 0.02 and r.table[1, 0] == 0.1
     with pytest.raises(digtwin.ParameterError, match=r"t_step = 0 s: a step at the first sample"):
         Reference.step(rig, xp0=0.02, xm0=0.142, xp1=0.1, t_step=0.0, duration=0.01)
+
+
+def test_twenty_second_corpus_finds_table_shapes(tmp_path, capsys):
+    """The twenty-second corpus: a .mat holding a ref matrix and a 'units' struct was "no
+    numeric column vectors" (the units struct was taken for a struct of columns); a CSV
+    whose lines end in a comma was "no header row of column names". Both read; a value
+    under an empty header cell is refused by its line."""
+    from scipy.io import savemat
+    t = np.arange(0, 1.0005, 0.001)
+    savemat(tmp_path / "refmm.mat", {"ref": np.column_stack([t * 1e3, np.full(t.size, 20.0), np.full(t.size, 142.0)]),
+                                     "units": {"t": "ms", "xp": "mm", "xm": "mm"}})
+    code, out, err = _run(["simulate", str(tmp_path / "refmm.mat"), "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["summary"]["duration_s"] == pytest.approx(1.0)
+    f = tmp_path / "trail.csv"
+    f.write_text("t [s],xp [m],xm [m],\n" + "".join(f"{x:.3f},0.02,0.142,\n" for x in t))
+    code, out, err = _run(["simulate", str(f), "--json"], capsys)
+    assert code == 0 and json.loads(out)["summary"]["duration_s"] == pytest.approx(1.0), err
+    f.write_text("t,xp,xm,\n0,0.02,0.142,\n1,0.02,0.142,5\n")
+    code, out, err = _run(["simulate", str(f)], capsys)
+    _one_line_error(code, err)
+    assert "line 3 has a value (5) after its 3 named columns" in err, err

@@ -213,8 +213,13 @@ def read_csv_columns(path: str | Path) -> dict:
             units[n.strip()] = u.strip()
         else:
             names.append(raw)
+    trailing = len(names) - len("\t".join(names).rstrip("\t").split("\t")) if any(names) else 0
+    if trailing and all(names[:-trailing]):
+        # empty cells after the last name (a spreadsheet's trailing comma): no columns of their own
+        names = names[:-trailing]
     if not names or not all(names):
-        raise ParameterError(f"CSV file {str(path)!r} has no header row of column names")
+        raise ParameterError(f"CSV file {str(path)!r} has no header row of column names"
+                             + (f" (cell {names.index('') + 1} of its first line is empty)" if any(names) else ""))
     seen = set()
     for n in names:
         if n in seen:
@@ -223,11 +228,21 @@ def read_csv_columns(path: str | Path) -> dict:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # an empty file is reported below
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8-sig")
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8-sig",
+                              usecols=range(len(names)) if trailing else None)
     except ValueError as exc:
         raise ParameterError(f"CSV file {str(path)!r}: {_first_bad_row(path, names) or str(exc).split(';')[0]}") from None
     except UnicodeDecodeError:
         raise ParameterError(f"CSV file {str(path)!r} is not UTF-8 text: save it as UTF-8 CSV") from None
+    if trailing:
+        # the unnamed cells must be empty: a number there is a column without a name
+        with open(path, encoding="utf-8-sig") as fh:
+            for k, line in enumerate(fh, 1):
+                extra = line.rstrip("\r\n").split(",")[len(names):]
+                if k > 1 and any(c.strip() for c in extra):
+                    raise ParameterError(f"CSV file {str(path)!r}: line {k} has a value ({extra[0].strip() or '...'}) "
+                                         f"after its {len(names)} named columns, whose header cell is empty: name "
+                                         "the column or drop the value")
     if data.size == 0:
         raise ParameterError(f"CSV file {str(path)!r} has a header but no rows of numbers")
     if data.shape[1] != len(names):
@@ -280,7 +295,8 @@ def read_columns(path: str | Path) -> dict:
         for k, v in raw.items():
             if np.iscomplexobj(v):
                 raise ParameterError(f".mat file {str(path)!r}: variable {k!r} is complex; a record is real numbers")
-        structs = [v for v in raw.values() if hasattr(v, "_fieldnames")]
+        # (a 'units' struct describes the columns: it is not a struct of them)
+        structs = [v for k, v in raw.items() if hasattr(v, "_fieldnames") and k != "units"]
         if len(structs) == 1 and not any(isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind == "f"
                                          for v in raw.values()):
             st = structs[0]
