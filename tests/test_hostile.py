@@ -2333,3 +2333,28 @@ def test_twenty_second_corpus_finds_table_shapes(tmp_path, capsys):
     code, out, err = _run(["simulate", str(f)], capsys)
     _one_line_error(code, err)
     assert "line 3 has a value (5) after its 3 named columns" in err, err
+
+
+def test_twenty_third_corpus_finds_learned_files(tmp_path, capsys, monkeypatch):
+    """The twenty-third corpus: a learned file edited to 0.5 A (11 times the valve's rated
+    current; the law gives at most half of it) was applied, and the cycle re-planned
+    slower blaming the valve; a ragged row gave NumPy's "inhomogeneous shape"; a `true`
+    or a "0.001" string was taken as a current. Each is refused by its value and row."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["dig", "--controller", "ilc", "--cycles", "2", "--learned", "L.json", "--out", "a"]) == 0
+    capsys.readouterr()
+    good = json.loads((tmp_path / "L.json").read_text())
+    edits = [(lambda j: [r.__setitem__(0, 0.5) for r in j["current_A"][1000:1010]],
+              "horizontal current reaches 500 mA (sample 1000), beyond the 22.5 mA"),
+             (lambda j: j["current_A"].__setitem__(5, [0.0]), "current_A row 5 = [0.0] must be [horizontal, tilt]"),
+             (lambda j: j["current_A"][7].__setitem__(1, True), "current_A row 7"),
+             (lambda j: j["current_A"][7].__setitem__(1, "0.001"), "current_A row 7")]
+    for edit, msg in edits:
+        j = json.loads(json.dumps(good))
+        edit(j)
+        (tmp_path / "E.json").write_text(json.dumps(j))
+        code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--learned", "E.json", "--out", "b"],
+                              capsys)
+        _one_line_error(code, err)
+        assert msg in err and not (tmp_path / "b").exists(), err
+        assert json.loads((tmp_path / "E.json").read_text()) == j          # the file left as it was

@@ -591,9 +591,22 @@ def read_learned(path: str | Path, task: str | None = None, meta: dict | None = 
                              "the plan's fingerprint (edited?)")
     if meta is not None:
         meta.update({k: v for k, v in tree.items() if k not in ("format", "t0_s", "dt_s", "columns", "current_A")})
+    cur = tree.get("current_A")
+    if not isinstance(cur, list):
+        raise ParameterError(f"learned file {str(path)!r}: current_A = {json.dumps(cur)[:40]} must be a list of "
+                             "[horizontal, tilt] currents [A], one per sample")
+    for i, row in enumerate(cur):
+        if not (isinstance(row, list) and len(row) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)):
+            raise ParameterError(f"learned file {str(path)!r}: current_A row {i} = {json.dumps(row)[:40]} must be "
+                                 "[horizontal, tilt], two numbers [A] (edited?)")
+    for key in ("t0_s", "dt_s"):
+        v = tree.get(key)
+        if key in tree and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise ParameterError(f"learned file {str(path)!r}: {key} = {json.dumps(v)[:40]} must be a number [s]")
     try:
         t0, dt = float(tree["t0_s"]), float(tree["dt_s"])
-        table = np.asarray(tree["current_A"], float)
+        table = np.asarray(cur, float)
     except (KeyError, TypeError, ValueError) as exc:
         raise ParameterError(f"learned file {str(path)!r}: {exc}") from None
     return learned_correction((t0, dt, table), f"learned file {str(path)!r}")

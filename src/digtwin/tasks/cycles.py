@@ -273,6 +273,18 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                                  f"{grid.t0:.{prec}g} s every {grid.dt:.{prec}g} s ({traj.duration:.6g} s): a "
                                  "correction in time fits only the plan it was learned on (the same task, rig, "
                                  "limits and planner); start without it")
+        # the learning law bounds each current to a share of its valve's rated current:
+        # more is a file edited, or one learned with other valves, not a correction to apply
+        bounds = ilc.bound_A if ilc is not None else tuple(0.5 * a.valve.rated_current
+                                                           for a in (design.horizontal, design.tilt))
+        for k, act in enumerate(("horizontal", "tilt")):
+            peak = float(np.max(np.abs(np.asarray(tab)[:, k])))
+            if peak > bounds[k] * (1 + 1e-9):
+                i = int(np.argmax(np.abs(np.asarray(tab)[:, k])))
+                raise ParameterError(f"the learned feedforward's {act} current reaches {peak * 1e3:.4g} mA (sample "
+                                     f"{i}), beyond the {bounds[k] * 1e3:.4g} mA the learning law gives this rig (half "
+                                     f"its valve's rated current): a file edited, or learned with other valves; start "
+                                     "without it")
         if learned_plan is not None and learned_plan != plan_digest(grid):
             raise ParameterError("the learned feedforward was learned on another plan of this task (the same duration, "
                                  "another path: setpoints changed or reordered?): a correction in time fits only the "
