@@ -2358,3 +2358,21 @@ def test_twenty_third_corpus_finds_learned_files(tmp_path, capsys, monkeypatch):
         _one_line_error(code, err)
         assert msg in err and not (tmp_path / "b").exists(), err
         assert json.loads((tmp_path / "E.json").read_text()) == j          # the file left as it was
+
+
+def test_twenty_third_corpus_finds_gui_provenance(tmp_path, capsys):
+    """The twenty-third corpus: the toolbox's Save folder held a plan for a rig recorded
+    nowhere (no rig.toml, no run.json), so its task planned on the default rig saturated
+    the valve. It holds both; `plan --rig F/rig.toml F/task.toml` makes the same plan."""
+    from digtwin.gui import ToolboxSession
+    rig = digtwin.load_rig(overrides={"horizontal.valve.nominal_flow": "7.6 l/min"})
+    s = ToolboxSession(rig)
+    s.save(tmp_path / "g")
+    names = {p.name for p in (tmp_path / "g").iterdir()}
+    assert {"rig.toml", "run.json", "task.toml", MANIFEST} <= names and verify(tmp_path / "g")["complete"]
+    assert digtwin.load_rig(tmp_path / "g" / "rig.toml").horizontal.valve.nominal_flow == pytest.approx(
+        rig.horizontal.valve.nominal_flow)
+    code, out, err = _run(["plan", str(tmp_path / "g" / "task.toml"), "--rig", str(tmp_path / "g" / "rig.toml"),
+                           "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["duration_s"] == pytest.approx(s.trajectory.duration, rel=1e-9)

@@ -249,9 +249,18 @@ class ToolboxSession:
         from .outputset import OutputSet
         from .plots import figure_plan_path, figure_plan_profiles, save_figure
         from .trajectory import task_to_dict
+        from .outputset import run_id
+        from .provenance import environment
         with OutputSet(out_dir, command="digtwin gui: Save", option="out_dir") as oset:
             out = oset.dir
             files = [write_toml(out / "task.toml", task_to_dict(self.task()))]
+            # the rig the plan was made for (its limits fit it alone): --rig it to plan it again
+            files.append(write_toml(out / "rig.toml", self.rig.to_toml_dict()))
+            files.append(write_json(out / "run.json", {
+                "command": "digtwin gui: Save", "run_id": run_id(),
+                "rig": {"name": self.rig.name, "resolved": "rig.toml"},
+                "task": {"name": self.task().name, "resolved": "task.toml"},
+                "planner": self.method, **environment()}))
             if self.trajectory is not None:
                 files += export_trajectory(self.trajectory, out)
                 files += save_figure(figure_plan_path(self.rig, self.trajectory, self.workspace), out / "path")
