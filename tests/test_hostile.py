@@ -2376,3 +2376,18 @@ def test_twenty_third_corpus_finds_gui_provenance(tmp_path, capsys):
                            "--json"], capsys)
     assert code == 0, err
     assert json.loads(out)["duration_s"] == pytest.approx(s.trajectory.duration, rel=1e-9)
+
+
+def test_twenty_third_corpus_finds_session_and_bench(tmp_path, capsys):
+    """The twenty-third corpus: `ToolboxSession.set_limit_scale(1e-9)` kept a scale no task
+    may hold, and save() then failed naming a limit never set; `bench` printed raw
+    fractions (0.3333333333333333) as progress and its folder had no run.json."""
+    from digtwin.gui import ToolboxSession
+    s = ToolboxSession(digtwin.load_rig())
+    with pytest.raises(digtwin.ParameterError, match=r"limit scale = 1e-09: limit horizontal.velocity"):
+        s.set_limit_scale(1e-9)
+    assert s.limit_scale == 1.0 and s.save(tmp_path / "g")
+    code, out, err = _run(["bench", "learn", "--quick", "--out", str(tmp_path / "b")], capsys)
+    assert code == 0, err
+    assert "bench learn: 33 % done" in err and "0.333" not in err, err
+    assert (tmp_path / "b" / "run.json").is_file() and verify(tmp_path / "b")["complete"]

@@ -129,9 +129,17 @@ class ToolboxSession:
         from ._args import real
         scale = real(scale, "limit scale", "1", 0.0, 1.0, open_lo=True)      # 0.8 or "80 %"
         b = self._base_limits
+        old = self.limit_scale, self.limits
         self.limit_scale = float(scale)
         self.limits = b.replace(velocity=b.velocity * scale, acceleration=b.acceleration * scale,
                                 jerk=b.jerk * scale)
+        try:                        # limits a task file may not hold (1e-9 of the rig's) change nothing
+            from .trajectory import task_to_dict
+            from .trajectory.task import task_from_dict
+            task_from_dict(self.rig, task_to_dict(self.task()), "limit scale")
+        except ParameterError as exc:
+            self.limit_scale, self.limits = old
+            raise ParameterError(f"limit scale = {scale:g}: {exc}") from None
         return self.replan()
 
     # ---------------------------------------------------------------- edits

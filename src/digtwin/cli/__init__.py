@@ -146,7 +146,7 @@ def main(argv=None) -> int:
             args.func(args)
             check_interrupt()
             if oset is not None:
-                if oset.dir is not None and args.command != "bench":
+                if oset.dir is not None:
                     _write_provenance(args, oset.dir, started)
                 check_interrupt()
                 args._oset = None

@@ -21,7 +21,7 @@ def _cmd_bench(args):
     for name in names:
         # --quick: fewer repeats (and a shorter SciPy run, fewer random tasks, fewer sweep points)
         kwargs = _QUICK[name] if args.quick else {}
-        results[name] = BENCHMARKS[name](progress=lambda m: sys.stderr.write(f"bench {name}: {m}\n"),
+        results[name] = BENCHMARKS[name](progress=lambda m: sys.stderr.write(f"bench {name}: {_shown(m)}\n"),
                                          **kwargs)
         path = write_json(Path(args.out) / f"{name}.json", results[name])
         results[name]["file"] = str(path)
@@ -104,3 +104,10 @@ def _cmd_bench(args):
                       f"{r['design_s_median'] * 1e3:.1f} ms, once per session",
                       f"  wrote {r['file']}"]
     _emit(args, results, "\n".join(lines))
+
+
+def _shown(message) -> str:
+    """A benchmark's progress as a line: its text, or a fraction done as a percentage."""
+    if isinstance(message, (int, float)) and not isinstance(message, bool):
+        return f"{100.0 * message:.0f} % done"
+    return str(message)
