@@ -2391,3 +2391,22 @@ def test_twenty_third_corpus_finds_session_and_bench(tmp_path, capsys):
     assert code == 0, err
     assert "bench learn: 33 % done" in err and "0.333" not in err, err
     assert (tmp_path / "b" / "run.json").is_file() and verify(tmp_path / "b")["complete"]
+
+
+def test_twenty_third_corpus_finds_learned_on_another_rig(tmp_path, capsys, monkeypatch):
+    """The twenty-third corpus: a learned file from a rig with 300 N seals, used on the
+    default rig, planned the cycle with that rig's re-planned limits (14.76 s for 14.35 s)
+    and said nothing. The file holds the rig it was learned on; another rig, and the
+    re-planned limits, are said."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["dig", "--controller", "ilc", "--cycles", "2", "--set", "horizontal.friction.coulomb=300",
+                 "--learned", "L.json", "--out", "a"]) == 0
+    capsys.readouterr()
+    assert json.loads((tmp_path / "L.json").read_text())["rig_values"]["horizontal.friction.coulomb"] == 300.0
+    shutil.copyfile(tmp_path / "L.json", tmp_path / "L300.json")
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "1", "--learned", "L.json", "--out", "b"], capsys)
+    assert code == 0, err
+    assert "learned on another rig (horizontal.friction.coulomb = 300 N there, 46 N here" in out, out
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "1", "--set", "horizontal.friction.coulomb=300",
+                           "--learned", "L300.json", "--out", "c"], capsys)
+    assert code == 0 and "another rig" not in out, err

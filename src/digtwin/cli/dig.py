@@ -6,7 +6,8 @@ from pathlib import Path
 
 
 from ._common import (_soil_variation, _UsageError, _emit, _progress_bar, _provenance, _rig, _sensor_noise, _soil, _staged, _task, _write_summary)
-from ..errors import ParameterError
+from .. import units
+from ..errors import DigtwinError, ParameterError
 
 
 def _export_run(res, out: Path) -> list:
@@ -157,6 +158,7 @@ def _dig_cycles(args, rig, task, soil):
         raise _UsageError(f"--learned {args.learned} holds no plan_sha256 (the fingerprint of the plan it was learned "
                           "on, which digtwin writes with it): it cannot be matched to this plan; give the file as "
                           "digtwin wrote it, or a new name to learn afresh")
+    notes = _learned_notes(args, meta, rig) if learned is not None else []
     bar, update = _progress_bar("dig cycles")
     try:
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
@@ -169,6 +171,7 @@ def _dig_cycles(args, rig, task, soil):
         raise
     finally:
         bar.close()
+    res.warnings[:0] = notes
     out = Path(args.out)
     files = _export_run(res, out)
     start = None
@@ -197,7 +200,9 @@ def _dig_cycles(args, rig, task, soil):
         res.warnings.append(f"nothing was learned to write to {args.learned} (learning needs a cycle whose error it "
                             "can act on: give --cycles 2 or more)")
     if args.learned and res.learned is not None:
-        files.append(write_learned(_staged(args, args.learned, "--learned"), res.learned, {"rig": rig.name, "task": task.name,
+        files.append(write_learned(_staged(args, args.learned, "--learned"), res.learned, {"rig": rig.name,
+                                                               # the resolved rig it was learned on
+                                                               "rig_values": rig.values(), "task": task.name,
                                                                "cycles": meta.get("cycles", 0) + args.cycles,
                                                                "plan_sha256": res.plan_digest,
                                                                # the re-planned limits the correction fits
@@ -218,6 +223,32 @@ def _dig_cycles(args, rig, task, soil):
     lines.append("wrote " + ", ".join(str(f) for f in files))
     summary["files"] = [str(f) for f in files]
     _emit(args, summary, "\n".join(lines))
+
+
+def _learned_notes(args, meta: dict, rig) -> list:
+    """What the run takes from a learned file that the command line does not show: the rig
+    it was learned on, where it is another, and the re-planned limits it plans with."""
+    from ..rig import field_specs, load_rig
+    notes = []
+    old = meta.get("rig_values")
+    if old is not None:
+        try:
+            learned_rig = load_rig(overrides=old)
+        except (DigtwinError, TypeError, AttributeError):
+            raise ParameterError(f"--learned {args.learned}: its rig_values are not a rig's values (edited?): give "
+                                 "the file as digtwin wrote it, or a new name to learn afresh") from None
+        k = rig.first_difference(learned_rig, rtol=1e-12)
+        if k is not None:
+            specs = field_specs()
+            edge = specs[k].edge if k in specs else ""
+            v, w = rig.values()[k], learned_rig.values()[k]
+            show = (lambda x: f"{units.from_si(x, edge):.6g} {edge}") if edge and isinstance(v, float) else repr
+            notes.append(f"{args.learned} was learned on another rig ({k} = {show(w)} there, {show(v)} here, and "
+                         "perhaps more): its correction and re-planned limits are that rig's, a start for this one")
+    if meta.get("replanned_limits"):
+        notes.append(f"planned with the limits {args.learned} was re-planned with (its replanned_limits), not the "
+                     "task's own")
+    return notes
 
 
 def _learned_limits(args, meta: dict, task, rig):
