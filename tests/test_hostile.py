@@ -2410,3 +2410,22 @@ def test_twenty_third_corpus_finds_learned_on_another_rig(tmp_path, capsys, monk
     code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "1", "--set", "horizontal.friction.coulomb=300",
                            "--learned", "L300.json", "--out", "c"], capsys)
     assert code == 0 and "another rig" not in out, err
+
+
+def test_twenty_third_corpus_finds_friction_records_in_bar(tmp_path, capsys):
+    """The twenty-third corpus: friction and breakaway records whose dp was bar headed [Pa]
+    were refused as negative friction ("the pressure difference or the speeds may have the
+    wrong sign"), sending the user to the signs; a flow record's same slip was named."""
+    import csv
+    assert main(["identify", "all", "--simulate", "--out", str(tmp_path / "id")]) == 0
+    capsys.readouterr()
+    for kind in ("friction", "breakaway"):
+        for act in ("horizontal", "tilt"):
+            rows = list(csv.reader(open(tmp_path / "id" / f"{kind}_{act}.csv")))
+            a = np.array(rows[1:], float)
+            a[:, rows[0].index("dp [Pa]")] /= 1e5
+            f = tmp_path / f"{kind}_{act}_bar.csv"
+            f.write_text(",".join(rows[0]) + "\n" + "\n".join(",".join(f"{v:.10g}" for v in r) for r in a) + "\n")
+            code, out, err = _run(["identify", kind, "--actuator", act, "--from-csv", str(f)], capsys)
+            _one_line_error(code, err)
+            assert f"the {kind} record of the {act} actuator has |dp| at most" in err and "bar or kPa headed [Pa]" in err

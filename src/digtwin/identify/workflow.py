@@ -281,6 +281,19 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
     return out
 
 
+def _check_dp_unit(kind: str, actuator: str, act, cols) -> None:
+    """A record whose |dp| never reaches a tenth of what the seals alone need to move (the
+    rig's Coulomb force over the piston area) is a unit slip (bar or kPa headed [Pa]):
+    its pistons moved, so the pressure that moved them must be in it. Refused, named so,
+    before an estimate of negative friction sends the user to the signs."""
+    peak, seal = float(np.max(np.abs(cols["dp"]))), act.friction.coulomb / act.cylinder.area
+    if seal > 0 and peak < 0.1 * seal:
+        raise ParameterError(f"the {kind} record of the {actuator} actuator has |dp| at most {peak:.3g} Pa, where "
+                             f"the {actuator} seals alone need {seal / 1e5:.3g} bar to move (the rig's "
+                             f"{actuator}.friction.coulomb over its area): a pressure in bar or kPa headed [Pa]? "
+                             "(check the record's dp unit)")
+
+
 def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, simulated: bool = False,
                     delay=None, fit_valve: bool = False, hold: float | None = None, at=None) -> IdentifyResult:
     """Estimate rig parameters from one record (SI columns, see ``COLUMNS``).
@@ -323,6 +336,7 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
                              f"xp = {res['pose_m'][0] * 1e3:.0f} mm, xm = {res['pose_m'][1] * 1e3:.0f} mm",
                              rig.supply.bulk_modulus if simulated else None))
     elif kind == "friction":
+        _check_dp_unit(kind, actuator, act, cols)
         res = identify_friction(rig, cols, actuator)
         warnings = list(res.get("warnings", []))
         fr = act.friction
@@ -333,6 +347,7 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
                  Estimate(f"{actuator}.friction.viscous", res["viscous_N_s_m"], tuple(res["viscous_ci_N_s_m"]),
                           "identified: constant-velocity runs (4.13)", fr.viscous if simulated else None)]
     elif kind == "breakaway":
+        _check_dp_unit(kind, actuator, act, cols)
         res = identify_breakaway(rig, cols, actuator)
         warnings = list(res.get("warnings", []))
         if simulated:
@@ -373,12 +388,7 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
         # where the static load passes through zero (the horizontal), the seals still need
         # their Coulomb force to move: a record whose dp never reaches a tenth of it
         # (the valve opening, the piston accelerating, running) is a unit slip too
-        peak, seal = float(np.max(np.abs(cols["dp"]))), act.friction.coulomb / act.cylinder.area
-        if seal > 0 and peak < 0.1 * seal:
-            raise ParameterError(f"the flow record of the {actuator} actuator has |dp| at most {peak:.3g} Pa, where "
-                                 f"the {actuator} seals alone need {seal / 1e5:.3g} bar to move (the rig's "
-                                 f"{actuator}.friction.coulomb over its area): a pressure in bar or kPa headed [Pa]? "
-                                 "(check the record's dp unit)")
+        _check_dp_unit(kind, actuator, act, cols)
         if simulated:
             model = {"nominal_flow_m3_s": act.valve.nominal_flow}
         ests.append(Estimate(f"{actuator}.valve.nominal_flow", res["nominal_flow_m3_s"],
