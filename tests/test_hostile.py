@@ -2429,3 +2429,21 @@ def test_twenty_third_corpus_finds_friction_records_in_bar(tmp_path, capsys):
             code, out, err = _run(["identify", kind, "--actuator", act, "--from-csv", str(f)], capsys)
             _one_line_error(code, err)
             assert f"the {kind} record of the {act} actuator has |dp| at most" in err and "bar or kPa headed [Pa]" in err
+
+
+def test_twenty_third_corpus_finds_designs_bound_by_the_p_gain(tmp_path, capsys):
+    """The twenty-third corpus: the pressure-feedback design searched Cp only up to 200 times
+    the seed's P loop's, so a small controller.kp_tilt capped it without a word (kp = 0:
+    Cp 0.0002 A/m, the tilt 174 mm off, margins 105 dB / 180 deg reported as fine). The
+    design no longer depends on kp; ILC with no loop gain names it."""
+    from digtwin.feedback import design_feedback
+    ref = design_feedback(digtwin.load_rig())
+    for kp in (0.1, 0.0):
+        d = design_feedback(digtwin.load_rig(overrides={"controller.kp_tilt": kp}))
+        assert d.cp[1] == pytest.approx(ref.cp[1], rel=1e-9)
+        assert d.margins[1]["gain_margin_dB"] >= 6.0 - 1e-6 and d.margins[1]["phase_margin_deg"] >= 45.0 - 1e-6
+        assert d.margins[1]["gain_margin_dB"] < 7.0 or d.margins[1]["phase_margin_deg"] < 46.0     # at a margin
+    code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--set", "controller.kp_tilt=0", "--out",
+                           str(tmp_path / "x")], capsys)
+    _one_line_error(code, err)
+    assert "position loop has no gain" in err and "controller.kp_tilt = 0" in err, err

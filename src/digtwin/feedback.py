@@ -83,9 +83,13 @@ def design_feedback(rig, *, gm_db: float = 6.0, pm_deg: float = 45.0) -> Feedbac
         cp0 = kp * act.sensor.position_gain * act.valve.amplifier_gain
         pms.append(loop_margins(rig, a, cp0))
         best = None
+        # the search spans what a valve can take whatever the seed's P gain (a small
+        # controller.kp_* had capped it: kp = 0 gave no position feedback at all): up to its
+        # rated current for a micrometre of error
+        top = max(200 * cp0, act.valve.rated_current / 1e-6)
         for kpl in np.concatenate([[0.0], np.geomspace(1e-11, 1e-7, 25)]):
-            lo, hi = 0.0, 200 * max(cp0, 1e-6)
-            for _ in range(40):                      # bisection on Cp: margins fall as it grows
+            lo, hi = 0.0, top
+            for _ in range(60):                      # bisection on Cp: margins fall as it grows
                 mid = 0.5 * (lo + hi)
                 m = loop_margins(rig, a, mid, kpl)
                 if m["gain_margin_dB"] >= gm_db and m["phase_margin_deg"] >= pm_deg:

@@ -144,9 +144,17 @@ def design_ilc(rig, *, gamma: float = 0.7, rho_max: float = 0.95, bound_fraction
             if worst <= rho_max:
                 chosen = (fc, worst)
                 break
+        kp_key = f"controller.kp_{a}"
+        if Cp <= 0 or Kv <= 0:
+            # the learning acts through the position loop (its gain gamma * Cp): none, nothing learns
+            raise ParameterError(f"no ILC design for the {a} actuator: its position loop has no gain (Cp = {Cp:.3g} "
+                                 f"A/m, from {kp_key} = {getattr(rig.controller, kp_key.split('.')[1]):g}): the "
+                                 "learning acts through it; give the loop a gain")
         if chosen is None:
             raise ParameterError(f"no ILC design for the {a} actuator converges monotonically (rho <= "
-                                 f"{rho_max:g}) down to a 0.2 Hz filter: lower gamma")
+                                 f"{rho_max:g}) down to a 0.2 Hz filter with its position loop's Cp = {Cp:.3g} A/m "
+                                 f"({kp_key} = {getattr(rig.controller, kp_key.split('.')[1]):g}): lower the "
+                                 "learning gain (gamma, in the API) or change the loop's gain")
         fc, rho = chosen
         band = float(np.interp(2 * np.pi * 1.0, w, _response(rig, a, w, gamma, fc, 1.0)[1]))
         cps.append(float(Cp))
