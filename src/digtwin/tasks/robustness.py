@@ -315,7 +315,17 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         from .cycles import check_cycle_period
         check_cycle_period(ctl, rig, traj)
     kwargs = {} if soil is None else {"soil": soil}
-    nominal = simulate(rig, traj, ctl, **kwargs)
+    if multi:
+        # the nominal rig run as every sampled one is (the same controller, cycles, noise and
+        # soil variation): a feedforward cycle had been shown as the 'nominal' of an ILC run
+        from .cycles import run_cycles
+        crn = run_cycles(rig, task, controller=controller, cycles=cycles, design=rig, planner=planner, soil=soil,
+                         soil_variation=soil_variation, sensor_noise=sensor_noise, seed=seed + runs)
+        nominal = crn.simulation
+        nominal_max = {a: crn.cycles[-1][a]["max_error_mm"] for a in ("horizontal", "tilt")}
+    else:
+        nominal = simulate(rig, traj, ctl, **kwargs)
+        nominal_max = {a: nominal.summary()[a]["max_error_mm"] for a in ("horizontal", "tilt")}
     unbuilt = []
     rigs, names, factors = sample_rigs(rig, spreads, runs, seed, failed=unbuilt)
     why_not = dict(unbuilt)
@@ -397,11 +407,10 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         if progress is not None:
             progress((i + 1) / runs)
     sens, log_spread = _sensitivity(rig, spreads, names, factors, errors)
-    ns = nominal.summary()
     summary = {
         "task": task.name, "planner": planner, "controller": ctl.describe(rig), "runs": runs, "seed": seed,
         "cycle_time_s": traj.duration,
-        "nominal": {a: {"max_error_mm": ns[a]["max_error_mm"]} for a in ("horizontal", "tilt")},
+        "nominal": {a: {"max_error_mm": nominal_max[a]} for a in ("horizontal", "tilt")},
         "max_error": {a: _stats(errors[:, k]) for k, a in enumerate(("horizontal", "tilt"))},
         "rms_error": {a: _stats(rms[:, k]) for k, a in enumerate(("horizontal", "tilt"))},
         "failures": failures,
