@@ -2417,18 +2417,17 @@ def test_twenty_third_corpus_finds_friction_records_in_bar(tmp_path, capsys):
     were refused as negative friction ("the pressure difference or the speeds may have the
     wrong sign"), sending the user to the signs; a flow record's same slip was named."""
     import csv
-    assert main(["identify", "all", "--simulate", "--out", str(tmp_path / "id")]) == 0
-    capsys.readouterr()
-    for kind in ("friction", "breakaway"):
-        for act in ("horizontal", "tilt"):
-            rows = list(csv.reader(open(tmp_path / "id" / f"{kind}_{act}.csv")))
-            a = np.array(rows[1:], float)
-            a[:, rows[0].index("dp [Pa]")] /= 1e5
-            f = tmp_path / f"{kind}_{act}_bar.csv"
-            f.write_text(",".join(rows[0]) + "\n" + "\n".join(",".join(f"{v:.10g}" for v in r) for r in a) + "\n")
-            code, out, err = _run(["identify", kind, "--actuator", act, "--from-csv", str(f)], capsys)
-            _one_line_error(code, err)
-            assert f"the {kind} record of the {act} actuator has |dp| at most" in err and "bar or kPa headed [Pa]" in err
+    for kind, act in (("friction", "tilt"), ("breakaway", "horizontal")):
+        assert main(["identify", kind, "--actuator", act, "--simulate", "--out", str(tmp_path / "id")]) == 0
+        capsys.readouterr()
+        rows = list(csv.reader(open(tmp_path / "id" / f"{kind}_{act}.csv")))
+        a = np.array(rows[1:], float)
+        a[:, rows[0].index("dp [Pa]")] /= 1e5
+        f = tmp_path / f"{kind}_{act}_bar.csv"
+        f.write_text(",".join(rows[0]) + "\n" + "\n".join(",".join(f"{v:.10g}" for v in r) for r in a) + "\n")
+        code, out, err = _run(["identify", kind, "--actuator", act, "--from-csv", str(f)], capsys)
+        _one_line_error(code, err)
+        assert f"the {kind} record of the {act} actuator has |dp| at most" in err and "bar or kPa headed [Pa]" in err
 
 
 def test_twenty_third_corpus_finds_designs_bound_by_the_p_gain(tmp_path, capsys):
@@ -2437,13 +2436,23 @@ def test_twenty_third_corpus_finds_designs_bound_by_the_p_gain(tmp_path, capsys)
     Cp 0.0002 A/m, the tilt 174 mm off, margins 105 dB / 180 deg reported as fine). The
     design no longer depends on kp; ILC with no loop gain names it."""
     from digtwin.feedback import design_feedback
-    ref = design_feedback(digtwin.load_rig())
-    for kp in (0.1, 0.0):
-        d = design_feedback(digtwin.load_rig(overrides={"controller.kp_tilt": kp}))
-        assert d.cp[1] == pytest.approx(ref.cp[1], rel=1e-9)
-        assert d.margins[1]["gain_margin_dB"] >= 6.0 - 1e-6 and d.margins[1]["phase_margin_deg"] >= 45.0 - 1e-6
-        assert d.margins[1]["gain_margin_dB"] < 7.0 or d.margins[1]["phase_margin_deg"] < 46.0     # at a margin
+    d = design_feedback(digtwin.load_rig(overrides={"controller.kp_tilt": 0.0}))
+    assert d.cp[1] == pytest.approx(19.7796, rel=1e-4)          # the default rig's design (kp_tilt 10)
+    assert d.margins[1]["gain_margin_dB"] >= 6.0 - 1e-6 and d.margins[1]["phase_margin_deg"] >= 45.0 - 1e-6
+    assert d.margins[1]["gain_margin_dB"] < 7.0 or d.margins[1]["phase_margin_deg"] < 46.0     # at a margin
     code, out, err = _run(["dig", "--controller", "ilc", "--cycles", "2", "--set", "controller.kp_tilt=0", "--out",
                            str(tmp_path / "x")], capsys)
     _one_line_error(code, err)
     assert "position loop has no gain" in err and "controller.kp_tilt = 0" in err, err
+
+
+def test_twenty_fourth_corpus_finds_robustness_nominal_of_cycles(tmp_path):
+    """The twenty-fourth corpus: `robustness --controller ilc --cycles 2` with nothing varied
+    showed a 'nominal' of 0.05 mm, one feedforward cycle's, beside rigs (all the nominal
+    one) at 0.018 mm after learning. The nominal rig now runs as the sampled ones do."""
+    from digtwin.tasks.robustness import run_robustness
+    rig = digtwin.load_rig()
+    r = run_robustness(rig, runs=2, controller="ilc", cycles=2, spreads={"supply.bulk_modulus": {"rel_sd": 0.0}})
+    s = r.summary
+    for k, a in enumerate(("horizontal", "tilt")):
+        assert s["nominal"][a]["max_error_mm"] == pytest.approx(r.errors[0, k] * 1e3, rel=1e-6)

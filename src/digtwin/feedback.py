@@ -89,7 +89,7 @@ def design_feedback(rig, *, gm_db: float = 6.0, pm_deg: float = 45.0) -> Feedbac
         top = max(200 * cp0, act.valve.rated_current / 1e-6)
         for kpl in np.concatenate([[0.0], np.geomspace(1e-11, 1e-7, 25)]):
             lo, hi = 0.0, top
-            for _ in range(60):                      # bisection on Cp: margins fall as it grows
+            for _ in range(45):                      # bisection on Cp: margins fall as it grows (to 1e-9 A/m)
                 mid = 0.5 * (lo + hi)
                 m = loop_margins(rig, a, mid, kpl)
                 if m["gain_margin_dB"] >= gm_db and m["phase_margin_deg"] >= pm_deg:
