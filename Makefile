@@ -12,6 +12,8 @@ $(STAMP): requirements.txt requirements-dev.txt pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements-dev.txt
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	@# compile and cache the numba kernels once (a test session's workers would each compile them)
+	-$(BIN)/python -m digtwin._warm
 	touch $(STAMP)
 
 demo: $(STAMP)
