@@ -57,7 +57,9 @@ def _reference_from_args(args, rig):
         t_step = min(t_step, duration)        # a hold: the default step time has nothing to time
     if not 0 <= t_step <= duration:
         shown = "0.5 (the default)" if args.t_step is None else repr(args.t_step)
-        raise _UsageError(f"--t-step = {shown} must be a time in [0, --duration = {duration:g}] s")
+        # (the step's own rule, checked next: after the start, at the latest a sample before the end)
+        raise _UsageError(f"--t-step = {shown} must be a time in (0, {duration - 1e-3:g}] s (after the start, at "
+                          f"the latest --duration = {duration:g} s less one 1 ms sample)")
     if (xp1, xm1) == (xp0, xm0) and args.t_step is not None:
         raise _UsageError(f"--t-step {args.t_step}: the step goes nowhere (--to {'equals --start' if args.to else 'is not given'}),"
                           " so it has no time: give --to XP,XM, or leave --t-step out for a hold")
