@@ -117,7 +117,11 @@ def _response(rig, actuator, w, gamma, cutoff_hz, flow_scale):
     return Q * np.abs(1.0 - L * Tu), np.abs(1.0 - L * Tu)
 
 
-def design_ilc(rig, *, gamma: float = 0.7, rho_max: float = 0.95, bound_fraction: float = 0.5,
+#: the share of its valve's rated current the learned current of an axis is bounded to
+BOUND_FRACTION = 0.5
+
+
+def design_ilc(rig, *, gamma: float = 0.7, rho_max: float = 0.95, bound_fraction: float = BOUND_FRACTION,
                max_cutoff_hz: float = 4.0) -> ILCDesign:
     """The ILC of the module docstring designed on `rig`'s linear model. The Q cutoff is
     the highest that converges monotonically, but not above `max_cutoff_hz`: the dig

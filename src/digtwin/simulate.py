@@ -879,7 +879,7 @@ def simulate(rig, reference, controller: Controller | None = None, *, integrator
     if rtol is not None and integrator == "scipy" and rtol < 100 * np.finfo(float).eps:
         raise ParameterError(f"rtol = {rtol:g} is below what SciPy's solvers take (100 x the machine epsilon, "
                              f"{100 * np.finfo(float).eps:.3g}): give at least that")
-    check_allocation(n_int / rec_every + 1, state_count(rig) + 7 + len(SERIES_UNITS),
+    check_allocation(n_int / rec_every + 1, record_columns(rig),
                      f"a {t_end - t0:.4g} s run recorded at {output_rate:g} Hz",
                      "shorten the run (its reference, t_end) or record it at a lower output_rate")
     P = pack(rig, soil=None if soil is None else soil.validate())
@@ -1423,6 +1423,12 @@ def _saturated(actuator: str, share: float, reach: float) -> str:
                 f"limit opens the valve only {100 * reach:.0f} % (the valve's rated current or the amplifier's gain "
                 "is not what the controller was built on)")
     return f"{actuator} valve saturated (fully open) {100 * share:.0f} % of the run"
+
+
+def record_columns(rig) -> int:
+    """Float64 columns a run's record takes per output sample: the state, the kernel's
+    record (references, currents, pistons) and the named series."""
+    return state_count(rig) + 7 + len(SERIES_UNITS)
 
 
 def periods(duration: float, T: float) -> int:

@@ -273,6 +273,16 @@ def _pair(text, name):
     return float(v[0]), float(v[1])
 
 
+def _difference(rig, other, k: str) -> str:
+    """"k = X there, Y here": parameter `k` of `other` and of `rig`, in the unit 'rig show' lists."""
+    from ..rig import field_specs
+    specs = field_specs()
+    v, w = rig.values().get(k), other.values().get(k)
+    edge = specs[k].edge if k in specs else ""
+    show = (lambda x: f"{units.from_si(x, edge):.6g} {edge}") if edge and isinstance(v, float) else repr
+    return f"{k} = {show(w)} there, {show(v)} here"
+
+
 def _existing_toml(path: Path, what: str) -> dict:
     """The TOML tree of `path` to merge new entries into ({} if there is no such file)."""
     from ..rig import _read_toml

@@ -6,7 +6,6 @@ from pathlib import Path
 
 
 from ._common import (_soil_variation, _UsageError, _emit, _progress_bar, _provenance, _rig, _sensor_noise, _soil, _staged, _task, _write_summary)
-from .. import units
 from ..errors import DigtwinError, ParameterError
 
 
@@ -228,7 +227,7 @@ def _dig_cycles(args, rig, task, soil):
 def _learned_notes(args, meta: dict, rig) -> list:
     """What the run takes from a learned file that the command line does not show: the rig
     it was learned on, where it is another, and the re-planned limits it plans with."""
-    from ..rig import field_specs, load_rig
+    from ..rig import load_rig
     notes = []
     old = meta.get("rig_values")
     if old is not None:
@@ -239,11 +238,8 @@ def _learned_notes(args, meta: dict, rig) -> list:
                                  "the file as digtwin wrote it, or a new name to learn afresh") from None
         k = rig.first_difference(learned_rig, rtol=1e-12)
         if k is not None:
-            specs = field_specs()
-            edge = specs[k].edge if k in specs else ""
-            v, w = rig.values()[k], learned_rig.values()[k]
-            show = (lambda x: f"{units.from_si(x, edge):.6g} {edge}") if edge and isinstance(v, float) else repr
-            notes.append(f"{args.learned} was learned on another rig ({k} = {show(w)} there, {show(v)} here, and "
+            from ._common import _difference
+            notes.append(f"{args.learned} was learned on another rig ({_difference(rig, learned_rig, k)}, and "
                          "perhaps more): its correction and re-planned limits are that rig's, a start for this one")
     if meta.get("replanned_limits"):
         notes.append(f"planned with the limits {args.learned} was re-planned with (its replanned_limits), not the "

@@ -259,13 +259,9 @@ def _check_same_rig(args, rig) -> None:
         return                                  # not a rig file of ours: nothing to compare with
     k = rig.first_difference(old, rtol=1e-12)   # (the file holds edge units: a rounding apart is the same)
     if k is not None:
-        from ..rig import field_specs
-        specs = field_specs()
-        v, w = rig.values()[k], old.values().get(k)
-        edge = specs[k].edge if k in specs else ""
-        show = (lambda x: f"{units.from_si(x, edge):.6g} {edge}") if edge and isinstance(v, float) else repr
-        raise _UsageError(f"--out {target} holds identify results made with another rig ({k} = {show(w)} "
-                              f"there, {show(v)} here): the kept results would not match the folder's new "
+        from ._common import _difference
+        raise _UsageError(f"--out {target} holds identify results made with another rig ({_difference(rig, old, k)}"
+                              f"): the kept results would not match the folder's new "
                               f"rig.toml; give another folder, or --rig {target / 'rig.toml'}")
 
 

@@ -102,13 +102,13 @@ def _cmd_simulate(args):
     # their table, and a copy for each writer (CSV, Parquet, .mat) at once - about three
     # times the run's own record; both refused before the run, in the CLI's own terms
     from ..budget import check_allocation, check_output
-    from ..plant.params import state_count
+    from ..simulate import record_columns
     rows = ref.duration * (1.0 / period if period > 0 else 1000.0) + 1
     what = f"the record of a {ref.duration:.4g} s run every {period if period > 0 else 1e-3:g} s"
     hint = "shorten the run (--duration, or the reference) or lengthen the controller's --sample-time"
     if args.out:
         check_output(rows, len(SERIES_UNITS), what, hint + ", or raise the budget")
-    check_allocation(rows, (3 if args.out else 1) * (state_count(rig) + 7 + len(SERIES_UNITS)),
+    check_allocation(rows, (3 if args.out else 1) * record_columns(rig),
                      what + (" and its files" if args.out else ""),
                      hint + (" (or leave --out out for the summary alone)" if args.out else ""))
     bar, update = _progress_bar("simulate")

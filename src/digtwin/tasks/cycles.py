@@ -275,7 +275,8 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                                  "limits and planner); start without it")
         # the learning law bounds each current to a share of its valve's rated current:
         # more is a file edited, or one learned with other valves, not a correction to apply
-        bounds = ilc.bound_A if ilc is not None else tuple(0.5 * a.valve.rated_current
+        from ..learning import BOUND_FRACTION
+        bounds = ilc.bound_A if ilc is not None else tuple(BOUND_FRACTION * a.valve.rated_current
                                                            for a in (design.horizontal, design.tilt))
         for k, act in enumerate(("horizontal", "tilt")):
             peak = float(np.max(np.abs(np.asarray(tab)[:, k])))
