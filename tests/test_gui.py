@@ -59,7 +59,7 @@ def test_a_task_that_does_not_plan_is_reported_not_raised(rig):
     assert s.trajectory is not None
     assert s.toggle_path(1) is False
     assert s.trajectory is None
-    assert "straight line leaves the workspace" in s.message and "setpoints 0 and 1" in s.message
+    assert "straight line leaves the workspace" in s.message and "setpoints 1 and 2" in s.message
     assert s.toggle_path(1) is True and s.trajectory is not None
 
 

@@ -348,7 +348,7 @@ def test_api_numbers_are_si_and_round_trip():
     (lambda r: digtwin.plan(None, None), ["rig", "None"]),
     (lambda r: digtwin.task_from_setpoints(r, [(0.75, 0.0, "static"), (0.9, -0.1, "static")],
                                            limits={"velocity": 1}), ["limits"]),
-    (lambda r: digtwin.task_from_setpoints(r, [(0.75, None, "static"), (0.9, -0.1, "static")]), ["setpoint 0 y", "None"]),
+    (lambda r: digtwin.task_from_setpoints(r, [(0.75, None, "static"), (0.9, -0.1, "static")]), ["setpoint 1 y", "None"]),
     (lambda r: digtwin.dynamic_masses(r, 0.2, 0.142, -500), ["load_mass", "-500"]),
     (lambda r: digtwin.static_forces(r, 0.2, 0.142, float("nan")), ["load_mass", "nan"]),
     (lambda r: digtwin.forward(r, "a", 0.1), ["xp", "'a'"]),
@@ -869,7 +869,7 @@ def test_sixth_corpus_finds(capsys):
     t = task_from_setpoints(R, [(0.75, 0.0, "static"), (0.85, -0.1, "dynamic", "spline", 0.005),
                                 (0.95, 0.0, "static")])
     notes = digtwin.plan(R, t).info.get("notes", [])
-    assert any("setpoint(s) 1 rounds no corner" in n for n in notes), notes
+    assert any("setpoint(s) 2 rounds no corner" in n for n in notes), notes
 
 
 def test_left_alone_lines_mended(capsys):
@@ -2456,3 +2456,54 @@ def test_twenty_fourth_corpus_finds_robustness_nominal_of_cycles(tmp_path):
     s = r.summary
     for k, a in enumerate(("horizontal", "tilt")):
         assert s["nominal"][a]["max_error_mm"] == pytest.approx(r.errors[0, k] * 1e3, rel=1e-6)
+
+
+def test_twenty_fourth_corpus_finds_setpoints_counted_two_ways(tmp_path, capsys):
+    """The twenty-fourth corpus: setpoints were counted from 0 in the task's messages (the
+    unreachable error, the blend note, plan.json) and from 1 in the holding warning, so
+    'setpoint 1' meant two different setpoints in one run; a straight line out of the
+    workspace was named by its internal sample ('point 5'). All count from 1, as a user
+    counts [[setpoints]]; the line is named by the setpoints it joins."""
+    from importlib import resources
+    text = (resources.files("digtwin") / "data" / "dig_task.toml").read_text()
+    task = tmp_path / "un.toml"
+    task.write_text(text.replace("y = -0.12", "y = -0.9", 1))     # the second setpoint
+    code, out, err = _run(["plan", str(task)], capsys)
+    _one_line_error(code, err)
+    assert "setpoint 2 (x=0.78, y=-0.9) m is outside the workspace" in err, err
+    blend = tmp_path / "bl.toml"
+    blend.write_text(text.replace('kind = "dynamic"', 'kind = "dynamic"\nblend = "5 mm"'))
+    code, out, err = _run(["plan", str(blend), "--set", "supply.return_pressure=69", "--out", str(tmp_path / "p")],
+                          capsys)
+    assert code == 0
+    from digtwin.io import load_task
+    dynamic = [i + 1 for i, sp in enumerate(load_task(blend, digtwin.load_rig()).setpoints) if not sp.static]
+    assert f"the blend of setpoint(s) {', '.join(map(str, dynamic))} rounds no corner" in out, out
+    assert "at setpoint 4 (0.880, -0.240) m" in out                       # the holding warning, as before
+    line = tmp_path / "line.toml"
+    line.write_text('name = "line"\n[[setpoints]]\nx = 0.7225\ny = -0.2276\nkind = "static"\n[[setpoints]]\n'
+                    'x = 0.7242\ny = 0.2163\nkind = "static"\npath = "line"\n')
+    code, out, err = _run(["plan", str(line)], capsys)
+    _one_line_error(code, err)
+    assert "the straight line from setpoint 1 to setpoint 2 leaves the workspace at (x=0.72" in err, err
+    code, out, err = _run(["kinematics", "forward", "--xp", "20,30 mm", "--xm", "0.1"], capsys)
+    _one_line_error(code, err)
+    assert "pistons at index 0 (xp=20" in err, err
+
+
+def test_twenty_fourth_corpus_finds_a_radian_soil_angle_read_in_degrees():
+    """The twenty-fourth corpus: a task dict's friction_angle = 0.5236 (30 deg in radians)
+    was read as 0.52 deg, the file's bare-angle convention, and passed the (0, 60] deg
+    check. A bare angle below 2 now asks for its unit; with it, or as degrees, it reads."""
+    import tomllib
+    from importlib import resources
+    from digtwin.errors import ParameterError
+    from digtwin.trajectory.task import task_from_dict
+    rig = digtwin.load_rig()
+    tree = tomllib.loads((resources.files("digtwin") / "data" / "dig_task.toml").read_text())
+    for value, rad in ((30, math.radians(30)), ("0.5236 rad", 0.5236), (2, math.radians(2)), ("1 deg", math.radians(1))):
+        tree["soil"]["friction_angle"] = value
+        assert task_from_dict(rig, tree).soil.friction_angle == pytest.approx(rad, rel=1e-12)
+    tree["soil"]["friction_angle"] = 0.5236
+    with pytest.raises(ParameterError, match=r'soil.friction_angle = 0.5236 is a bare angle.*"0.5236 rad" \(30 deg\)'):
+        task_from_dict(rig, tree)

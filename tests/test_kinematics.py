@@ -128,7 +128,7 @@ def test_unreachable_points_are_named(rig, x, y, words):
 
 
 def test_unreachable_point_in_an_array_names_its_index(rig):
-    with pytest.raises(UnreachableError, match=r"point 2 \(x=2"):
+    with pytest.raises(UnreachableError, match=r"point at index 2 \(x=2"):
         digtwin.backward(rig, [0.8, 0.9, 2.0], [0.0, 0.0, 0.0])
 
 

@@ -207,11 +207,11 @@ def test_planned_trajectory_runs_in_closed_loop(rig, dig):
 
 
 @pytest.mark.parametrize("setpoints, err, words", [
-    ([(0.75, 0.0, "static"), (2.0, 0.0, "static")], UnreachableError, ["setpoint 1", "x=2"]),
+    ([(0.75, 0.0, "static"), (2.0, 0.0, "static")], UnreachableError, ["setpoint 2", "x=2"]),
     ([(0.75, 0.0, "static")], ParameterError, ["at least 2"]),
-    ([(0.75, 0.0, "static"), (0.75, 0.0, "static")], ParameterError, ["identical", "0 and 1"]),
-    ([(0.75, 0.0, "dynamic"), (0.9, -0.1, "static")], ParameterError, ["setpoint 0", "static"]),
-    ([(0.75, 0.0, "static"), (0.9, -0.1, "dynamic")], ParameterError, ["setpoint 1", "static"]),
+    ([(0.75, 0.0, "static"), (0.75, 0.0, "static")], ParameterError, ["identical", "setpoints 1 and 2"]),
+    ([(0.75, 0.0, "dynamic"), (0.9, -0.1, "static")], ParameterError, ["setpoint 1", "static"]),
+    ([(0.75, 0.0, "static"), (0.9, -0.1, "dynamic")], ParameterError, ["setpoint 2", "static"]),
     ([(0.75, 0.0, "static"), (0.9, -0.1, "fast")], ParameterError, ["kind"]),
 ])
 def test_bad_tasks(rig, setpoints, err, words):
@@ -281,7 +281,7 @@ def test_plan_cli_bad_task(tmp_path, capsys):
     f.write_text('[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n[[setpoints]]\nx = 3\ny = 0\nkind = "static"\n')
     assert main(["plan", str(f)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "setpoint 1" in err
+    assert err.count("\n") == 1 and "setpoint 2 (x=3" in err
 
 
 @settings(max_examples=25, deadline=None)
@@ -343,7 +343,7 @@ def test_two_lines_at_an_angle_are_a_corner_passed_at_rest(rig):
     from digtwin.trajectory.path import section_path
     task = _corner_task(rig, 90.0, 0.2, 0.15, 0.0)
     tr = plan(rig, task)
-    assert tr.info["stops_at_corners"] == [1] and tr.info["blends"] == []
+    assert tr.info["stops_at_corners"] == [2] and tr.info["blends"] == []
     v = tr.at_time([tr.setpoint_times[1]], 1)[0]
     assert np.max(np.abs(v)) < 1e-9
     pts = np.array([[0.8, -0.05], [0.9, -0.05], [1.0, -0.05]])
@@ -427,8 +427,8 @@ path = "line"
     task = digtwin.load_task(str(f), rig)
     assert [sp.blend for sp in task.setpoints] == [0.0, 0.004, 0.012, 0.0]
     tr = plan(rig, task)
-    assert [b["setpoint"] for b in tr.info["blends"]] == [1, 2]
-    assert all(b["deviation_m"] <= task.setpoints[b["setpoint"]].blend + 1e-9 for b in tr.info["blends"])
+    assert [b["setpoint"] for b in tr.info["blends"]] == [2, 3] and [b["index"] for b in tr.info["blends"]] == [1, 2]
+    assert all(b["deviation_m"] <= task.setpoints[b["index"]].blend + 1e-9 for b in tr.info["blends"])
     f.write_text(text.replace('kind = "static"\npath = "line"', 'kind = "static"\npath = "line"\nblend = 0.01'))
     with pytest.raises(ParameterError, match="static.*blend"):
         digtwin.load_task(str(f), rig)

@@ -138,7 +138,7 @@ def toppra_duration(rig, task, grid: int = 100, blends: bool = False):
     for a, b in task.sections:
         m = b - a
         path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], [sp.path for sp in task.setpoints[a + 1:b + 1]],
-                            [sp.blend if blends else 0.0 for sp in task.setpoints[a:b + 1]])
+                            [sp.blend if blends else 0.0 for sp in task.setpoints[a:b + 1]], first=a)
         stops = [0] + list(path.corners) + [m]
         for k0, k1 in zip(stops[:-1], stops[1:]):
             ss = np.linspace(k0, k1, 200 * (k1 - k0) + 1)

@@ -38,6 +38,7 @@ import numpy as np
 
 from .errors import DigtwinError, ParameterError, UnreachableError
 from .trajectory import Setpoint, Task, plan, task_from_setpoints
+from .trajectory.task import setpoint_number
 from .workspace import workspace
 
 __all__ = ["ToolboxSession", "ToolboxGUI", "run_gui"]
@@ -214,7 +215,7 @@ class ToolboxSession:
         """Static <-> dynamic; the first and last setpoints stay static."""
         i = self._index(i)
         if i in (0, len(self.setpoints) - 1):
-            raise ParameterError(f"setpoint {i} is an end of the task: it must stay static")
+            raise ParameterError(f"setpoint {setpoint_number(i)} (index {i}) is an end of the task: it must stay static")
         sp = self.setpoints[i]
         new = list(self.setpoints)
         new[i] = Setpoint(sp.x, sp.y, not sp.static, sp.path, 0.0 if not sp.static else sp.blend)
@@ -224,7 +225,7 @@ class ToolboxSession:
         """The segment arriving at setpoint i: spline <-> straight line."""
         i = self._index(i)
         if i == 0:
-            raise ParameterError("setpoint 0 starts the task: no segment arrives there")
+            raise ParameterError("setpoint 1 (index 0) starts the task: no segment arrives there")
         sp = self.setpoints[i]
         new = list(self.setpoints)
         new[i] = Setpoint(sp.x, sp.y, sp.static, "line" if sp.path == "spline" else "spline", sp.blend)

@@ -85,7 +85,8 @@ def _at(arr, i):
 
 
 def _index_text(n: int, i: int) -> str:
-    return f" {i}" if n > 1 else ""
+    """Which element of an array (or of a CLI comma list): its index, from 0."""
+    return f" at index {i}" if n > 1 else ""
 
 
 def _broadcast(a, b, na: str, nb: str):

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..control import Controller, make_controller
 from ..errors import ParameterError
+from ..trajectory.task import setpoint_number
 from ..units import MM
 
 __all__ = ["run_dig", "DigResult", "default_dig_task", "SEED_RESULTS"]
@@ -60,7 +61,7 @@ def setpoint_holding_check(rig, task) -> list[str]:
     """:func:`digtwin.statics.holding_check` at the task's setpoints, each named by its
     number and coordinates."""
     from ..statics import holding_check
-    labels = [f"setpoint {i + 1} ({sp.x:.3f}, {sp.y:.3f}) m" for i, sp in enumerate(task.setpoints)]
+    labels = [f"setpoint {setpoint_number(i)} ({sp.x:.3f}, {sp.y:.3f}) m" for i, sp in enumerate(task.setpoints)]
     out = holding_check(rig, task.pistons[:, 0], task.pistons[:, 1], labels=labels)
     from ..statics import max_speeds, supply_speed_factor
     sup = rig.supply

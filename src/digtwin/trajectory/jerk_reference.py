@@ -217,7 +217,7 @@ def jerk_limited_duration(rig, task, n_per_segment: int = 120, **kwargs) -> dict
     pts = np.array([[sp.x, sp.y] for sp in task.setpoints])
     pieces = []
     for a, b in task.sections:
-        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], [sp.path for sp in task.setpoints[a + 1:b + 1]])
+        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], [sp.path for sp in task.setpoints[a + 1:b + 1]], first=a)
         stops = [0] + list(path.corners) + [path.m]
         for k0, k1 in zip(stops[:-1], stops[1:]):
             pieces.append(jerk_limited_piece(path.poly, k0, k1, task.limits,

@@ -57,7 +57,9 @@ Dynamic setpoints are passed at speed; a corner of the path (where a straight
 line meets another segment at an angle) is passed at rest, unless it is between
 two lines at a setpoint with a ``blend``: then it is rounded within it (see
 :mod:`digtwin.trajectory.path`), passed at speed, and its deviation verified on
-the final trajectory (``info["blends"]``).
+the final trajectory (``info["blends"]``: each with its ``setpoint`` number, counted
+from 1 as in the task file, and its ``index`` in ``task.setpoints``; ``info
+["stops_at_corners"]``: the setpoint numbers of the corners passed at rest).
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ from scipy.ndimage import minimum_filter1d, uniform_filter1d
 from ..errors import PlanningError
 from .path import section_path
 from .piecewise import PiecewisePoly
+from .task import setpoint_number
 from .timing import compose, double_s_phases, double_s_timing, fir_timing, interval_times, times_at
 from .trajectory import (Trajectory, blend_deviation, check_trajectory, critical_factor, position_violation,
                          utilisation)
@@ -202,8 +205,8 @@ def _check_path_limits(poly, limits, a, b, setpoints):
                "spline") if setpoints[j].path == "line" else ("the spline overshoots; insert a setpoint "
                                                                "there or move the neighbouring ones apart")
         raise PlanningError(
-            f"the path takes the {name} piston to {val:.6g} m, {side} {bound:.6g} m, between setpoints {i} "
-            f"and {j}: {why}")
+            f"the path takes the {name} piston to {val:.6g} m, {side} {bound:.6g} m, between setpoints "
+            f"{setpoint_number(i)} and {setpoint_number(j)}: {why}")
 
 
 def _sampled_factor(path, timing: PiecewisePoly, lim, n: int = 400) -> float:
@@ -510,13 +513,13 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True,
     window = max(MIN_WINDOW, float(np.max(lim.acceleration / lim.jerk)))
     for a, b in task.sections:
         blend = [sp.blend for sp in task.setpoints[a:b + 1]]
-        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b], blend)
+        path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b], blend, first=a)
         _check_path_limits(path.poly, task.limits, a, b, task.setpoints)
         if path.blends and (a, b) in _stop_in:        # rounded, it left its blend: stop there
-            path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
+            path = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b], first=a)
         pieces, kinds_used = _plan_pieces(path, lim, grid, window)
         if path.blends:
-            sharp = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b])
+            sharp = section_path(rig, pts[a:b + 1], task.pistons[a:b + 1], kinds[a:b], first=a)
             _check_path_limits(sharp.poly, task.limits, a, b, task.setpoints)
             stopping, kinds_stop = _plan_pieces(sharp, lim, grid, window)
             t_round = sum(p[0].duration for p in pieces)
@@ -549,20 +552,20 @@ def plan_optimal(rig, task, *, grid: int = GRID_PER_SEGMENT, check: bool = True,
     blends = []
     for i, (tol, dev_path, _, _, t_round, t_stop) in sorted(rounded.items()):
         dev, t_at = blend_deviation(traj, i)
-        blends.append({"setpoint": i, "tolerance_m": tol, "deviation_m": dev, "path_deviation_m": float(dev_path),
+        blends.append({"setpoint": setpoint_number(i), "index": i, "tolerance_m": tol, "deviation_m": dev, "path_deviation_m": float(dev_path),
                        "t_s": t_at, "rounded": bool(t_round <= t_stop), "section_rounded_s": t_round,
                        "section_stopping_s": t_stop})
     # a rounded section whose timed trajectory leaves a blend (the spline in time departs
     # from its path by micrometres) is planned again stopping at its corners
     strays = {sec for sec in task.sections for bl in blends
-              if sec[0] < bl["setpoint"] < sec[1] and bl["rounded"]
-              and bl["deviation_m"] > task.setpoints[bl["setpoint"]].blend + 1e-9}
+              if sec[0] < bl["index"] < sec[1] and bl["rounded"]
+              and bl["deviation_m"] > task.setpoints[bl["index"]].blend + 1e-9}
     if strays:
         return plan_optimal(rig, task, grid=grid, check=check, _stop_in=_stop_in | strays)
     traj.info["blends"] = blends
     # the corners passed at rest (two lines at an angle without a blend, a line meeting
     # a spline, a blend slower than stopping)
-    traj.info["stops_at_corners"] = stops_at
+    traj.info["stops_at_corners"] = [setpoint_number(i) for i in stops_at]
     if check:
         check_trajectory(traj)
     return traj

@@ -111,7 +111,28 @@ def _blend_half(rig, points, i, d, info_i, second: bool):
     return _hermite_pieces(rig, X, dX, k_in + sig * (k_out - k_in))
 
 
-def section_path(rig, points, pistons, kinds, blends=None) -> SectionPath:
+def _line_pieces(rig, X, dX, lam, i: int):
+    """:func:`_hermite_pieces` of the straight line from task setpoint index i to i + 1;
+    a line leaving the workspace is named by its setpoints (not by its samples)."""
+    from ..errors import UnreachableError
+    from .task import setpoint_number
+    try:
+        return _hermite_pieces(rig, X, dX, lam)
+    except UnreachableError:
+        from ..kinematics import backward
+        for x, y in X:
+            try:
+                backward(rig, float(x), float(y))
+            except UnreachableError as exc:
+                why = str(exc).split(": ", 1)[-1]
+                raise UnreachableError(
+                    f"the straight line from setpoint {setpoint_number(i)} to setpoint {setpoint_number(i + 1)} "
+                    f"leaves the workspace at (x={x:.6g}, y={y:.6g}) m: {why}; insert a setpoint there or make "
+                    "the segment a spline") from None
+        raise
+
+
+def section_path(rig, points, pistons, kinds, blends=None, first: int = 0) -> SectionPath:
     """The path of one section.
 
     Parameters
@@ -121,6 +142,7 @@ def section_path(rig, points, pistons, kinds, blends=None) -> SectionPath:
     kinds : m strings, the path of each segment ("spline" or "line")
     blends : (m+1,) optional, the blend tolerance at each setpoint [m] (0: none); a
         corner between two lines at an interior setpoint with a blend is rounded
+    first : the index in the task of points[0] (to name setpoints in errors)
     """
     points = np.asarray(points, float)
     m = len(kinds)
@@ -165,7 +187,7 @@ def section_path(rig, points, pistons, kinds, blends=None) -> SectionPath:
                 lam = np.linspace(k0, k1, LINE_PIECES + 1)
                 X = a + np.outer(lam - seg, b - a)
                 dX = np.tile(b - a, (lam.size, 1))
-                br, c = _hermite_pieces(rig, X, dX, lam)
+                br, c = _line_pieces(rig, X, dX, lam, first + seg)
                 breaks.append(br[1:])
                 coeffs.append(c)
                 if seg + 1 in info:                # the first half of the blend at seg + 1

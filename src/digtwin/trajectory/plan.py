@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..errors import ParameterError
 from .optimal import plan_optimal
+from .task import setpoint_number
 from .thesis import plan_thesis
 
 __all__ = ["plan", "PLANNERS"]
@@ -32,7 +33,7 @@ def plan(rig, task, method: str = "optimal", **kwargs):
     ParameterError, PlanningError
     """
     from .._args import require_rig
-    from .task import Task
+    from .task import setpoint_number, Task
     require_rig(rig)
     if not isinstance(task, Task):
         from ..errors import ParameterTypeError
@@ -57,7 +58,7 @@ def plan(rig, task, method: str = "optimal", **kwargs):
               and not (method == "optimal" and not sps[i].static and sps[i].path == "line" and sps[i + 1].path == "line")]
     if unused:
         traj.info.setdefault("notes", []).append(
-            f"the blend of setpoint(s) {', '.join(map(str, unused))} rounds no corner and is not used: a blend rounds "
+            f"the blend of setpoint(s) {', '.join(str(setpoint_number(i)) for i in unused)} rounds no corner and is not used: a blend rounds "
             "two straight lines meeting at a dynamic setpoint" + ("" if method == "optimal" else " (optimal planner)"))
     if method == "optimal" and task.end_time is not None:
         traj.info.setdefault("notes", []).append(

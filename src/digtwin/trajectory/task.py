@@ -22,7 +22,7 @@ The file form (TOML, read by :func:`digtwin.load_task`)::
     ground = -0.20               # m
     density = 1600               # kg/m^3
     cohesion = { value = 5, unit = "kPa" }
-    friction_angle = 30          # bare angles in degrees
+    friction_angle = 30          # bare angles in degrees (below 2, give the unit)
     width = 0.10                 # m, the bucket
 
 Default limits (reconstructed; the seed's App. G.1.1 values are lost): positions
@@ -37,6 +37,7 @@ not excite it.
 from __future__ import annotations
 
 import difflib
+import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -48,7 +49,7 @@ from ..errors import ParameterError, UnreachableError
 from ..statics import supply_speed_factor
 
 __all__ = ["Setpoint", "Limits", "Task", "default_limits", "task_from_dict", "task_from_setpoints", "task_to_dict",
-           "VELOCITY_MARGIN", "RISE_TIME", "JERK_RISE_TIME", "POSITION_MARGIN"]
+           "setpoint_number", "VELOCITY_MARGIN", "RISE_TIME", "JERK_RISE_TIME", "POSITION_MARGIN"]
 
 #: fraction of the no-load speed qN/A used as the default velocity limit
 VELOCITY_MARGIN = 0.8
@@ -62,6 +63,12 @@ POSITION_MARGIN = 0.003
 
 _AXES = ("horizontal", "tilt")
 _LIMIT_UNITS = {"min": "m", "max": "m", "velocity": "m/s", "acceleration": "m/s^2", "jerk": "m/s^3"}
+
+
+def setpoint_number(i: int) -> int:
+    """A setpoint's number in messages: counted from 1, as a user counts the
+    ``[[setpoints]]`` of a task file (``task.setpoints[i]`` is setpoint ``i + 1``)."""
+    return int(i) + 1
 
 
 @dataclass(frozen=True)
@@ -169,10 +176,10 @@ def _number(value, si: str, where: str) -> float:
     return float(units.to_si(float(value), unit))
 
 
-def _unknown(key: str, allowed, where: str):
+def _unknown(key: str, allowed, where: str, inside: str = ""):
     near = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.5)
     hint = f"; did you mean {near[0]!r}?" if near else f"; allowed: {', '.join(allowed)}"
-    return ParameterError(f"unknown task key {where}{key!r}{hint}")
+    return ParameterError(f"unknown task key {where}{key!r}{inside}{hint}")
 
 
 def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str = "task",
@@ -198,19 +205,19 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
         if isinstance(sp, Mapping):             # {"x": ..., "y": ..., "kind": ..., "path": ...}, as in a task file
             extra = set(sp) - {"x", "y", "kind", "path", "blend"}
             if extra or not {"x", "y", "kind"} <= set(sp):
-                raise ParameterError(f"setpoint {i} = {sp!r:.60} must have x, y, kind (and path, blend): "
+                raise ParameterError(f"setpoint {setpoint_number(i)} = {sp!r:.60} must have x, y, kind (and path, blend): "
                                      + (f"unknown {sorted(extra)[0]!r}" if extra else "x, y or kind missing"))
             sp = (sp["x"], sp["y"], sp["kind"], sp.get("path", "spline"), sp.get("blend", 0.0))
         if isinstance(sp, (str, bytes)) or not hasattr(sp, "__len__") or not 3 <= len(sp) <= 5:
-            raise ParameterError(f"setpoint {i} = {sp!r:.60} must be (x, y, kind[, path[, blend]])")
+            raise ParameterError(f"setpoint {setpoint_number(i)} = {sp!r:.60} must be (x, y, kind[, path[, blend]])")
         kind = sp[2]
         if kind not in ("static", "dynamic"):
-            raise ParameterError(f"setpoint {i} kind = {kind!r} must be 'static' or 'dynamic'")
+            raise ParameterError(f"setpoint {setpoint_number(i)} kind = {kind!r} must be 'static' or 'dynamic'")
         path = sp[3] if len(sp) > 3 else "spline"
         if path not in ("spline", "line"):
-            raise ParameterError(f"setpoint {i} path = {path!r} must be 'spline' or 'line'")
-        blend = real(sp[4], f"setpoint {i} blend", "m", 0.0, MAX_BLEND) if len(sp) > 4 else 0.0
-        sps.append(Setpoint(real(sp[0], f"setpoint {i} x", "m"), real(sp[1], f"setpoint {i} y", "m"),
+            raise ParameterError(f"setpoint {setpoint_number(i)} path = {path!r} must be 'spline' or 'line'")
+        blend = real(sp[4], f"setpoint {setpoint_number(i)} blend", "m", 0.0, MAX_BLEND) if len(sp) > 4 else 0.0
+        sps.append(Setpoint(real(sp[0], f"setpoint {setpoint_number(i)} x", "m"), real(sp[1], f"setpoint {setpoint_number(i)} y", "m"),
                             kind == "static", path, blend))
     if end_time is not None:
         end_time = real(end_time, "end_time", "s", 0.0, None, open_lo=True)
@@ -218,7 +225,12 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
 
 
 def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
-    """Build and validate a task from the parsed TOML tree (see the module docstring)."""
+    """Build and validate a task from the parsed TOML tree (see the module docstring).
+
+    The tree is the file's form, with the file's conventions also when built in Python:
+    bare lengths, speeds and times are SI, bare soil angles are degrees (as soils are
+    quoted; below 2 the unit must be given, "0.52 rad"), a value may be ``"5 mm"`` or
+    ``{"value": 5, "unit": "mm"}``."""
     from .._args import require_rig
     require_rig(rig)
     if not isinstance(tree, Mapping):
@@ -260,22 +272,22 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     sps = []
     for i, sp in enumerate(raw):
         if not isinstance(sp, Mapping):
-            raise ParameterError(f"setpoint {i} must be a table with x, y, kind")
+            raise ParameterError(f"setpoint {setpoint_number(i)} must be a table with x, y, kind")
         for key in sp:
             if key not in ("x", "y", "kind", "path", "blend"):
-                raise _unknown(key, ("x", "y", "kind", "path", "blend"), f"setpoints[{i}].")
+                raise _unknown(key, ("x", "y", "kind", "path", "blend"), "", f" in setpoint {setpoint_number(i)}")
         for key in ("x", "y", "kind"):
             if key not in sp:
-                raise ParameterError(f"setpoint {i} lacks {key!r}")
+                raise ParameterError(f"setpoint {setpoint_number(i)} lacks {key!r}")
         kind = sp["kind"]
         if kind not in ("static", "dynamic"):
-            raise ParameterError(f"setpoint {i} kind = {kind!r} must be 'static' or 'dynamic'")
+            raise ParameterError(f"setpoint {setpoint_number(i)} kind = {kind!r} must be 'static' or 'dynamic'")
         if "blend" in sp:
-            blend = _number(sp["blend"], "m", f"setpoints[{i}].blend")
+            blend = _number(sp["blend"], "m", f"setpoint {setpoint_number(i)} blend")
         else:
             blend = 0.0 if kind == "static" else default_blend
-        sps.append(Setpoint(_number(sp["x"], "m", f"setpoints[{i}].x"),
-                            _number(sp["y"], "m", f"setpoints[{i}].y"), kind == "static",
+        sps.append(Setpoint(_number(sp["x"], "m", f"setpoint {setpoint_number(i)} x"),
+                            _number(sp["y"], "m", f"setpoint {setpoint_number(i)} y"), kind == "static",
                             sp.get("path", "spline"), blend))
     end_time = tree.get("end_time")
     if end_time is not None:
@@ -321,6 +333,11 @@ _SOIL_KEYS = {"ground": ("ground", "m"), "density": ("density", "kg/m^3"), "cohe
               "rake_angle": ("rake_angle", "rad"), "width": ("width", "m"), "capacity": ("capacity", "kg")}
 
 
+#: a bare angle in a task's [soil] is in degrees; below this many, its unit must be given
+#: (0.52 is more likely 30 deg in radians than half a degree)
+BARE_ANGLE_MIN = 2.0
+
+
 def _soil(tree):
     from ..plant.soil import Soil
     if not isinstance(tree, Mapping):
@@ -331,6 +348,14 @@ def _soil(tree):
             raise _unknown(key, tuple(_SOIL_KEYS), "soil.")
         name, si = _SOIL_KEYS[key]
         if si == "rad" and not isinstance(val, Mapping) and not isinstance(val, str):
+            # bare angles in degrees (as a soil's are quoted); one below BARE_ANGLE_MIN
+            # degrees is more likely radians than a soil's angle: its unit is asked for
+            if (isinstance(val, (int, float)) and not isinstance(val, bool) and np.isfinite(val)
+                    and 0 < abs(val) < BARE_ANGLE_MIN):
+                raise ParameterError(
+                    f"soil.{key} = {val!r} is a bare angle, read in degrees ({val!r} deg), too small for a soil's: "
+                    f"if radians are meant give \"{val!r} rad\" ({math.degrees(val):.4g} deg), if degrees "
+                    f"\"{val!r} deg\" (bare angles below {BARE_ANGLE_MIN:g} carry their unit)")
             val = {"value": val, "unit": "deg"}           # bare angles in degrees
         kwargs[name] = _number(val, si, f"soil.{key}")
     return Soil(**kwargs).validate()
@@ -357,7 +382,7 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
         raise ParameterError(f"task has {len(sps)} setpoint(s): at least 2 are needed")
     if not sps[0].static or not sps[-1].static:
         which = 0 if not sps[0].static else len(sps) - 1
-        raise ParameterError(f"setpoint {which} is dynamic: the first and last setpoints must be static")
+        raise ParameterError(f"setpoint {setpoint_number(which)} is dynamic: the first and last setpoints must be static")
     if not isinstance(lim, Limits):
         raise ParameterError(f"limits = {lim!r:.60} must be a digtwin Limits")
     for name_, shape in (("position", (2, 2)), ("velocity", (2,)), ("acceleration", (2,)), ("jerk", (2,))):
@@ -396,30 +421,30 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
     pistons = np.empty((len(sps), 2))
     for i, sp in enumerate(sps):
         if sp.path not in ("spline", "line"):
-            raise ParameterError(f"setpoint {i} path = {sp.path!r} must be 'spline' or 'line'")
+            raise ParameterError(f"setpoint {setpoint_number(i)} path = {sp.path!r} must be 'spline' or 'line'")
         if not (np.isfinite(sp.x) and np.isfinite(sp.y)):
-            raise ParameterError(f"setpoint {i} (x={sp.x}, y={sp.y}) m is not finite")
+            raise ParameterError(f"setpoint {setpoint_number(i)} (x={sp.x}, y={sp.y}) m is not finite")
         b = sp.blend
         if isinstance(b, bool) or not isinstance(b, (int, float, np.floating, np.integer)) or not (
                 np.isfinite(b) and 0.0 <= b <= MAX_BLEND):
-            raise ParameterError(f"setpoint {i} blend = {b!r} m must be a distance in [0, {MAX_BLEND:g}] m "
+            raise ParameterError(f"setpoint {setpoint_number(i)} blend = {b!r} m must be a distance in [0, {MAX_BLEND:g}] m "
                                  "(how far the path may round a corner there)")
         if sp.static and b > 0:
-            raise ParameterError(f"setpoint {i} is static (passed at rest, exactly): it takes no blend = {b:g} m")
+            raise ParameterError(f"setpoint {setpoint_number(i)} is static (passed at rest, exactly): it takes no blend = {b:g} m")
         try:
             pistons[i] = backward(rig, sp.x, sp.y)
         except UnreachableError as exc:
-            raise UnreachableError(f"setpoint {i} (x={sp.x:.6g}, y={sp.y:.6g}) m is outside the workspace: "
+            raise UnreachableError(f"setpoint {setpoint_number(i)} (x={sp.x:.6g}, y={sp.y:.6g}) m is outside the workspace: "
                                    f"{str(exc).split(': ', 1)[-1]}") from None
         for k, a in enumerate(_AXES):
             lo, hi = lim.position[k]
             if not lo - 1e-12 <= pistons[i, k] <= hi + 1e-12:
                 ps, los, his = show_outside(float(pistons[i, k]), float(lo), float(hi))
                 raise UnreachableError(
-                    f"setpoint {i} (x={sp.x:.6g}, y={sp.y:.6g}) m needs {a} piston "
+                    f"setpoint {setpoint_number(i)} (x={sp.x:.6g}, y={sp.y:.6g}) m needs {a} piston "
                     f"{ps} m, outside its limits [{los}, {his}] m")
         if i > 0 and np.hypot(sp.x - sps[i - 1].x, sp.y - sps[i - 1].y) < 1e-6:
-            raise ParameterError(f"setpoints {i - 1} and {i} are identical (x={sp.x:.6g}, y={sp.y:.6g}) m: "
+            raise ParameterError(f"setpoints {setpoint_number(i - 1)} and {setpoint_number(i)} are identical (x={sp.x:.6g}, y={sp.y:.6g}) m: "
                                  "remove one")
     if end_time is not None and not (np.isfinite(end_time) and end_time > 0):
         raise ParameterError(f"task end_time = {end_time!r} s must be > 0")

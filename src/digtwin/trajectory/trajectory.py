@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ParameterError, PlanningError
 from .piecewise import PiecewisePoly
+from .task import setpoint_number
 
 __all__ = ["Trajectory", "check_trajectory", "position_violation", "utilisation", "blend_deviation", "ORDERS"]
 
@@ -169,11 +170,11 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
     err[rounded] = 0.0                       # checked against their blend below
     i = int(np.argmax(err))
     if err[i] > 1e-6:
-        raise PlanningError(f"{traj.method} trajectory misses setpoint {i} by {err[i]:.3g} m (limit 1e-6 m)")
+        raise PlanningError(f"{traj.method} trajectory misses setpoint {setpoint_number(i)} by {err[i]:.3g} m (limit 1e-6 m)")
     for i in rounded:
         dev, _ = blend_deviation(traj, i)
         if dev > task.setpoints[i].blend + 1e-9:
-            raise PlanningError(f"{traj.method} trajectory passes setpoint {i} at {dev * 1e3:.4g} mm, beyond its "
+            raise PlanningError(f"{traj.method} trajectory passes setpoint {setpoint_number(i)} at {dev * 1e3:.4g} mm, beyond its "
                                 f"blend of {task.setpoints[i].blend * 1e3:.4g} mm")
     static = [i for i, sp in enumerate(task.setpoints) if sp.static]
     ts = traj.setpoint_times[static]
@@ -184,7 +185,7 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
         j = int(np.argmax(bad))
         if bad[j] > 1e-6:
             raise PlanningError(f"{traj.method} trajectory has {name} {np.max(v[j]):.3g} at static "
-                                f"setpoint {static[j]}: it must be zero")
+                                f"setpoint {setpoint_number(static[j])}: it must be zero")
 
 
 def blend_deviation(traj: Trajectory, i: int) -> tuple[float, float]:
@@ -219,4 +220,4 @@ def _near(traj, t) -> str:
     st = np.asarray(traj.setpoint_times)
     i = int(np.searchsorted(st, t, side="right")) - 1
     i = min(max(i, 0), len(st) - 2)
-    return f", between setpoints {i} and {i + 1}"
+    return f", between setpoints {setpoint_number(i)} and {setpoint_number(i + 1)}"
