@@ -2507,3 +2507,22 @@ def test_twenty_fourth_corpus_finds_a_radian_soil_angle_read_in_degrees():
     tree["soil"]["friction_angle"] = 0.5236
     with pytest.raises(ParameterError, match=r'soil.friction_angle = 0.5236 is a bare angle.*"0.5236 rad" \(30 deg\)'):
         task_from_dict(rig, tree)
+
+
+def test_twenty_fourth_corpus_finds_three_model_w0_and_a_hold_taken_silently(capsys):
+    """The twenty-fourth corpus: `identify frf --simulate --hold "2 ms"` fitted a 1 ms virtual
+    record with a 2 ms hold without a word (E 7 % off); at one pose the package gave three
+    'model' w0 (2.26, the numerical linearisation, identify's model's own) and identify's
+    interval excluded its model's own, unexplained. The hold is refused with --simulate;
+    each w0 says what it is, and a model's own outside the interval is said to be the fit's
+    structural error, not noise."""
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal", "--hold", "2 ms"], capsys)
+    _one_line_error(code, err)
+    assert "--hold 2 ms with --simulate" in err and "controller.sample_time" in err, err
+    code, out, err = _run(["linear", "--actuator", "horizontal", "--xp", "0.202", "--xm", "0.14"], capsys)
+    assert code == 0 and "the two differ here" in out and "the mass matrix's coupling" in out, out
+    code, out, err = _run(["linear", "--actuator", "horizontal", "--xp", "0.02", "--xm", "0.142"], capsys)
+    assert code == 0 and "the two differ" not in out, out          # decoupled at the start pose
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal"], capsys)
+    assert code == 0 and "the model's own (its linearisation at this pose through the same fit)" in out
+    assert "note: the model's own lies outside the 95 % interval (w0 +0.4" in out, out

@@ -76,8 +76,18 @@ def _estimate_text(r) -> str:
                  f"{res['bulk_modulus_ci_Pa'][1] / 1e9:.4f}] at xp = {res['pose_m'][0] * 1e3:.0f} mm, "
                  f"xm = {res['pose_m'][1] * 1e3:.0f} mm; chi2_red {fit.chi2_red_:.2f}")
         if r.model:
-            text += (f"\n  the model's own: w0 = {r.model['w0_rad_s']:.2f} rad/s, beta = {r.model['beta']:.4f}, "
+            text += (f"\n  the model's own (its linearisation at this pose through the same fit): w0 = "
+                     f"{r.model['w0_rad_s']:.2f} rad/s, beta = {r.model['beta']:.4f}, "
                      f"E = {r.model['bulk_modulus_Pa'] / 1e9:.4f} GPa")
+            outside = [f"{name} {100 * (own / est - 1):+.2g} %" for name, own, est, ci in
+                       (("w0", r.model["w0_rad_s"], fit.w0_, fit.w0_ci_), ("beta", r.model["beta"], fit.beta_,
+                                                                         fit.beta_ci_),
+                        ("E", r.model["bulk_modulus_Pa"], res["bulk_modulus_Pa"], res["bulk_modulus_ci_Pa"]))
+                       if not ci[0] <= own <= ci[1]]
+            if outside:
+                text += (f"\n  note: the model's own lies outside the 95 % interval ({', '.join(outside)}): the "
+                         "interval is the record's noise only, not the error of a one-mode fit to the nonlinear "
+                         "model's record (its coupling and valve; see the warnings)")
     elif r.kind == "friction":
         text = (f"{act} friction: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
                 f"{res['coulomb_ci_N'][1]:.2f}], Cv = {res['viscous_N_s_m']:.1f} N s/m "
@@ -277,6 +287,12 @@ def _cmd_identify(args):
     if act is None:
         raise _UsageError(f"identify {kind} needs --actuator horizontal|tilt")
     opts = _frf_options(args, kind)
+    if args.simulate and opts.get("hold") is not None and not np.isclose(opts["hold"], rig.controller.sample_time,
+                                                                          rtol=1e-6, atol=0.0):
+        raise _UsageError(f"--hold {args.hold} with --simulate: the virtual record's controller held for "
+                          f"{rig.controller.sample_time * 1e3:.6g} ms (controller.sample_time), which the fit takes; "
+                          "--hold declares a measured record's (--from-csv); to simulate another, "
+                          f"--set \"controller.sample_time={args.hold.strip()}\"")
     data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
     try:
         r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)

@@ -176,6 +176,13 @@ def _cmd_linear(args):
                f"damping {mode['damping']:.3f}" if mode["w0"] is not None else
                f"  numerical linearisation of the nonlinear model: no oscillatory {args.actuator} mode (its poles "
                "are real: overdamped at this operating point)"))
+    if mode["w0"] is not None and (abs(mode["w0"] / tm.w0 - 1) > 0.01 or abs(mode["damping"] / tm.beta - 1) > 0.05):
+        from ..kinematics import start_pose
+        s0 = start_pose(rig)
+        text += (f"\n  the two differ here ({100 * (mode['w0'] / tm.w0 - 1):+.2g} % in w0, "
+                 f"{100 * (mode['damping'] / tm.beta - 1):+.2g} % in damping): (2.26) takes this actuator alone with "
+                 "its dynamic mass, the linearisation both actuators and the mass matrix's coupling (at the start "
+                 f"pose, xp = {s0[0] / units.MM:.0f} mm, xm = {s0[1] / units.MM:.0f} mm, they decouple)")
     from ..statics import holding_check
     warn = holding_check(rig, xp, xm)
     if tm.c3 <= 0:

@@ -12,6 +12,8 @@ model's value beside it. ``to_overrides()`` turns the estimates into rig overrid
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -325,6 +327,13 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
         raise ParameterError(f"delay, fit_valve, hold and at apply to the FRF, not to a {kind} record")
     cols = check_record(kind, data, rig=rig, actuator=actuator)
     ests, model = [], None
+    if kind == "frf" and simulated and hold is not None:
+        own = float(rig.controller.sample_time)
+        if not math.isclose(float(hold), own, rel_tol=1e-6):
+            raise ParameterError(
+                f"hold = {float(hold) * 1e3:.6g} ms with a simulated record: its controller held for "
+                f"{own * 1e3:.6g} ms (controller.sample_time), which the fit takes; a hold declares a measured "
+                f"record's controller (to simulate one of {float(hold) * 1e3:.6g} ms, set controller.sample_time)")
     if kind == "frf":
         res = identify_frf(rig, cols, actuator, pose=at, delay=delay, fit_valve=fit_valve, hold=hold)
         warnings = list(res["warnings"])
