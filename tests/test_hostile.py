@@ -2526,3 +2526,18 @@ def test_twenty_fourth_corpus_finds_three_model_w0_and_a_hold_taken_silently(cap
     code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal"], capsys)
     assert code == 0 and "the model's own (its linearisation at this pose through the same fit)" in out
     assert "note: the model's own lies outside the 95 % interval (w0 +0.4" in out, out
+
+
+def test_a_unitless_table_override_is_refused_not_read_in_bar():
+    """Left from the twenty-second corpus: `load_rig(overrides={"supply.pressure": {"value":
+    70}})` was 70 bar (a rig file's unitless table is in the edge unit) while a bare 70 is
+    70 Pa (the API's SI): one API, two readings of one number. A unitless numeric table is
+    refused; with its unit, or bare, it reads; a choice field needs none."""
+    from digtwin.errors import ParameterError
+    with pytest.raises(ParameterError, match=r"supply.pressure = \{'value': 70\} is a table without a unit.*'bar'"):
+        digtwin.load_rig(overrides={"supply.pressure": {"value": 70}})
+    for raw in ({"value": 70, "unit": "bar"}, {"value": "70 bar", "source": "gauge"}, 7e6, "70 bar"):
+        assert digtwin.load_rig(overrides={"supply.pressure": raw}).supply.pressure == pytest.approx(7e6)
+    assert digtwin.load_rig(overrides={"horizontal.friction.law": {"value": "lugre"}}).horizontal.friction.law == "lugre"
+    r = digtwin.load_rig()
+    assert digtwin.load_rig(overrides=r.values()).values() == r.values()

@@ -349,6 +349,14 @@ class Rig:
             if not isinstance(key, str):
                 raise ParameterTypeError(f"overrides: key {key!r} must be a dotted parameter name (a string)")
             spec = _spec(key)
+            if (isinstance(raw, Mapping) and spec.choices is None and raw.get("unit") is None
+                    and not isinstance(raw.get("value"), str)):
+                # a rig file's table without a unit is in the edge unit, a bare number here
+                # SI: which one a unitless table meant cannot be told, so it is asked
+                raise ParameterError(
+                    f"overrides: {key} = {raw!r:.60} is a table without a unit: give it one "
+                    f"({{'value': ..., 'unit': {spec.edge!r}}}) or the bare SI number (in {spec.si}); in the API a "
+                    f"bare number is SI, in a rig file a table's number without a unit is in {spec.edge}")
             flat[key] = _convert(spec, raw, where="override", bare=spec.si)
             sources[key] = _source_of(raw, source)
         # the others are this rig's, checked when it was built
@@ -642,8 +650,9 @@ def load_rig(path: str | Path | None = None, overrides: Mapping[str, Any] | None
         ``{dotted name: value}``. A value is a number in SI units (Pa, m^3/s, ...;
         NumPy scalars too, so ``load_rig(overrides=rig.values())`` reproduces `rig`),
         a string with a unit (``"19 l/min"``, ``"70 bar"``; without one it is SI), or a
-        table ``{"value": ..., "unit": ..., "source": ...}`` (without a unit: the
-        field's edge unit, as in rig files and ``digtwin rig show``).
+        table ``{"value": ..., "unit": ..., "source": ...}`` (its number needs its unit
+        here: a rig file's unitless table is in the edge unit, a bare number here SI, so
+        a unitless table is refused rather than guessed).
 
     Returns
     -------
