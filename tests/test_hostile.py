@@ -702,9 +702,10 @@ def test_fourth_corpus_output_sets_records_and_sweeps(tmp_path, capsys, monkeypa
                        # a grid or a range past a parameter's range: refused before anything runs
                        (["sweep", "--set", "masses.load_mass=0:2e4:3"], "out of range"),
                        (["sweep", "--lhs", "3", "--range", "limits.tilt.velocity=0:0.1"], "above zero"),
-                       # a controller that holds its output 1 s cannot drive a 600 rad/s response
+                       # a virtual record's hold is its controller's (a measured record's 1 s hold:
+                       # "Nyquist", in the twenty-fourth corpus's test)
                        (["identify", "frf", "--simulate", "--actuator", "tilt", "--hold", "1", "--out", "f"],
-                        "Nyquist")):
+                        "--hold 1000 ms with --simulate")):
         code, _, err = _run(argv, capsys)
         _one_line_error(code, err)
         assert word in err, err
@@ -2518,7 +2519,15 @@ def test_twenty_fourth_corpus_finds_three_model_w0_and_a_hold_taken_silently(cap
     structural error, not noise."""
     code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal", "--hold", "2 ms"], capsys)
     _one_line_error(code, err)
-    assert "--hold 2 ms with --simulate" in err and "controller.sample_time" in err, err
+    assert "--hold 2 ms with --simulate" in err and '--set "controller.sample_time=2 ms"' in err, err
+    # a controller that holds its output 1 s cannot drive a 600 rad/s response (a measured record)
+    from digtwin.errors import ParameterError
+    from digtwin.identify import identify_frf
+    from digtwin.identify.workflow import run_experiment
+    rig = digtwin.load_rig()
+    rec = run_experiment(rig, "frf", "tilt")
+    with pytest.raises(ParameterError, match="Nyquist"):
+        identify_frf(rig, rec["data"] if "data" in rec else rec, "tilt", hold=1.0)
     code, out, err = _run(["linear", "--actuator", "horizontal", "--xp", "0.202", "--xm", "0.14"], capsys)
     assert code == 0 and "the two differ here" in out and "the mass matrix's coupling" in out, out
     code, out, err = _run(["linear", "--actuator", "horizontal", "--xp", "0.02", "--xm", "0.142"], capsys)

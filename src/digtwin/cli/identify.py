@@ -289,10 +289,10 @@ def _cmd_identify(args):
     opts = _frf_options(args, kind)
     if args.simulate and opts.get("hold") is not None and not np.isclose(opts["hold"], rig.controller.sample_time,
                                                                           rtol=1e-6, atol=0.0):
-        raise _UsageError(f"--hold {args.hold} with --simulate: the virtual record's controller held for "
+        raise _UsageError(f"--hold {opts['hold'] * 1e3:.6g} ms with --simulate: the virtual record's controller held for "
                           f"{rig.controller.sample_time * 1e3:.6g} ms (controller.sample_time), which the fit takes; "
                           "--hold declares a measured record's (--from-csv); to simulate another, "
-                          f"--set \"controller.sample_time={args.hold.strip()}\"")
+                          f"--set \"controller.sample_time={opts['hold'] * 1e3:.6g} ms\"")
     data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
     try:
         r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)
