@@ -1218,6 +1218,16 @@ BATCH_STATUS = {0: "ok", 1: "step size underflow", 2: "non-finite state", 3: "to
                 4: "could not start"}
 
 
+@njit(cache=True)
+def step_budget(n: int, T: float) -> int:
+    """The compiled integrator's default step budget for `n` periods of `T` [s]: 1000
+    steps per period or per millisecond of the run, whichever is more (the plant's own
+    time scale sets the steps, about one per millisecond here, not the controller's:
+    a 1 s period takes about as many steps per second as a 1 ms one). Compiled, so the
+    batch kernel calls the same rule."""
+    return int(1000 * n * max(1.0, T / 1e-3))
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, rtol, Atol, h0, form, out):
     """Each run r from Y0[r] with parameters Ps[r], controller Cs[r] and reference
@@ -1259,7 +1269,7 @@ def _batch(Y0, Ps, Cs, code, refs, r0, rdt, cont, t0, T, n_int, chunk, method, r
             n = min(chunk, n_int - done)
             info[0] = 0.0
             rec = _integrate(y, t0 + done * T, n, T, 1, P, form, C, code, ref, r0, rdt, cont, method,
-                             rtol, atol, h, int(1000 * n * max(1.0, T / 1e-3)), out_t, out_y, out_i, 0, info)
+                             rtol, atol, h, step_budget(n, T), out_t, out_y, out_i, 0, info)
             for k in range(rec):
                 ep = out_i[k, 2] - out_i[k, 4]
                 em = out_i[k, 3] - out_i[k, 5]
@@ -1436,15 +1446,6 @@ def periods(duration: float, T: float) -> int:
     at the first sample at or after its end (a 0.5 s reference at a 3 ms period runs
     167 periods, to 0.501 s)."""
     return int(np.ceil(min(duration / T, 1e18) - 1e-9))
-
-
-def step_budget(n: int, T: float) -> int:
-    """The compiled integrator's default step budget for `n` periods of `T` [s]: 1000
-    steps per period or per millisecond of the run, whichever is more (the plant's own
-    time scale sets the steps, about one per millisecond here, not the controller's:
-    a 1 s period takes about as many steps per second as a 1 ms one). The batch kernel
-    computes the same inline."""
-    return int(1000 * n * max(1.0, T / 1e-3))
 
 
 def _batch_physics(rig, row, reach=(1.0, 1.0)) -> list[str]:
