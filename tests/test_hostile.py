@@ -2550,3 +2550,24 @@ def test_a_unitless_table_override_is_refused_not_read_in_bar():
     assert digtwin.load_rig(overrides={"horizontal.friction.law": {"value": "lugre"}}).horizontal.friction.law == "lugre"
     r = digtwin.load_rig()
     assert digtwin.load_rig(overrides=r.values()).values() == r.values()
+
+
+def test_twenty_fifth_corpus_finds_boolean_arrays_read_as_metres():
+    """The twenty-fifth corpus: a bool scalar was refused, but [False], np.array(True) and a
+    bool reference column were read as 0 m / 1 m (simulate ran on xp = 0 m without a word);
+    an out-of-stroke element of a 2-D array raised a bare TypeError. Booleans anywhere are
+    refused by name; a 2-D element is named by its index tuple."""
+    from digtwin.errors import ParameterTypeError, UnreachableError
+    rig = digtwin.load_rig()
+    for v in ([False], np.array(True), [True, 0.5], [[0.1], [True]], np.zeros(3, bool)):
+        with pytest.raises(ParameterTypeError, match=r"xp = .* holds booleans \(True/False\): it must be numbers \[m\]"):
+            digtwin.forward(rig, v, 0.142)
+    t = np.arange(0.0, 1.0, 1e-3)
+    with pytest.raises(ParameterTypeError, match="reference column xp .* holds booleans"):
+        digtwin.simulate(rig, (t, np.zeros_like(t, bool), np.full_like(t, 0.142)))
+    with pytest.raises(UnreachableError, match=r"pistons at index \(1, 0\) \(xp=0.5, xm=0.142\) m"):
+        digtwin.forward(rig, [[0.1], [0.5]], 0.142)
+    with pytest.raises(UnreachableError, match=r"point at index \(1, 0\) \(x=2, y=0\) m is outside"):
+        digtwin.backward(rig, [[0.8], [2.0]], [[0.0], [0.0]])
+    x, y = digtwin.forward(rig, [[0.1], [0.2]], 0.142)                 # 2-D in, 2-D out
+    assert np.shape(x) == (2, 1) and float(x[1, 0]) == pytest.approx(digtwin.forward(rig, 0.2, 0.142)[0])

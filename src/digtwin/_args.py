@@ -76,6 +76,9 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
     if isinstance(value, (list, tuple)) and value and isinstance(value[0], (np.timedelta64, np.datetime64)):
         value = np.asarray(value)
     kind = getattr(getattr(value, "dtype", None), "kind", None)
+    if kind == "b" or _holds_bools(value):
+        # True is 1 to NumPy: a column of flags read as 1 m and 0 m would run without a word
+        raise ParameterTypeError(f"{name} = {_show(value)} holds booleans (True/False): it must be numbers [{unit}]")
     if kind in ("m", "M"):
         # a typed time (timedelta64[ms], datetime64): its count of ticks is not seconds
         if unit != "s":
@@ -89,6 +92,18 @@ def real_array(value, name: str, unit: str) -> np.ndarray:
     if arr.dtype.kind != "f":
         raise ParameterTypeError(f"{name} = {_show(value)} must be a number or an array of numbers [{unit}]")
     return arr
+
+
+def _holds_bools(value) -> bool:
+    """Whether a (nested) list or tuple holds a bool, or a bool array, anywhere."""
+    if not isinstance(value, (list, tuple)):
+        return False
+    try:
+        items = np.asarray(value, dtype=object).ravel()
+    except (TypeError, ValueError):          # ragged: the float conversion says so
+        return False
+    return any(isinstance(v, (bool, np.bool_)) or (isinstance(v, np.ndarray) and v.dtype.kind == "b")
+               for v in items)
 
 
 def _plain_number(text: str) -> bool:

@@ -81,12 +81,18 @@ def _first_bad(mask) -> int | None:
 
 
 def _at(arr, i):
-    return float(np.atleast_1d(np.broadcast_to(arr, np.shape(arr)))[i])
+    """Element `i` of `arr` in C order (the flat index :func:`_first_bad` gives)."""
+    return float(np.ravel(arr)[i])
 
 
-def _index_text(n: int, i: int) -> str:
-    """Which element of an array (or of a CLI comma list): its index, from 0."""
-    return f" at index {i}" if n > 1 else ""
+def _index_text(n: int, i: int, shape=None) -> str:
+    """Which element of an array (or of a CLI comma list): its index, from 0 (a tuple
+    for an array of more than one dimension)."""
+    if n <= 1:
+        return ""
+    if shape is not None and len(shape) > 1:
+        return f" at index {tuple(int(k) for k in np.unravel_index(i, shape))}"
+    return f" at index {i}"
 
 
 def _broadcast(a, b, na: str, nb: str):
@@ -109,7 +115,7 @@ def check_strokes(rig, xp, xm, what: str = "pistons") -> None:
         i = _first_bad(bad)
         if i is not None:
             raise UnreachableError(
-                f"{what}{_index_text(n, i)} (xp={_at(xp, i):.10g}, xm={_at(xm, i):.10g}) m: "
+                f"{what}{_index_text(n, i, np.shape(xp))} (xp={_at(xp, i):.10g}, xm={_at(xm, i):.10g}) m: "
                 f"{name} = {float(_at(val, i))!r} m is outside its stroke [0, {stroke:g}] m")
     return xp, xm
 
@@ -212,11 +218,11 @@ def backward(rig, x, y):
     bad = ~(np.isfinite(x) & np.isfinite(y))
     i = _first_bad(bad)
     if i is not None:
-        raise UnreachableError(f"point{_index_text(n, i)} (x={_at(x, i)}, y={_at(y, i)}) m is not finite")
+        raise UnreachableError(f"point{_index_text(n, i, np.shape(x))} (x={_at(x, i)}, y={_at(y, i)}) m is not finite")
     bad = np.abs(y) > l
     i = _first_bad(bad)
     if i is not None:
-        raise UnreachableError(f"point{_index_text(n, i)} (x={_at(x, i):.6g}, y={_at(y, i):.6g}) m is "
+        raise UnreachableError(f"point{_index_text(n, i, np.shape(x))} (x={_at(x, i):.6g}, y={_at(y, i):.6g}) m is "
                                f"unreachable: |y| exceeds the beam length {l:g} m")
     psi = np.arccos(y / l)
     x1 = l * np.sin(psi) - x
@@ -228,7 +234,7 @@ def backward(rig, x, y):
         if i is not None:
             side = "below 0" if _at(val, i) < 0 else f"above its stroke {stroke:g} m"
             raise UnreachableError(
-                f"point{_index_text(n, i)} (x={_at(x, i):.6g}, y={_at(y, i):.6g}) m is outside the "
+                f"point{_index_text(n, i, np.shape(x))} (x={_at(x, i):.6g}, y={_at(y, i):.6g}) m is outside the "
                 f"workspace: it needs {name} = {_at(val, i):.6g} m, {side}")
     return _out(np.clip(xp, 0.0, rig.horizontal.cylinder.stroke), np.clip(xm, 0.0, rig.tilt.cylinder.stroke))
 
