@@ -2571,3 +2571,23 @@ def test_twenty_fifth_corpus_finds_boolean_arrays_read_as_metres():
         digtwin.backward(rig, [[0.8], [2.0]], [[0.0], [0.0]])
     x, y = digtwin.forward(rig, [[0.1], [0.2]], 0.142)                 # 2-D in, 2-D out
     assert np.shape(x) == (2, 1) and float(x[1, 0]) == pytest.approx(digtwin.forward(rig, 0.2, 0.142)[0])
+
+
+def test_twenty_fifth_corpus_finds_more_workers_than_the_machine_runs(tmp_path, capsys):
+    """The twenty-fifth corpus: `sweep --workers 200` on 2 cores ended after 85 s in
+    "internal error: KilledWorker" with dozens of Dask lines (each worker got 1/200 of the
+    memory, below the 216 MiB one takes), and --workers 1000 ran for minutes, 9 GB and
+    growing. A local cluster is refused beyond 4 workers a core and the memory at 300 MiB
+    a worker, before anything starts."""
+    from digtwin.errors import ParameterError
+    from digtwin.tasks.sweep import WORKERS_PER_CORE, local_cluster, max_local_workers
+    most, why = max_local_workers()
+    cores = len(os.sched_getaffinity(0))
+    assert 1 <= most <= WORKERS_PER_CORE * cores
+    code, out, err = _run(["sweep", "--set", "tilt.valve.nominal_flow=15:19:2", "--workers", str(most + 1),
+                           "--out", str(tmp_path / "s")], capsys)
+    _one_line_error(code, err)
+    assert f"--workers {most + 1}: this machine runs at most {most} local workers ({why})" in err, err
+    assert not (tmp_path / "s").exists()
+    with pytest.raises(ParameterError, match=f"workers = {most + 1}: a local cluster here runs 1 to {most}"):
+        local_cluster(most + 1)

@@ -260,12 +260,43 @@ LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
                         "distributed.admin.system-monitor.interval": "1s"}
 
 
+#: the memory a local worker takes [bytes]: 216 MiB resident after planning and simulating
+#: the dig cycle, its nanny beside it (measured with psutil, 2026-12-25); Dask gives each of
+#: n workers 1/n of the machine's memory and ends one that passes 95 % of it
+WORKER_MEMORY = 300 * 2**20
+#: local workers per core at most: more one-thread processes than cores only take turns
+WORKERS_PER_CORE = 4
+
+
+def max_local_workers() -> tuple[int, str]:
+    """The most workers a local cluster may start here, and why: :data:`WORKERS_PER_CORE`
+    per core, and no more than the available memory holds at :data:`WORKER_MEMORY` each
+    (200 workers on 2 cores and 23 GiB had each 115 MiB from Dask and were killed)."""
+    import os
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    by_cores = WORKERS_PER_CORE * cores
+    try:
+        import psutil
+        avail = psutil.virtual_memory().available
+    except ImportError:                        # distributed brings psutil; without it, cores only
+        return by_cores, f"{WORKERS_PER_CORE} per core on {cores} cores"
+    by_memory = max(1, int(avail // WORKER_MEMORY))
+    why = (f"{WORKERS_PER_CORE} per core on {cores} cores" if by_cores <= by_memory else
+           f"{avail / 2**30:.1f} GiB available at {WORKER_MEMORY / 2**20:.0f} MiB a worker")
+    return min(by_cores, by_memory), why
+
+
 def local_cluster(workers: int, **kwargs):
     """A ``distributed.LocalCluster`` of `workers` one-thread processes for a sweep, with
     :data:`LOCAL_CLUSTER_CONFIG` (given to its scheduler and, through their nannies, to
-    its workers). `kwargs` go to LocalCluster."""
+    its workers). `kwargs` go to LocalCluster. More workers than :func:`max_local_workers`
+    are refused (they would take turns on the cores, or be killed for memory)."""
     import dask
     from distributed import LocalCluster
+    most, why = max_local_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= most:
+        raise ParameterError(f"workers = {workers!r}: a local cluster here runs 1 to {most} ({why}); for more, "
+                             "a scheduler of a larger cluster")
     with dask.config.set(LOCAL_CLUSTER_CONFIG):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                             **kwargs)
