@@ -2591,3 +2591,16 @@ def test_twenty_fifth_corpus_finds_more_workers_than_the_machine_runs(tmp_path, 
     assert not (tmp_path / "s").exists()
     with pytest.raises(ParameterError, match=f"workers = {most + 1}: a local cluster here runs 1 to {most}"):
         local_cluster(most + 1)
+
+
+def test_twenty_fifth_corpus_finds_a_delay_advised_on_a_delay_free_record(capsys):
+    """The twenty-fifth corpus: `identify frf --simulate --actuator tilt` (a record without
+    delay, at a coupled pose) advised --delay estimate because a 0.68 ms delay lowered
+    chi2_red from 527 to 463; taking the advice moved w0 from 315 to 364 rad/s and E to
+    1.18 GPa against the 0.835 the record was made with. A delay or a fitted valve is
+    advised only when it explains the record (chi2_red <= 2) or halves its misfit; a smaller
+    drop is said not to be the cause. A true delay is still named (tests/test_foreign_records.py)."""
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt"], capsys)
+    assert code == 0
+    assert "--delay estimate" not in out and "--fit-valve):" not in out, out
+    assert "lower chi2_red only to 463 / 454: not the cause" in out, out

@@ -87,7 +87,7 @@ def _estimate_text(r) -> str:
             if outside:
                 text += (f"\n  note: the model's own lies outside the 95 % interval ({', '.join(outside)}): the "
                          "interval is the record's noise only, not the error of a one-mode fit to the nonlinear "
-                         "model's record (its coupling and valve; see the warnings)")
+                         "model's record (see the warnings)")
     elif r.kind == "friction":
         text = (f"{act} friction: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
                 f"{res['coulomb_ci_N'][1]:.2f}], Cv = {res['viscous_N_s_m']:.1f} N s/m "

@@ -199,6 +199,9 @@ def _model(w, g, w0, beta, pole, valve_wn, valve_zeta, hold, delay):
 MAX_DELAY = 1.0
 #: the fit's options for a pure delay
 DELAY_ESTIMATE = "estimate"
+#: a fit explains a record when its reduced chi-square is at most this (the threshold at
+#: which a fit is said not to explain the record)
+EXPLAINED_CHI2 = 2.0
 
 
 class TransferFunctionFit:
@@ -440,9 +443,9 @@ class TransferFunctionFit:
             out.append(f"the coherent band ends at {hi:.0f} rad/s, near or below the fitted w0 = "
                        f"{self.w0_:.0f} rad/s: w0 and beta are extrapolated (increase the excitation, "
                        "lower the sensor noise or lengthen the record)")
-        bad_fit = self.chi2_red_ > 2.0 and self.chi2_p_ < 1e-3
+        bad_fit = self.chi2_red_ > EXPLAINED_CHI2 and self.chi2_p_ < 1e-3
         structured = self.runs_p_ < 1e-3
-        hints = []
+        hints, weak = [], []
         tries = []
         if self.delay != DELAY_ESTIMATE:
             tries.append(("delay", dict(delay=DELAY_ESTIMATE)))
@@ -463,17 +466,35 @@ class TransferFunctionFit:
             # one more parameter: a drop of chi-square by far more than its 1 degree of
             # freedom explains (p < 1e-6), and by a tenth at least
             if chi2_tot - alt_tot > 25.0 and alt_tot < 0.9 * chi2_tot:
-                if what == "delay" and alt.delay_ > 0.05 * max(self.sample_time, 1e-4):
-                    hints.append(f"a pure delay of about {alt.delay_ * 1e3:.2g} ms explains it (chi2_red "
+                if what == "delay" and not alt.delay_ > 0.05 * max(self.sample_time, 1e-4):
+                    continue
+                # it explains the record when the fit is then good, or the misfit halves; a
+                # smaller drop is the extra parameter absorbing what another cause leaves (a
+                # delay of 0.68 ms "found" in a delay-free record at a coupled pose, w0 +16 %)
+                if not (alt.chi2_red_ <= EXPLAINED_CHI2 or alt_tot <= 0.5 * chi2_tot):
+                    weak.append((what, alt))
+                    continue
+                verb = "explains it" if alt.chi2_red_ <= EXPLAINED_CHI2 else "halves the misfit"
+                if what == "delay":
+                    hints.append(f"a pure delay of about {alt.delay_ * 1e3:.2g} ms {verb} (chi2_red "
                                  f"{alt.chi2_red_:.3g}, w0 {alt.w0_:.0f} rad/s): --delay estimate")
-                elif what == "valve":
+                else:
                     hints.append(f"a valve of natural frequency about {alt.valve_wn_:.0f} rad/s, not "
-                                 f"{self.valve_wn:.0f}, explains it (chi2_red {alt.chi2_red_:.3g}, w0 "
+                                 f"{self.valve_wn:.0f}, {verb} (chi2_red {alt.chi2_red_:.3g}, w0 "
                                  f"{alt.w0_:.0f} rad/s): --fit-valve")
         if not (bad_fit or structured or hints):
             return out
         if not hints:
             hints = self._unexplained_hints()
+            if weak:
+                names = {"delay": "a pure delay", "valve": "a fitted valve"}
+                one = len(weak) == 1
+                hints.append(" and ".join(f"{names[w]} (w0 {a.w0_:.0f} rad/s)" for w, a in weak)
+                             + (" lowers" if one else " lower") + " chi2_red only to "
+                             + " / ".join(f"{a.chi2_red_:.3g}" for _, a in weak)
+                             + (": not the cause (its w0 would be biased; " if one else
+                                ": not the cause (their w0 would be biased; ")
+                             + "--delay and --fit-valve are for records they explain)")
         lead = "the fit does not explain the record" if (bad_fit or structured) else \
             "the fit explains the record better with another structure"
         out.append(f"{lead}: chi2_red = {self.chi2_red_:.3g} "
