@@ -2604,3 +2604,25 @@ def test_twenty_fifth_corpus_finds_a_delay_advised_on_a_delay_free_record(capsys
     assert code == 0
     assert "--delay estimate" not in out and "--fit-valve):" not in out, out
     assert "lower chi2_red only to 463 / 454: not the cause" in out, out
+
+
+def test_twenty_fifth_corpus_finds_long_out_names(tmp_path, capsys, monkeypatch):
+    """The twenty-fifth corpus: --out names of 235 to 255 characters (legal on Linux) failed
+    with "NAME: File name too long", from the staging folder's name beside them; a part
+    longer than 255 left the empty parent the run had made. Side names keep at most 200
+    bytes of the name (and a hash of it); a part too long is refused up front."""
+    from digtwin.outputset import SIDE_NAME_MAX, side_name
+    monkeypatch.chdir(tmp_path)
+    for n in (235, 250, 255):
+        name = "g" * n
+        for _ in range(2):                                       # made, then replaced
+            code, out, err = _run(["plan", "--out", name], capsys)
+            assert code == 0, err
+            assert verify(tmp_path / name)["complete"]
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+        assert side_name(name) == (name if n <= SIDE_NAME_MAX else side_name(name)) and len(side_name(name)) <= 200
+    assert side_name("a" * 300) != side_name("a" * 301)
+    code, out, err = _run(["plan", "--out", "np2/" + "b" * 256 + "/c"], capsys)
+    _one_line_error(code, err)
+    assert "is 256 bytes long, more than a name may have here (255)" in err and "--out" in err, err
+    assert not (tmp_path / "np2").exists()

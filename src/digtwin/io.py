@@ -30,10 +30,10 @@ def _one_line(exc) -> str:
 def atomic_write(path: str | Path, writer: Callable[[str], None]) -> Path:
     """Call ``writer(tmp_path)`` to produce the file, then rename it to `path` (a
     symbolic link's target: the link stays)."""
-    from .outputset import through_link
+    from .outputset import side_name, through_link
     path = through_link(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix="." + side_name(path.name) + ".", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
         writer(tmp)

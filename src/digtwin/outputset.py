@@ -29,6 +29,7 @@ from __future__ import annotations
 import ctypes
 import datetime
 import errno
+import glob
 import hashlib
 import json
 import os
@@ -105,25 +106,51 @@ def verify(folder) -> dict:
     return {"complete": True, "reason": "", "run_id": tree.get("run_id"), "files": tree["files"]}
 
 
+#: the longest name [bytes] a folder or file keeps in the names of its side folders and
+#: files (staging, old set, temporary): they add up to 30 characters, and a name may have
+#: 255 (NAME_MAX); a longer one is shortened there with a hash of it
+SIDE_NAME_MAX = 200
+
+
+def side_name(name: str) -> str:
+    """`name` as it appears in the names of its side folders and files: itself, or, beyond
+    :data:`SIDE_NAME_MAX` bytes, its start and a hash of it (the same for the same name)."""
+    if len(name.encode("utf-8", "surrogateescape")) <= SIDE_NAME_MAX:
+        return name
+    digest = hashlib.sha256(name.encode("utf-8", "surrogateescape")).hexdigest()[:12]
+    head = name
+    while len(head.encode("utf-8", "surrogateescape")) > SIDE_NAME_MAX - 13:
+        head = head[:-1]
+    return f"{head}~{digest}"
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return 255
+
+
 def _recover(target: Path) -> None:
     """Clean what earlier runs left beside `target`: staging folders of processes that
     are gone; an ``.old`` set whose swap was cut short (put back when `target` is missing)."""
     parent = target.parent
     if not parent.is_dir():
         return
-    for p in parent.glob(f".{target.name}.staging-*"):
+    side = glob.escape(side_name(target.name))
+    for p in parent.glob(f".{side}.staging-*"):
         try:
             pid = int(p.name.rsplit("staging-", 1)[1].split("-")[0])
         except (IndexError, ValueError):
             continue
         if not _pid_alive(pid) or pid == os.getpid():
             shutil.rmtree(p, ignore_errors=True)
-    for p in sorted(parent.glob(f".{target.name}.old-*")):
+    for p in sorted(parent.glob(f".{side}.old-*")):
         if not target.exists():
             os.rename(p, target)
         else:
             shutil.rmtree(p, ignore_errors=True)
-    for p in parent.glob(f".{target.name}.digtwin-*.tmp"):       # a staged external file of a dead run
+    for p in parent.glob(f".{side}.digtwin-*.tmp"):       # a staged external file of a dead run
         try:
             pid = int(p.name.split(".digtwin-", 1)[1].split("-")[0])
         except (IndexError, ValueError):
@@ -169,6 +196,12 @@ def check_output_folder(path, option: str = "--out") -> Path:
                              "output set replaces its folder as a whole: give a folder of its own (e.g. out/run)")
     if p.exists() and not p.is_dir():
         raise ParameterError(f"{option} = {str(path)!r} is a file, not a folder")
+    most = _name_max(resolved.parent if resolved.parent.is_dir() else Path.cwd())
+    for part in p.parts:
+        n = len(part.encode("utf-8", "surrogateescape"))
+        if part != p.anchor and n > most:
+            raise ParameterError(f"{option} = {str(path)[:40]!r}...: its part {part[:20]!r}... is {n} bytes long, "
+                                 f"more than a name may have here ({most}): give a shorter name")
     _check_parents(p, path, option)
     if p.is_dir():
         subs = sorted(q.name for q in p.iterdir() if q.is_dir() and not q.is_symlink())
@@ -290,10 +323,20 @@ class OutputSet:
         if self.target is not None:
             check_output_folder(self.target, self.option)
             made = [q for q in (self.target.parent, *self.target.parent.parents) if not q.exists()]
-            self.target.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                self.target.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                for q in made:              # deepest first: what this set made, if still empty
+                    try:
+                        q.rmdir()
+                    except OSError:
+                        pass
+                raise ParameterError(f"{self.option} = {str(self.target)!r}: its folder cannot be made "
+                                     f"({exc.strerror or exc})") from None
             self._made = made               # the parents this set made, removed if it aborts empty
             _recover(self.target)
-            self.dir = self.target.parent / f".{self.target.name}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+            self.dir = (self.target.parent
+                        / f".{side_name(self.target.name)}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}")
             OutputSet.current = self          # first: an error making the folder names the target
             self.dir.mkdir()
         OutputSet.current = self
@@ -333,7 +376,7 @@ class OutputSet:
                                  "set replaces: write it into the folder itself or elsewhere")
         final.parent.mkdir(parents=True, exist_ok=True)
         _recover(final)
-        staged = final.parent / f".{final.name}.digtwin-{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
+        staged = final.parent / f".{side_name(final.name)}.digtwin-{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
         self._external.append((staged, final))
         self._options[final] = option
         return staged
@@ -479,7 +522,7 @@ class OutputSet:
         elif _exchange(self.dir, self.target):
             self._remove_old(self.dir)       # now the old set
         else:
-            old = self.target.parent / f".{self.target.name}.old-{uuid.uuid4().hex[:8]}"
+            old = self.target.parent / f".{side_name(self.target.name)}.old-{uuid.uuid4().hex[:8]}"
             os.rename(self.target, old)
             try:
                 os.rename(self.dir, self.target)
