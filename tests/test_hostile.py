@@ -2626,3 +2626,14 @@ def test_twenty_fifth_corpus_finds_long_out_names(tmp_path, capsys, monkeypatch)
     _one_line_error(code, err)
     assert "is 256 bytes long, more than a name may have here (255)" in err and "--out" in err, err
     assert not (tmp_path / "np2").exists()
+
+
+def test_twenty_fifth_corpus_finds_a_bad_mplbackend_unnamed(tmp_path):
+    """The twenty-fifth corpus: MPLBACKEND=nonsense gave matplotlib's "Key backend: 'nonsense'
+    is not a valid value for backend ...", which names no variable. It names MPLBACKEND."""
+    env = {**os.environ, "MPLBACKEND": "nonsense"}
+    r = subprocess.run([sys.executable, "-m", "digtwin", "workspace", "--out", str(tmp_path / "w")], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "environment variable MPLBACKEND = 'nonsense' is not a matplotlib backend (allowed: " in r.stderr
+    assert not (tmp_path / "w").exists()

@@ -483,8 +483,8 @@ def run_gui(rig, task: Task | None = None, method: str = "optimal", out_dir="out
 
     Raises ParameterError when no interactive matplotlib backend can start (no display).
     """
-    import matplotlib
     from . import plots
+    matplotlib = plots.import_matplotlib()
     errors = []
     with _native_stderr_silenced():       # Qt, Tk and GTK write their complaints to fd 2 themselves
         for name in _BACKENDS:

@@ -23,8 +23,25 @@ def keep_backend() -> None:
     _KEEP_BACKEND = True
 
 
+def import_matplotlib():
+    """``import matplotlib``, with the environment's backend choice checked: matplotlib
+    reads MPLBACKEND when it is imported and a value it does not know fails the import
+    with its own words, which name no variable."""
+    import os
+    try:
+        import matplotlib
+    except ValueError as exc:
+        if "backend" not in str(exc) or "MPLBACKEND" not in os.environ:
+            raise
+        from .errors import ParameterError
+        known = str(exc).split("supported values are", 1)[-1].strip(" []").replace("'", "")
+        raise ParameterError(f"environment variable MPLBACKEND = {os.environ['MPLBACKEND']!r} is not a matplotlib "
+                             f"backend (allowed: {known}): unset it or give one of those") from None
+    return matplotlib
+
+
 def _plt():
-    import matplotlib
+    matplotlib = import_matplotlib()
     if (not _KEEP_BACKEND and matplotlib.get_backend().lower() not in ("agg", "svg", "pdf")
             and not matplotlib.is_interactive()):
         matplotlib.use("Agg")
