@@ -2637,3 +2637,23 @@ def test_twenty_fifth_corpus_finds_a_bad_mplbackend_unnamed(tmp_path):
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert "environment variable MPLBACKEND = 'nonsense' is not a matplotlib backend (allowed: " in r.stderr
     assert not (tmp_path / "w").exists()
+
+
+def test_twenty_fifth_corpus_finds_task_values_ignored(tmp_path, capsys):
+    """The twenty-fifth corpus: path = "line" on the first setpoint (no segment arrives
+    there) was accepted without a word, and description = { a = 1 } too, while name = 3 was
+    refused. The first is said not to be used; a description must be text."""
+    head = '[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n'
+    tail = '[[setpoints]]\nx = 0.9\ny = -0.1\nkind = "static"\n'
+    first = tmp_path / "first.toml"
+    first.write_text(head + 'path = "line"\n' + tail)
+    code, out, err = _run(["plan", str(first)], capsys)
+    assert code == 0 and "setpoint 1 starts the task: its path = 'line'" in out and "it is not used" in out, out
+    desc = tmp_path / "desc.toml"
+    desc.write_text("description = { a = 1 }\n" + head + tail)
+    code, out, err = _run(["plan", str(desc)], capsys)
+    _one_line_error(code, err)
+    assert "task description = {'a': 1} must be a string" in err, err
+    desc.write_text('description = "a short move"\n' + head + tail)
+    code, out, err = _run(["plan", str(desc)], capsys)
+    assert code == 0 and "not used" not in out

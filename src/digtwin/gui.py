@@ -208,7 +208,8 @@ class ToolboxSession:
         new = [sp for k, sp in enumerate(self.setpoints) if k != i]
         for k in (0, -1):
             s = new[k]
-            new[k] = Setpoint(s.x, s.y, True, s.path)          # static: no blend
+            # static: no blend; the first: no segment arrives there
+            new[k] = Setpoint(s.x, s.y, True, "spline" if k == 0 else s.path)
         return self._edit(new)
 
     def toggle_kind(self, i: int) -> bool:

@@ -60,6 +60,10 @@ def plan(rig, task, method: str = "optimal", **kwargs):
         traj.info.setdefault("notes", []).append(
             f"the blend of setpoint(s) {', '.join(str(setpoint_number(i)) for i in unused)} rounds no corner and is not used: a blend rounds "
             "two straight lines meeting at a dynamic setpoint" + ("" if method == "optimal" else " (optimal planner)"))
+    if sps[0].path != "spline":
+        traj.info.setdefault("notes", []).append(
+            f"setpoint 1 starts the task: its path = {sps[0].path!r} describes the segment arriving at a setpoint, "
+            "and none arrives there; it is not used")
     if method == "optimal" and task.end_time is not None:
         traj.info.setdefault("notes", []).append(
             f"the task's end_time = {task.end_time:g} s is the seed's method's first guess of a section's time; the "

@@ -293,6 +293,10 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     if end_time is not None:
         end_time = _number(end_time, "s", "end_time")
     soil = _soil(tree["soil"]) if "soil" in tree else None
+    if "description" in tree and not isinstance(tree["description"], str):
+        from ..errors import ParameterTypeError
+        raise ParameterTypeError(f"task description = {tree['description']!r:.60} must be a string (text for "
+                                 "people, beside the name)")
     name = tree.get("name", where)
     if not isinstance(name, str):
         from ..errors import ParameterTypeError
