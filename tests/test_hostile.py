@@ -2657,3 +2657,16 @@ def test_twenty_fifth_corpus_finds_task_values_ignored(tmp_path, capsys):
     desc.write_text('description = "a short move"\n' + head + tail)
     code, out, err = _run(["plan", str(desc)], capsys)
     assert code == 0 and "not used" not in out
+
+
+def test_a_huge_integer_is_shown_by_its_size(capsys):
+    """Left from the twenty-second corpus: 10**400 was shown cut to its first 40 digits, a
+    number that is not too large, in the very message that called it too large. A long
+    integer is shown by its digits' count, a long string by its length."""
+    from digtwin.errors import ParameterError
+    with pytest.raises(ParameterError, match=r"supply.pressure = 100000000000\.\.\. \(an integer of 401 digits\) "
+                                             r"is too large"):
+        digtwin.load_rig(overrides={"supply.pressure": 10 ** 400})
+    code, out, err = _run(["rig", "show", "--set", f"supply.pressure={10 ** 400}"], capsys)
+    _one_line_error(code, err)
+    assert "(401 characters) is not a number (with an optional unit): it is not finite" in err and len(err) < 300, err

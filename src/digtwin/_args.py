@@ -38,8 +38,16 @@ def require_rig(rig, name: str = "rig"):
 
 
 def _show(value) -> str:
+    """`value` for a message: its repr, or a long one cut, with its length said where
+    the cut would hide its size (an integer of 401 digits is not its first 57)."""
     text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    if len(text) <= 60:
+        return text
+    if isinstance(value, int) and not isinstance(value, bool):
+        return f"{text[:12]}... (an integer of {len(text.lstrip('-'))} digits)"
+    if isinstance(value, str):
+        return f"{text[:40]}...' ({len(value)} characters)"
+    return text[:57] + "..."
 
 
 def real_array(value, name: str, unit: str) -> np.ndarray:

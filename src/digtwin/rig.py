@@ -448,8 +448,10 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         try:
             value, unit_in = units.parse_quantity(value)
         except ValueError as exc:
-            raise ParameterError(f"rig parameter {spec.name} = {value!r} is not a number"
-                                 f" (with an optional unit): {exc}") from None
+            from ._args import _show
+            why = str(exc).replace(repr(value), "it") if len(repr(value)) > 60 else str(exc)
+            raise ParameterError(f"rig parameter {spec.name} = {_show(value)} is not a number"
+                                 f" (with an optional unit): {why}") from None
         if unit_in and isinstance(raw, Mapping) and raw.get("unit") and units.normalise(raw["unit"]) != units.normalise(unit_in):
             raise ParameterError(f"rig parameter {spec.name} in {where}: value {raw['value']!r} carries the unit "
                                  f"{unit_in!r} and 'unit' says {raw['unit']!r}: give the unit once")
@@ -469,7 +471,8 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         given = float(value)
         si = float(units.to_si(given, unit))
     except OverflowError:
-        raise ParameterError(f"rig parameter {spec.name} = {value!r:.40} is too large to be a number") from None
+        from ._args import _show
+        raise ParameterError(f"rig parameter {spec.name} = {_show(value)} is too large to be a number") from None
     if math.isfinite(given) and not math.isfinite(si):
         # finite as given, beyond a float in SI (1e308 bar): say so in the user's unit
         raise ParameterError(f"rig parameter {spec.name} = {float(value):g} {unit} is out of range "
