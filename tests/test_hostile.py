@@ -2506,7 +2506,7 @@ def test_twenty_fourth_corpus_finds_a_radian_soil_angle_read_in_degrees():
         tree["soil"]["friction_angle"] = value
         assert task_from_dict(rig, tree).soil.friction_angle == pytest.approx(rad, rel=1e-12)
     tree["soil"]["friction_angle"] = 0.5236
-    with pytest.raises(ParameterError, match=r'soil.friction_angle = 0.5236 is a bare angle.*"0.5236 rad" \(30 deg\)'):
+    with pytest.raises(ParameterError, match=r'soil.friction_angle = 0.5236 has no unit.*"0.5236 rad" \(30 deg\)'):
         task_from_dict(rig, tree)
 
 
@@ -2670,3 +2670,36 @@ def test_a_huge_integer_is_shown_by_its_size(capsys):
     code, out, err = _run(["rig", "show", "--set", f"supply.pressure={10 ** 400}"], capsys)
     _one_line_error(code, err)
     assert "(401 characters) is not a number (with an optional unit): it is not finite" in err and len(err) < 300, err
+
+
+def test_twenty_sixth_corpus_finds_unitless_forms_read_two_ways():
+    """The twenty-sixth corpus: the unitless-table refusal let {"value": "1"} and {"value": 2,
+    "unit": ""} through (read in the edge unit, ms, while a bare "1" is 1 s); a soil angle
+    written "0.5236" or { value = 0.9 } was read in radians while a bare one is degrees, and
+    "30" was refused speaking of 1719 deg; task values refused NumPy scalars; run_cycles
+    raised AttributeError / ValueError for a soil name or a malformed learned correction."""
+    import tomllib
+    from importlib import resources
+    from digtwin.errors import ParameterError, ParameterTypeError
+    from digtwin.tasks.cycles import run_cycles
+    from digtwin.trajectory.task import task_from_dict
+    for raw in ({"value": "1"}, {"value": 2, "unit": ""}, {"value": "70"}):
+        with pytest.raises(ParameterError, match="is a table without a unit"):
+            digtwin.load_rig(overrides={"controller.sample_time": raw})
+    assert digtwin.load_rig(overrides={"supply.pressure": {"value": "70 bar"}}).supply.pressure == pytest.approx(7e6)
+    rig = digtwin.load_rig()
+    tree = tomllib.loads((resources.files("digtwin") / "data" / "dig_task.toml").read_text())
+    for value in ("30", {"value": 30}, {"value": 30, "unit": ""}, 30, np.int64(30), "0.5236 rad"):
+        tree["soil"]["friction_angle"] = value
+        assert task_from_dict(rig, tree).soil.friction_angle == pytest.approx(math.radians(30), rel=1e-4)
+    for value in ("0.5236", {"value": 0.9}, 0.9):
+        tree["soil"]["friction_angle"] = value
+        with pytest.raises(ParameterError, match="has no unit, so it reads in deg"):
+            task_from_dict(rig, tree)
+    t = task_from_dict(rig, {"setpoints": [{"x": 0.75, "y": 0.0, "kind": "static"},
+                                           {"x": np.float32(0.95), "y": -0.22, "kind": "static"}]})
+    assert t.setpoints[1].x == pytest.approx(0.95, rel=1e-6)
+    for kw in ({"soil": "fee"}, {"soil": 1}, {"learned": "nofile.json"}, {"learned": (1, 2, 3)},
+               {"learned": np.zeros((3, 2))}):
+        with pytest.raises(ParameterTypeError, match="soil = |learned = "):
+            run_cycles(rig, cycles=2, **kw)

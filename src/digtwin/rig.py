@@ -349,8 +349,8 @@ class Rig:
             if not isinstance(key, str):
                 raise ParameterTypeError(f"overrides: key {key!r} must be a dotted parameter name (a string)")
             spec = _spec(key)
-            if (isinstance(raw, Mapping) and spec.choices is None and raw.get("unit") is None
-                    and not isinstance(raw.get("value"), str)):
+            if (isinstance(raw, Mapping) and spec.choices is None and not str(raw.get("unit") or "").strip()
+                    and not _carries_unit(raw.get("value"))):
                 # a rig file's table without a unit is in the edge unit, a bare number here
                 # SI: which one a unitless table meant cannot be told, so it is asked
                 raise ParameterError(
@@ -407,6 +407,16 @@ def _source_of(raw, default: str) -> str:
     if isinstance(raw, Mapping) and "source" in raw:
         return str(raw["source"])
     return default
+
+
+def _carries_unit(value) -> bool:
+    """Whether a table's value is a string with its own unit ("70 bar")."""
+    if not isinstance(value, str):
+        return False
+    try:
+        return bool(units.parse_quantity(value)[1])
+    except ValueError:
+        return True                            # not a number: _convert says so
 
 
 def _is_number(value) -> bool:

@@ -159,8 +159,18 @@ def _overrides(pairs) -> dict:
         if key.strip() in out:
             raise _UsageError(f"--set {key.strip()} is given twice ({out[key.strip()]['value']!r} and "
                               f"{value.strip()!r}): give it once")
-        out[key.strip()] = {"value": value.strip()}       # a table: a bare number is in the edge unit
+        out[key.strip()] = _edge_table(key.strip(), value.strip())
     return out
+
+
+def _edge_table(key: str, value: str) -> dict:
+    """A --set value as an override table: a number without a unit in the field's edge
+    unit (as `rig show` lists it), one with a unit or a choice as given."""
+    from ..rig import _carries_unit, field_specs
+    spec = field_specs().get(key)
+    if spec is None or spec.choices is not None or _carries_unit(value):
+        return {"value": value}                  # unknown keys and choices: load_rig says what it needs
+    return {"value": value, "unit": spec.edge}
 
 
 def _sets(args, key: str) -> bool:

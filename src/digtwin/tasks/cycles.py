@@ -224,6 +224,17 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
         raise ParameterError("learned_limits are the limits a learned correction was learned on: they go with "
                              "learned (give both, or plan the task with its own limits)")
     seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise)
+    from ..plant.soil import Soil
+    if soil is not None and not isinstance(soil, Soil):
+        raise ParameterTypeError(f"soil = {soil!r:.40} must be a digtwin.plant.soil.Soil (e.g. Soil.default()) "
+                                 "or None (the CLI's --soil fee is Soil.default())")
+    if learned is not None:
+        ok = isinstance(learned, (tuple, list)) and len(learned) == 3
+        tab = np.asarray(learned[2]) if ok else None
+        if not ok or tab.ndim != 2 or tab.shape[1] != 2 or tab.dtype.kind not in "iuf":
+            raise ParameterTypeError(f"learned = {' '.join(repr(learned).split())[:60]} must be (t0 [s], dt [s], (n, 2) "
+                                     "array of currents "
+                                     "[A]): a result's learned correction (CyclesResult.learned)")
     design = rig if design is None else design
     task = default_dig_task(design) if task is None else task
     learning = controller == "ilc"

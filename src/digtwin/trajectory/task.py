@@ -145,7 +145,11 @@ def default_limits(rig) -> Limits:
     return Limits(pos, vel, acc, acc / JERK_RISE_TIME)
 
 
-def _number(value, si: str, where: str) -> float:
+def _number(value, si: str, where: str, bare: str | None = None, bare_min: float = 0.0) -> float:
+    """A task value in SI: a number, a string with an optional unit, or a table {value,
+    unit}. Without a unit in any of these forms it is in `bare` (default `si`); one
+    below `bare_min` in size must then carry its unit (it is more likely another unit's)."""
+    written = value
     unit = None
     if isinstance(value, Mapping):
         extra = sorted(set(value) - {"value", "unit"})
@@ -166,8 +170,16 @@ def _number(value, si: str, where: str) -> float:
             raise ParameterError(f"task {where}: value {text!r} carries the unit {unit2!r} and 'unit' says "
                                  f"{unit!r}: give the unit once")
         unit = unit2 or unit
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ParameterError(f"task {where} = {value!r} has the wrong type: must be a number in {si}")
+    unit = (unit or "").strip() or None
+    if unit is None and bare is not None:
+        if np.isfinite(value) and 0 < abs(value) < bare_min:
+            raise ParameterError(
+                f"task {where} = {written!r} has no unit, so it reads in {bare} ({float(value)!r} {bare}), too small "
+                f"for it: if radians are meant give \"{float(value)!r} rad\" ({math.degrees(value):.4g} deg), if "
+                f"{bare} \"{float(value)!r} {bare}\" (values below {bare_min:g} without a unit carry their unit)")
+        unit = bare
     unit = unit or si
     if not units.known(unit):
         raise ParameterError(f"task {where}: unknown unit {unit!r}; known units: " + ", ".join(sorted(units.UNITS)))
@@ -351,17 +363,12 @@ def _soil(tree):
         if key not in _SOIL_KEYS:
             raise _unknown(key, tuple(_SOIL_KEYS), "soil.")
         name, si = _SOIL_KEYS[key]
-        if si == "rad" and not isinstance(val, Mapping) and not isinstance(val, str):
-            # bare angles in degrees (as a soil's are quoted); one below BARE_ANGLE_MIN
-            # degrees is more likely radians than a soil's angle: its unit is asked for
-            if (isinstance(val, (int, float)) and not isinstance(val, bool) and np.isfinite(val)
-                    and 0 < abs(val) < BARE_ANGLE_MIN):
-                raise ParameterError(
-                    f"soil.{key} = {val!r} is a bare angle, read in degrees ({val!r} deg), too small for a soil's: "
-                    f"if radians are meant give \"{val!r} rad\" ({math.degrees(val):.4g} deg), if degrees "
-                    f"\"{val!r} deg\" (bare angles below {BARE_ANGLE_MIN:g} carry their unit)")
-            val = {"value": val, "unit": "deg"}           # bare angles in degrees
-        kwargs[name] = _number(val, si, f"soil.{key}")
+        if si == "rad":
+            # angles without a unit (bare, "30", { value = 30 }) in degrees, as a soil's
+            # are quoted; one below BARE_ANGLE_MIN is more likely radians: its unit is asked
+            kwargs[name] = _number(val, si, f"soil.{key}", bare="deg", bare_min=BARE_ANGLE_MIN)
+        else:
+            kwargs[name] = _number(val, si, f"soil.{key}")
     return Soil(**kwargs).validate()
 
 
