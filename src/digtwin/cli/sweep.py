@@ -122,11 +122,11 @@ def _cmd_sweep(args):
     from . import _now
     started = _now()
     if args.workers and not args.scheduler:
-        from ..tasks.sweep import max_local_workers
+        from ..tasks.sweep import local_cores, max_local_workers
         most, why = max_local_workers()
         if args.workers > most:
             raise _UsageError(f"--workers {args.workers}: this machine runs at most {most} local workers ({why}); "
-                              f"give --workers {min(most, _cores())} (one a core) or --scheduler of a larger cluster")
+                              f"give --workers {min(most, local_cores())} (one a core) or --scheduler of a larger cluster")
     points, names, fixed = _spec(args)
     args.set = fixed
     rig = _rig(args)
@@ -291,11 +291,6 @@ def _reusable(old: list, points: list, names: list, src, columns: list, key: str
         else:
             bad += 1
     return kept, bad
-
-
-def _cores() -> int:
-    import os
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def _dask_client(args):

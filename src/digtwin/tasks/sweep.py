@@ -268,12 +268,17 @@ WORKER_MEMORY = 300 * 2**20
 WORKERS_PER_CORE = 4
 
 
+def local_cores() -> int:
+    """The cores this process may run on (its affinity; the machine's count elsewhere)."""
+    import os
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 def max_local_workers() -> tuple[int, str]:
     """The most workers a local cluster may start here, and why: :data:`WORKERS_PER_CORE`
     per core, and no more than the available memory holds at :data:`WORKER_MEMORY` each
     (200 workers on 2 cores and 23 GiB had each 115 MiB from Dask and were killed)."""
-    import os
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    cores = local_cores()
     by_cores = WORKERS_PER_CORE * cores
     try:
         import psutil
