@@ -2703,3 +2703,28 @@ def test_twenty_sixth_corpus_finds_unitless_forms_read_two_ways():
                {"learned": np.zeros((3, 2))}):
         with pytest.raises(ParameterTypeError, match="soil = |learned = "):
             run_cycles(rig, cycles=2, **kw)
+
+
+def test_twenty_sixth_corpus_a_deleted_working_folder_is_named(tmp_path):
+    """The twenty-sixth corpus, F6: with the working folder deleted under the shell, every
+    writing command failed with a bare "No such file or directory" (the output checks asked
+    for the working folder, and numpy's savetxt resolved its file name against it). A path
+    relative to the gone folder is refused by name; an absolute one is written as usual."""
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    code = ("import os, sys; os.makedirs(sys.argv[1], exist_ok=True); os.chdir(sys.argv[1]); os.rmdir(sys.argv[1]); "
+            "from digtwin.cli import main; sys.exit(main(sys.argv[2:]))")
+
+    def run(*argv):
+        return subprocess.run([sys.executable, "-c", code, str(gone), *argv], capture_output=True, text=True,
+                              timeout=300)
+    for argv, what in ((["workspace", "--out", "w"], "--out = 'w'"), (["rig", "show", "--rig", "r.toml"], "rig file 'r.toml'"),
+                       (["export", "fmu", "--out", "a.fmu"], "--out = 'a.fmu'")):
+        r = run(*argv)
+        _one_line_error(r.returncode, r.stderr)
+        assert f"{what} is relative to the working folder, but the working folder no longer exists" in r.stderr, r.stderr
+    r = run("plan", "--out", str(tmp_path / "abs"))
+    assert r.returncode == 0, r.stderr
+    assert verify(tmp_path / "abs")["complete"], r.stdout
+    data = np.loadtxt(tmp_path / "abs" / "trajectory.csv", delimiter=",", skiprows=1)
+    assert data.shape[0] > 100 and np.all(np.isfinite(data))

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from .errors import ParameterError
 
-__all__ = ["check_regular_file"]
+__all__ = ["check_regular_file", "working_folder", "WORKING_FOLDER_GONE"]
 
 
 def as_path(path, what: str) -> Path:
@@ -18,6 +19,19 @@ def as_path(path, what: str) -> Path:
     return Path(path)
 
 
+#: what to say when the working folder is gone (a shell left in a folder deleted under it)
+WORKING_FOLDER_GONE = ("the working folder no longer exists (it was deleted or moved while this shell was in "
+                       "it): cd into a folder that exists")
+
+
+def working_folder():
+    """The working folder, resolved; None if it no longer exists."""
+    try:
+        return Path(os.getcwd()).resolve()
+    except (FileNotFoundError, PermissionError):
+        return None
+
+
 def check_regular_file(path: str | Path, what: str) -> Path:
     """`path` as a Path if it names a regular file; ParameterError otherwise (missing, a
     folder, a FIFO, a device: reading those would fail or hang)."""
@@ -27,6 +41,9 @@ def check_regular_file(path: str | Path, what: str) -> Path:
     try:
         mode = path.stat().st_mode
     except FileNotFoundError:
+        if not path.is_absolute() and working_folder() is None:
+            raise ParameterError(f"{what} {str(path)!r} is relative to the working folder, but "
+                                 f"{WORKING_FOLDER_GONE}, or give an absolute path") from None
         raise ParameterError(f"{what} {str(path)!r} does not exist") from None
     except OSError as exc:
         raise ParameterError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None

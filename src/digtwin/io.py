@@ -121,7 +121,8 @@ def write_csv(path: str | Path, names, data, units=None) -> Path:
                for n, st, b in zip(names, step, big)]
 
     def w(tmp):
-        np.savetxt(tmp, arr, delimiter=",", header=header, comments="", fmt=fmt)
+        with open(tmp, "w", encoding="utf-8") as fh:      # a handle: savetxt's own open needs the working folder
+            np.savetxt(fh, arr, delimiter=",", header=header, comments="", fmt=fmt)
     return atomic_write(path, w)
 
 

@@ -39,6 +39,7 @@ import sys
 import uuid
 from pathlib import Path
 
+from ._files import WORKING_FOLDER_GONE, working_folder
 from .errors import ParameterError
 
 __all__ = ["OutputSet", "check_output_folder", "verify", "MANIFEST", "run_id"]
@@ -168,12 +169,22 @@ def _check_parents(p: Path, given, option: str) -> None:
             return
 
 
+def _working_folder(p: Path, given, option: str):
+    """The working folder; a relative path to write with none is refused by name."""
+    cwd = working_folder()
+    if cwd is None and not p.is_absolute():
+        raise ParameterError(f"{option} = {str(given)!r} is relative to the working folder, but "
+                             f"{WORKING_FOLDER_GONE}, or give an absolute path")
+    return cwd
+
+
 def check_output_file(path, option: str) -> Path:
     """Refuse, before any work, a file to write that cannot be one: a folder, or a path
     below a file."""
     p = Path(path)
     if str(path).strip() == "":
         raise ParameterError(f"{option} = {str(path)!r}: give a file name")
+    _working_folder(p, path, option)
     if p.is_dir():
         raise ParameterError(f"{option} = {str(path)!r} is a folder, not a file")
     _check_parents(p, path, option)
@@ -186,17 +197,17 @@ def check_output_folder(path, option: str = "--out") -> Path:
     p = Path(path)
     if str(path).strip() == "":
         raise ParameterError(f"{option} = {str(path)!r}: give a folder name")
+    cwd = _working_folder(p, path, option)
     try:
         resolved = p.resolve()
     except (OSError, RuntimeError) as exc:
         raise ParameterError(f"{option} = {str(path)!r} cannot be resolved: {exc}") from None
-    cwd = Path.cwd().resolve()
-    if resolved == cwd or resolved in cwd.parents or resolved == Path(resolved.anchor):
+    if (cwd is not None and (resolved == cwd or resolved in cwd.parents)) or resolved == Path(resolved.anchor):
         raise ParameterError(f"{option} = {str(path)!r} is the working folder or one of its parents; the "
                              "output set replaces its folder as a whole: give a folder of its own (e.g. out/run)")
     if p.exists() and not p.is_dir():
         raise ParameterError(f"{option} = {str(path)!r} is a file, not a folder")
-    most = _name_max(resolved.parent if resolved.parent.is_dir() else Path.cwd())
+    most = _name_max(resolved.parent if resolved.parent.is_dir() else (cwd or Path(resolved.anchor)))
     for part in p.parts:
         n = len(part.encode("utf-8", "surrogateescape"))
         if part != p.anchor and n > most:

@@ -313,5 +313,9 @@ def _os_error(exc: OSError) -> str:
             errno.EACCES: ": no permission; choose a folder you can write",
             errno.EROFS: ": the file system is read-only; choose another folder",
             errno.EDQUOT: ": the disk quota is used up"}.get(exc.errno, "")
+    if name is None and exc.errno == errno.ENOENT:
+        from .._files import WORKING_FOLDER_GONE, working_folder
+        if working_folder() is None:          # a path made relative to a folder that is gone
+            return WORKING_FOLDER_GONE
     return f"{name}: {what}{hint}" if name is not None else f"{what}{hint}"
 
