@@ -113,3 +113,31 @@ def test_fmu_with_the_controller_inside(tmp_path, capsys):
     assert np.max(np.abs(out["xp"][:n] - r.xp[:n])) < 1e-9
     assert np.max(np.abs(out["xm"][:n] - r.xm[:n])) < 1e-9
     assert xm0 - out["xm"][0] == pytest.approx(2.35e-3, abs=0.05e-3)      # the P loop's holding offset, from the start
+
+
+def test_fmu_references_start_at_the_start_pose_or_where_the_importer_sets_them(tmp_path, capsys):
+    """The twenty-sixth hostile corpus, F3: the references FMU declared xp_ref/xm_ref with
+    start = 0 and overwrote them with the start pose on leaving initialisation, so an
+    importer's start values were ignored. They are declared at the start pose (4.17); a
+    value set during initialisation is kept."""
+    path = _fmu(tmp_path, capsys, "--inputs", "references")
+    rig = digtwin.load_rig()
+    xp0, xm0 = digtwin.start_pose(rig)
+    md = fmpy.read_model_description(path)
+    start = {v.name: v.start for v in md.modelVariables}
+    assert float(start["xp_ref"]) == pytest.approx(xp0, abs=1e-12)
+    assert float(start["xm_ref"]) == pytest.approx(xm0, abs=1e-12)
+    T = 1.0
+    kept = _simulate_fmu(path, stop_time=T, step_size=1e-3, output=["xp", "xm"], output_interval=1e-3)
+    moved = _simulate_fmu(path, stop_time=T, step_size=1e-3, output=["xp", "xm"], output_interval=1e-3,
+                          start_values={"xp_ref": xp0 + 0.02})
+    # left alone, the horizontal holds its start; set to +20 mm, the P loop takes it towards there
+    assert abs(kept["xp"][-1] - xp0) < 1e-3
+    assert moved["xp"][-1] - xp0 > 0.01
+    t = np.arange(0.0, T + 1e-9, 1e-3)
+    ref = Reference.from_arrays(rig, t, np.full_like(t, xp0 + 0.02), np.full_like(t, xm0), *([np.zeros_like(t)] * 4),
+                                dt=1e-3)
+    r = simulate(rig, ref, PController(), initial=(xp0, xm0), method="bogacki-shampine")
+    n = min(moved.size, r.t.size)
+    # the FMU starts at the P loop's holding equilibrium, 1.4 um from the pose simulate starts at
+    assert np.max(np.abs(moved["xp"][:n] - r.xp[:n])) < 5e-6

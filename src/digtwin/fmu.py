@@ -3,7 +3,8 @@
 ``export_fmu(rig, "rig.fmu")`` builds, with pythonfmu, an FMU whose slave is a
 :class:`digtwin.simulate.PlantStepper`: inputs the two valve currents [A] (or, with
 ``inputs="references"``, the two piston references [m] with the rig's P controller
-inside); outputs the pistons and their velocities, the four chamber pressures and the
+inside, declared with the start pose (4.17) as their start values; a value the importer
+sets during initialisation is kept); outputs the pistons and their velocities, the four chamber pressures and the
 end-effector position (SI); every rig parameter an FMU parameter (SI, its dotted name
 with "." as "_"; the friction laws as strings), applied when the importer leaves
 initialisation mode.
@@ -32,6 +33,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 
 _PARAMS = json.loads({params!r})
 _INPUTS = {inputs!r}
+_START = json.loads({start!r})
 
 
 class {cls}(Fmi2Slave):
@@ -42,7 +44,10 @@ class {cls}(Fmi2Slave):
         super().__init__(**kwargs)
         self.values = {{p["fmu"]: p["value"] for p in _PARAMS}}
         names = ("i_h", "i_t") if _INPUTS == "currents" else ("xp_ref", "xm_ref")
-        self.u = {{n: 0.0 for n in names}}
+        # the references start at the exported rig's start pose (4.17), declared as their
+        # start values; one the importer sets during initialisation is kept
+        self.u = {{n: float(_START.get(n, 0.0)) for n in names}}
+        self.given = set()
         self.y = {{n: 0.0 for n in ("xp", "xm", "vp", "vm", "p1_h", "p2_h", "p1_t", "p2_t", "x_L", "y_L")}}
         self.stepper = None
         for p in _PARAMS:
@@ -54,10 +59,15 @@ class {cls}(Fmi2Slave):
                                    nested=False)
         for n in self.u:
             self.register_variable(Real(n, causality=Fmi2Causality.input, getter=(lambda n=n: self.u[n]),
-                                        setter=(lambda v, n=n: self.u.__setitem__(n, v))), nested=False)
+                                        setter=(lambda v, n=n: self._set_input(n, v))), nested=False)
         for n in self.y:
             self.register_variable(Real(n, causality=Fmi2Causality.output, getter=(lambda n=n: self.y[n])),
                                    nested=False)
+
+    def _set_input(self, n, v):
+        self.u[n] = v
+        if self.stepper is None:
+            self.given.add(n)
 
     def exit_initialization_mode(self):
         import digtwin
@@ -66,8 +76,12 @@ class {cls}(Fmi2Slave):
         rig = digtwin.load_rig(overrides=over)
         self.stepper = PlantStepper(rig, inputs=_INPUTS)
         if _INPUTS == "references":
+            # a reference the importer left unset starts at the start pose of the rig as
+            # parametrised (its geometry may have been changed during initialisation)
             xp, xm = digtwin.start_pose(rig)
-            self.u.update(xp_ref=xp, xm_ref=xm)
+            for n, v in (("xp_ref", xp), ("xm_ref", xm)):
+                if n not in self.given:
+                    self.u[n] = v
         self.y.update(self.stepper.outputs())
 
     def do_step(self, current_time, step_size):
@@ -124,7 +138,10 @@ def export_fmu(rig, path, inputs: str = "currents") -> Path:
     # one model identifier per rig and input choice: an importer that loads two of these
     # FMUs into one process (FMPy does) gets two libraries and two slave modules
     cls = f"digtwin_rig_{key}"
-    text = _SLAVE.format(params=json.dumps(params), inputs=inputs, cls=cls,
+    from .kinematics import start_pose
+    xp0, xm0 = start_pose(rig)
+    start = {"xp_ref": float(xp0), "xm_ref": float(xm0)} if inputs == "references" else {}
+    text = _SLAVE.format(params=json.dumps(params), inputs=inputs, start=json.dumps(start), cls=cls,
                          description=f"digtwin rig '{rig.name}': electro-hydraulic two-actuator arm, "
                                      f"inputs {'valve currents [A]' if inputs == 'currents' else 'piston references [m]'}")
     for line in start_warnings(rig):
