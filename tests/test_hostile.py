@@ -2728,3 +2728,36 @@ def test_twenty_sixth_corpus_a_deleted_working_folder_is_named(tmp_path):
     assert verify(tmp_path / "abs")["complete"], r.stdout
     data = np.loadtxt(tmp_path / "abs" / "trajectory.csv", delimiter=",", skiprows=1)
     assert data.shape[0] > 100 and np.all(np.isfinite(data))
+
+
+def test_twenty_sixth_corpus_robustness_budget_variation_and_currents(capsys):
+    """The twenty-sixth corpus, F9: run_robustness ignored soil_variation on a run of one
+    cycle (the CLI refuses it); `robustness --runs 1000000` had no memory budget (it passed
+    5.5 GB); PlantStepper (and so the currents FMU) clipped 1000 A to the rated current
+    silently, where the record readers refuse 3 x the rated current as mA written as A."""
+    from digtwin.errors import ParameterError
+    from digtwin.simulate import PlantStepper
+    from digtwin.tasks.robustness import RUN_BYTES, run_robustness
+    rig = digtwin.load_rig()
+    with pytest.raises(ParameterError, match=r"soil_variation = 0\.3 varies the soil from one cycle to the next"):
+        run_robustness(rig, runs=2, soil_variation=0.3)
+    code, out, err = _run(["robustness", "--runs", "1000000"], capsys)
+    _one_line_error(code, err)
+    # 1e6 runs at 8 KiB and a cycle's 24 bytes each: 7.65 GiB over the 2 GiB budget; the
+    # largest count that fits is named
+    most = 2 * 1024 ** 3 // (RUN_BYTES + 24)
+    assert f"runs = 1000000 (--runs; 1 cycle each) keeps about 7.65 GiB in memory" in err, err
+    assert f"give at most {most} runs" in err, err
+    code, out, err = _run(["robustness", "--runs", "100000", "--cycles", "1000", "--controller", "ilc"], capsys)
+    _one_line_error(code, err)
+    assert f"give at most {2 * 1024 ** 3 // (RUN_BYTES + 24 * 1000)} runs" in err, err
+    st = PlantStepper(rig)
+    rated = rig.horizontal.valve.rated_current
+    st.step(1e-3, 2.5 * rated, 0.0)               # limited to the rated current, as documented
+    v_limited = st.outputs()["vp"]
+    st2 = PlantStepper(rig)
+    st2.step(1e-3, rated, 0.0)
+    assert v_limited == pytest.approx(st2.outputs()["vp"], rel=1e-9) and v_limited > 0
+    for u in (1000.0, -3.5 * rated):
+        with pytest.raises(ParameterError, match=r"u1 = .* A is .* times the horizontal valve's rated 45 mA"):
+            st.step(1e-3, u, 0.0)

@@ -15,7 +15,7 @@ import os
 
 from .errors import ParameterError
 
-__all__ = ["memory_budget", "check_allocation", "output_budget", "check_output"]
+__all__ = ["memory_budget", "check_allocation", "check_memory", "output_budget", "check_output"]
 
 _DEFAULT = 2 * 1024 ** 3
 _UNITS = {"b": 1, "kib": 1024, "mib": 1024 ** 2, "gib": 1024 ** 3, "tib": 1024 ** 4,
@@ -82,3 +82,13 @@ def check_allocation(rows: float, columns: int, what: str, fix: str) -> None:
     if nbytes > budget:
         raise ParameterError(f"{what} needs {rows:.4g} samples x {columns} columns = {_size(nbytes)}, over the "
                              f"memory budget of {_size(budget)} (DIGTWIN_MEMORY_BUDGET): {fix}")
+
+
+def check_memory(nbytes: float, what: str, fix: str) -> None:
+    """Refuse work that keeps about `nbytes` in memory (an estimate from its counts, such
+    as a Monte Carlo's runs) beyond the budget: the message names `what`, the estimate,
+    the budget and `fix`."""
+    budget = memory_budget()
+    if not math.isfinite(nbytes) or nbytes > budget:
+        raise ParameterError(f"{what} keeps about {_size(nbytes)} in memory, over the memory budget of "
+                             f"{_size(budget)} (DIGTWIN_MEMORY_BUDGET): {fix}")

@@ -30,7 +30,8 @@ import warnings
 import numpy as np
 from numba import njit, prange
 
-from .control import C_AMPR, C_IRATED, C_IVALVE, C_LEAD, C_XSCALE, Controller, PController, control_law
+from .control import (C_AMPR, C_IRATED, C_IVALVE, C_LEAD, C_XSCALE, CURRENT_MARGIN, Controller, PController,
+                      control_law)
 from ._args import require_rig
 from .budget import check_allocation
 from .errors import ParameterError, ParameterTypeError, PhysicsWarning, SimulationError, UnreachableError
@@ -1072,6 +1073,15 @@ class PlantStepper:
         u = np.array([real(u1, "u1", unit), real(u2, "u2", unit)])
         if self.inputs == "references":
             u = _within_strokes(self.rig, u, "references (u1, u2)")
+        else:                # limited to the rated current; far beyond it, a number in another unit
+            for name, k, axis in (("u1", 0, "horizontal"), ("u2", 1, "tilt")):
+                act = self.rig.actuator(axis)
+                rated = act.valve.rated_current
+                if abs(u[k]) > CURRENT_MARGIN * rated:
+                    raise ParameterError(f"{name} = {u[k]:.4g} A is {abs(u[k]) / rated:.3g} times the {axis} "
+                                         f"valve's rated {rated * 1e3:.4g} mA; the valve drive limits a current to "
+                                         f"the rated one, and takes one up to {CURRENT_MARGIN:g} times it: a current "
+                                         "in mA given as A?")
         xp, xm = _pistons(self.y, self._P)[:2]
         table = np.zeros((2, 8))
         if self.inputs == "currents":

@@ -341,10 +341,10 @@ def _cycle_options(p):
                         "(default 0.2: +-20 %%)")
 
 
-def _soil_variation(args) -> float:
-    """--soil-variation (default 0.2), refused where nothing varies from cycle to cycle."""
+def _soil_variation(args, default=0.2):
+    """--soil-variation (`default` when not given), refused where nothing varies from cycle to cycle."""
     if args.soil_variation is None:
-        return 0.2
+        return default
     if args.cycles < 2 or args.soil == "none":
         raise _UsageError(f"--soil-variation {args.soil_variation:g} varies the soil from one cycle to the next: it "
                           "goes with --cycles N (N >= 2) and --soil fee")

@@ -52,7 +52,7 @@ def _cmd_robustness(args):
     try:
         res = run_robustness(rig, task, spreads=spreads, runs=args.runs, seed=args.seed, planner=args.planner,
                              controller=args.controller, soil=soil, cycles=args.cycles,
-                             sensor_noise=_sensor_noise(args), soil_variation=_soil_variation(args),
+                             sensor_noise=_sensor_noise(args), soil_variation=_soil_variation(args, None),
                              progress=update)
     finally:
         bar.close()

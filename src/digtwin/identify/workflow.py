@@ -19,6 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..control import CURRENT_MARGIN
 from ..errors import ParameterError
 from .experiments import COLUMNS, breakaway_runs, frf_experiment, full_opening_run, velocity_runs
 
@@ -157,9 +158,6 @@ STROKE_MARGIN = 0.1
 #: steps of that size (20 robust deviations of its sample-to-sample steps), is two runs
 #: joined or a glitch
 JUMP_FRACTION = 0.1
-#: how far past the valve's rated current a recorded current may reach: the controller
-#: clips its command at the rated current (a logger's offset or overshoot stays well below)
-CURRENT_MARGIN = 3.0
 #: the fewest samples a record may have: what the estimators need (the FRF's spectra,
 #: the friction and flow fits), said once here rather than by each in its own words
 MIN_SAMPLES = 64

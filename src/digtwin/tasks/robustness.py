@@ -279,9 +279,24 @@ def _outside_strokes(r, table) -> str:
     return ""
 
 
+#: memory a Monte Carlo run keeps until the summary [bytes], reconstructed from a
+#: measurement: its sampled rig takes 3.6 KiB (5000 rigs, 18 MB resident) and the whole
+#: run about 5.8 KiB (20,000 runs 447 MB resident against 333 MB for 200); 8 KiB leaves
+#: a margin. A cycle adds three numbers (two errors and its time).
+RUN_BYTES = 8 * 1024
+
+
+def _check_run_memory(runs: int, cycles: int) -> None:
+    from ..budget import check_memory, memory_budget
+    per_run = RUN_BYTES + 3 * 8 * cycles
+    most = int(memory_budget() // per_run)
+    check_memory(runs * per_run, f"runs = {runs} (--runs; {cycles} cycle{'s' if cycles > 1 else ''} each)",
+                 f"give at most {most} runs, or raise the budget")
+
+
 def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int = 0,
                    planner: str = "optimal", controller: str = "feedforward", soil=None,
-                   cycles: int = 1, sensor_noise=None, soil_variation: float = 0.2,
+                   cycles: int = 1, sensor_noise=None, soil_variation: float | None = None,
                    progress=None) -> RobustnessResult:
     """Plan `task` and design `controller` on `rig`, then run them on `runs` rigs drawn
     from `spreads` (default :func:`default_spreads`); see the module docstring.
@@ -289,7 +304,10 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     With `cycles` > 1 (or ``controller="ilc"``) each rig runs that many dig cycles
     (:func:`digtwin.tasks.cycles.run_cycles`: the soil varying by `soil_variation` from
     cycle to cycle, the sensors noisy with `sensor_noise`, and the ILC learning); the
-    summary then has ``per_cycle`` percentiles, and ``max_error`` is the last cycle's."""
+    summary then has ``per_cycle`` percentiles, and ``max_error`` is the last cycle's.
+    `soil_variation` (default 0.2) belongs to those runs of cycles: given to a run of
+    one cycle without sensor noise (every rig in one batch, the soil as the task has it),
+    it is refused rather than ignored."""
     from ..control import DesignedFor, make_controller
     from ..simulate import simulate
     from ..trajectory import plan
@@ -298,7 +316,9 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     from .cycles import check_cycle_args
     runs = whole(runs, "runs", 2)
     cycles = whole(cycles, "cycles", 1, 1000)
-    seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise)
+    _check_run_memory(runs, cycles)
+    given_variation = soil_variation
+    seed, soil_variation = check_cycle_args(seed, 0.2 if soil_variation is None else soil_variation, sensor_noise)
     if controller == "ilc" and cycles == 1:
         raise ParameterError("controller 'ilc' learns from one cycle to the next: give cycles = 2 or more "
                              "(--cycles N)")
@@ -308,6 +328,10 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     traj = plan(rig, task, method=planner)
     ctl = DesignedFor(make_controller("feedforward" if controller == "ilc" else controller), rig)
     multi = cycles > 1 or controller == "ilc" or sensor_noise is not None
+    if given_variation is not None and not multi:
+        raise ParameterError(f"soil_variation = {given_variation!r} varies the soil from one cycle to the next: it "
+                             "goes with cycles = 2 or more (or sensor_noise); a run of one cycle takes the task's "
+                             "soil as it is")
     if not multi:                 # every rig at once in the batch kernel: a sampled controller
         from .sweep import check_sampled
         check_sampled(ctl.sample_time(rig), "the rig's ")
