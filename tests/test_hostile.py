@@ -2761,3 +2761,17 @@ def test_twenty_sixth_corpus_robustness_budget_variation_and_currents(capsys):
     for u in (1000.0, -3.5 * rated):
         with pytest.raises(ParameterError, match=r"u1 = .* A is .* times the horizontal valve's rated 45 mA"):
             st.step(1e-3, u, 0.0)
+
+
+def test_twenty_sixth_corpus_no_thread_outlives_a_run(tmp_path, capsys, monkeypatch):
+    """The twenty-sixth corpus, F5: once in about 76 SIGTERMs during `dig --controller ilc
+    --cycles 4`, the interpreter aborted at shutdown ("Fatal Python error: PyThreadState_Get
+    ... finalizing"): a daemon thread still alive then (tqdm's monitor, the only Python
+    thread a run started) can do that. A run leaves no Python thread behind."""
+    import threading
+    monkeypatch.chdir(tmp_path)
+    before = set(threading.enumerate())
+    code, out, err = _run(["robustness", "--runs", "3", "--out", "r"], capsys)
+    assert code == 0, err
+    left = [t.name for t in threading.enumerate() if t not in before and t.is_alive()]
+    assert left == [], left

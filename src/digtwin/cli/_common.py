@@ -266,6 +266,10 @@ def _progress_bar(desc: str):
     from tqdm import tqdm
     from . import check_interrupt
     tty = getattr(sys.stderr, "isatty", lambda: False)()
+    # no monitor thread: a daemon thread alive at interpreter shutdown (a run ended by a
+    # signal) can abort the process ("PyThreadState_Get ... finalizing"); the bar is
+    # updated often enough without it
+    tqdm.monitor_interval = 0
     bar = tqdm(total=100, desc=desc, unit="%", delay=1.0, leave=False, file=sys.stderr, disable=not tty,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
 
