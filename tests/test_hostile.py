@@ -2528,6 +2528,9 @@ def test_twenty_fourth_corpus_finds_three_model_w0_and_a_hold_taken_silently(cap
     rec = run_experiment(rig, "frf", "tilt")
     with pytest.raises(ParameterError, match="Nyquist"):
         identify_frf(rig, rec["data"] if "data" in rec else rec, "tilt", hold=1.0)
+    from digtwin.identify.workflow import identify_record      # the API's refusal is the CLI's rule
+    with pytest.raises(ParameterError, match=r"hold 2 ms with a simulated record: its controller held for 1 ms"):
+        identify_record(rig, "frf", "tilt", rec["data"] if "data" in rec else rec, simulated=True, hold=2e-3)
     code, out, err = _run(["linear", "--actuator", "horizontal", "--xp", "0.202", "--xm", "0.14"], capsys)
     assert code == 0 and "the two differ here" in out and "the mass matrix's coupling" in out, out
     code, out, err = _run(["linear", "--actuator", "horizontal", "--xp", "0.02", "--xm", "0.142"], capsys)

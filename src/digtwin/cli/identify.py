@@ -276,7 +276,7 @@ def _check_same_rig(args, rig) -> None:
 
 
 def _cmd_identify(args):
-    from ..identify.workflow import identify_record
+    from ..identify.workflow import check_simulated_hold, identify_record
     rig = _rig(args)
     _check_identify_args(args)
     _check_same_rig(args, rig)
@@ -287,12 +287,9 @@ def _cmd_identify(args):
     if act is None:
         raise _UsageError(f"identify {kind} needs --actuator horizontal|tilt")
     opts = _frf_options(args, kind)
-    if args.simulate and opts.get("hold") is not None and not np.isclose(opts["hold"], rig.controller.sample_time,
-                                                                          rtol=1e-6, atol=0.0):
-        raise _UsageError(f"--hold {opts['hold'] * 1e3:.6g} ms with --simulate: the virtual record's controller held for "
-                          f"{rig.controller.sample_time * 1e3:.6g} ms (controller.sample_time), which the fit takes; "
-                          "--hold declares a measured record's (--from-csv); to simulate another, "
-                          f"--set \"controller.sample_time={opts['hold'] * 1e3:.6g} ms\"")
+    if args.simulate:                 # before the virtual experiment's 10 s
+        check_simulated_hold(rig, opts.get("hold"), "--hold", "--simulate (a virtual record)",
+                             '--set "controller.sample_time={ms} ms"')
     data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
     try:
         r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)

@@ -24,7 +24,7 @@ from ..errors import ParameterError
 from .experiments import COLUMNS, breakaway_runs, frf_experiment, full_opening_run, velocity_runs
 
 __all__ = ["KINDS", "OPTIONAL_COLUMNS", "Estimate", "IdentifyResult", "IdentifyAllResult", "run_experiment",
-           "identify_record", "identify_all", "check_record"]
+           "identify_record", "identify_all", "check_record", "check_simulated_hold"]
 
 #: the experiments, in the order chapter 4 runs them
 KINDS = ("frf", "friction", "breakaway", "flow")
@@ -294,6 +294,22 @@ def _check_dp_unit(kind: str, actuator: str, act, cols) -> None:
                              "(check the record's dp unit)")
 
 
+def check_simulated_hold(rig, hold, option: str = "hold", with_what: str = "a simulated record",
+                         how: str = "set controller.sample_time") -> None:
+    """A declared controller hold [s] on a simulated FRF record must be the hold its
+    controller ran with (controller.sample_time): the fit takes that one, and a hold
+    declares a measured record's. `option`, `with_what` and `how` (a template with
+    ``{ms}``) word the refusal for the caller (the CLI names --hold and --set)."""
+    if hold is None:
+        return
+    own = float(rig.controller.sample_time)
+    if not math.isclose(float(hold), own, rel_tol=1e-6):
+        ms = f"{float(hold) * 1e3:.6g}"
+        raise ParameterError(f"{option} {ms} ms with {with_what}: its controller held for {own * 1e3:.6g} ms "
+                             f"(controller.sample_time), which the fit takes; {option} declares a measured "
+                             f"record's; to simulate one of {ms} ms, {how.format(ms=ms)}")
+
+
 def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, simulated: bool = False,
                     delay=None, fit_valve: bool = False, hold: float | None = None, at=None) -> IdentifyResult:
     """Estimate rig parameters from one record (SI columns, see ``COLUMNS``).
@@ -325,13 +341,8 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
         raise ParameterError(f"delay, fit_valve, hold and at apply to the FRF, not to a {kind} record")
     cols = check_record(kind, data, rig=rig, actuator=actuator)
     ests, model = [], None
-    if kind == "frf" and simulated and hold is not None:
-        own = float(rig.controller.sample_time)
-        if not math.isclose(float(hold), own, rel_tol=1e-6):
-            raise ParameterError(
-                f"hold = {float(hold) * 1e3:.6g} ms with a simulated record: its controller held for "
-                f"{own * 1e3:.6g} ms (controller.sample_time), which the fit takes; a hold declares a measured "
-                f"record's controller (to simulate one of {float(hold) * 1e3:.6g} ms, set controller.sample_time)")
+    if kind == "frf" and simulated:
+        check_simulated_hold(rig, hold)
     if kind == "frf":
         res = identify_frf(rig, cols, actuator, pose=at, delay=delay, fit_valve=fit_valve, hold=hold)
         warnings = list(res["warnings"])
