@@ -2778,3 +2778,25 @@ def test_twenty_sixth_corpus_no_thread_outlives_a_run(tmp_path, capsys, monkeypa
     assert code == 0, err
     left = [t.name for t in threading.enumerate() if t not in before and t.is_alive()]
     assert left == [], left
+
+
+def test_twenty_seventh_corpus_friction_records_beyond_the_supply_are_refused():
+    """The twenty-seventh corpus, F1: identify friction and breakaway took a record whose
+    |dp| the supply cannot give (its own record on a rig of 1 bar supply; its dp x 1000,
+    Pa headed kPa, wrote a Coulomb friction of 46 kN where the cylinder pushes 7.5 kN at
+    most), while identify flow refused one. A |dp| beyond Ps - Pr over more than a
+    twentieth of the record is refused by name; the record as it is still fits."""
+    from digtwin.errors import ParameterError
+    from digtwin.identify.workflow import identify_record, run_experiment
+    rig = digtwin.load_rig()
+    low = digtwin.load_rig(overrides={"supply.pressure": "1 bar"})
+    for kind, act in (("friction", "horizontal"), ("breakaway", "tilt")):
+        rec = run_experiment(rig, kind, act)
+        data = {k: v for k, v in rec.items() if k != "meta"}
+        r = identify_record(rig, kind, act, data)
+        assert r.estimates[0].value == pytest.approx(rig.actuator(act).friction.coulomb, rel=0.05)
+        with pytest.raises(ParameterError, match=rf"the {kind} record of the {act} actuator has \|dp\| above .* "
+                                                 r"beyond what the supply gives \(.* = 1 bar\)"):
+            identify_record(low, kind, act, data)
+        with pytest.raises(ParameterError, match="beyond what the supply gives .* = 70 bar"):
+            identify_record(rig, kind, act, {**data, "dp": data["dp"] * 1000})

@@ -294,6 +294,22 @@ def _check_dp_unit(kind: str, actuator: str, act, cols) -> None:
                              "(check the record's dp unit)")
 
 
+def _check_dp_supply(kind: str, actuator: str, rig, cols) -> None:
+    """A friction or breakaway record whose |dp| stays beyond what the supply gives
+    (Ps - Pr) over more than a twentieth of it cannot come from the rig: a pressure in
+    another unit, or another rig's supply. (A chamber may pass the supply briefly, a
+    pressure peak; its 95th percentile may not.) The flow record's check is its own,
+    on the load pressure its estimate finds."""
+    span = rig.supply.pressure - rig.supply.return_pressure
+    dp = np.abs(cols["dp"])
+    high, peak = float(np.percentile(dp, 95)), float(np.max(dp))
+    if high > span:
+        raise ParameterError(f"the {kind} record of the {actuator} actuator has |dp| above {high / 1e5:.4g} bar over a "
+                             f"twentieth of it (peak {peak / 1e5:.4g} bar), beyond what the supply gives "
+                             f"(supply.pressure - supply.return_pressure = {span / 1e5:.4g} bar): no friction "
+                             "follows from it (check the record's dp unit, or the rig's supply.pressure)")
+
+
 def check_simulated_hold(rig, hold, option: str = "hold", with_what: str = "a simulated record",
                          how: str = "set controller.sample_time") -> None:
     """A declared controller hold [s] on a simulated FRF record must be the hold its
@@ -355,6 +371,7 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
                              rig.supply.bulk_modulus if simulated else None))
     elif kind == "friction":
         _check_dp_unit(kind, actuator, act, cols)
+        _check_dp_supply(kind, actuator, rig, cols)
         res = identify_friction(rig, cols, actuator)
         warnings = list(res.get("warnings", []))
         fr = act.friction
@@ -366,6 +383,7 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
                           "identified: constant-velocity runs (4.13)", fr.viscous if simulated else None)]
     elif kind == "breakaway":
         _check_dp_unit(kind, actuator, act, cols)
+        _check_dp_supply(kind, actuator, rig, cols)
         res = identify_breakaway(rig, cols, actuator)
         warnings = list(res.get("warnings", []))
         if simulated:
