@@ -2800,3 +2800,29 @@ def test_twenty_seventh_corpus_friction_records_beyond_the_supply_are_refused():
             identify_record(low, kind, act, data)
         with pytest.raises(ParameterError, match="beyond what the supply gives .* = 70 bar"):
             identify_record(rig, kind, act, {**data, "dp": data["dp"] * 1000})
+
+
+def test_twenty_seventh_corpus_export_trajectory_names_its_formats(tmp_path):
+    """The twenty-seventh corpus, F2: the API's export_trajectory wrote nothing for an
+    unknown format (("xlsx",), ("CSV", "Mat"), ("ros2",), ()) and raised nothing; a
+    repeated one passed (the CLI refuses both). Each is refused by name."""
+    from digtwin.errors import ParameterError, ParameterTypeError
+    from digtwin.io import export_trajectory, write_ros2_trajectory
+    from digtwin.tasks.dig import default_dig_task
+    rig = digtwin.load_rig()
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    for formats, words in ((("xlsx",), "'xlsx' is not a trajectory format"), (("CSV", "Mat"), "'CSV' is not"),
+                           (("ros2",), "write_ros2_trajectory"), ((), "is empty"), (("csv", "csv"), "'csv' twice")):
+        with pytest.raises(ParameterError, match=re.escape(words)):
+            export_trajectory(traj, tmp_path, formats=formats)
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(ParameterTypeError, match="formats = 5"):
+        export_trajectory(traj, tmp_path, formats=5)
+    with pytest.raises(ParameterTypeError, match="traj = 'x' must be a digtwin Trajectory"):
+        export_trajectory("x", tmp_path)
+    with pytest.raises(ParameterError, match="joint_names"):
+        write_ros2_trajectory(tmp_path / "r.yaml", traj, joint_names=("a",))
+    (p,) = export_trajectory(traj, tmp_path, formats="mat")
+    assert p.name == "trajectory.mat"
+    assert [q.name for q in export_trajectory(traj, tmp_path, formats={"json", "csv"})] == ["trajectory.csv",
+                                                                                           "trajectory.json"]

@@ -457,6 +457,12 @@ def write_ros2_trajectory(path: str | Path, traj, rate: float = 100.0,
     ``ros2 topic pub --once /arm/joint_trajectory trajectory_msgs/msg/JointTrajectory
     "$(cat trajectory_ros2.yaml)"`` sends): two prismatic joints, positions [m],
     velocities [m/s], accelerations [m/s^2], every 1/rate s and at the end."""
+    from .errors import ParameterError
+    _require_trajectory(traj)
+    names = tuple(joint_names) if isinstance(joint_names, (tuple, list)) else None
+    if names is None or len(names) != 2 or not all(isinstance(n, str) and n.strip() for n in names):
+        raise ParameterError(f"joint_names = {joint_names!r:.60} must be two names (the horizontal and the tilt "
+                             "piston's joints)")
     s = traj.sample(rate)
     lines = ["header:", "  stamp: {sec: 0, nanosec: 0}", "  frame_id: ''",
              "joint_names: [" + ", ".join(joint_names) + "]", "points:"]
@@ -633,12 +639,51 @@ TRAJECTORY_UNITS = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "a
                     "am": "m/s^2", "jp": "m/s^3", "jm": "m/s^3", "x": "m", "y": "m"}
 
 
+#: the formats export_trajectory writes
+TRAJECTORY_FORMATS = ("csv", "json", "mat")
+
+
+def _require_trajectory(traj) -> None:
+    from .errors import ParameterTypeError
+    from .trajectory import Trajectory
+    if not isinstance(traj, Trajectory):
+        raise ParameterTypeError(f"traj = {traj!r:.60} must be a digtwin Trajectory (from digtwin.plan)")
+
+
+def _trajectory_formats(formats) -> tuple:
+    """`formats` checked: one or more distinct names of TRAJECTORY_FORMATS (a single
+    name may be given as a string)."""
+    from .errors import ParameterError, ParameterTypeError
+    allowed = ", ".join(repr(f) for f in TRAJECTORY_FORMATS)
+    if isinstance(formats, str):
+        formats = (formats,)
+    try:
+        given = tuple(formats)
+    except TypeError:
+        raise ParameterTypeError(f"formats = {formats!r:.60} must be a collection of format names ({allowed})") from None
+    if not given:
+        raise ParameterError(f"formats = {given!r} is empty: give one or more of {allowed}")
+    for f in given:
+        if f not in TRAJECTORY_FORMATS:
+            extra = ("; a ROS 2 message is written by digtwin.io.write_ros2_trajectory" if f == "ros2" else "")
+            raise ParameterError(f"formats = {given!r:.80}: {f!r:.40} is not a trajectory format (allowed: "
+                                 f"{allowed}, lower case){extra}")
+    if len(set(given)) != len(given):
+        twice = sorted({f for f in given if given.count(f) > 1})
+        raise ParameterError(f"formats = {given!r:.80} names {', '.join(map(repr, twice))} twice: give each once")
+    return given
+
+
 def export_trajectory(traj, out_dir: str | Path, rate: float = 1000.0, stem: str = "trajectory",
                       formats=("csv", "json", "mat")) -> list[Path]:
     """Write a planned trajectory as CSV, JSON (summary + samples) and .mat (a
     ``[t xp xm]`` matrix ``ref`` for dSPACE/Simulink plus every column), or those of
-    them in `formats`."""
-    out_dir = Path(out_dir)
+    them in `formats` (a collection of those names; a ROS 2 message is
+    :func:`write_ros2_trajectory`'s)."""
+    from ._files import as_path
+    _require_trajectory(traj)
+    out_dir = as_path(out_dir, "out_dir")
+    formats = _trajectory_formats(formats)
     s = traj.sample(rate)
     names = list(TRAJECTORY_UNITS)
     paths = []

@@ -44,13 +44,13 @@ def _cmd_plan(args):
     if args.out:
         out = Path(args.out)
         files = []
-        if formats & {"csv", "json", "mat"}:
+        if formats & {"csv", "json", "mat"}:      # io.TRAJECTORY_FORMATS
             from ..budget import check_output
-            from ..io import TRAJECTORY_UNITS
+            from ..io import TRAJECTORY_FORMATS, TRAJECTORY_UNITS
             check_output(traj.duration * 1000.0, len(TRAJECTORY_UNITS),
                          f"the trajectory of {traj.duration:.4g} s (1 kHz samples)",
                          "raise the task's limits for a shorter plan, write only --format ros2, or raise the budget")
-            files += export_trajectory(traj, out, formats=formats)
+            files += export_trajectory(traj, out, formats=tuple(f for f in TRAJECTORY_FORMATS if f in formats))
         if "ros2" in formats:
             from ..io import write_ros2_trajectory
             files.append(write_ros2_trajectory(out / "trajectory_ros2.yaml", traj, rate=100.0 if args.ros2_rate is None else args.ros2_rate))
