@@ -2826,3 +2826,27 @@ def test_twenty_seventh_corpus_export_trajectory_names_its_formats(tmp_path):
     assert p.name == "trajectory.mat"
     assert [q.name for q in export_trajectory(traj, tmp_path, formats={"json", "csv"})] == ["trajectory.csv",
                                                                                            "trajectory.json"]
+
+
+def test_twenty_seventh_corpus_an_input_inside_the_folder_stays(tmp_path, capsys, monkeypatch):
+    """The twenty-seventh corpus, F3: `simulate X/trajectory.csv --out X` deleted its own
+    input (the plan's set was replaced), while run.json named it. A file the run reads
+    from the folder it replaces is kept in the new set, listed in its manifest; one the
+    new set rewrites (task.toml of `plan X/task.toml --out X`) is the new one."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["plan", "--out", "pp"], capsys)[0] == 0
+    before = (tmp_path / "pp" / "trajectory.csv").read_bytes()
+    code, out, err = _run(["simulate", "pp/trajectory.csv", "--out", "pp"], capsys)
+    assert code == 0, err
+    v = verify(tmp_path / "pp")
+    assert v["complete"], v
+    names = [f["name"] for f in v["files"]]
+    assert "trajectory.csv" in names and "simulation.csv" in names and "trajectory.json" not in names, names
+    assert (tmp_path / "pp" / "trajectory.csv").read_bytes() == before
+    _no_strays(tmp_path)
+    # run again from what the set holds: the same result
+    first = (tmp_path / "pp" / "simulation.csv").read_bytes()
+    assert _run(["simulate", "pp/trajectory.csv", "--out", "pp"], capsys)[0] == 0
+    assert (tmp_path / "pp" / "simulation.csv").read_bytes() == first
+    assert _run(["plan", "--out", "p2"], capsys)[0] == 0
+    assert _run(["plan", "p2/task.toml", "--out", "p2"], capsys)[0] == 0 and verify(tmp_path / "p2")["complete"]

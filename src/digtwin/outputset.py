@@ -328,6 +328,7 @@ class OutputSet:
         self._inside = []       # (staged, final, option): files named into the folder by an option
         self._dropped = set()   # the old set's files that the new one, keeping the rest, must not keep
         self._options = {}      # final path of an external file -> the option that named it
+        self._inputs = set()    # names of files in the folder that the run reads (kept in the new set)
         self.leftover = []      # (folder, why): an old set the commit could not remove
 
     def __enter__(self):
@@ -392,6 +393,22 @@ class OutputSet:
         self._options[final] = option
         return staged
 
+    def keep_input(self, path) -> bool:
+        """Keep in the new set a file the run reads from the folder it replaces (a
+        reference ``X/trajectory.csv`` simulated with ``--out X``), unless the new set
+        writes one of that name: the run's record names it, and it must still be there.
+        True if `path` lies in the folder."""
+        if self.target is None or path is None:
+            return False
+        try:
+            p = Path(os.path.realpath(path))
+            inside = p.parent == Path(os.path.realpath(self.target)) and p.is_file()
+        except (OSError, ValueError):
+            return False
+        if inside:
+            self._inputs.add(p.name)
+        return inside
+
     def places(self):
         """(path, option) of where this set writes: the folder, then each external file."""
         out = [] if self.target is None else [(self.link or self.target, self.option)]
@@ -450,7 +467,8 @@ class OutputSet:
         listed = set() if old is None else {e["name"] for e in old["files"]}
         carried = []
         for p in self.target.iterdir():
-            if p.is_dir() or p.name in ours or p.name in self._dropped or (self.dir / p.name).exists():
+            if p.is_dir() or (p.name in ours and p.name not in self._inputs) or p.name in self._dropped \
+                    or (self.dir / p.name).exists():
                 continue
             if p.name.startswith(".") and p.name.endswith(".tmp"):
                 continue                   # an older version's temporary file
@@ -458,8 +476,8 @@ class OutputSet:
                 os.link(p, self.dir / p.name)
             except OSError:
                 shutil.copy2(p, self.dir / p.name)
-            if not (self.keep and p.name in listed):
-                carried.append(p.name)     # foreign: kept, not listed as the set's
+            if not (self.keep and p.name in listed) and p.name not in self._inputs:
+                carried.append(p.name)     # foreign: kept, not listed as the set's (an input read is)
         return carried
 
     def _join_inside(self) -> None:

@@ -50,6 +50,8 @@ def _open_output_set(args):
     if out is not None:
         check_output_folder(out)
     oset = OutputSet(out, command=_command_line(args), keep=args.command in _ACCUMULATING).__enter__()
+    for name in ("rig", "task", "task_option", "reference", "from_csv", "spread"):
+        oset.keep_input(getattr(args, name, None) if isinstance(getattr(args, name, None), str) else None)
     if out is not None:
         args.out = str(oset.dir)
     return oset
