@@ -2850,3 +2850,21 @@ def test_twenty_seventh_corpus_an_input_inside_the_folder_stays(tmp_path, capsys
     assert (tmp_path / "pp" / "simulation.csv").read_bytes() == first
     assert _run(["plan", "--out", "p2"], capsys)[0] == 0
     assert _run(["plan", "p2/task.toml", "--out", "p2"], capsys)[0] == 0 and verify(tmp_path / "p2")["complete"]
+
+
+def test_twenty_seventh_corpus_spread_files_take_dotted_and_nested_keys():
+    """The twenty-seventh corpus, F4: a spread file written as TOML writes rig files
+    (horizontal.valve.nominal_flow = 0.5 unquoted, or [spread.masses]) was refused with a
+    suggestion of another parameter. Both forms read as the quoted key does."""
+    import tomllib
+    from digtwin.errors import ParameterError
+    from digtwin.tasks.robustness import parse_spreads
+    quoted = parse_spreads(tomllib.loads('[spread]\n"horizontal.valve.nominal_flow" = 0.5\n"masses.beam_mass" = '
+                                         '{ rel_sd = 0.03, source = "s" }\n'))
+    dotted = parse_spreads(tomllib.loads('[spread]\nhorizontal.valve.nominal_flow = 0.5\n'
+                                         'masses.beam_mass = { rel_sd = 0.03, source = "s" }\n'))
+    nested = parse_spreads(tomllib.loads('[spread.horizontal.valve]\nnominal_flow = 0.5\n'
+                                         '[spread.masses.beam_mass]\nrel_sd = 0.03\nsource = "s"\n'))
+    assert quoted == dotted == nested == {"horizontal.valve.nominal_flow": (0.5, ""), "masses.beam_mass": (0.03, "s")}
+    with pytest.raises(ParameterError, match="unknown rig parameter 'masses.load_mas'; did you mean 'masses.load_mass'"):
+        parse_spreads(tomllib.loads("[spread.masses]\nload_mas = 0.5\n"))

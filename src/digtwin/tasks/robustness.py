@@ -25,6 +25,21 @@ from ..units import MM
 __all__ = ["default_spreads", "parse_spreads", "sample_rigs", "run_robustness", "RobustnessResult"]
 
 
+def _flatten_spread(table: dict, known, prefix: str = "") -> dict:
+    """The [spread] table with its keys dotted: TOML reads an unquoted dotted key
+    (horizontal.valve.nominal_flow = 0.5) or a nested table ([spread.masses]) as tables
+    within tables, as a rig file's are; an entry is a number or a table holding rel_sd."""
+    out = {}
+    for key, entry in table.items():
+        name = f"{prefix}{key}"
+        if (isinstance(entry, dict) and name not in known and not ({"rel_sd", "source"} & set(entry))
+                and any(k.startswith(name + ".") for k in known)):
+            out.update(_flatten_spread(entry, known, name + "."))
+        else:
+            out[name] = entry
+    return out
+
+
 def parse_spreads(tree) -> dict[str, tuple[float, str]]:
     """``{rig parameter: (rel_sd, source)}`` from the ``[spread]`` table of an
     uncertainty file: entries ``name = { rel_sd = 0.05, source = "..." }`` or
@@ -47,6 +62,7 @@ def parse_spreads(tree) -> dict[str, tuple[float, str]]:
     table = tree.get("spread", tree)
     if not isinstance(table, dict) or not table:
         raise ParameterError("uncertainty file needs a [spread] table of rig parameter = rel_sd entries")
+    table = _flatten_spread(table, field_specs())
     out = {}
     for name, entry in table.items():
         try:
