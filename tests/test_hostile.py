@@ -2868,3 +2868,20 @@ def test_twenty_seventh_corpus_spread_files_take_dotted_and_nested_keys():
     assert quoted == dotted == nested == {"horizontal.valve.nominal_flow": (0.5, ""), "masses.beam_mass": (0.03, "s")}
     with pytest.raises(ParameterError, match="unknown rig parameter 'masses.load_mas'; did you mean 'masses.load_mass'"):
         parse_spreads(tomllib.loads("[spread.masses]\nload_mas = 0.5\n"))
+
+
+def test_twenty_seventh_corpus_an_interruption_before_the_set_opens_says_nothing_written(tmp_path, capsys,
+                                                                                          monkeypatch):
+    """The twenty-seventh corpus, F5: a SIGINT during `export fmu --out X` after the
+    launcher handed over but before the output set was opened printed a bare
+    "digtwin: interrupted (SIGINT)"; it says that nothing was written."""
+    import digtwin.budget
+
+    def interrupted():
+        raise KeyboardInterrupt
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(digtwin.budget, "memory_budget", interrupted)
+    code, out, err = _run(["export", "fmu", "--out", "sgf"], capsys)
+    assert code == 130 and err == "digtwin: interrupted (SIGINT): nothing written\n", err
+    assert not (tmp_path / "sgf").exists()
+    _no_strays(tmp_path)

@@ -67,6 +67,8 @@ def _interrupted(sig_name: str, code: int, note: str = "") -> int:
         where = f": {s.target} " + ("holds the complete new set" if s.committed else "left as it was")
     elif s is not None and s._external:
         where = ": " + ", ".join(str(f) for _, f in s._external) + (" written" if s.committed else " left as they were")
+    elif not where:           # before the command opened its output set (or it writes none)
+        where = ": nothing written"
     _say(f"digtwin: interrupted ({sig_name}){where}")
     return code
 
