@@ -2885,3 +2885,17 @@ def test_twenty_seventh_corpus_an_interruption_before_the_set_opens_says_nothing
     assert code == 130 and err == "digtwin: interrupted (SIGINT): nothing written\n", err
     assert not (tmp_path / "sgf").exists()
     _no_strays(tmp_path)
+
+
+def test_twenty_seventh_corpus_a_step_to_its_start_is_refused(capsys):
+    """The twenty-seventh corpus, F6: `simulate --step --to` equal to the start (given, or
+    the start pose) ran with exit 0, where --t-step 0 is refused because nothing steps.
+    It is refused; leaving --to out is the hold it was."""
+    for argv, words in ((["--start", "0.1,0.1", "--to", "0.1,0.1"], "equals --start"),
+                        (["--to", "0.02,0.142"], "equals the start pose (4.17)"),
+                        (["--to", "20 mm,142 mm"], "equals the start pose (4.17)")):
+        code, out, err = _run(["simulate", "--step", "--duration", "0.2", *argv], capsys)
+        _one_line_error(code, err)
+        assert words in err and "leave --to out for a hold" in err, err
+    code, out, err = _run(["simulate", "--step", "--duration", "0.2"], capsys)
+    assert code == 0 and "simulated 0.200 s" in out, out + err

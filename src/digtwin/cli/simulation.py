@@ -49,6 +49,10 @@ def _reference_from_args(args, rig):
         for v, name, stroke in zip(pair, ("xp", "xm"), strokes):
             if not 0.0 <= v <= stroke:
                 raise _UsageError(f"--{opt}: {name} = {v:g} m is outside the stroke [0, {stroke:g}] m")
+    if args.to is not None and abs(xp1 - xp0) <= 1e-9 and abs(xm1 - xm0) <= 1e-9:    # within a nanometre
+        start = "--start" if args.start is not None else "the start pose (4.17), where the step starts"
+        raise _UsageError(f"--to {args.to}: equals {start}, so the step goes nowhere: give another --to, or leave "
+                          "--to out for a hold")
     duration = _scalar("3.0" if args.duration is None else args.duration, "s", "duration")
     t_step = _scalar("0.5" if args.t_step is None else args.t_step, "s", "t-step")
     if not duration >= 0.002:
@@ -61,8 +65,8 @@ def _reference_from_args(args, rig):
         raise _UsageError(f"--t-step = {shown} must be a time in (0, {duration - 1e-3:g}] s (after the start, at "
                           f"the latest --duration = {duration:g} s less one 1 ms sample)")
     if (xp1, xm1) == (xp0, xm0) and args.t_step is not None:
-        raise _UsageError(f"--t-step {args.t_step}: the step goes nowhere (--to {'equals --start' if args.to else 'is not given'}),"
-                          " so it has no time: give --to XP,XM, or leave --t-step out for a hold")
+        raise _UsageError(f"--t-step {args.t_step}: the step goes nowhere (--to is not given), so it has no time: "
+                          "give --to XP,XM, or leave --t-step out for a hold")
     try:
         return Reference.step(rig, xp0=xp0, xm0=xm0, xp1=xp1, xm1=xm1, t_step=t_step, duration=duration)
     except ParameterError as exc:
