@@ -37,11 +37,6 @@ C_SENSOR = 2      # sensor gain [V/m]      slots 2, 3
 C_AMP = 4         # amplifier gain [A/V]   slots 4, 5
 C_IRATED = 6      # rated current [A]      slots 6, 7
 C_LEAD = 8        # preview of the v, a references [s]  slots 8, 9
-
-#: how far past the valve's rated current a given or recorded current may reach: the
-#: controller and the valve drive clip at the rated current (a logger's offset or overshoot
-#: stays well below); beyond, the number is taken for one in another unit (mA as A)
-CURRENT_MARGIN = 3.0
 C_AREA = 10       # piston area [m^2]      slots 10, 11
 C_K = 12          # valve land coefficient [m^3/s/sqrt(Pa)]  slots 12, 13
 C_CIP = 14        # leakage [m^3/(s Pa)]   slots 14, 15
@@ -59,6 +54,11 @@ NC = 40
 
 #: the shortest controller period a run takes [s]: 100 kHz, far past the rig's 1 kHz
 MIN_SAMPLE_TIME = 1e-5
+
+#: how far past the valve's rated current a given or recorded current may reach: the
+#: controller and the valve drive clip at the rated current (a logger's offset or overshoot
+#: stays well below); beyond, the number is taken for one in another unit (mA as A)
+CURRENT_MARGIN = 3.0
 
 
 class Controller:
