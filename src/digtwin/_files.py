@@ -7,7 +7,7 @@ from pathlib import Path
 
 from .errors import ParameterError
 
-__all__ = ["check_regular_file", "working_folder", "WORKING_FOLDER_GONE"]
+__all__ = ["check_regular_file", "working_folder", "refuse_relative_without_working_folder", "WORKING_FOLDER_GONE"]
 
 
 def as_path(path, what: str) -> Path:
@@ -32,6 +32,14 @@ def working_folder():
         return None
 
 
+def refuse_relative_without_working_folder(path, shown: str) -> None:
+    """A relative `path` (named `shown` in the message) while the working folder is gone
+    cannot be resolved: refused, saying so."""
+    if not Path(path).is_absolute() and working_folder() is None:
+        raise ParameterError(f"{shown} is relative to the working folder, but {WORKING_FOLDER_GONE}, or give an "
+                             "absolute path")
+
+
 def check_regular_file(path: str | Path, what: str) -> Path:
     """`path` as a Path if it names a regular file; ParameterError otherwise (missing, a
     folder, a FIFO, a device: reading those would fail or hang)."""
@@ -41,9 +49,7 @@ def check_regular_file(path: str | Path, what: str) -> Path:
     try:
         mode = path.stat().st_mode
     except FileNotFoundError:
-        if not path.is_absolute() and working_folder() is None:
-            raise ParameterError(f"{what} {str(path)!r} is relative to the working folder, but "
-                                 f"{WORKING_FOLDER_GONE}, or give an absolute path") from None
+        refuse_relative_without_working_folder(path, f"{what} {str(path)!r}")
         raise ParameterError(f"{what} {str(path)!r} does not exist") from None
     except OSError as exc:
         raise ParameterError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None

@@ -39,7 +39,7 @@ import sys
 import uuid
 from pathlib import Path
 
-from ._files import WORKING_FOLDER_GONE, working_folder
+from ._files import refuse_relative_without_working_folder, working_folder
 from .errors import ParameterError
 
 __all__ = ["OutputSet", "check_output_folder", "verify", "MANIFEST", "run_id"]
@@ -171,11 +171,8 @@ def _check_parents(p: Path, given, option: str) -> None:
 
 def _working_folder(p: Path, given, option: str):
     """The working folder; a relative path to write with none is refused by name."""
-    cwd = working_folder()
-    if cwd is None and not p.is_absolute():
-        raise ParameterError(f"{option} = {str(given)!r} is relative to the working folder, but "
-                             f"{WORKING_FOLDER_GONE}, or give an absolute path")
-    return cwd
+    refuse_relative_without_working_folder(p, f"{option} = {str(given)!r}")
+    return working_folder()
 
 
 def check_output_file(path, option: str) -> Path:

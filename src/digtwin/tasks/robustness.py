@@ -338,16 +338,16 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     if controller == "ilc" and cycles == 1:
         raise ParameterError("controller 'ilc' learns from one cycle to the next: give cycles = 2 or more "
                              "(--cycles N)")
+    if given_variation is not None and not (cycles > 1 or sensor_noise is not None):
+        raise ParameterError(f"soil_variation = {given_variation!r} varies the soil from one cycle to the next: it "
+                             "goes with cycles = 2 or more (or sensor_noise); a run of one cycle takes the task's "
+                             "soil as it is")
     spreads = default_spreads() if spreads is None else as_spreads(spreads)
     check_spreads(rig, spreads)
     task = default_dig_task(rig) if task is None else task
     traj = plan(rig, task, method=planner)
     ctl = DesignedFor(make_controller("feedforward" if controller == "ilc" else controller), rig)
     multi = cycles > 1 or controller == "ilc" or sensor_noise is not None
-    if given_variation is not None and not multi:
-        raise ParameterError(f"soil_variation = {given_variation!r} varies the soil from one cycle to the next: it "
-                             "goes with cycles = 2 or more (or sensor_noise); a run of one cycle takes the task's "
-                             "soil as it is")
     if not multi:                 # every rig at once in the batch kernel: a sampled controller
         from .sweep import check_sampled
         check_sampled(ctl.sample_time(rig), "the rig's ")
