@@ -2899,3 +2899,24 @@ def test_twenty_seventh_corpus_a_step_to_its_start_is_refused(capsys):
         assert words in err and "leave --to out for a hold" in err, err
     code, out, err = _run(["simulate", "--step", "--duration", "0.2"], capsys)
     assert code == 0 and "simulated 0.200 s" in out, out + err
+
+
+def test_twenty_eighth_corpus_plant_stepper_steps_are_budgeted():
+    """The twenty-eighth corpus, F1 and F9: PlantStepper.step(1e9, ...) with the currents
+    (a continuous drive) ran for days (h = 1e4 s took 4.9 s) without a check; a current
+    just past 3 x the rated one was said to be "3 times" it, and 1e308 A overflowed into a
+    warning and "inf times"."""
+    from digtwin.errors import ParameterError
+    from digtwin.simulate import PlantStepper
+    rig = digtwin.load_rig()
+    st = PlantStepper(rig)
+    with pytest.raises(ParameterError, match=r"step size h = 1e\+09 s is over the 200000 s a step may take"):
+        st.step(1e9, 0.0, 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ParameterError, match=r"u1 = 1e\+308 A is far beyond the horizontal valve's rated 45 mA"):
+            st.step(1e-3, 1e308, 0.0)
+        with pytest.raises(ParameterError, match=r"u1 = 0\.1351 A is 3\.002 times the horizontal valve's rated"):
+            st.step(1e-3, 0.1351, 0.0)
+    st.step(1e-3, 0.0, 0.0)                      # the stepper goes on after a refused step
+    assert st.t == pytest.approx(1e-3)

@@ -1078,7 +1078,8 @@ class PlantStepper:
                 act = self.rig.actuator(axis)
                 rated = act.valve.rated_current
                 if abs(u[k]) > CURRENT_MARGIN * rated:
-                    raise ParameterError(f"{name} = {u[k]:.4g} A is {abs(u[k]) / rated:.3g} times the {axis} "
+                    times = f"{abs(u[k]) / rated:.4g} times" if abs(u[k]) < 1e300 else "far beyond"   # no overflow
+                    raise ParameterError(f"{name} = {u[k]:.4g} A is {times} the {axis} "
                                          f"valve's rated {rated * 1e3:.4g} mA; the valve drive limits a current to "
                                          f"the rated one, and takes one up to {CURRENT_MARGIN:g} times it: a current "
                                          "in mA given as A?")
@@ -1090,6 +1091,12 @@ class PlantStepper:
             table[:, 0], table[:, 1] = u
         cont = self.Ts == 0
         if cont:
+            # the plant's own time scale sets the integrator's steps, about one a millisecond:
+            # a step is held to the run's limit of periods counted in milliseconds
+            if h > MAX_INTERVALS * 1e-3:
+                raise ParameterError(f"step size h = {h:g} s is over the {MAX_INTERVALS * 1e-3:g} s a step may take "
+                                     f"({MAX_INTERVALS:.0e} intervals of 1 ms, the plant's time scale; hours of "
+                                     "computing): take shorter steps")
             n, T = 1, h
         else:
             n = int(round(min(h / self.Ts, 1e18)))
