@@ -2920,3 +2920,20 @@ def test_twenty_eighth_corpus_plant_stepper_steps_are_budgeted():
             st.step(1e-3, 0.1351, 0.0)
     st.step(1e-3, 0.0, 0.0)                      # the stepper goes on after a refused step
     assert st.t == pytest.approx(1e-3)
+
+
+def test_twenty_eighth_corpus_a_parameter_given_two_ways_is_refused(tmp_path):
+    """The twenty-eighth corpus, F3: TOML holds "supply.pressure" (quoted) and
+    supply.pressure (dotted, or [supply] pressure) as two keys; a rig or spread file giving
+    both lost one value without a word (the later won). Refused, naming the parameter."""
+    import tomllib
+    from digtwin.errors import ParameterError
+    from digtwin.tasks.robustness import parse_spreads
+    rig_file = tmp_path / "rg1.toml"
+    rig_file.write_text('"supply.pressure" = 50\n[supply]\npressure = 90\n')
+    with pytest.raises(ParameterError, match=r"rig parameter supply\.pressure is given twice"):
+        digtwin.load_rig(rig_file)
+    with pytest.raises(ParameterError, match=r"uncertainty: supply\.pressure is given twice"):
+        parse_spreads(tomllib.loads('[spread]\n"supply.pressure" = 0.05\nsupply.pressure = 0.07\n'))
+    rig_file.write_text('[supply]\npressure = 90\n')
+    assert digtwin.load_rig(rig_file).supply.pressure == pytest.approx(9e6)

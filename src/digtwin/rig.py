@@ -491,14 +491,19 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """`tree` by dotted names. TOML holds "supply.pressure" (a quoted key) and
+    supply.pressure (a dotted key, a table) as two keys: one parameter given both ways is
+    refused, not one of its values dropped."""
     flat = {}
     for key, val in tree.items():
         name = prefix + key
         is_leaf = (not isinstance(val, Mapping)) or "value" in val or name in _SPECS
-        if is_leaf:
-            flat[name] = val
-        else:
-            flat.update(_flatten(val, name + "."))
+        sub = {name: val} if is_leaf else _flatten(val, name + ".")
+        for n in sub:
+            if n in flat:
+                raise ParameterError(f"rig parameter {n} is given twice (as a quoted key \"{n}\" and in a table "
+                                     "or as a dotted key): give it once")
+        flat.update(sub)
     return flat
 
 

@@ -34,9 +34,14 @@ def _flatten_spread(table: dict, known, prefix: str = "") -> dict:
         name = f"{prefix}{key}"
         if (isinstance(entry, dict) and name not in known and not ({"rel_sd", "source"} & set(entry))
                 and any(k.startswith(name + ".") for k in known)):
-            out.update(_flatten_spread(entry, known, name + "."))
+            sub = _flatten_spread(entry, known, name + ".")
         else:
-            out[name] = entry
+            sub = {name: entry}
+        for n in sub:
+            if n in out:
+                raise ParameterError(f"uncertainty: {n} is given twice (as a quoted key \"{n}\" and in a table or "
+                                     "as a dotted key): give it once")
+        out.update(sub)
     return out
 
 
