@@ -2937,3 +2937,22 @@ def test_twenty_eighth_corpus_a_parameter_given_two_ways_is_refused(tmp_path):
         parse_spreads(tomllib.loads('[spread]\n"supply.pressure" = 0.05\nsupply.pressure = 0.07\n'))
     rig_file.write_text('[supply]\npressure = 90\n')
     assert digtwin.load_rig(rig_file).supply.pressure == pytest.approx(9e6)
+
+
+def test_twenty_eighth_corpus_a_few_samples_past_what_the_rig_can_hold_are_refused():
+    """The twenty-eighth corpus, F4: a breakaway record with every 50th dp sample at 80 bar
+    (2 %, below the twentieth the supply rule allowed) fitted Fc = 41 N for the model's
+    16.2 N. A sample beyond what the rig can hold across a piston (Ps less the cavitation
+    floor, with the sensors' 2 %: 72.3 bar here) is refused, naming the count and the first."""
+    from digtwin.errors import ParameterError
+    from digtwin.identify.workflow import identify_record, run_experiment
+    rig = digtwin.load_rig()
+    rec = run_experiment(rig, "breakaway", "tilt")
+    data = {k: v for k, v in rec.items() if k != "meta"}
+    dp = np.array(data["dp"], float)
+    dp[::50] = 8e6
+    with pytest.raises(ParameterError, match=rf"has {dp[::50].size} sample\(s\) of \|dp\| up to 80 bar .* \(72\.32 bar "):
+        identify_record(rig, "breakaway", "tilt", {**data, "dp": dp})
+    dp[::50] = -7.5e6
+    with pytest.raises(ParameterError, match="up to 75 bar"):
+        identify_record(rig, "breakaway", "tilt", {**data, "dp": dp})

@@ -294,11 +294,18 @@ def _check_dp_unit(kind: str, actuator: str, act, cols) -> None:
                              "(check the record's dp unit)")
 
 
+#: how far past the most the rig can hold across a piston (the supply in one chamber, the
+#: cavitation floor in the other) a sample of |dp| in a friction or breakaway record may lie:
+#: the pressure sensors' error (2 %, reconstructed: a data sheet's accuracy with margin);
+#: beyond, a sample is a glitch or another unit
+SUPPLY_PEAK_MARGIN = 1.02
+
+
 def _check_dp_supply(kind: str, actuator: str, rig, cols) -> None:
     """A friction or breakaway record whose |dp| stays beyond what the supply gives
     (Ps - Pr) over more than a twentieth of it cannot come from the rig: a pressure in
-    another unit, or another rig's supply. (A chamber may pass the supply briefly, a
-    pressure peak; its 95th percentile may not.) The flow record's check is its own,
+    another unit, or another rig's supply; and no sample may pass what the rig can hold
+    across a piston at all (Ps less the cavitation floor, with the sensors' error). The flow record's check is its own,
     on the load pressure its estimate finds."""
     span = rig.supply.pressure - rig.supply.return_pressure
     dp = np.abs(cols["dp"])
@@ -308,6 +315,15 @@ def _check_dp_supply(kind: str, actuator: str, rig, cols) -> None:
                              f"twentieth of it (peak {peak / 1e5:.4g} bar), beyond what the supply gives "
                              f"(supply.pressure - supply.return_pressure = {span / 1e5:.4g} bar): no friction "
                              "follows from it (check the record's dp unit, or the rig's supply.pressure)")
+    most = SUPPLY_PEAK_MARGIN * (rig.supply.pressure - rig.supply.cavitation_pressure)
+    if peak > most:
+        over = dp > most
+        raise ParameterError(f"the {kind} record of the {actuator} actuator has {int(np.count_nonzero(over))} "
+                             f"sample(s) of |dp| up to {peak / 1e5:.4g} bar (the first at t = "
+                             f"{float(cols['t'][np.argmax(over)]):.6g} s), more than the supply in one chamber and the "
+                             f"cavitation floor in the other can make ({most / 1e5:.4g} bar with the sensors' "
+                             f"{SUPPLY_PEAK_MARGIN - 1:.0%}): glitches in the logger, or another unit? remove those "
+                             "samples")
 
 
 def check_simulated_hold(rig, hold, option: str = "hold", with_what: str = "a simulated record",
