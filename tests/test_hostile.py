@@ -2956,3 +2956,50 @@ def test_twenty_eighth_corpus_a_few_samples_past_what_the_rig_can_hold_are_refus
     dp[::50] = -7.5e6
     with pytest.raises(ParameterError, match="up to 75 bar"):
         identify_record(rig, "breakaway", "tilt", {**data, "dp": dp})
+
+
+def test_twenty_eighth_corpus_trajectory_files_are_named_and_stay_in_their_folder(tmp_path, capsys, monkeypatch):
+    """The twenty-eighth corpus, F2, F7, F8, F9: write_ros2_trajectory wrote joint names
+    unquoted ("a, b" became three joints, "null" None) and took duplicates and a rate the
+    CLI refuses; export_trajectory's stem "../x" wrote outside its folder, "" hidden files,
+    a long one or a NUL raised OSError / ValueError, and a file as out_dir FileExistsError;
+    export_fmu in a deleted working folder raised FileNotFoundError; a budget below two runs
+    advised "give at most 0 runs"."""
+    import yaml
+    from digtwin.errors import ParameterError
+    from digtwin.fmu import export_fmu
+    from digtwin.io import export_trajectory, write_ros2_trajectory
+    from digtwin.tasks.dig import default_dig_task
+    rig = digtwin.load_rig()
+    traj = digtwin.plan(rig, default_dig_task(rig))
+    for names, words in ((("a, b", "c"), "'a, b' is not a ROS name"), (("a", "a"), "two joints need two names"),
+                         (("1x", "y"), "'1x' is not a ROS name")):
+        with pytest.raises(ParameterError, match=re.escape(words)):
+            write_ros2_trajectory(tmp_path / "j.yaml", traj, joint_names=names)
+    with pytest.raises(ParameterError, match=r"rate = 0\.1 Hz is out of range \[1, 10000\] Hz"):
+        write_ros2_trajectory(tmp_path / "j.yaml", traj, rate=0.1)
+    with pytest.raises(ParameterError, match="is a folder, not a file"):
+        write_ros2_trajectory(tmp_path, traj)
+    p = write_ros2_trajectory(tmp_path / "j.yaml", traj, joint_names=("null", "true"))
+    msg = yaml.safe_load(p.read_text())
+    assert msg["joint_names"] == ["null", "true"] and len(msg["points"][0]["positions"]) == 2
+    (tmp_path / "ex").mkdir()
+    for stem, words in (("../x", "folder separator"), ("", "is empty"), (".h", "hidden"), ("n\0", "NUL"),
+                        ("t" * 300, "longer than 200 bytes"), ("a/b", "folder separator")):
+        with pytest.raises(ParameterError, match=re.escape(words)):
+            export_trajectory(traj, tmp_path / "ex", stem=stem)
+    assert list((tmp_path / "ex").iterdir()) == [] and not (tmp_path / "x.csv").exists()
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ParameterError, match="is a file, not a folder"):
+        export_trajectory(traj, tmp_path / "afile")
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    monkeypatch.chdir(gone)
+    gone.rmdir()
+    with pytest.raises(ParameterError, match="the working folder no longer exists"):
+        export_fmu(rig, "x.fmu")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("DIGTWIN_MEMORY_BUDGET", "12 KiB")
+    code, out, err = _run(["robustness", "--runs", "3"], capsys)
+    _one_line_error(code, err)
+    assert "the budget holds 1 run, fewer than the 2 a Monte Carlo needs" in err, err

@@ -117,8 +117,9 @@ def export_fmu(rig, path, inputs: str = "currents") -> Path:
     require_rig(rig)
     if inputs not in ("currents", "references"):
         raise ParameterError(f"inputs = {inputs!r} must be 'currents' or 'references'")
-    from ._files import as_path
+    from ._files import as_path, refuse_relative_without_working_folder
     path = as_path(path, "FMU file")
+    refuse_relative_without_working_folder(path, f"FMU file = {str(path)!r}")
     if path.suffix != ".fmu":
         raise ParameterError(f"FMU file = {str(path)!r} must end in .fmu")
     if path.is_dir():

@@ -451,21 +451,36 @@ def _check_json_timing(path, tree: dict, cols: dict) -> None:
                                  f"{span:.6g} s (edited?): the two must agree")
 
 
+#: the points per second a ROS 2 trajectory may have [Hz] (the CLI's --ros2-rate too)
+ROS2_RATE = (1.0, 10000.0)
+
+
 def write_ros2_trajectory(path: str | Path, traj, rate: float = 100.0,
                           joint_names=("horizontal_piston", "tilt_piston")) -> Path:
     """The trajectory as a ROS 2 ``trajectory_msgs/msg/JointTrajectory`` in YAML (what
     ``ros2 topic pub --once /arm/joint_trajectory trajectory_msgs/msg/JointTrajectory
     "$(cat trajectory_ros2.yaml)"`` sends): two prismatic joints, positions [m],
     velocities [m/s], accelerations [m/s^2], every 1/rate s and at the end."""
+    import re
+    from ._args import real
     from .errors import ParameterError
+    from .outputset import check_output_file
     _require_trajectory(traj)
+    check_output_file(path, "path")
     names = tuple(joint_names) if isinstance(joint_names, (tuple, list)) else None
-    if names is None or len(names) != 2 or not all(isinstance(n, str) and n.strip() for n in names):
+    if names is None or len(names) != 2 or not all(isinstance(n, str) for n in names):
         raise ParameterError(f"joint_names = {joint_names!r:.60} must be two names (the horizontal and the tilt "
                              "piston's joints)")
+    for n in names:
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", n):
+            raise ParameterError(f"joint_names: {n!r:.60} is not a ROS name (letters, digits and '_', not starting "
+                                 "with a digit)")
+    if names[0] == names[1]:
+        raise ParameterError(f"joint_names = {names!r}: the two joints need two names")
+    rate = real(rate, "rate", "Hz", ROS2_RATE[0], ROS2_RATE[1])
     s = traj.sample(rate)
     lines = ["header:", "  stamp: {sec: 0, nanosec: 0}", "  frame_id: ''",
-             "joint_names: [" + ", ".join(joint_names) + "]", "points:"]
+             "joint_names: [" + ", ".join(f"'{n}'" for n in names) + "]", "points:"]
     for i in range(s["t"].size):
         t = float(s["t"][i] - s["t"][0])
         sec = int(np.floor(t))
@@ -643,6 +658,32 @@ TRAJECTORY_UNITS = {"t": "s", "xp": "m", "xm": "m", "vp": "m/s", "vm": "m/s", "a
 TRAJECTORY_FORMATS = ("csv", "json", "mat")
 
 
+def _out_dir(out_dir: Path) -> Path:
+    """A folder to write into: not a file, not below a file, reachable."""
+    from ._files import refuse_relative_without_working_folder
+    from .errors import ParameterError
+    from .outputset import check_parents
+    refuse_relative_without_working_folder(out_dir, f"out_dir = {str(out_dir)!r}")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ParameterError(f"out_dir = {str(out_dir)!r} is a file, not a folder")
+    check_parents(out_dir, out_dir, "out_dir")
+    return out_dir
+
+
+def _file_stem(stem) -> str:
+    """`stem`, the name of files without their suffix: a plain name in the folder (no
+    separator, not hidden or empty, no NUL, at most 200 bytes)."""
+    from .errors import ParameterError, ParameterTypeError
+    if not isinstance(stem, str):
+        raise ParameterTypeError(f"stem = {stem!r:.60} must be a file name without its suffix (a string)")
+    bad = ("is empty" if not stem.strip() else "holds a folder separator" if ("/" in stem or os.sep in stem)
+           else "starts with '.' (a hidden file)" if stem.startswith(".") else "holds a NUL character" if "\0" in stem
+           else "is longer than 200 bytes" if len(stem.encode("utf-8", "surrogateescape")) > 200 else "")
+    if bad:
+        raise ParameterError(f"stem = {stem!r:.60} {bad}: give a plain file name (e.g. 'trajectory')")
+    return stem
+
+
 def _require_trajectory(traj) -> None:
     from .errors import ParameterTypeError
     from .trajectory import Trajectory
@@ -682,8 +723,9 @@ def export_trajectory(traj, out_dir: str | Path, rate: float = 1000.0, stem: str
     :func:`write_ros2_trajectory`'s)."""
     from ._files import as_path
     _require_trajectory(traj)
-    out_dir = as_path(out_dir, "out_dir")
+    out_dir = _out_dir(as_path(out_dir, "out_dir"))
     formats = _trajectory_formats(formats)
+    _file_stem(stem)
     s = traj.sample(rate)
     names = list(TRAJECTORY_UNITS)
     paths = []

@@ -160,7 +160,7 @@ def _recover(target: Path) -> None:
             p.unlink(missing_ok=True)
 
 
-def _check_parents(p: Path, given, option: str) -> None:
+def check_parents(p: Path, given, option: str) -> None:
     """The nearest existing folder above `p` must be a folder (not a file or a device)."""
     for q in p.absolute().parents:
         if q.exists():
@@ -184,7 +184,7 @@ def check_output_file(path, option: str) -> Path:
     _working_folder(p, path, option)
     if p.is_dir():
         raise ParameterError(f"{option} = {str(path)!r} is a folder, not a file")
-    _check_parents(p, path, option)
+    check_parents(p, path, option)
     return p
 
 
@@ -210,7 +210,7 @@ def check_output_folder(path, option: str = "--out") -> Path:
         if part != p.anchor and n > most:
             raise ParameterError(f"{option} = {str(path)[:40]!r}...: its part {part[:20]!r}... is {n} bytes long, "
                                  f"more than a name may have here ({most}): give a shorter name")
-    _check_parents(p, path, option)
+    check_parents(p, path, option)
     if p.is_dir():
         subs = sorted(q.name for q in p.iterdir() if q.is_dir() and not q.is_symlink())
         if subs:

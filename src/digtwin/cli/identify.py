@@ -328,6 +328,8 @@ def _identify_all(args, rig, out):
     acts = [args.actuator] if args.actuator else ["horizontal", "tilt"]
     folder = None if args.simulate else Path(args.from_csv)
     if folder is not None and not folder.is_dir():
+        from .._files import refuse_relative_without_working_folder
+        refuse_relative_without_working_folder(folder, f"identify all --from {str(folder)!r}")
         raise _UsageError(f"identify all --from {str(folder)!r}: give the folder holding "
                           "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv (as --out writes them; "
                           ".mat and .parquet records too)")

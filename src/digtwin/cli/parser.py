@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..io import ROS2_RATE
+
 
 from ._common import (_Parser, _SEED, _cycle_options, _float_type, _int_type, _rig_options, _task_options)
 from .geometry import _cmd_backward, _cmd_demo, _cmd_forward, _cmd_rig_show, _cmd_statics, _cmd_workspace
@@ -104,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--format", default=None,
                     help="trajectory files to write with --out, a comma list of csv, json, mat, ros2 (a ROS 2 "
                          "trajectory_msgs/JointTrajectory in YAML) (default csv,json,mat)")
-    pl.add_argument("--ros2-rate", type=_float_type(1.0, 10000.0, "a rate", "Hz"), default=None,
+    pl.add_argument("--ros2-rate", type=_float_type(*ROS2_RATE, "a rate", "Hz"), default=None,
                     help="ros2: points per second of the JointTrajectory (default 100)")
     pl.set_defaults(func=_cmd_plan)
 

@@ -312,7 +312,9 @@ def _check_run_memory(runs: int, cycles: int) -> None:
     per_run = RUN_BYTES + 3 * 8 * cycles
     most = int(memory_budget() // per_run)
     check_memory(runs * per_run, f"runs = {runs} (--runs; {cycles} cycle{'s' if cycles > 1 else ''} each)",
-                 f"give at most {most} runs, or raise the budget")
+                 f"give at most {most} runs, or raise the budget" if most >= 2 else
+                 f"the budget holds {most} run{'s' if most != 1 else ''}, fewer than the 2 a Monte Carlo needs: "
+                 "raise it")
 
 
 def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int = 0,
