@@ -5,6 +5,7 @@ is one line and exit 130 / 143. A module of its own, importing nothing of digtwi
 both the package and the ``digtwin`` command's launcher (:mod:`digtwin_launch`)."""
 
 import os
+import re
 import signal
 import sys
 
@@ -26,3 +27,30 @@ def early() -> None:
     for s in (signal.SIGINT, signal.SIGTERM):
         if signal.getsignal(s) in (signal.SIG_DFL, signal.default_int_handler):
             signal.signal(s, _die_starting)
+    capture_env_warnings()
+
+
+#: (variable, value) of the NUMBA_* environment variables numba could not read while the
+#: package imported: numba warns (a RuntimeWarning holding a traceback) and goes on with
+#: its default; the command refuses them in one line instead
+ENV_REFUSED = []
+_NUMBA_ENV = re.compile(r"Environment variable '(NUMBA_\w+)' is defined but its associated value '(.*?)' could "
+                        r"not be parsed", re.S)
+
+
+def capture_env_warnings() -> None:
+    """From now on, numba's warnings about an environment variable it cannot read are
+    noted in ENV_REFUSED instead of printed (each other warning as before)."""
+    import warnings
+    shown = warnings.showwarning
+    if getattr(shown, "_digtwin_env", False):
+        return
+
+    def showwarning(message, category, filename, lineno, file=None, line=None):
+        m = _NUMBA_ENV.search(str(message))
+        if m:
+            ENV_REFUSED.append((m.group(1), m.group(2)))
+            return
+        shown(message, category, filename, lineno, file, line)
+    showwarning._digtwin_env = True
+    warnings.showwarning = showwarning

@@ -35,11 +35,18 @@ def main() -> int:
         if h in (signal.SIG_DFL, signal.default_int_handler, _die_starting):
             own[s] = h
             signal.signal(s, _die_starting)
+    import digtwin_early
+    digtwin_early.capture_env_warnings()
     try:
         from digtwin.cli import main as cli_main
     except KeyboardInterrupt:      # pragma: no cover - a handler installed by someone else
         sys.stderr.write("digtwin: interrupted (SIGINT) while starting: nothing written\n")
         return 130
+    if digtwin_early.ENV_REFUSED:  # numba would have gone on with its default, without a word
+        name, value = digtwin_early.ENV_REFUSED[0]
+        sys.stderr.write(f"digtwin: error: environment variable {name} = {value!r} is not a value numba can read "
+                         "(it would fall back to its default): unset it or give a valid one\n")
+        return 2
     for s in own:
         signal.signal(s, on_signal)
     stage = "as it ended"

@@ -3003,3 +3003,16 @@ def test_twenty_eighth_corpus_trajectory_files_are_named_and_stay_in_their_folde
     code, out, err = _run(["robustness", "--runs", "3"], capsys)
     _one_line_error(code, err)
     assert "the budget holds 1 run, fewer than the 2 a Monte Carlo needs" in err, err
+
+
+def test_twenty_eighth_corpus_a_numba_variable_it_cannot_read_is_one_line():
+    """The twenty-eighth corpus, F5: NUMBA_NUM_THREADS=abc put numba's RuntimeWarning and
+    a nine-line traceback on the terminal and ran on numba's default. Both ways of starting
+    the command refuse it in one line, exit 2."""
+    env = {**os.environ, "NUMBA_NUM_THREADS": "abc"}
+    for cmd in ([str(CLI)], [sys.executable, "-m", "digtwin"]):
+        r = subprocess.run([*cmd, "kinematics", "forward", "--xp", "0.2", "--xm", "0.142"], capture_output=True,
+                           text=True, env=env, timeout=300)
+        _one_line_error(r.returncode, r.stderr)
+        assert "environment variable NUMBA_NUM_THREADS = 'abc' is not a value numba can read" in r.stderr, r.stderr
+        assert r.stdout == ""
