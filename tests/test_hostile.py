@@ -3016,3 +3016,15 @@ def test_twenty_eighth_corpus_a_numba_variable_it_cannot_read_is_one_line():
         _one_line_error(r.returncode, r.stderr)
         assert "environment variable NUMBA_NUM_THREADS = 'abc' is not a value numba can read" in r.stderr, r.stderr
         assert r.stdout == ""
+
+
+def test_twenty_eighth_corpus_figures_are_reproducible(tmp_path, capsys, monkeypatch):
+    """The twenty-eighth corpus, F6: the same run twice gave SVGs that differ in their
+    date and in every clip-path id (matplotlib salts them at random). The same figure is
+    now the same bytes, PNG and SVG."""
+    monkeypatch.chdir(tmp_path)
+    for out in ("a", "b"):
+        assert _run(["plan", "--out", out], capsys)[0] == 0
+    for name in ("path.svg", "path.png", "profiles.svg", "profiles.png", "trajectory.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    assert b"<dc:date>" not in (tmp_path / "a" / "path.svg").read_bytes()

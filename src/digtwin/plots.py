@@ -52,13 +52,19 @@ def _plt():
 
 
 def save_figure(fig, stem: str | Path, formats=("png", "svg")) -> list[Path]:
-    """Save `fig` as ``stem.png`` and ``stem.svg`` (atomically) and close it."""
+    """Save `fig` as ``stem.png`` and ``stem.svg`` (atomically) and close it. The files
+    are the same bytes for the same figure (reproducible runs): no date in their metadata,
+    and the SVG's element ids salted with a fixed string, not a random one."""
+    import matplotlib
     from .io import atomic_write
     stem = Path(stem)
     out = []
+    undated = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}
     for fmt in formats:
         path = stem.with_suffix("." + fmt)
-        atomic_write(path, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, bbox_inches="tight"))
+        with matplotlib.rc_context({"svg.hashsalt": "digtwin"}):
+            atomic_write(path, lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt, bbox_inches="tight",
+                                                                metadata=undated.get(fmt)))
         out.append(path)
     _plt().close(fig)
     return out
