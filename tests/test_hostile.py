@@ -3028,3 +3028,20 @@ def test_twenty_eighth_corpus_figures_are_reproducible(tmp_path, capsys, monkeyp
     for name in ("path.svg", "path.png", "profiles.svg", "profiles.png", "trajectory.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     assert b"<dc:date>" not in (tmp_path / "a" / "path.svg").read_bytes()
+
+
+def test_twenty_eighth_corpus_mat_variables_that_cannot_be_columns_are_named(tmp_path, capsys, monkeypatch):
+    """The twenty-eighth corpus, F9: a .mat whose xp is text or one number, or whose ref
+    is a single row, was said to lack the column, as if it were not there at all."""
+    from scipy.io import savemat
+    monkeypatch.chdir(tmp_path)
+    t = np.arange(0.0, 1.0, 1e-3)
+    savemat("text.mat", {"t": t, "xp": "abc", "xm": np.full_like(t, 0.142)})
+    savemat("one.mat", {"t": t, "xp": 0.02, "xm": np.full_like(t, 0.142)})
+    savemat("row.mat", {"ref": np.array([[0.0, 0.02, 0.142]])})
+    for name, words in (("text.mat", "its variable 'xp' is text, not a column of numbers"),
+                        ("one.mat", "its variable 'xp' is one number"),
+                        ("row.mat", "it holds ref (3,); a ref matrix is n x 3")):
+        code, out, err = _run(["simulate", name], capsys)
+        _one_line_error(code, err)
+        assert words in err, err

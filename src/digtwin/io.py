@@ -313,9 +313,17 @@ def read_columns(path: str | Path) -> dict:
             raise ParameterError(f".mat file {str(path)!r}: its 'units' is neither a struct of column name -> "
                                  "unit nor a list of units beside a 'columns' list of names; the units would "
                                  "be lost")
+        skipped = {}                 # variables that are not column vectors, and why (named if one is needed)
         for k, v in raw.items():
-            if isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "fiu" and v.size > 1:
+            if k == "ref" and isinstance(v, np.ndarray) and v.shape == (3,):
+                skipped[k] = "a single row"      # squeezed from 1 x 3: one sample
+            elif isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "fiu" and v.size > 1:
                 out[k] = v.astype(float)
+            elif k not in ("columns", "units"):
+                a = np.asarray(v) if not hasattr(v, "_fieldnames") else None
+                skipped[k] = ("a struct" if a is None else "text" if a.dtype.kind in "USO" and a.size
+                              else "one number" if a.size == 1 else "empty" if a.size == 0
+                              else f"a {a.ndim}-D array {a.shape}" if a.ndim != 1 else f"of type {a.dtype}")
         ref = raw.get("ref")
         if isinstance(ref, np.ndarray) and ref.ndim == 2 and ref.shape[1] == 3:
             for i, n in enumerate(("t", "xp", "xm")):
@@ -334,6 +342,7 @@ def read_columns(path: str | Path) -> dict:
             raise ParameterError(f".mat file {str(path)!r} has columns of different lengths "
                                  f"({', '.join(f'{k}: {v.size}' for k, v in out.items())})")
         out["_units"] = units
+        out["_skipped"] = {k: why for k, why in skipped.items() if k not in out}
         return out
     if suffix == ".parquet":
         import pyarrow.parquet as pq
@@ -515,9 +524,14 @@ def read_record(path: str | Path, columns, *, required=(), what: str = "record",
                                  "e.g. {'t': 's', 'x': 'm'}")
     raw = read_columns(path)
     file_units = raw.pop("_units")
+    skipped = raw.pop("_skipped", {})
     missing = [c for c in required if c not in raw]
     if missing:
-        raise ParameterError(f"{what} {str(path)!r} lacks the column {missing[0]!r}; it needs "
+        c = missing[0]
+        why = (f" (its variable {c!r} is {skipped[c]}, not a column of numbers)" if c in skipped else
+               f" (its 'ref' matrix is {skipped['ref']}, not n x 3 [t xp xm], a row a sample)"
+               if "ref" in skipped and c in ("t", "xp", "xm") else "")
+        raise ParameterError(f"{what} {str(path)!r} lacks the column {c!r}{why}; it needs "
                              + ", ".join(f"{c} [{columns[c]}]" for c in required))
     def _plain(name):
         return "".join(ch for ch in name.lower() if ch.isalnum())
