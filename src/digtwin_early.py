@@ -5,7 +5,6 @@ is one line and exit 130 / 143. A module of its own, importing nothing of digtwi
 both the package and the ``digtwin`` command's launcher (:mod:`digtwin_launch`)."""
 
 import os
-import re
 import signal
 import sys
 
@@ -34,8 +33,9 @@ def early() -> None:
 #: package imported: numba warns (a RuntimeWarning holding a traceback) and goes on with
 #: its default; the command refuses them in one line instead
 ENV_REFUSED = []
-_NUMBA_ENV = re.compile(r"Environment variable '(NUMBA_\w+)' is defined but its associated value '(.*?)' could "
-                        r"not be parsed", re.S)
+#: numba's words for such a variable (matched only when a warning is shown: this module
+#: imports nothing before the signal handlers are in)
+_NUMBA_ENV = r"Environment variable '(NUMBA_\w+)' is defined but its associated value '(.*?)' could not be parsed"
 
 
 def capture_env_warnings() -> None:
@@ -47,7 +47,8 @@ def capture_env_warnings() -> None:
         return
 
     def showwarning(message, category, filename, lineno, file=None, line=None):
-        m = _NUMBA_ENV.search(str(message))
+        import re
+        m = re.search(_NUMBA_ENV, str(message), re.S)
         if m:
             ENV_REFUSED.append((m.group(1), m.group(2)))
             return
