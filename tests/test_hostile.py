@@ -3021,13 +3021,25 @@ def test_twenty_eighth_corpus_a_numba_variable_it_cannot_read_is_one_line():
 def test_twenty_eighth_corpus_figures_are_reproducible(tmp_path, capsys, monkeypatch):
     """The twenty-eighth corpus, F6: the same run twice gave SVGs that differ in their
     date and in every clip-path id (matplotlib salts them at random). The same figure is
-    now the same bytes, PNG and SVG."""
+    now the same bytes, PNG and SVG, and so are the .mat files (SciPy had dated their header)."""
     monkeypatch.chdir(tmp_path)
     for out in ("a", "b"):
         assert _run(["plan", "--out", out], capsys)[0] == 0
-    for name in ("path.svg", "path.png", "profiles.svg", "profiles.png", "trajectory.csv"):
+    for name in ("path.svg", "path.png", "profiles.svg", "profiles.png", "trajectory.csv", "trajectory.mat"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    # the JSON's summary holds the planner's compute time, a measurement of the machine
+    ja, jb = (json.loads((tmp_path / o / "trajectory.json").read_text()) for o in ("a", "b"))
+    assert ja["summary"].pop("compute_time_s") > 0 and jb["summary"].pop("compute_time_s") > 0
+    assert ja == jb
     assert b"<dc:date>" not in (tmp_path / "a" / "path.svg").read_bytes()
+    # SciPy's .mat header holds the time it was written (to the second): digtwin's says who wrote it
+    from scipy.io import loadmat
+    assert loadmat(tmp_path / "a" / "trajectory.mat")["__header__"].startswith(b"MATLAB 5.0 MAT-file")
+    for out in ("s1", "s2"):
+        assert _run(["simulate", "--step", "--to", "0.05,0.142", "--duration", "0.3", "--t-step", "0.1", "--out",
+                     out], capsys)[0] == 0
+    for name in ("simulation.csv", "simulation.mat", "simulation.parquet", "simulation.svg", "rig.toml"):
+        assert (tmp_path / "s1" / name).read_bytes() == (tmp_path / "s2" / name).read_bytes(), name
 
 
 def test_twenty_eighth_corpus_mat_variables_that_cannot_be_columns_are_named(tmp_path, capsys, monkeypatch):

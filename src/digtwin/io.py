@@ -151,13 +151,20 @@ def write_rows_csv(path: str | Path, names, rows, units=None) -> Path:
 
 
 def write_mat(path: str | Path, variables: dict) -> Path:
-    """Write a MATLAB .mat file (v5) atomically."""
+    """Write a MATLAB .mat file (v5) atomically. Its 116-byte header text says who made
+    it instead of when (SciPy writes the time): the same variables are the same bytes."""
     from scipy.io import savemat
 
     def w(tmp):
-        with open(tmp, "wb") as fh:
+        with open(tmp, "w+b") as fh:
             savemat(fh, variables, do_compression=True, oned_as="column")
+            fh.seek(0)
+            fh.write(_MAT_HEADER)
     return atomic_write(path, w)
+
+
+#: the descriptive text of a v5 MAT-file's header (116 bytes, space-padded)
+_MAT_HEADER = b"MATLAB 5.0 MAT-file, Platform: posix, Created by: digtwin".ljust(116)
 
 
 def write_parquet(path: str | Path, names, data, units=None) -> Path:
