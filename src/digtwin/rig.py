@@ -490,21 +490,26 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
     return si
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """`tree` by dotted names. TOML holds "supply.pressure" (a quoted key) and
-    supply.pressure (a dotted key, a table) as two keys: one parameter given both ways is
-    refused, not one of its values dropped."""
+def flatten_tree(tree: Mapping[str, Any], leaf, what: str, prefix: str = "") -> dict[str, Any]:
+    """`tree` by dotted names, down to the entries ``leaf(name, value)`` says are ones.
+    TOML holds "supply.pressure" (a quoted key) and supply.pressure (a dotted key, a
+    table) as two keys: one name given both ways is refused (`what` names its kind), not
+    one of its values dropped. Rig files and spread files read their tables so."""
     flat = {}
     for key, val in tree.items():
         name = prefix + key
-        is_leaf = (not isinstance(val, Mapping)) or "value" in val or name in _SPECS
-        sub = {name: val} if is_leaf else _flatten(val, name + ".")
+        sub = {name: val} if leaf(name, val) else flatten_tree(val, leaf, what, name + ".")
         for n in sub:
             if n in flat:
-                raise ParameterError(f"rig parameter {n} is given twice (as a quoted key \"{n}\" and in a table "
-                                     "or as a dotted key): give it once")
+                raise ParameterError(f"{what} {n} is given twice (as a quoted key \"{n}\" and in a table or as a "
+                                     "dotted key): give it once")
         flat.update(sub)
     return flat
+
+
+def _flatten(tree: Mapping[str, Any]) -> dict[str, Any]:
+    return flatten_tree(tree, lambda name, val: not isinstance(val, Mapping) or "value" in val or name in _SPECS,
+                        "rig parameter")
 
 
 def _build(name: str, flat: Mapping[str, Any], sources: Mapping[str, str], only=None) -> Rig:

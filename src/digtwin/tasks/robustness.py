@@ -25,24 +25,16 @@ from ..units import MM
 __all__ = ["default_spreads", "parse_spreads", "sample_rigs", "run_robustness", "RobustnessResult"]
 
 
-def _flatten_spread(table: dict, known, prefix: str = "") -> dict:
+def _flatten_spread(table: dict, known) -> dict:
     """The [spread] table with its keys dotted: TOML reads an unquoted dotted key
     (horizontal.valve.nominal_flow = 0.5) or a nested table ([spread.masses]) as tables
     within tables, as a rig file's are; an entry is a number or a table holding rel_sd."""
-    out = {}
-    for key, entry in table.items():
-        name = f"{prefix}{key}"
-        if (isinstance(entry, dict) and name not in known and not ({"rel_sd", "source"} & set(entry))
-                and any(k.startswith(name + ".") for k in known)):
-            sub = _flatten_spread(entry, known, name + ".")
-        else:
-            sub = {name: entry}
-        for n in sub:
-            if n in out:
-                raise ParameterError(f"uncertainty: {n} is given twice (as a quoted key \"{n}\" and in a table or "
-                                     "as a dotted key): give it once")
-        out.update(sub)
-    return out
+    from ..rig import flatten_tree
+
+    def leaf(name, entry):
+        return not (isinstance(entry, dict) and name not in known and not ({"rel_sd", "source"} & set(entry))
+                    and any(k.startswith(name + ".") for k in known))
+    return flatten_tree(table, leaf, "uncertainty:")
 
 
 def parse_spreads(tree) -> dict[str, tuple[float, str]]:
