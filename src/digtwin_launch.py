@@ -65,9 +65,13 @@ def main() -> int:
 
 
 def _quiet() -> None:
-    """The run is over: a signal from now on cannot change what it wrote."""
+    """The run is over: a signal from now on cannot change what it wrote, and what the
+    interpreter's shutdown finds to complain of (an atexit callback of a library cut short,
+    Dask's close_clusters on a cluster interrupted while it started) is not the answer:
+    the command's one line has been written."""
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, signal.SIG_IGN)
+    sys.unraisablehook = lambda unraisable: None
 
 
 if __name__ == "__main__":  # pragma: no cover

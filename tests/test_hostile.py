@@ -3057,3 +3057,18 @@ def test_twenty_eighth_corpus_mat_variables_that_cannot_be_columns_are_named(tmp
         code, out, err = _run(["simulate", name], capsys)
         _one_line_error(code, err)
         assert words in err, err
+
+
+def test_twenty_ninth_corpus_shutdown_complaints_stay_off_the_terminal():
+    """The twenty-ninth corpus, F1: a SIGINT while `sweep --workers 2` started its cluster
+    gave the one line, then 29 lines of Dask's atexit callback (close_clusters:
+    AssertionError Status.init). Once the command has answered, what the interpreter's
+    shutdown reports is not shown: here an atexit callback that raises, as Dask's did."""
+    code = ("import atexit, sys\n"
+            "def bad():\n    raise AssertionError('Status.init')\n"
+            "atexit.register(bad)\n"
+            "import digtwin_launch\n"
+            "sys.argv = ['digtwin', 'kinematics', 'forward', '--xp', '0.2', '--xm', '0.142']\n"
+            "raise SystemExit(digtwin_launch.main())\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stderr == "" and "L = (0.9293, -0.0462) m" in r.stdout, r.stderr
