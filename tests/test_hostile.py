@@ -3072,3 +3072,38 @@ def test_twenty_ninth_corpus_shutdown_complaints_stay_off_the_terminal():
             "raise SystemExit(digtwin_launch.main())\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and r.stderr == "" and "L = (0.9293, -0.0462) m" in r.stdout, r.stderr
+
+
+def test_twenty_ninth_corpus_a_wrapping_delay_and_the_sweep_api(tmp_path):
+    """The twenty-ninth corpus, F2-F4: `identify frf --delay 1` fitted (chi2_red 154059),
+    exited 0 and wrote E = 0.48 GPa into the rig file; lhs_points(..., 10**9) ran without a
+    limit (10**7 points took 2.6 GB); grid_points took no unit strings and read True as 1,
+    lhs_points ignored a range's third element, run_chunk raised an unpacking ValueError
+    for a list of points, run_sweep's done / on_rows TypeErrors, sweep_key took any planner."""
+    from digtwin.errors import ParameterError, ParameterTypeError
+    from digtwin.identify import identify_frf
+    from digtwin.identify.workflow import run_experiment
+    from digtwin.tasks.sweep import MAX_POINTS, grid_points, lhs_points, run_chunk, run_sweep, sweep_key
+    rig = digtwin.load_rig()
+    rec = run_experiment(rig, "frf", "tilt")
+    with pytest.raises(ParameterError, match=r"delay = 1 s turns the phase by .* turns over the record's fitted band"):
+        identify_frf(rig, rec, "tilt", delay=1.0)
+    assert MAX_POINTS == 10 ** 6
+    with pytest.raises(ParameterError, match=r"lhs n = 1000000000 is out of range \[1, 1000000\]"):
+        lhs_points({"masses.load_mass": (0, 4)}, 10 ** 9)
+    with pytest.raises(ParameterError, match="must be a pair"):
+        lhs_points({"masses.load_mass": (0, 4, 5)}, 3)
+    pts = lhs_points({"masses.load_mass": ("0 kg", "4 kg")}, 4)
+    assert sorted(int(p["masses.load_mass"]) for p in pts) == [0, 1, 2, 3]      # one in each stratum
+    assert grid_points({"masses.load_mass": ["2 kg", 3]}) == [{"masses.load_mass": 2.0}, {"masses.load_mass": 3.0}]
+    with pytest.raises(ParameterTypeError, match="holds booleans"):
+        grid_points({"masses.load_mass": [True]})
+    with pytest.raises(ParameterError, match="more than a sweep takes"):
+        grid_points({"masses.load_mass": np.linspace(0, 4, 1001), "masses.beam_mass": np.linspace(100, 110, 1001)})
+    with pytest.raises(ParameterTypeError, match=r"points = .* must be a list of \(index"):
+        run_chunk(rig, {}, [{"masses.load_mass": 0.0}])
+    for kw, words in ((dict(done=5), "done = 5"), (dict(on_rows=3), "on_rows = 3")):
+        with pytest.raises(ParameterTypeError, match=words):
+            run_sweep(rig, {}, [{"masses.load_mass": 0.0}], **kw)
+    with pytest.raises(ParameterError, match="planner = 'bogus'"):
+        sweep_key(rig, {}, [], "bogus", "feedforward")

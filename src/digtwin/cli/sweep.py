@@ -10,7 +10,7 @@ from ._common import _UsageError, _command_line, _emit, _rig, _whole, _write_sum
 
 _FIXED_NOTE = "(a KEY=VALUE without a range is a fixed override of the rig)"
 #: the most points one sweep takes (its point list, rows and resume key are held in memory)
-_MAX_POINTS = 1_000_000
+from ..tasks.sweep import MAX_POINTS as _MAX_POINTS   # one limit, the API's
 
 
 def _axis_values(name: str, text: str):

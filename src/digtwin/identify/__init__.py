@@ -195,6 +195,15 @@ def identify_frf(rig, data: dict, actuator: str, pose=None, *, delay=None, fit_v
                              f"frequency at pi/T = {np.pi / T:.3g} rad/s, below the record's fitted band "
                              f"(to {fit.band_[1]:.0f} rad/s): hold must be at most {np.pi / fit.band_[1]:.3g} s "
                              "(or leave it out to take the record's sample time)")
+    from .frf import DELAY_ESTIMATE, MAX_DELAY_TURNS
+    if delay is not None and delay != DELAY_ESTIMATE and float(delay) * fit.band_[1] > 2 * np.pi * MAX_DELAY_TURNS:
+        # a pure delay turns the phase by w tau: over many turns across the band the fit
+        # lands anywhere (its chi-square is then no guide), and no servo loop lags so long
+        turns = float(delay) * fit.band_[1] / (2 * np.pi)
+        raise ParameterError(f"delay = {float(delay):g} s turns the phase by {turns:.3g} turns over the record's "
+                             f"fitted band (to {fit.band_[1]:.0f} rad/s), more than the {MAX_DELAY_TURNS:g} a fit "
+                             f"can follow: a loop's delay is some ms; give at most "
+                             f"{2 * np.pi * MAX_DELAY_TURNS / fit.band_[1] * 1e3:.3g} ms, or 'estimate'")
     (xp, xm), note = record_pose(rig, data, actuator, "y", pose)
     k = 0 if actuator == "horizontal" else 1
     from ..statics import max_speeds

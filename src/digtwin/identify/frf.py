@@ -197,6 +197,9 @@ def _model(w, g, w0, beta, pole, valve_wn, valve_zeta, hold, delay):
 #: the longest pure delay the fit takes [s]: a loop's delay (computation, transport, a
 #: logger's lag) is some ms; one of a second is no servo loop's
 MAX_DELAY = 1.0
+#: the most full turns of phase a declared pure delay may take over the fitted band (a
+#: 1 ms loop's band reaches about 1260 rad/s: 50 ms): beyond, the fit follows nothing
+MAX_DELAY_TURNS = 10.0
 #: the fit's options for a pure delay
 DELAY_ESTIMATE = "estimate"
 #: a fit explains a record when its reduced chi-square is at most this (the threshold at

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DigtwinError, ParameterError
+from ..errors import DigtwinError, ParameterError, ParameterTypeError
 
 __all__ = ["SweepParameter", "sweep_parameter", "grid_points", "lhs_points", "run_chunk", "run_sweep",
            "METRICS", "sweep_key"]
@@ -99,28 +99,54 @@ def sweep_parameter(name: str) -> SweepParameter:
 
 
 def grid_points(axes: dict) -> list[dict]:
-    """Every combination of `axes` ``{name: SI values}``, the first name varying slowest."""
+    """Every combination of `axes` ``{name: values}`` (SI numbers, or strings with a
+    unit), the first name varying slowest."""
+    from collections.abc import Mapping
+    from .._args import real_array
+    if not isinstance(axes, Mapping):
+        raise ParameterTypeError(f"axes = {axes!r:.60} must be a mapping {{parameter: values}}")
     names = list(axes)
+    values = {}
     for n in names:
         p = sweep_parameter(n)
-        for v in np.asarray(axes[n], float).ravel():
+        if isinstance(axes[n], str):
+            raise ParameterError(f"sweep axis {n} = {axes[n]!r:.60} must be a list of values (the CLI's START:STOP:N "
+                                 "is the CLI's)")
+        values[n] = real_array(axes[n], f"sweep axis {n}", p.si).ravel()
+        if values[n].size == 0:
+            raise ParameterError(f"sweep axis {n} has no values")
+        for v in values[n]:
             p.check(v, f"sweep axis {n}")
-    mesh = np.meshgrid(*[np.asarray(axes[n], float) for n in names], indexing="ij")
+    size = int(np.prod([values[n].size for n in names])) if names else 0
+    if size > MAX_POINTS:
+        raise ParameterError(f"the grid has {size:,} points ({' x '.join(str(values[n].size) for n in names)}), more "
+                             f"than a sweep takes ({MAX_POINTS:,}): fewer values per axis, or lhs_points")
+    mesh = np.meshgrid(*[values[n] for n in names], indexing="ij")
     flat = [m.ravel() for m in mesh]
     return [{n: float(f[i]) for n, f in zip(names, flat)} for i in range(flat[0].size if flat else 0)]
+
+
+#: the most points a sweep may have (the CLI's --lhs and grid limit): each is a row, a plan
+#: and a run
+MAX_POINTS = 10 ** 6
 
 
 def lhs_points(ranges: dict, n: int, seed: int = 0) -> list[dict]:
     """`n` points of a Latin hypercube (scipy.stats.qmc, seeded) over `ranges`
     ``{name: (lo, hi)}`` (SI): each parameter's range cut into n strata, one point in each."""
+    from collections.abc import Mapping
     from scipy.stats import qmc
+    from .._args import real, whole
+    if not isinstance(ranges, Mapping) or not ranges:
+        raise ParameterError(f"ranges = {ranges!r:.60} must be a non-empty mapping {{parameter: (lo, hi)}}")
     names = list(ranges)
     for name in names:
-        sweep_parameter(name)
-    if not isinstance(n, (int, np.integer)) or n < 1:
-        raise ParameterError(f"lhs n = {n!r} must be a whole number >= 1")
-    lo = np.array([ranges[k][0] for k in names], float)
-    hi = np.array([ranges[k][1] for k in names], float)
+        r = ranges[name]
+        if isinstance(r, str) or not hasattr(r, "__len__") or len(r) != 2:
+            raise ParameterError(f"sweep range {name} = {r!r:.60} must be a pair (lo, hi)")
+    n = whole(n, "lhs n", 1, MAX_POINTS)     # the points are kept, each a row: the CLI's --lhs limit
+    lo = np.array([real(ranges[k][0], f"sweep range {k} lo", sweep_parameter(k).si) for k in names], float)
+    hi = np.array([real(ranges[k][1], f"sweep range {k} hi", sweep_parameter(k).si) for k in names], float)
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
         raise ParameterError("every --range must be LO:HI with LO < HI, both finite")
     for k, a, b in zip(names, lo, hi):
@@ -133,6 +159,10 @@ def lhs_points(ranges: dict, n: int, seed: int = 0) -> list[dict]:
 
 def sweep_key(rig, task_tree: dict, points: list[dict], planner: str, controller: str) -> str:
     """A digest of what the rows depend on: resuming adds rows only to the same sweep."""
+    from ..control import make_controller
+    make_controller(controller)                   # a name that runs nothing keys nothing
+    if planner not in ("optimal", "thesis"):
+        raise ParameterError(f"planner = {planner!r} must be 'optimal' or 'thesis'")
     h = hashlib.sha256()
     h.update(json.dumps({k: (v if isinstance(v, str) else repr(float(v))) for k, v in rig.values().items()},
                         sort_keys=True).encode())
@@ -168,6 +198,10 @@ def run_chunk(rig, task_tree: dict, points: list, planner: str = "optimal", cont
     from ..trajectory import plan
     from ..trajectory.task import task_from_dict
     from ..trajectory.task import default_limits
+    from collections.abc import Mapping
+    if not isinstance(points, (list, tuple)) or not all(
+            isinstance(p, (list, tuple)) and len(p) == 2 and isinstance(p[1], Mapping) for p in points):
+        raise ParameterTypeError(f"points = {points!r:.60} must be a list of (index, {{parameter: SI value}}) pairs")
     rows, groups, plans, tasks = {}, {}, {}, {}
     ctl = make_controller(controller)
     tree_key = json.dumps(task_tree, sort_keys=True, default=str)     # once, not per point
@@ -322,7 +356,14 @@ def run_sweep(rig, task_tree: dict, points: list[dict], *, planner: str = "optim
         raise ParameterError(f"chunk = {chunk!r} must be a whole number >= 1")
     if any("controller.sample_time" not in p for p in points) or not points:
         check_sampled(rig.controller.sample_time, "the rig's ")      # the period of the points that keep it
-    done = set(int(i) for i in done)
+    try:
+        done = set(int(i) for i in done)
+    except (TypeError, ValueError):
+        raise ParameterTypeError(f"done = {done!r:.60} must be the indexes of the points already done "
+                                 "(whole numbers)") from None
+    for name, f in (("on_rows", on_rows), ("progress", progress)):
+        if f is not None and not callable(f):
+            raise ParameterTypeError(f"{name} = {f!r:.60} must be a function (or None)")
     todo = [(i, p) for i, p in enumerate(points) if i not in done]
     total, finished, out = len(todo), 0, []
     parts = _chunks(todo, chunk)
