@@ -3107,3 +3107,23 @@ def test_twenty_ninth_corpus_a_wrapping_delay_and_the_sweep_api(tmp_path):
             run_sweep(rig, {}, [{"masses.load_mass": 0.0}], **kw)
     with pytest.raises(ParameterError, match="planner = 'bogus'"):
         sweep_key(rig, {}, [], "bogus", "feedforward")
+
+
+def test_twenty_ninth_corpus_a_soil_variation_needs_a_soil():
+    """The twenty-ninth corpus, F8: run_cycles(rig, cycles=2, soil_variation=0.5) without
+    a soil gave the default numbers exactly (the variation ignored; the CLI refuses it),
+    the API allowed up to 1 where the CLI allows 0.9, and sample_rigs took failed='x'."""
+    from digtwin.errors import ParameterError, ParameterTypeError
+    from digtwin.tasks.cycles import SOIL_VARIATION_MAX, run_cycles
+    from digtwin.tasks.robustness import default_spreads, run_robustness, sample_rigs
+    rig = digtwin.load_rig()
+    with pytest.raises(ParameterError, match=r"soil_variation = 0\.5 varies the soil .* but soil is None"):
+        run_cycles(rig, cycles=2, soil_variation=0.5)
+    with pytest.raises(ParameterError, match="but soil is None"):
+        run_robustness(rig, runs=2, cycles=2, soil_variation=0.5)
+    from digtwin.plant.soil import Soil
+    assert SOIL_VARIATION_MAX == 0.9
+    with pytest.raises(ParameterError, match=r"soil_variation = 0\.95 is out of range \[0, 0\.9\]"):
+        run_cycles(rig, cycles=2, soil=Soil.default(), soil_variation=0.95)
+    with pytest.raises(ParameterTypeError, match="failed = 'x' must be a list"):
+        sample_rigs(rig, default_spreads(), 2, failed="x")

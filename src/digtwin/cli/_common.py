@@ -340,7 +340,9 @@ def _cycle_options(p):
     p.add_argument("--cycles", type=_int_type(1, 1000, "a number of cycles"), default=1, help="dig cycles in a row on the same rig (default 1)")
     p.add_argument("--sensor-noise", action="store_true",
                    help="position sensors with noise (5 um rms) and 16-bit quantisation, in the loop")
-    p.add_argument("--soil-variation", type=_float_type(0.0, 0.9, "a relative variation", "-"), default=None,
+    from ..tasks.cycles import SOIL_VARIATION_MAX
+    p.add_argument("--soil-variation", type=_float_type(0.0, SOIL_VARIATION_MAX, "a relative variation", "-"),
+                   default=None,
                    help="with soil and --cycles: the cycle-to-cycle variation of its cohesion and density "
                         "(default 0.2: +-20 %%)")
 

@@ -161,7 +161,7 @@ def _dig_cycles(args, rig, task, soil):
     bar, update = _progress_bar("dig cycles")
     try:
         res = run_cycles(rig, task, controller=args.controller, cycles=args.cycles, planner=args.planner, soil=soil,
-                         soil_variation=_soil_variation(args), sensor_noise=_sensor_noise(args), learned=learned,
+                         soil_variation=_soil_variation(args, None), sensor_noise=_sensor_noise(args), learned=learned,
                          learned_plan=digest if isinstance(digest, str) else None, progress=update,
                          learned_limits=_learned_limits(args, meta, task, rig) if learned is not None else None)
     except ParameterError as exc:

@@ -188,7 +188,7 @@ def replan_scale(design, sim, ref, theta, leakage, axis: int, margin: float = 0.
 
 
 def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None, planner: str = "optimal",
-               soil=None, soil_variation: float = 0.2, sensor_noise: SensorNoise | None = SensorNoise(),
+               soil=None, soil_variation: float | None = None, sensor_noise: SensorNoise | None = SensorNoise(),
                seed: int = 0, learned=None, learned_plan: str | None = None, replan: bool = True,
                gamma: float = 0.7, progress=None, learned_limits=None) -> CyclesResult:
     """Run `cycles` dig cycles on `rig` (the machine) with a controller and a plan made
@@ -201,7 +201,8 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     ----------
     controller : "ilc", another controller name, or a Controller (repeated, no learning)
     soil, soil_variation : the task's soil and its cycle-to-cycle variation (cohesion and
-        density each by a uniform factor in 1 +- `soil_variation`)
+        density each by a uniform factor in 1 +- `soil_variation`, default 0.2, at most
+        SOIL_VARIATION_MAX); a variation given without a soil is refused (nothing to vary)
     sensor_noise : SensorNoise or None; enters the loop and the measured error
     learned : a correction from an earlier session, (t0, dt, (n, 2) A), to start from
     learned_plan : the :func:`plan_digest` of the plan `learned` was learned on (the
@@ -223,11 +224,7 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
     if learned_limits is not None and learned is None:
         raise ParameterError("learned_limits are the limits a learned correction was learned on: they go with "
                              "learned (give both, or plan the task with its own limits)")
-    seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise)
-    from ..plant.soil import Soil
-    if soil is not None and not isinstance(soil, Soil):
-        raise ParameterTypeError(f"soil = {soil!r:.40} must be a digtwin.plant.soil.Soil (e.g. Soil.default()) "
-                                 "or None (the CLI's --soil fee is Soil.default())")
+    seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise, soil)
     if learned is not None:
         ok = isinstance(learned, (tuple, list)) and len(learned) == 3
         tab = np.asarray(learned[2]) if ok else None
@@ -416,14 +413,28 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
                         replanned if learning and correction is not None else None)
 
 
-def check_cycle_args(seed, soil_variation, sensor_noise) -> tuple:
-    """``(seed, soil_variation)`` checked, and `sensor_noise` a SensorNoise or None: the
-    arguments the cycles take (run_robustness checks them before drawing any rig)."""
+#: the largest cycle-to-cycle soil variation (a factor in 1 +- it on cohesion and density;
+#: the CLI's --soil-variation too): at 1 a soil could lose all its cohesion
+SOIL_VARIATION_MAX = 0.9
+
+
+def check_cycle_args(seed, soil_variation, sensor_noise, soil=None) -> tuple:
+    """``(seed, soil_variation)`` checked (a variation of None is the default 0.2; one
+    given without a `soil` is refused: there is nothing to vary), `sensor_noise` a
+    SensorNoise or None and `soil` a Soil or None: the arguments the cycles take
+    (run_robustness checks them before drawing any rig)."""
     from .._args import real, whole
     from ..errors import ParameterTypeError
-    soil_variation = real(soil_variation, "soil_variation", "-", 0.0, 1.0)
-    if not (0.0 <= soil_variation < 1.0):
-        raise ParameterError(f"soil_variation = {soil_variation!r} must be in [0, 1)")
+    from ..plant.soil import Soil
+    if soil is not None and not isinstance(soil, Soil):
+        raise ParameterTypeError(f"soil = {soil!r:.40} must be a digtwin.plant.soil.Soil (e.g. Soil.default()) "
+                                 "or None (the CLI's --soil fee is Soil.default())")
+    if soil_variation is not None and soil is None:
+        raise ParameterError(f"soil_variation = {soil_variation!r:.40} varies the soil from one cycle to the next, but "
+                             "soil is None (no soil): give soil (e.g. digtwin.plant.soil.Soil.default()) or leave "
+                             "soil_variation out")
+    soil_variation = real(0.2 if soil_variation is None else soil_variation, "soil_variation", "-", 0.0,
+                          SOIL_VARIATION_MAX)
     if sensor_noise is not None and not isinstance(sensor_noise, SensorNoise):
         raise ParameterTypeError(f"sensor_noise = {sensor_noise!r:.40} must be a digtwin.tasks.cycles.SensorNoise "
                                  "or None")

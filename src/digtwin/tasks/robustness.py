@@ -121,6 +121,8 @@ def sample_rigs(rig, spreads, runs: int, seed: int = 0, failed: list | None = No
     spreads = as_spreads(spreads)
     runs = whole(runs, "runs", 1)
     seed = whole(seed, "seed", 0)
+    if failed is not None and not isinstance(failed, list):
+        raise ParameterTypeError(f"failed = {failed!r:.40} must be a list (the failed samples are appended) or None")
     names = list(spreads)
     sd = np.array([spreads[n][0] for n in names])
     rng = np.random.default_rng(seed)
@@ -332,8 +334,8 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
     runs = whole(runs, "runs", 2)
     cycles = whole(cycles, "cycles", 1, 1000)
     _check_run_memory(runs, cycles)
-    given_variation = soil_variation
-    seed, soil_variation = check_cycle_args(seed, 0.2 if soil_variation is None else soil_variation, sensor_noise)
+    given_variation = soil_variation      # None: the cycles' default; passed on as given
+    seed, soil_variation = check_cycle_args(seed, soil_variation, sensor_noise, soil)
     if controller == "ilc" and cycles == 1:
         raise ParameterError("controller 'ilc' learns from one cycle to the next: give cycles = 2 or more "
                              "(--cycles N)")
@@ -359,7 +361,7 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
         # soil variation): a feedforward cycle had been shown as the 'nominal' of an ILC run
         from .cycles import run_cycles
         crn = run_cycles(rig, task, controller=controller, cycles=cycles, design=rig, planner=planner, soil=soil,
-                         soil_variation=soil_variation, sensor_noise=sensor_noise, seed=seed + runs)
+                         soil_variation=given_variation, sensor_noise=sensor_noise, seed=seed + runs)
         nominal = crn.simulation
         nominal_max = {a: crn.cycles[-1][a]["max_error_mm"] for a in ("horizontal", "tilt")}
     else:
@@ -423,7 +425,7 @@ def run_robustness(rig, task=None, *, spreads=None, runs: int = 100, seed: int =
             if multi:
                 from .cycles import run_cycles
                 cr = run_cycles(r, task, controller=controller, cycles=cycles, design=rig, planner=planner,
-                                soil=soil, soil_variation=soil_variation, sensor_noise=sensor_noise, seed=seed + i)
+                                soil=soil, soil_variation=given_variation, sensor_noise=sensor_noise, seed=seed + i)
                 e = cr.errors()
                 # what its cycles showed (the oil, the supply, the valves) and where they re-planned
                 seen[i] = [w for w in cr.warnings if w not in held[i]]
