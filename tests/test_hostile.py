@@ -3127,3 +3127,40 @@ def test_twenty_ninth_corpus_a_soil_variation_needs_a_soil():
         run_cycles(rig, cycles=2, soil=Soil.default(), soil_variation=0.95)
     with pytest.raises(ParameterTypeError, match="failed = 'x' must be a list"):
         sample_rigs(rig, default_spreads(), 2, failed="x")
+
+
+def test_twenty_ninth_corpus_result_and_task_arguments_are_named():
+    """The twenty-ninth corpus, F5-F7, F9: SimulationResult.against(None / "x") and
+    .table("xp") / table(["bogus"]) raised AttributeError / KeyError; run_dig(controller=None)
+    and run_dig(trajectory="x") AttributeError; SensorNoise(std=(-1, 0)) numpy's "scale < 0",
+    (1e-6,) IndexError and NaN an error about the reference; run_cycles(design="x") named rig;
+    Reference(0, "1 ms", table) a numpy TypeError. Each is a digtwin error naming it."""
+    from digtwin.errors import ParameterError, ParameterTypeError
+    from digtwin.tasks.cycles import SensorNoise, run_cycles
+    from digtwin.tasks.dig import run_dig
+    rig = digtwin.load_rig()
+    ref = Reference.step(rig, xp0=0.02, xm0=0.142, xp1=0.03, t_step=0.05, duration=0.1)
+    res = digtwin.simulate(rig, ref)
+    for bad in (None, "x", res):
+        with pytest.raises(ParameterTypeError, match="must be a digtwin.reference.Reference"):
+            res.against(bad)
+    assert np.allclose(res.against(ref).error_p, res.error_p)
+    with pytest.raises(ParameterTypeError, match="must be a list of series names"):
+        res.table("xp")
+    with pytest.raises(ParameterError, match="'bogus' is not a series of this run"):
+        res.table(["bogus"])
+    names, arr = res.table(["t", "xp"])
+    assert arr.shape == (res.t.size, 2)
+    with pytest.raises(ParameterTypeError, match="controller = None"):
+        run_dig(rig, controller=None)
+    with pytest.raises(ParameterTypeError, match="trajectory = 'x'"):
+        run_dig(rig, trajectory="x")
+    for std in ((-1, 0), (1e-6,), (float("nan"), 0)):
+        with pytest.raises((ParameterError, ParameterTypeError), match="SensorNoise std"):
+            SensorNoise(std=std)
+    with pytest.raises(ParameterTypeError, match="design = 'x'"):
+        run_cycles(rig, cycles=2, design="x")
+    r = Reference(0.0, "1 ms", np.zeros((5, 8)))
+    assert r.dt == pytest.approx(1e-3)
+    with pytest.raises(ParameterTypeError, match=r"Reference table = an array of shape \(5, 3\)"):
+        Reference(0.0, 1e-3, np.zeros((5, 3)))

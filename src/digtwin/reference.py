@@ -33,6 +33,10 @@ DIG_LIKE_POINTS = ((0.75, 0.0), (0.80, -0.25), (1.00, -0.28), (1.05, -0.10), (0.
 SNAP = 1e-3
 
 
+def _shown(table) -> str:
+    return f"an array of shape {table.shape} ({table.dtype})" if isinstance(table, np.ndarray) else f"{table!r:.40}"
+
+
 @dataclass(frozen=True)
 class Reference:
     """Piston references on a uniform grid (SI).
@@ -45,6 +49,16 @@ class Reference:
     table: np.ndarray
     #: what the resampling did that the run should say (a gap bridged by a straight line)
     notes: tuple = ()
+
+    def __post_init__(self):
+        from ._args import real
+        object.__setattr__(self, "t0", real(self.t0, "Reference t0", "s"))
+        object.__setattr__(self, "dt", real(self.dt, "Reference dt", "s", 0.0, None, open_lo=True))
+        table = self.table
+        if not (isinstance(table, np.ndarray) and table.ndim == 2 and table.shape[1] == 8 and table.shape[0] >= 1
+                and table.dtype.kind in "iuf"):
+            raise ParameterTypeError(f"Reference table = {_shown(table)} must be an (n, 8) array of numbers: xp, xm "
+                                     "[m], vp, vm [m/s], ap, am [m/s^2], wh, wt [A]")
 
     @property
     def t(self) -> np.ndarray:

@@ -625,6 +625,10 @@ class SimulationResult:
         samples, everything else as it was. Where the loop was given a shifted reference
         (a noisy sensor's r - n), the plan's error is the true one."""
         import copy
+        from .reference import Reference
+        if not isinstance(reference, Reference):
+            raise ParameterTypeError(f"reference = {reference!r:.60} must be a digtwin.reference.Reference (e.g. "
+                                     "digtwin.reference.as_reference(rig, trajectory))")
         rows = reference.at(self.t)
         out = copy.copy(self)
         out._series = dict(self._series)
@@ -736,7 +740,14 @@ class SimulationResult:
     def table(self, names=None):
         """``(names, 2-D array)`` of the series, for export."""
         series = self.series
+        if names is not None and (isinstance(names, str) or not hasattr(names, "__iter__")):
+            raise ParameterTypeError(f"names = {names!r:.60} must be a list of series names (e.g. ['t', 'xp'])")
         names = [n for n in SERIES_UNITS if n in series] if names is None else list(names)
+        unknown = [n for n in names if n not in series]
+        if unknown or not names:
+            raise ParameterError(f"names = {names!r:.60}: " + (f"{unknown[0]!r} is not a series of this run"
+                                                                if unknown else "give one or more series")
+                                 + f" (allowed: {', '.join(series)})")
         return names, np.column_stack([series[n] for n in names])
 
 

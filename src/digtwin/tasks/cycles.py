@@ -53,6 +53,15 @@ class SensorNoise:
     std: tuple = (5e-6, 5e-6)
     step: tuple = (0.400 / 65536, 0.284 / 65536)
 
+    def __post_init__(self):
+        from .._args import real_array
+        for name in ("std", "step"):
+            v = real_array(getattr(self, name), f"SensorNoise {name}", "m")
+            if v.shape != (2,) or not np.all(v >= 0):
+                raise ParameterError(f"SensorNoise {name} = {getattr(self, name)!r:.60} must be two lengths >= 0 [m] "
+                                     "(horizontal, tilt)")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+
     def sample(self, rng, n: int) -> np.ndarray:
         """(n, 2) errors [m] of the measured positions."""
         out = np.empty((n, 2))
@@ -232,7 +241,9 @@ def run_cycles(rig, task=None, *, controller="ilc", cycles: int = 5, design=None
             raise ParameterTypeError(f"learned = {' '.join(repr(learned).split())[:60]} must be (t0 [s], dt [s], (n, 2) "
                                      "array of currents "
                                      "[A]): a result's learned correction (CyclesResult.learned)")
-    design = rig if design is None else design
+    from .._args import require_rig
+    require_rig(rig)
+    design = rig if design is None else require_rig(design, "design")
     task = default_dig_task(design) if task is None else task
     learning = controller == "ilc"
     if learning:

@@ -109,7 +109,14 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
     if planner not in ("optimal", "thesis"):
         raise ParameterError(f"planner = {planner!r} is not known: choose 'optimal' or 'thesis'")
     task = default_dig_task(rig) if task is None else task
+    from ..errors import ParameterTypeError
+    from ..trajectory import Trajectory
+    if not isinstance(controller, (str, Controller)):
+        raise ParameterTypeError(f"controller = {controller!r:.60} must be a controller name "
+                                 "(e.g. 'feedforward') or a digtwin.control.Controller")
     ctl = make_controller(controller) if isinstance(controller, str) else controller
+    if trajectory is not None and not isinstance(trajectory, Trajectory):
+        raise ParameterTypeError(f"trajectory = {trajectory!r:.60} must be a digtwin Trajectory (digtwin.plan) or None")
     if trajectory is not None and (trajectory.task is not task or trajectory.rig is not rig):
         raise ParameterError("trajectory must be the plan of this task on this rig (digtwin.plan(rig, task))")
     traj = plan(rig, task, method=planner) if trajectory is None else trajectory
