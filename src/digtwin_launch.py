@@ -17,10 +17,12 @@ _SEEN = []
 
 
 def on_signal(signum, frame):
-    """SIGINT or SIGTERM before the command's own handlers take over: the first raises,
-    a second (of either kind) is only noted, so that it cannot replace the first's
-    answer (a SIGTERM's 143 turned into 130 by a Ctrl-C 1 ms later)."""
-    if not _SEEN:
+    """SIGINT or SIGTERM before the command's own handlers take over (or after they are
+    put back): the first raises, a second (of either kind) is only noted, so that it
+    cannot replace the first's answer (a SIGTERM's 143 turned into 130 by a Ctrl-C 1 ms
+    later), nor can one that comes after the command answered a signal itself."""
+    cli = sys.modules.get("digtwin.cli")
+    if not _SEEN and not getattr(cli, "_PENDING", None):      # (the command answered one already)
         _SEEN.append(signum)
         raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
 

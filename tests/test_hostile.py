@@ -1358,7 +1358,7 @@ def test_thirteenth_corpus_finds(tmp_path, capsys):
     from digtwin.io import read_learned, write_learned
     lf = tmp_path / "l.json"
     write_learned(lf, (0.0, 1e-3, np.zeros((3, 2))), {"cycles": -3})
-    with pytest.raises(digtwin.ParameterError, match="cycles = -3 must be a whole number >= 1"):
+    with pytest.raises(digtwin.ParameterError, match="cycles = -3 must be a whole number in \\[1"):
         read_learned(lf)
     write_learned(lf, (0.0, 1e-3, np.zeros((3, 2))), {"plan_sha256": "abc"})
     with pytest.raises(digtwin.ParameterError, match="plan_sha256 = 'abc' must be the 64 hex digits"):
@@ -3164,3 +3164,29 @@ def test_twenty_ninth_corpus_result_and_task_arguments_are_named():
     assert r.dt == pytest.approx(1e-3)
     with pytest.raises(ParameterTypeError, match=r"Reference table = an array of shape \(5, 3\)"):
         Reference(0.0, 1e-3, np.zeros((5, 3)))
+
+
+def test_twenty_ninth_corpus_a_plan_of_days_and_a_learned_file_of_1e30_cycles(tmp_path, capsys):
+    """The twenty-ninth corpus, F10 and F12: a valve of 1e-9 l/min failed inside the
+    planner ("optimal trajectory misses setpoint 9 by 5.41e-06 m"), one of 1e-6 l/min
+    planned a cycle of 584 days; a learned file saying cycles = 10**30 was taken (and
+    written back + 2). A task that takes more than a day at its velocity limits is refused
+    before planning, naming them; a learned file's cycles are held to 1e9."""
+    from digtwin.errors import ParameterError
+    from digtwin.trajectory.plan import MAX_PLAN_DURATION
+    for flow in ("1e-9", "1e-6"):
+        code, out, err = _run(["plan", "--set", f"horizontal.valve.nominal_flow={flow}"], capsys)
+        _one_line_error(code, err)
+        assert "at its velocity limits (horizontal" in err and "more than a plan may (86400 s, a day)" in err, err
+    assert MAX_PLAN_DURATION == 86400.0
+    from digtwin.io import read_learned
+    f = tmp_path / "l.json"
+    from digtwin.io import _LEARNED_COLUMNS
+    tree = {"format": "digtwin learned feedforward", "t0_s": 0.0, "dt_s": 1e-3, "columns": _LEARNED_COLUMNS,
+            "current_A": [[0.0, 0.0], [0.0, 0.0]], "cycles": 10 ** 30}
+    f.write_text(json.dumps(tree))
+    with pytest.raises(ParameterError, match=r"cycles = 1000000000000000000000000000000 must be a whole number in \[1, "
+                                             r"1e\+09\]"):
+        read_learned(f)
+    f.write_text(json.dumps({**tree, "cycles": 12}))
+    read_learned(f)

@@ -601,6 +601,11 @@ def write_learned(path: str | Path, correction, meta: dict | None = None) -> Pat
                              "current_A": table.tolist(), **(meta or {})})
 
 
+#: the most cycles a learned file may say it was learned over (a cycle a minute for
+#: two thousand years; more is an edit)
+LEARNED_CYCLES_MAX = 10 ** 9
+
+
 def read_learned(path: str | Path, task: str | None = None, meta: dict | None = None):
     """``(t0, dt, (n, 2) A)`` from a file :func:`write_learned` wrote; ParameterError if
     it is not one, or (`task`: a task's name) if it was learned on another task. `meta`,
@@ -622,9 +627,9 @@ def read_learned(path: str | Path, task: str | None = None, meta: dict | None = 
                              f"{task!r}: give another file (or none, to learn afresh)")
     from ._args import learned_correction
     cyc = tree.get("cycles", 1)
-    if isinstance(cyc, bool) or not isinstance(cyc, int) or cyc < 1:
-        raise ParameterError(f"learned file {str(path)!r}: cycles = {cyc!r} must be a whole number >= 1 (the cycles "
-                             "it was learned over; edited?)")
+    if isinstance(cyc, bool) or not isinstance(cyc, int) or not 1 <= cyc <= LEARNED_CYCLES_MAX:
+        raise ParameterError(f"learned file {str(path)!r}: cycles = {cyc!r:.40} must be a whole number in [1, "
+                             f"{LEARNED_CYCLES_MAX:g}] (the cycles it was learned over; edited?)")
     for key in ("rig", "task"):
         if key in tree and not isinstance(tree[key], str):
             raise ParameterError(f"learned file {str(path)!r}: {key} = {tree[key]!r:.40} must be a name (text)")

@@ -13,6 +13,29 @@ __all__ = ["plan", "PLANNERS"]
 PLANNERS = {"thesis": plan_thesis, "optimal": plan_optimal}
 
 
+#: the longest plan a task may have [s]: a day (the dig cycle takes 14 s; limits at the
+#: allowed thousandth of the rig's defaults make hours); beyond, the planner's time grid
+#: loses the setpoints' millimetres, and a valve or limit that slow is a typo or a unit
+MAX_PLAN_DURATION = 86400.0
+
+
+def _check_duration(rig, task) -> None:
+    """Refuse, before planning, a task whose setpoints the velocity limits cannot join
+    within MAX_PLAN_DURATION: its shortest time is at least the sum over the segments of
+    the slower piston's travel over its velocity limit."""
+    import numpy as np
+    d = np.abs(np.diff(np.asarray(task.pistons, float), axis=0))
+    v = np.asarray(task.limits.velocity, float)
+    least = float(np.sum(np.max(d / v, axis=1))) if d.size else 0.0
+    if least > MAX_PLAN_DURATION:
+        k = int(np.argmax(np.sum(d / v, axis=0)))
+        axis = ("horizontal", "tilt")[k]
+        raise ParameterError(f"the task takes at least {least:.4g} s ({least / 86400:.3g} days) at its velocity "
+                             f"limits ({axis} {v[k]:.3g} m/s, from the rig's {axis} valve unless the task sets it), "
+                             f"more than a plan may ({MAX_PLAN_DURATION:g} s, a day): a valve's nominal_flow or a "
+                             "velocity limit that small is a typo or a unit")
+
+
 def plan(rig, task, method: str = "optimal", **kwargs):
     """Plan a trajectory for `task` on `rig`.
 
@@ -52,6 +75,7 @@ def plan(rig, task, method: str = "optimal", **kwargs):
     if bad:
         raise ParameterError(f"plan(..., {bad[0]}=...) is not an option of the {method} planner"
                              + (f": it takes {', '.join(known)}" if known else ": it takes none"))
+    _check_duration(rig, task)
     traj = planner(rig, task, **kwargs)
     sps = task.setpoints
     unused = [i for i in range(1, len(sps) - 1) if sps[i].blend > 0
