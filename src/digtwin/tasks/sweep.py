@@ -157,12 +157,18 @@ def lhs_points(ranges: dict, n: int, seed: int = 0) -> list[dict]:
     return [{k: float(x[i, j]) for j, k in enumerate(names)} for i in range(int(n))]
 
 
+def _check_names(planner, controller) -> None:
+    """The planner and the controller of a sweep's points: names the runs take."""
+    from ..control import make_controller
+    from ..trajectory import PLANNERS
+    make_controller(controller)
+    if planner not in PLANNERS:
+        raise ParameterError(f"planner = {planner!r:.40} must be one of {', '.join(map(repr, sorted(PLANNERS)))}")
+
+
 def sweep_key(rig, task_tree: dict, points: list[dict], planner: str, controller: str) -> str:
     """A digest of what the rows depend on: resuming adds rows only to the same sweep."""
-    from ..control import make_controller
-    make_controller(controller)                   # a name that runs nothing keys nothing
-    if planner not in ("optimal", "thesis"):
-        raise ParameterError(f"planner = {planner!r} must be 'optimal' or 'thesis'")
+    _check_names(planner, controller)             # a name that runs nothing keys nothing
     h = hashlib.sha256()
     h.update(json.dumps({k: (v if isinstance(v, str) else repr(float(v))) for k, v in rig.values().items()},
                         sort_keys=True).encode())
@@ -348,10 +354,7 @@ def run_sweep(rig, task_tree: dict, points: list[dict], *, planner: str = "optim
     points; here (``client`` None) or on a Dask cluster (a ``distributed.Client``).
     `on_rows(rows)` gets each finished chunk's rows (to write them as they come);
     `progress(done, total)` the count. Returns ``{"rows": [...], "skipped": n}``."""
-    from ..control import make_controller
-    make_controller(controller)                   # a bad name fails before anything runs
-    if planner not in ("optimal", "thesis"):
-        raise ParameterError(f"planner = {planner!r} must be 'optimal' or 'thesis'")
+    _check_names(planner, controller)             # a bad name fails before anything runs
     if not isinstance(chunk, int) or chunk < 1:
         raise ParameterError(f"chunk = {chunk!r} must be a whole number >= 1")
     if any("controller.sample_time" not in p for p in points) or not points:
