@@ -1,30 +1,36 @@
-"""The ``digtwin`` command's first code: it holds SIGINT and SIGTERM to one line and
-exit 130 / 143 from the first instant, before the package (NumPy, numba, ...) is even
+"""The ``digtwin`` command's first code: it holds SIGINT, SIGTERM (and the other signals
+of digtwin_early.ENDING, SIGHUP, ...) to one line and exit 130 / 143 (128 + the signal's
+number) from the first instant, before the package (NumPy, numba, ...) is even
 imported, then hands over to :func:`digtwin.cli.main`. A module of its own, outside the
 package, because importing anything inside ``digtwin`` imports the whole API first."""
 
 import signal
 import sys
 
-from digtwin_early import _die_starting
+from digtwin_early import ENDING, _die_starting, exit_code, signal_name
 
 
 class Terminated(BaseException):
-    """SIGTERM, raised where the process is, so that every staged file is cleaned up."""
+    """SIGTERM (or another signal of ENDING but SIGINT), raised where the process is, so
+    that every staged file is cleaned up."""
+
+    def __init__(self, signum=signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = signum
 
 
 _SEEN = []
 
 
 def on_signal(signum, frame):
-    """SIGINT or SIGTERM before the command's own handlers take over (or after they are
+    """A signal of ENDING before the command's own handlers take over (or after they are
     put back): the first raises, a second (of either kind) is only noted, so that it
     cannot replace the first's answer (a SIGTERM's 143 turned into 130 by a Ctrl-C 1 ms
     later), nor can one that comes after the command answered a signal itself."""
     cli = sys.modules.get("digtwin.cli")
     if not _SEEN and not getattr(cli, "_PENDING", None):      # (the command answered one already)
         _SEEN.append(signum)
-        raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+        raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
 
 
 def main() -> int:
@@ -32,7 +38,7 @@ def main() -> int:
     # once: raised as an exception inside an extension module's initialisation it would
     # come out as an ImportError (SciPy's pocketfft turns a KeyboardInterrupt into one)
     own = {}
-    for s in (signal.SIGINT, signal.SIGTERM):
+    for s in ENDING:
         h = signal.getsignal(s)
         if h in (signal.SIG_DFL, signal.default_int_handler, _die_starting):
             own[s] = h
@@ -60,10 +66,10 @@ def main() -> int:
         _quiet()
         sys.stderr.write(f"digtwin: interrupted (SIGINT) {stage}\n")
         return 130
-    except Terminated:
+    except Terminated as t:
         _quiet()
-        sys.stderr.write(f"digtwin: interrupted (SIGTERM) {stage}\n")
-        return 143
+        sys.stderr.write(f"digtwin: interrupted ({signal_name(t.signum)}) {stage}\n")
+        return exit_code(t.signum)
 
 
 def _quiet() -> None:
@@ -71,7 +77,7 @@ def _quiet() -> None:
     interpreter's shutdown finds to complain of (an atexit callback of a library cut short,
     Dask's close_clusters on a cluster interrupted while it started) is not the answer:
     the command's one line has been written."""
-    for s in (signal.SIGINT, signal.SIGTERM):
+    for s in ENDING:
         signal.signal(s, signal.SIG_IGN)
     sys.unraisablehook = lambda unraisable: None
 

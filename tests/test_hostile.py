@@ -3190,3 +3190,134 @@ def test_twenty_ninth_corpus_a_plan_of_days_and_a_learned_file_of_1e30_cycles(tm
         read_learned(f)
     f.write_text(json.dumps({**tree, "cycles": 12}))
     read_learned(f)
+
+
+def test_thirtieth_corpus_a_manifest_that_is_not_digtwins_is_not_complete(tmp_path, capsys, monkeypatch):
+    """The thirtieth corpus, F1 and F2: verify() raised TypeError / KeyError on a manifest
+    whose files were names, lacked a size, or whose foreign list was a number (and the
+    next run in that folder failed as an internal error), and said complete of a manifest
+    listing '../other/plan.json' or an absolute path, an empty list of files, one file
+    twice, version 99, or a listed file replaced by a symbolic link to the same bytes.
+    Each is incomplete, with the reason; the next run keeps every file of such a folder."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["plan", "--out", "p"], capsys)[0] == 0
+    good = json.loads(Path("p/manifest.json").read_text())
+    first = good["files"][0]
+    elsewhere = {**first, "name": str((tmp_path / "p" / first["name"]).resolve())}
+    cases = {
+        "files are names": {**good, "files": [e["name"] for e in good["files"]]},
+        "no size": {**good, "files": [{k: v for k, v in first.items() if k != "size"}, *good["files"][1:]]},
+        "null name": {**good, "files": [{**first, "name": None}, *good["files"][1:]]},
+        "foreign a number": {**good, "foreign": 5},
+        "an element 3": {**good, "files": [3, *good["files"]]},
+        "outside": {**good, "files": [*good["files"], {**first, "name": "../p/" + first["name"]}]},
+        "absolute": {**good, "files": [*good["files"], elsewhere]},
+        "all foreign": {**good, "files": [], "foreign": [e["name"] for e in good["files"]]},
+        "twice": {**good, "files": [*good["files"], first]},
+        "version 99": {**good, "version": 99},
+        "no run id": {k: v for k, v in good.items() if k != "run_id"},
+        "a size true": {**good, "files": [{**first, "size": True}, *good["files"][1:]]},
+    }
+    for what, tree in cases.items():
+        shutil.rmtree("t", ignore_errors=True)
+        shutil.copytree("p", "t")
+        Path("t/manifest.json").write_text(json.dumps(tree))
+        v = verify("t")
+        assert not v["complete"] and "not one digtwin writes" in v["reason"], (what, v)
+        # the next run in that folder: a clean set, the files it does not write kept
+        code, _, err = _run(["plan", "--method", "thesis", "--out", "t"], capsys)
+        assert code == 0, (what, err)
+        assert verify("t")["complete"], what
+    shutil.rmtree("t")
+    shutil.copytree("p", "t")
+    (tmp_path / "same.csv").write_bytes(Path("t/trajectory.csv").read_bytes())
+    Path("t/trajectory.csv").unlink()
+    Path("t/trajectory.csv").symlink_to(tmp_path / "same.csv")
+    v = verify("t")
+    assert not v["complete"] and "symbolic link" in v["reason"], v
+    assert verify("p")["complete"]
+
+
+def test_thirtieth_corpus_a_users_hidden_file_and_links_are_kept(tmp_path, capsys, monkeypatch):
+    """The thirtieth corpus, F3: a user's .notes.tmp and a symbolic link to a folder in --out
+    were deleted without a word (every .*.tmp was taken for an older run's temporary file,
+    and a link to a folder was skipped as a folder). Both are carried into the new set as
+    foreign, a link staying a link (to a folder, a file, or nothing); a temporary file of
+    digtwin's own writers is still dropped."""
+    monkeypatch.chdir(tmp_path)
+    Path("fo").mkdir()
+    Path("fo/.notes.tmp").write_text("mine")
+    Path("fo/notes.txt").write_text("mine too")
+    Path("realdir").mkdir()
+    Path("realfile.txt").write_text("target")
+    Path("fo/dirlink").symlink_to(tmp_path / "realdir")
+    Path("fo/dangling").symlink_to(tmp_path / "nonexistent")
+    Path("fo/link.txt").symlink_to(tmp_path / "realfile.txt")
+    Path("fo/.workspace.png.ab12cd_9.tmp").write_text("a run cut short")     # io.atomic_write's name
+    for _ in range(2):
+        code, _, err = _run(["workspace", "--out", "fo"], capsys)
+        assert code == 0, err
+        assert Path("fo/.notes.tmp").read_text() == "mine" and Path("fo/notes.txt").read_text() == "mine too"
+        for link, to in (("dirlink", "realdir"), ("dangling", "nonexistent"), ("link.txt", "realfile.txt")):
+            assert Path("fo", link).is_symlink() and os.readlink(Path("fo", link)) == str(tmp_path / to), link
+        assert not Path("fo/.workspace.png.ab12cd_9.tmp").exists()
+        v = verify("fo")
+        assert v["complete"], v["reason"]
+        foreign = set(json.loads(Path("fo/manifest.json").read_text())["foreign"])
+        assert {".notes.tmp", "notes.txt", "dirlink", "dangling", "link.txt"} <= foreign
+    assert Path("realdir").is_dir() and Path("realfile.txt").read_text() == "target"
+
+
+def test_thirtieth_corpus_a_result_that_cannot_be_printed_after_the_set_is_in(tmp_path, capsys, monkeypatch):
+    """The thirtieth corpus, F4 and F7: stdout closed or full after the set was swapped in
+    said '(out left as it was)' (and blamed --out's disk for a full stdout), although the
+    folder held the complete new set; a name stderr's encoding cannot hold failed the run
+    with an 'ascii' codec error; a newline in --out split the one line in two. Now: the set
+    is said to be in, stdout is named, names are escaped."""
+    import io as _io
+    monkeypatch.chdir(tmp_path)
+
+    class Full(_io.StringIO):
+        def flush(self):
+            raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(sys, "stdout", Full())
+    code = main(["plan", "--out", "full_out"])
+    err = capsys.readouterr().err
+    _one_line_error(code, err)
+    assert "standard output: No space left on device" in err and "(full_out holds the complete new set)" in err, err
+    assert "--out" not in err and verify("full_out")["complete"]
+    closed = _io.StringIO()
+    closed.close()
+    monkeypatch.setattr(sys, "stdout", closed)
+    code = main(["plan", "--out", "cl_out"])
+    err = capsys.readouterr().err
+    _one_line_error(code, err)
+    assert "standard output is closed" in err and "(cl_out holds the complete new set)" in err, err
+    monkeypatch.undo()
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(["workspace", "--out", "nl\nname", "--set", "supply.pressure=-1"], capsys)
+    _one_line_error(code, err)
+    assert "(nothing written to 'nl\\nname')" in err, err
+    if CLI.exists():
+        env = {**os.environ, "LC_ALL": "C", "PYTHONIOENCODING": "ascii"}
+        p = subprocess.run([str(CLI), "workspace", "--out", "env_ascii_\u00fc"], cwd=tmp_path, env=env,
+                           capture_output=True, text=True, encoding="ascii", errors="strict")
+        assert p.returncode == 0 and "env_ascii_\\xfc/workspace.png" in p.stdout and p.stderr == "", p.stderr
+        assert verify(tmp_path / "env_ascii_\u00fc")["complete"]
+
+
+@pytest.mark.skipif(not CLI.exists(), reason="the digtwin command is not installed")
+def test_thirtieth_corpus_a_closed_terminal_is_an_interruption(tmp_path):
+    """The thirtieth corpus, F8: SIGHUP (a closed terminal or SSH session), SIGQUIT, SIGUSR1
+    and SIGALRM ended a run by the signal's default (exit -1 ...), with nothing said and the
+    staging folder left beside --out. Each is now an interruption like SIGTERM: one line,
+    exit 128 + the signal's number, the folder left as it was, nothing staged left."""
+    rng = random.Random(30)
+    (tmp_path / "sd").mkdir()
+    for sig in (signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1, signal.SIGALRM):
+        code, _, err = _interrupt(["dig", "--out", "sd/dig"], rng.uniform(2.5, 4.0), sig, tmp_path)
+        name = signal.Signals(sig).name
+        assert code == 128 + sig, (name, code, err)
+        assert err.strip().splitlines() == [f"digtwin: interrupted ({name}): sd/dig left as it was"] or \
+            err.strip() == f"digtwin: interrupted ({name}) while starting: nothing written", err
+        assert os.listdir(tmp_path / "sd") == [], name

@@ -6,9 +6,10 @@ size and SHA-256, the run's id and command line) last, and swaps the staging fol
 for X in one step: ``renameat2(RENAME_EXCHANGE)`` on Linux, which exchanges the two
 folders atomically; elsewhere (or on a file system that refuses it) X is first renamed
 aside to ``.X.old-<id>`` and the staging folder renamed to X, and a later run puts the
-old set back if it finds X missing beside its ``.old`` folder. SIGINT and SIGTERM are
-held back while the swap runs, so an interrupted command leaves X holding the complete
-previous set (and the staging folder removed), a finished one the complete new set.
+old set back if it finds X missing beside its ``.old`` folder. SIGINT and SIGTERM (and
+the other signals of digtwin_early.ENDING) are held back while the swap runs, so an
+interrupted command leaves X holding the complete previous set (and the staging folder
+removed), a finished one the complete new set.
 
 Files outside the folder that belong to the same run (``--write-rig``, ``--learned``)
 are staged beside their targets and renamed into place in the same held-back step,
@@ -33,11 +34,14 @@ import glob
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import sys
 import uuid
 from pathlib import Path
+
+from digtwin_early import ENDING
 
 from ._files import refuse_relative_without_working_folder, working_folder
 from .errors import ParameterError
@@ -47,6 +51,7 @@ __all__ = ["OutputSet", "check_output_folder", "verify", "MANIFEST", "run_id"]
 #: the manifest's file name inside a set
 MANIFEST = "manifest.json"
 _FORMAT = "digtwin output set"
+_VERSION = 1
 _RUN_ID = uuid.uuid4().hex[:12]
 
 
@@ -73,39 +78,101 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def _read_manifest(folder: Path):
+def _plain_name(name) -> bool:
+    """A name a manifest may list: a file directly in its folder."""
+    return (isinstance(name, str) and name not in ("", ".", "..", MANIFEST) and "/" not in name
+            and os.sep not in name and "\0" not in name)
+
+
+def _manifest_problem(tree) -> str:
+    """What makes `tree` (a manifest read as JSON) not one digtwin writes; "" if nothing.
+    Only a plain name inside the folder may be listed, once, with its size and SHA-256;
+    a set lists at least one file of its own."""
+    if not isinstance(tree, dict) or tree.get("format") != _FORMAT:
+        return "it is not a digtwin manifest"
+    if tree.get("version") != _VERSION:
+        return f"its version {tree.get('version')!r:.40} is not {_VERSION}"
+    if not isinstance(tree.get("run_id"), str):
+        return "it names no run id"
+    files, foreign = tree.get("files"), tree.get("foreign", [])
+    if not isinstance(files, list) or not files:
+        return "it lists no files of the set"
+    if not isinstance(foreign, list):
+        return "its foreign files are not a list"
+    seen = set()
+    for e in files:
+        if not isinstance(e, dict) or set(e) != {"name", "size", "sha256"}:
+            return f"its entry {e!r:.60} is not a name, a size and a SHA-256"
+        name, size, digest = e["name"], e["size"], e["sha256"]
+        if not _plain_name(name):
+            return f"it lists {name!r:.60}, not a file in the folder"
+        if type(size) is not int or size < 0 or not (isinstance(digest, str) and len(digest) == 64
+                                                     and all(c in "0123456789abcdef" for c in digest)):
+            return f"its entry for {name!r:.60} has no valid size and SHA-256"
+        if name in seen:
+            return f"it lists {name!r:.60} twice"
+        seen.add(name)
+    for name in foreign:
+        if not _plain_name(name):
+            return f"it lists {name!r:.60} as foreign, not a file in the folder"
+        if name in seen:
+            return f"it lists {name!r:.60} twice"
+        seen.add(name)
+    return ""
+
+
+def _read_manifest(folder: Path, why: list | None = None):
+    """The manifest of `folder` if it is one digtwin writes, else None (the reason appended
+    to `why`)."""
     try:
         tree = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if not isinstance(tree, dict) or tree.get("format") != _FORMAT or not isinstance(tree.get("files"), list):
+    except (OSError, ValueError) as exc:
+        problem = "it cannot be read as JSON" if isinstance(exc, ValueError) else "there is none"
+        tree = None
+    else:
+        problem = _manifest_problem(tree)
+    if problem:
+        if why is not None:
+            why.append(problem)
         return None
     return tree
 
 
 def verify(folder) -> dict:
     """Check an output folder against its manifest: ``{"complete": bool, "reason": str,
-    "run_id": ..., "files": [...]}``; complete when every listed file is there with its
-    size and hash and nothing but foreign files (listed as such) is beside them."""
+    "run_id": ..., "files": [...]}``; complete when every listed file is there, a file of
+    its own (not a symbolic link), with its size and hash, and nothing but foreign files
+    (listed as such) is beside them."""
     from ._files import as_path
     folder = as_path(folder, "folder")
-    tree = _read_manifest(folder)
+    why = []
+    tree = _read_manifest(folder, why)
     if tree is None:
-        return {"complete": False, "reason": f"{folder} has no digtwin manifest", "run_id": None, "files": []}
+        reason = (f"{folder} has no digtwin manifest" if why == ["there is none"]
+                  else f"{folder}'s manifest is not one digtwin writes: {why[0]}")
+        return {"complete": False, "reason": reason, "run_id": None, "files": []}
+
+    def incomplete(reason):
+        return {"complete": False, "reason": reason, "run_id": tree["run_id"], "files": tree["files"]}
     for entry in tree["files"]:
         p = folder / entry["name"]
+        if p.is_symlink():
+            return incomplete(f"{p} is a symbolic link, not a file of the set")
         if not p.is_file():
-            return {"complete": False, "reason": f"{p} is missing", "run_id": tree.get("run_id"), "files": tree["files"]}
+            return incomplete(f"{p} is missing")
         if p.stat().st_size != entry["size"] or _sha256(p) != entry["sha256"]:
-            return {"complete": False, "reason": f"{p} differs from the manifest", "run_id": tree.get("run_id"),
-                    "files": tree["files"]}
+            return incomplete(f"{p} differs from the manifest")
     listed = {e["name"] for e in tree["files"]} | set(tree.get("foreign", [])) | {MANIFEST}
     extra = sorted(p.name for p in folder.iterdir() if p.name not in listed)
     if extra:
-        return {"complete": False, "reason": f"{folder} holds files the manifest does not list: {', '.join(extra)}",
-                "run_id": tree.get("run_id"), "files": tree["files"]}
-    return {"complete": True, "reason": "", "run_id": tree.get("run_id"), "files": tree["files"]}
+        return incomplete(f"{folder} holds files the manifest does not list: {', '.join(extra)}")
+    return {"complete": True, "reason": "", "run_id": tree["run_id"], "files": tree["files"]}
 
+
+#: the names of digtwin's temporary files: io.write_atomic's (``.NAME.XXXXXXXX.tmp``, from
+#: mkstemp) and a staged external file's (``.NAME.digtwin-PID-HEX[.old].tmp``); a user's
+#: ``.notes.tmp`` is none of them
+_TEMPORARY = re.compile(r"\..+\.(?:[a-z0-9_]{8}|digtwin-\d+-[0-9a-f]{8}(?:\.old)?)\.tmp")
 
 #: the longest name [bytes] a folder or file keeps in the names of its side folders and
 #: files (staging, old set, temporary): they add up to 30 characters, and a name may have
@@ -258,13 +325,13 @@ def holding() -> bool:
 
 
 class _Held:
-    """SIGINT and SIGTERM held back (delivered when the block ends; a handler that runs
-    inside it only notes the signal, see :func:`holding`)."""
+    """SIGINT, SIGTERM and the other signals of ENDING held back (delivered when the block
+    ends; a handler that runs inside it only notes the signal, see :func:`holding`)."""
 
     def __enter__(self):
         self._mask = None
         if hasattr(signal, "pthread_sigmask"):
-            self._mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+            self._mask = signal.pthread_sigmask(signal.SIG_BLOCK, set(ENDING))
         _HOLD_DEPTH[0] += 1
         return self
 
@@ -444,8 +511,11 @@ class OutputSet:
         return out
 
     def _manifest(self, foreign):
-        files = sorted(p for p in self.dir.iterdir() if p.is_file() and p.name != MANIFEST)
-        tree = {"format": _FORMAT, "version": 1, "run_id": _RUN_ID, "command": self.command,
+        # a symbolic link (a user's, carried as it was) is not a file of the set: listed as foreign
+        links = [p.name for p in self.dir.iterdir() if p.is_symlink()]
+        foreign = set(foreign) | set(links)
+        files = sorted(p for p in self.dir.iterdir() if p.is_file() and p.name != MANIFEST and not p.is_symlink())
+        tree = {"format": _FORMAT, "version": _VERSION, "run_id": _RUN_ID, "command": self.command,
                 "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "files": [{"name": p.name, "size": p.stat().st_size, "sha256": _sha256(p)}
                           for p in files if p.name not in foreign],
@@ -464,15 +534,18 @@ class OutputSet:
         listed = set() if old is None else {e["name"] for e in old["files"]}
         carried = []
         for p in self.target.iterdir():
-            if p.is_dir() or (p.name in ours and p.name not in self._inputs) or p.name in self._dropped \
-                    or (self.dir / p.name).exists():
+            if (p.is_dir() and not p.is_symlink()) or (p.name in ours and p.name not in self._inputs) \
+                    or p.name in self._dropped or os.path.lexists(self.dir / p.name):
                 continue
-            if p.name.startswith(".") and p.name.endswith(".tmp"):
-                continue                   # an older version's temporary file
-            try:
-                os.link(p, self.dir / p.name)
+            if _TEMPORARY.fullmatch(p.name):
+                continue                   # a temporary file of digtwin's writers, left by a run cut short
+            try:                           # a symbolic link stays one (to a folder, or dangling, too)
+                os.link(p, self.dir / p.name, follow_symlinks=False)
             except OSError:
-                shutil.copy2(p, self.dir / p.name)
+                if p.is_symlink():
+                    os.symlink(os.readlink(p), self.dir / p.name)
+                else:
+                    shutil.copy2(p, self.dir / p.name)
             if not (self.keep and p.name in listed) and p.name not in self._inputs:
                 carried.append(p.name)     # foreign: kept, not listed as the set's (an input read is)
         return carried

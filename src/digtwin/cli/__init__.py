@@ -8,8 +8,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from digtwin_early import ENDING, exit_code, signal_name
+
 from ..errors import DigtwinError
-from ._common import _command_line, _print, _provenance
+from ._common import _command_line, _print, _provenance, _write
 from .geometry import rig_summary
 from .parser import build_parser
 
@@ -17,11 +19,17 @@ __all__ = ["main", "build_parser", "rig_summary"]
 
 
 class _Terminated(BaseException):
-    """SIGTERM, raised where the process is (so every staged file is cleaned up)."""
+    """SIGTERM (or another signal of ENDING but SIGINT), raised where the process is (so
+    every staged file is cleaned up)."""
+
+    def __init__(self, signum=None):
+        import signal
+        self.signum = signal.SIGTERM if signum is None else signum
+        super().__init__(self.signum)
 
 
 def _on_sigterm(signum, frame):
-    raise _Terminated()
+    raise _Terminated(signum)
 
 
 def _ours_to_replace(handler) -> bool:
@@ -64,9 +72,9 @@ def _interrupted(sig_name: str, code: int, note: str = "") -> int:
     if note and not (s is not None and s.committed):     # a command's own note, unless its set is in
         s = None
     if s is not None and s.target is not None:
-        where = f": {s.target} " + ("holds the complete new set" if s.committed else "left as it was")
+        where = f": {_shown(s.target)} " + ("holds the complete new set" if s.committed else "left as it was")
     elif s is not None and s._external:
-        where = ": " + ", ".join(str(f) for _, f in s._external) + (" written" if s.committed else " left as they were")
+        where = ": " + ", ".join(_shown(f) for _, f in s._external) + (" written" if s.committed else " left as they were")
     elif not where:           # before the command opened its output set (or it writes none)
         where = ": nothing written"
     _say(f"digtwin: interrupted ({sig_name}){where}")
@@ -90,7 +98,7 @@ def _on_signal(signum, frame):
     if holding():             # an output set is being swapped in: answered once it is (check_interrupt)
         return
     if first:                 # a second signal, delivered before the first was answered, is only noted
-        raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated()
+        raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated(signum)
 
 
 def _record_only(signum, frame):
@@ -102,7 +110,7 @@ def check_interrupt() -> None:
     updates, before an output set is committed)."""
     import signal
     if _PENDING:
-        raise KeyboardInterrupt() if _PENDING[0] == signal.SIGINT else _Terminated()
+        raise KeyboardInterrupt() if _PENDING[0] == signal.SIGINT else _Terminated(_PENDING[0])
 
 
 def _unraisable(hook):
@@ -123,7 +131,8 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")           # answers are lines of their own, never stray warnings
     _PENDING.clear()
     handlers = {}
-    for sig, default in ((signal.SIGTERM, None), (signal.SIGINT, signal.default_int_handler)):
+    for sig in ENDING:
+        default = signal.default_int_handler if sig == signal.SIGINT else None
         h = signal.getsignal(sig)
         if _ours_to_replace(h) or h is default or h is _on_signal:
             handlers[sig] = signal.signal(sig, _on_signal)
@@ -174,7 +183,7 @@ def main(argv=None) -> int:
 def _hold_signals() -> None:
     import signal
     if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        signal.pthread_sigmask(signal.SIG_BLOCK, set(ENDING))
 
 
 def _release_signals(handlers) -> None:
@@ -184,7 +193,7 @@ def _release_signals(handlers) -> None:
     for sig in handlers:
         signal.signal(sig, _record_only)
     if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, set(ENDING))
     for sig, h in handlers.items():
         signal.signal(sig, h if h is not None else signal.SIG_DFL)
 
@@ -198,15 +207,13 @@ def _failed(exc, oset, args) -> int:
         return _interrupted("SIGINT", 130, note)
     if isinstance(exc, _Terminated):
         _abort(oset)
-        return _interrupted("SIGTERM", 143, note)
+        return _interrupted(signal_name(exc.signum), exit_code(exc.signum), note)
     if isinstance(exc, SystemExit):
         _abort(oset)
         return exc.code if isinstance(exc.code, int) else 2
     _abort(oset)
     if _PENDING:                              # the failure came from an interruption
-        import signal
-        return _interrupted("SIGINT" if _PENDING[0] == signal.SIGINT else "SIGTERM",
-                            130 if _PENDING[0] == signal.SIGINT else 143, note)
+        return _interrupted(signal_name(_PENDING[0]), exit_code(_PENDING[0]), note)
     if isinstance(exc, (DigtwinError, ValueError)):
         line = f"digtwin: error: {_one_line(exc)}{_left(oset)}"
     elif isinstance(exc, OSError):
@@ -224,7 +231,7 @@ def _failed(exc, oset, args) -> int:
 
 def _say(line: str) -> None:
     try:
-        sys.stderr.write(line + "\n")
+        _write(sys.stderr, line + "\n")
         sys.stderr.flush()
     except (OSError, ValueError, AttributeError):
         pass
@@ -268,7 +275,17 @@ def _abort(oset) -> None:
 def _left(oset) -> str:
     if oset is None or oset.target is None:
         return ""
-    return f" ({oset.target} left as it was)" if oset.target.exists() else f" (nothing written to {oset.target})"
+    if oset.committed:                        # a failure after the set was swapped in (printing it)
+        return f" ({_shown(oset.target)} holds the complete new set)"
+    return (f" ({_shown(oset.target)} left as it was)" if oset.target.exists()
+            else f" (nothing written to {_shown(oset.target)})")
+
+
+def _shown(path) -> str:
+    """A path in a message of one line: as it is, or quoted with escapes when it holds a
+    character that is not printable (a newline, a byte that is not UTF-8)."""
+    s = str(path)
+    return s if s.isprintable() else repr(s)
 
 
 def _one_line(exc) -> str:

@@ -3,9 +3,10 @@ quantities, the rig and the task from the options, printing, provenance."""
 
 from __future__ import annotations
 
-__all__ = ['_soil_variation', '_Formatter', '_Parser', '_UsageError', '_int_type', '_float_type', '_SEED', '_quantity', '_scalar', '_overrides', '_rig', '_provenance', '_run_id', '_command_line', '_write_summary', '_emit', '_print', '_staged', '_rig_options', '_progress_bar', '_pair', '_task', '_soil', '_task_options', '_cycle_options', '_sensor_noise', '_existing_toml']
+__all__ = ['_soil_variation', '_Formatter', '_Parser', '_UsageError', '_int_type', '_float_type', '_SEED', '_quantity', '_scalar', '_overrides', '_rig', '_provenance', '_run_id', '_command_line', '_write_summary', '_emit', '_print', '_write', '_staged', '_rig_options', '_progress_bar', '_pair', '_task', '_soil', '_task_options', '_cycle_options', '_sensor_noise', '_existing_toml']
 
 import argparse
+import errno
 import sys
 from pathlib import Path
 
@@ -241,9 +242,24 @@ def _print(args, data, text, oset=None) -> None:
         for staged, final in oset.renames():
             out = out.replace(str(staged), str(final))
     if sys.stdout is None or getattr(sys.stdout, "closed", False):
-        raise _UsageError("standard output is closed: there is nowhere to print the result"
-                          + (" (the files are written)" if oset is not None and oset.committed else ""))
-    sys.stdout.write(out)
+        raise _UsageError("standard output is closed: there is nowhere to print the result")
+    try:
+        _write(sys.stdout, out)
+        sys.stdout.flush()
+    except OSError as exc:       # a full device, a pipe that closed: not the output folder's disk
+        if exc.errno == errno.EPIPE:
+            return               # the reader has what it wanted (| head)
+        raise _UsageError(f"standard output: {exc.strerror or exc}: the result could not be printed") from None
+
+
+def _write(stream, text: str) -> None:
+    """Write `text`, a character the stream's encoding cannot hold (a folder named 'ü'
+    under LC_ALL=C) written as its escape."""
+    try:
+        stream.write(text)
+    except UnicodeEncodeError:
+        enc = getattr(stream, "encoding", None) or "ascii"
+        stream.write(text.encode(enc, "backslashreplace").decode(enc))
 
 
 def _staged(args, path, option: str | None = None) -> Path:
