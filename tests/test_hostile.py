@@ -244,9 +244,13 @@ def test_holding_check_flags_exactly_the_forces_beyond_the_supply(load, xp, xm):
         f = static_forces(rig, xp, xm, load)
     except digtwin.UnreachableError:
         return
-    # the seed's areas and supply: 10.7 cm^2 and 13.5 cm^2 at 70 bar hold at most 7490 N and 9450 N
-    assert holding_force(rig, "horizontal") == pytest.approx(10.7e-4 * 70e5, rel=1e-3)
-    assert holding_force(rig, "tilt") == pytest.approx(13.5e-4 * 70e5, rel=1e-3)
+    # the seed's areas and supply: 10.7 cm^2 and 13.5 cm^2 at 70 bar hold at most 7490 N and
+    # 9450 N without leakage; the leaks make it 4369 N and 6801 N (the open valve feeds them)
+    tight = digtwin.load_rig(overrides={"horizontal.cylinder.leakage": 0, "tilt.cylinder.leakage": 0})
+    assert holding_force(tight, "horizontal") == pytest.approx(10.7e-4 * 70e5, rel=1e-3)
+    assert holding_force(tight, "tilt") == pytest.approx(13.5e-4 * 70e5, rel=1e-3)
+    assert holding_force(rig, "horizontal") == pytest.approx(4369, rel=1e-3)
+    assert holding_force(rig, "tilt") == pytest.approx(6801, rel=1e-3)
     msgs = holding_check(rig, xp, xm, load)
     for name, force in zip(("horizontal", "tilt"), f):
         flagged = any(f"the {name} cylinder" in m for m in msgs)
@@ -1591,7 +1595,9 @@ def test_eighteenth_corpus_finds(tmp_path, capsys):
     np.testing.assert_allclose(sim.xp_ref, as_reference(rig, noisy.trajectory).at(sim.t)[:, 0], rtol=0, atol=1e-12)
     # the holding force's pressure
     code, out, err = _run(["statics", "--xp", "0.2", "--xm", "0.142", "--set", "supply.return_pressure=69"], capsys)
-    assert code == 0 and "at most 107 N (1 bar over 10.70 cm^2: the 70 bar supply less the 69 bar return)" in out + err
+    # (the leak takes most of the 1 bar: 0.842 bar of it holds the piston, see holding_pressure)
+    assert code == 0 and ("at most 90 N (0.842 bar over 10.70 cm^2 of the 1 bar (the 70 bar supply less the 69 bar "
+                          "return)") in out + err
 
 
 def test_eighteenth_corpus_finds_more(tmp_path, capsys):
@@ -2480,7 +2486,8 @@ def test_twenty_fourth_corpus_finds_setpoints_counted_two_ways(tmp_path, capsys)
     from digtwin.io import load_task
     dynamic = [i + 1 for i, sp in enumerate(load_task(blend, digtwin.load_rig()).setpoints) if not sp.static]
     assert f"the blend of setpoint(s) {', '.join(map(str, dynamic))} rounds no corner" in out, out
-    assert "at setpoint 4 (0.880, -0.240) m" in out                       # the holding warning, as before
+    # the holding warning names the first setpoint the horizontal cannot hold, counted from 1
+    assert "at setpoint 3 (0.800, -0.220) m the horizontal cylinder" in out, out
     line = tmp_path / "line.toml"
     line.write_text('name = "line"\n[[setpoints]]\nx = 0.7225\ny = -0.2276\nkind = "static"\n[[setpoints]]\n'
                     'x = 0.7242\ny = 0.2163\nkind = "static"\npath = "line"\n')
@@ -3321,3 +3328,96 @@ def test_thirtieth_corpus_a_closed_terminal_is_an_interruption(tmp_path):
         assert err.strip().splitlines() == [f"digtwin: interrupted ({name}): sd/dig left as it was"] or \
             err.strip() == f"digtwin: interrupted ({name}) while starting: nothing written", err
         assert os.listdir(tmp_path / "sd") == [], name
+
+
+def test_thirtieth_corpus_a_leaking_cylinder_holds_less_than_the_supply_pushes():
+    """The thirtieth corpus, F5: the holding check took A (Ps - Pr) for what a cylinder can
+    hold, but the tilt's leak (3.32e-11 m^3/(s Pa), 10 l/min at 52 bar) is more than its
+    fully open valve feeds at a 9 bar drop: 300 kg sank to the end stop with the valve
+    saturated, and neither simulate, linear, dig nor a sweep's row said it cannot hold.
+    The limit is now the load pressure where the leak equals what the open land passes,
+    Cip Pl = K f((Ps - Pr - Pl) / 2); checked against the dynamic model, which must hold a
+    load 1 % below it at rest and sink with the valve saturated 1 % above it, and against
+    the equation itself over random leaks, supplies and valves (hypothesis, below)."""
+    from digtwin.statics import holding_check, holding_force, holding_pressure, static_forces
+    rig = digtwin.load_rig()
+    cap = holding_force(rig, "tilt")
+    f0, f1 = static_forces(rig, 0.02, 0.142, 0.0)[1], static_forces(rig, 0.02, 0.142, 100.0)[1]
+    speeds = {}
+    for frac in (0.99, 1.01):
+        m = (frac * cap - f0) / (f1 - f0) * 100.0
+        heavy = digtwin.load_rig(overrides={"masses.load_mass": m})
+        assert bool(holding_check(heavy, 0.02, 0.142)) == (frac > 1.0), frac
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = digtwin.simulate(heavy, Reference.step(heavy, xp0=0.02, xm0=0.142, duration=4.0))
+        k = r.t >= r.t[-1] - 0.5
+        speeds[frac] = (np.polyfit(r.t[k], r.xm[k], 1)[0], r.summary()["valve_saturated_fraction"]["tilt"])
+    assert abs(speeds[0.99][0]) < 1e-5 and speeds[0.99][1] == 0.0, speeds     # held: at rest, valve not full
+    assert speeds[1.01][0] < -1e-3 and speeds[1.01][1] > 0.5, speeds           # sinks, valve full open
+    # the warning says what it is, and linear says its operating point cannot be held
+    line = holding_check(digtwin.load_rig(overrides={"masses.load_mass": 300}), 0.02, 0.142)[0]
+    assert "6801 N (50.4 bar over 13.50 cm^2 of the 70 bar supply: beyond it the piston's leak" in line, line
+    from digtwin.linear import transfer_model
+    with pytest.warns(PhysicsWarning, match="operating point the rig cannot hold"):
+        transfer_model(digtwin.load_rig(overrides={"masses.load_mass": 300}), "tilt", 0.02, 0.142)
+    assert holding_pressure(rig, "tilt") == pytest.approx(50.374e5, rel=1e-4)
+
+
+@settings(max_examples=40, deadline=None)
+@given(leak=st.floats(1e-13, 1e-9), ps=st.floats(20e5, 300e5), qn=st.floats(2e-5, 2e-3), dp0=st.floats(1e3, 5e5))
+def test_holding_pressure_solves_the_leak_balance(leak, ps, qn, dp0):
+    """The holding pressure is where the leak equals what the open land passes (a plain
+    NumPy bisection here, against the package's root), and in (0, Ps]."""
+    from digtwin.plant.params import port_coefficient
+    from digtwin.statics import holding_pressure
+    rig = digtwin.load_rig(overrides={"tilt.cylinder.leakage": leak, "supply.pressure": ps,
+                                      "tilt.valve.nominal_flow": qn, "tilt.valve.transition_pressure": dp0})
+    k = port_coefficient(rig.tilt.valve)
+    lo, hi = 0.0, ps
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        drop = max(0.5 * (ps - mid), 1.0)
+        if leak * mid > k * drop / np.sqrt(np.sqrt(drop * drop + dp0 * dp0)):
+            hi = mid
+        else:
+            lo = mid
+    assert 0.0 < holding_pressure(rig, "tilt") <= ps
+    assert holding_pressure(rig, "tilt") == pytest.approx(0.5 * (lo + hi), rel=1e-5, abs=1.0)
+
+
+def test_thirtieth_corpus_contradicting_options_dangling_links_and_small_things(tmp_path, capsys, monkeypatch):
+    """The thirtieth corpus, F6, F9, F10: `sweep --workers 1000 --scheduler URL` ran on the
+    scheduler's workers, --workers ignored (and unchecked); a dangling symbolic link as --out
+    made its whole chain of folders (one to /nonexistent/dir made it at the root), as
+    --write-rig's is refused; forward(rig, nan, 0.1) said nan 'is outside its stroke'; a
+    Decimal was refused in load_rig's overrides (a Fraction taken); statics printed
+    F_horizontal = -0.0 N and an override of -0.0 stayed -0.0."""
+    from decimal import Decimal
+    from fractions import Fraction
+    monkeypatch.chdir(tmp_path)
+    code, _, err = _run(["sweep", "--set", "supply.pressure=60:80:2", "--workers", "1000", "--scheduler",
+                         "tcp://127.0.0.1:8799", "--out", "swk"], capsys)
+    _one_line_error(code, err)
+    assert "--workers 1000" in err and "--scheduler tcp://127.0.0.1:8799" in err and not Path("swk").exists()
+    Path("dl").symlink_to(tmp_path / "miss" / "a" / "b")
+    code, _, err = _run(["workspace", "--out", "dl"], capsys)
+    _one_line_error(code, err)
+    assert "--out = 'dl' is a symbolic link to" in err and "whose folder does not exist" in err, err
+    assert not (tmp_path / "miss").exists()
+    (tmp_path / "miss" / "a").mkdir(parents=True)            # its folder exists: the set goes there
+    assert _run(["workspace", "--out", "dl"], capsys)[0] == 0
+    assert Path("dl").is_symlink() and verify(tmp_path / "miss" / "a" / "b")["complete"]
+    rig = digtwin.load_rig()
+    with pytest.raises(digtwin.UnreachableError, match="xp = nan m is not finite"):
+        digtwin.forward(rig, float("nan"), 0.1)
+    assert digtwin.load_rig(overrides={"supply.pressure": Decimal("7e6")}).supply.pressure == 7e6
+    assert digtwin.load_rig(overrides={"supply.pressure": Fraction(7_000_000)}).supply.pressure == 7e6
+    with pytest.raises(DigtwinError, match="supply.pressure = nan is not finite"):
+        digtwin.load_rig(overrides={"supply.pressure": Decimal("NaN")})
+    zero = digtwin.load_rig(overrides={"tilt.cylinder.leakage": -0.0}).tilt.cylinder.leakage
+    assert zero == 0.0 and math.copysign(1.0, zero) == 1.0
+    code, out, _ = _run(["statics", "--xp", "0.02", "--xm", "0.142"], capsys)
+    assert code == 0 and "F_horizontal = 0.0 N (0.00 bar)" in out and "-0.0" not in out, out
+    code, out, _ = _run(["statics", "--xp", "0.02", "--xm", "0.142", "--json"], capsys)
+    assert json.loads(out)["force_horizontal_N"] == 0.0 and "-0.0" not in out

@@ -114,9 +114,11 @@ def check_strokes(rig, xp, xm, what: str = "pistons") -> None:
         bad = ~np.isfinite(val) | (val < -_TOL) | (val > stroke + _TOL)
         i = _first_bad(bad)
         if i is not None:
+            v = float(_at(val, i))
+            why = "is outside its stroke" if np.isfinite(v) else "is not finite (a number within its stroke is)"
             raise UnreachableError(
                 f"{what}{_index_text(n, i, np.shape(xp))} (xp={_at(xp, i):.10g}, xm={_at(xm, i):.10g}) m: "
-                f"{name} = {float(_at(val, i))!r} m is outside its stroke [0, {stroke:g}] m")
+                f"{name} = {v!r} m {why} [0, {stroke:g}] m")
     return xp, xm
 
 

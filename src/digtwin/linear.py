@@ -40,8 +40,8 @@ import numpy as np
 
 from .errors import ParameterError, PhysicsWarning
 from .plant.params import (S_DPSI, S_DX1, S_P1H, S_P1T, S_P2H, S_P2T, S_PSI, S_X1, S_XVH,
-                           S_XVT, S_ZH, S_ZT, pack, port_coefficient, uses_lugre)
-from .operating import _f, holding_spools  # noqa: F401 - holding_spools is part of this module's API
+                           S_XVT, S_ZH, S_ZT, land_flow, pack, port_coefficient, uses_lugre)
+from .operating import holding_spools  # noqa: F401 - holding_spools is part of this module's API
 from .statics import dynamic_masses, static_forces
 
 __all__ = ["TransferModel", "transfer_model", "friction_slopes", "holding_spools", "Linearisation",
@@ -225,8 +225,8 @@ def transfer_model(rig, actuator: str, xp: float | None = None, xm: float | None
     K = port_coefficient(valve)
     dp0 = valve.transition_pressure
     # load flow ql = (q1 - q2)/2 and its slopes
-    plus = 0.5 * K * (_f(ps - p1, dp0) + _f(p2 - pr, dp0))
-    minus = 0.5 * K * (_f(p1 - pr, dp0) + _f(ps - p2, dp0))
+    plus = 0.5 * K * (land_flow(ps - p1, dp0) + land_flow(p2 - pr, dp0))
+    minus = 0.5 * K * (land_flow(p1 - pr, dp0) + land_flow(ps - p2, dp0))
     if spool > 0 or side == "+":
         kq = plus
     elif spool < 0 or side == "-":

@@ -9,15 +9,11 @@ import numpy as np
 
 from .errors import ParameterError
 from .kinematics import configuration
-from .plant.params import (FORMULATIONS, S_LOAD, S_P1H, S_P1T, S_PSI, S_X1, S_XVH, S_XVT, port_coefficient,
-                           state_count)
+from .plant.params import (FORMULATIONS, S_LOAD, S_P1H, S_P1T, S_PSI, S_X1, S_XVH, S_XVT, land_flow,
+                           port_coefficient, state_count)
 from .statics import static_forces
 
 __all__ = ["holding_spools", "holding_openings", "initial_state", "formulation_code"]
-
-
-def _f(dp, dp0):
-    return dp / np.sqrt(np.sqrt(dp * dp + dp0 * dp0))
 
 
 def holding_spools(rig, xp, xm, load_mass: float | None = None, forces=None):
@@ -43,7 +39,7 @@ def holding_spools(rig, xp, xm, load_mass: float | None = None, forces=None):
             out.append(0.0)
             continue
         drop = max(0.5 * (ps - pr - abs(pl)), 1.0)
-        xv = leak / (port_coefficient(act.valve) * _f(drop, act.valve.transition_pressure))
+        xv = leak / (port_coefficient(act.valve) * land_flow(drop, act.valve.transition_pressure))
         out.append(float(np.clip(xv, -1.0, 1.0)))
     return tuple(out)
 

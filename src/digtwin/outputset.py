@@ -271,6 +271,10 @@ def check_output_folder(path, option: str = "--out") -> Path:
                              "output set replaces its folder as a whole: give a folder of its own (e.g. out/run)")
     if p.exists() and not p.is_dir():
         raise ParameterError(f"{option} = {str(path)!r} is a file, not a folder")
+    if p.is_symlink() and not resolved.parent.is_dir():
+        # as through_link refuses a file's: a dangling link would make its whole chain of folders
+        raise ParameterError(f"{option} = {str(path)!r} is a symbolic link to {str(resolved)!r}, whose folder does "
+                             "not exist: make it, or give the folder itself")
     most = _name_max(resolved.parent if resolved.parent.is_dir() else (cwd or Path(resolved.anchor)))
     for part in p.parts:
         n = len(part.encode("utf-8", "surrogateescape"))

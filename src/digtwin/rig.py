@@ -420,10 +420,11 @@ def _carries_unit(value) -> bool:
 
 
 def _is_number(value) -> bool:
-    """A real number: int, float or a NumPy scalar of either (not a bool)."""
+    """A real number: int, float, Fraction, Decimal or a NumPy scalar (not a bool)."""
+    import decimal
     import numbers
     import numpy as np
-    return (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))) or (
+    return (isinstance(value, (numbers.Real, decimal.Decimal)) and not isinstance(value, (bool, np.bool_))) or (
         isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf")
 
 
@@ -487,7 +488,7 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         # finite as given, beyond a float in SI (1e308 bar): say so in the user's unit
         raise ParameterError(f"rig parameter {spec.name} = {float(value):g} {unit} is out of range "
                              f"(beyond any float in {spec.si}): allowed {spec.allowed()}")
-    return si
+    return si + 0.0            # -0.0 is 0
 
 
 def flatten_tree(tree: Mapping[str, Any], leaf, what: str, prefix: str = "") -> dict[str, Any]:

@@ -15,7 +15,8 @@ from .plant.mechanics import body, gravity_force, mass_matrix
 
 __all__ = ["centre_of_gravity", "static_forces", "piston_mass_matrix", "dynamic_masses",
            "thesis_dynamic_masses", "hydraulic_stiffness", "natural_frequency",
-           "thesis_natural_frequency", "max_speeds", "holding_force", "holding_check"]
+           "thesis_natural_frequency", "max_speeds", "holding_pressure", "holding_force",
+           "holding_check"]
 
 
 def centre_of_gravity(rig, load_mass: float | None = None):
@@ -33,7 +34,7 @@ def static_forces(rig, xp, xm, load_mass: float | None = None):
     x1, psi = configuration(rig, xp, xm)
     G = gravity_force(body(rig, load_mass), psi, rig.environment.gravity)
     J = joint_jacobian(rig, x1, psi)
-    F = np.linalg.solve(np.swapaxes(J, -1, -2), G[..., None])[..., 0]
+    F = np.linalg.solve(np.swapaxes(J, -1, -2), G[..., None])[..., 0] + 0.0     # -0.0 (no gravity on x1) is 0
     return _out(F[..., 0], F[..., 1])
 
 
@@ -118,12 +119,34 @@ def max_speeds(rig):
     return tuple(rig.actuator(a).max_speed * supply_speed_factor(rig, a) for a in ("horizontal", "tilt"))
 
 
-def holding_force(rig, actuator: str) -> float:
-    """The largest static force an actuator's supply can hold, A (Ps - Pr) [N]: one
-    chamber at the supply pressure, the other at the return's (a symmetric cylinder,
-    so the same either way)."""
+def holding_pressure(rig, actuator: str) -> float:
+    """The largest load pressure |Pl| = |p1 - p2| an actuator holds at rest [Pa]: without
+    leakage Ps - Pr (one chamber at the supply, the other at the return's); with it, the
+    valve fully open must also feed the leak across the piston, Cip Pl = K f((Ps - Pr - Pl) / 2)
+    (the holding openings of :func:`digtwin.operating.holding_spools` at xv = 1), which
+    it does only up to a lower Pl: beyond it the piston sinks, its leak more than the open
+    land passes (the seed's tilt, Cip = 3.32e-11 m^3/(s Pa), from 70 bar down to 50.4 bar)."""
+    from .plant.params import land_flow, port_coefficient
     act = rig.actuator(actuator)
-    return float(act.cylinder.area * (rig.supply.pressure - rig.supply.return_pressure))
+    span = rig.supply.pressure - rig.supply.return_pressure
+    cl = act.cylinder.leakage
+    if cl <= 0.0 or span <= 0.0:
+        return float(max(span, 0.0))
+    k, dp0 = port_coefficient(act.valve), act.valve.transition_pressure
+
+    def excess(pl):                 # the leak less what the open land passes at that Pl
+        return cl * pl - k * land_flow(max(0.5 * (span - pl), 1.0), dp0)
+    if excess(span) <= 0.0:
+        return float(span)
+    from scipy.optimize import brentq
+    return float(brentq(excess, 0.0, span, xtol=1e-6 * span, rtol=1e-12))
+
+
+def holding_force(rig, actuator: str) -> float:
+    """The largest static force an actuator holds at rest, A |Pl|max [N]
+    (:func:`holding_pressure`: A (Ps - Pr) for a cylinder that does not leak; a symmetric
+    cylinder, so the same either way)."""
+    return float(rig.actuator(actuator).cylinder.area * holding_pressure(rig, actuator))
 
 
 def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> list[str]:
@@ -142,6 +165,7 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
                                                 f"{sup.return_pressure / 1e5:.3g} bar return")
     for name, f in (("horizontal", fh), ("tilt", ft)):
         cap = holding_force(rig, name)
+        area = rig.actuator(name).cylinder.area
         over = np.flatnonzero(np.abs(f) > cap)
         if over.size == 0:
             continue
@@ -151,7 +175,14 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
         else:
             where = labels(i) if callable(labels) else labels[i]
         more = f" ({over.size} of {f.size} poses)" if f.size > 1 else ""
+        span = sup.pressure - sup.return_pressure
+        if cap < area * span * (1.0 - 1e-9):          # the leak takes part of what the supply gives
+            leak = rig.actuator(name).cylinder.leakage * 6e4 * 1e5
+            of = f"{drop}" + (f" ({less[2:]})" if less else " supply")
+            how = (f"{cap / area / 1e5:.3g} bar over {area * 1e4:.2f} cm^2 of the {of}: beyond it the piston's "
+                   f"leak, {leak:.3g} l/min/bar, is more than the fully open valve feeds)")
+        else:
+            how = f"{drop} over {area * 1e4:.2f} cm^2{less})"
         out.append(f"the supply cannot hold the load: at {where} the {name} cylinder needs {abs(f[i]):.0f} N, "
-                   f"the supply gives at most {cap:.0f} N ({drop} over "
-                   f"{rig.actuator(name).cylinder.area * 1e4:.2f} cm^2{less}){more}; the load will sink")
+                   f"the supply gives at most {cap:.0f} N ({how}{more}; the load will sink")
     return out

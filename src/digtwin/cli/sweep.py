@@ -121,6 +121,9 @@ def _cmd_sweep(args):
     from ._common import _progress_bar
     from . import _now
     started = _now()
+    if args.workers is not None and args.scheduler:
+        raise _UsageError(f"--workers {args.workers} starts a local cluster of that many processes and --scheduler "
+                          f"{args.scheduler} uses an existing one, whose workers are its own: give one of the two")
     if args.workers and not args.scheduler:
         from ..tasks.sweep import local_cores, max_local_workers
         most, why = max_local_workers()

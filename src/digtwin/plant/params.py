@@ -66,6 +66,13 @@ NSTATE_LUGRE = 19
 FORMULATIONS = {"two-chamber": 0, "thesis": 1}
 
 
+def land_flow(dp, dp0):
+    """The regularised signed square root of a metering land, f(dp) = dp / (dp^2 + dp0^2)^(1/4)
+    [sqrt(Pa)] (NumPy; the kernels' :func:`digtwin.plant.model.orifice`): the land passes
+    K xv f(dp)."""
+    return dp / np.sqrt(np.sqrt(dp * dp + dp0 * dp0))
+
+
 def port_coefficient(valve) -> float:
     """Orifice coefficient K of one land [m^3/s/sqrt(Pa)]: qN at full opening with half
     the rated drop across each of the two lands, qN = K sqrt(dp_rated / 2)."""
