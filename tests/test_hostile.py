@@ -3421,3 +3421,23 @@ def test_thirtieth_corpus_contradicting_options_dangling_links_and_small_things(
     assert code == 0 and "F_horizontal = 0.0 N (0.00 bar)" in out and "-0.0" not in out, out
     code, out, _ = _run(["statics", "--xp", "0.02", "--xm", "0.142", "--json"], capsys)
     assert json.loads(out)["force_horizontal_N"] == 0.0 and "-0.0" not in out
+
+
+def test_verify_tells_a_complete_set_on_the_command_line(tmp_path, capsys, monkeypatch):
+    """`digtwin verify FOLDER` (the thirtieth corpus looked for it): exit 0 for a complete
+    set, 1 with the reason for one that is not, 2 with one line for a folder that is not."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["workspace", "--out", "w"], capsys)[0] == 0
+    code, out, err = _run(["verify", "w"], capsys)
+    assert code == 0 and out.startswith("w: complete (") and err == ""
+    Path("w/extra.txt").write_text("x")
+    code, out, err = _run(["verify", "w"], capsys)
+    assert code == 1 and "w: not complete: w holds files the manifest does not list: extra.txt" in out, out
+    code, out, _ = _run(["verify", "w", "--json"], capsys)
+    assert code == 1 and json.loads(out)["complete"] is False
+    Path("w/extra.txt").unlink()
+    assert _run(["verify", "w", "--json"], capsys)[0] == 0
+    for bad, why in (("nothere", "does not exist"), ("w/manifest.json", "is not a folder")):
+        code, _, err = _run(["verify", bad], capsys)
+        _one_line_error(code, err)
+        assert f"FOLDER = {bad!r} {why}" in err

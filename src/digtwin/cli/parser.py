@@ -15,6 +15,7 @@ from .dig import _cmd_dig, _cmd_robustness
 from .identify import _cmd_identify
 from .bench import _cmd_bench
 from .sweep import _cmd_sweep
+from .verify import _cmd_verify
 
 
 def _planner_option(p):
@@ -230,4 +231,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="out/rig", help="output folder")
     _rig_options(demo)
     demo.set_defaults(func=_cmd_demo)
+
+    ve = sub.add_parser("verify", help="whether an output folder holds the complete set its manifest lists "
+                        "(exit 0), or not (exit 1, and why)")
+    ve.add_argument("folder", metavar="FOLDER", help="an output folder (--out of an earlier command)")
+    ve.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+    ve.set_defaults(func=_cmd_verify)
     return p
