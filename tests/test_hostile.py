@@ -3260,18 +3260,22 @@ def test_thirtieth_corpus_a_users_hidden_file_and_links_are_kept(tmp_path, capsy
     Path("fo/dirlink").symlink_to(tmp_path / "realdir")
     Path("fo/dangling").symlink_to(tmp_path / "nonexistent")
     Path("fo/link.txt").symlink_to(tmp_path / "realfile.txt")
-    Path("fo/.workspace.png.ab12cd_9.tmp").write_text("a run cut short")     # io.atomic_write's name
+    gone = subprocess.Popen(["true"])
+    gone.wait()                                       # a process that is gone: its staged file is a leftover
+    Path(f"fo/.ident.toml.digtwin-{gone.pid}-0123abcd.tmp").write_text("a run cut short")
+    Path("fo/.thesis.20241225.tmp").write_text("a user's backup")       # looks like mkstemp's: kept
     for _ in range(2):
         code, _, err = _run(["workspace", "--out", "fo"], capsys)
         assert code == 0, err
         assert Path("fo/.notes.tmp").read_text() == "mine" and Path("fo/notes.txt").read_text() == "mine too"
         for link, to in (("dirlink", "realdir"), ("dangling", "nonexistent"), ("link.txt", "realfile.txt")):
             assert Path("fo", link).is_symlink() and os.readlink(Path("fo", link)) == str(tmp_path / to), link
-        assert not Path("fo/.workspace.png.ab12cd_9.tmp").exists()
+        assert not Path(f"fo/.ident.toml.digtwin-{gone.pid}-0123abcd.tmp").exists()
+        assert Path("fo/.thesis.20241225.tmp").read_text() == "a user's backup"
         v = verify("fo")
         assert v["complete"], v["reason"]
         foreign = set(json.loads(Path("fo/manifest.json").read_text())["foreign"])
-        assert {".notes.tmp", "notes.txt", "dirlink", "dangling", "link.txt"} <= foreign
+        assert {".notes.tmp", ".thesis.20241225.tmp", "notes.txt", "dirlink", "dangling", "link.txt"} <= foreign
     assert Path("realdir").is_dir() and Path("realfile.txt").read_text() == "target"
 
 
@@ -3441,3 +3445,101 @@ def test_verify_tells_a_complete_set_on_the_command_line(tmp_path, capsys, monke
         code, _, err = _run(["verify", bad], capsys)
         _one_line_error(code, err)
         assert f"FOLDER = {bad!r} {why}" in err
+
+
+def test_thirty_first_corpus_a_manifest_that_is_a_fifo_or_a_device_is_not_opened(tmp_path, capsys, monkeypatch):
+    """The thirty-first corpus, F1, F2, F9: a FIFO named manifest.json in --out hung the run
+    inside the held-back commit (no signal could end it; SIGKILL left the staging folder),
+    and verify() hung on it too; a manifest linked to /dev/zero was read until MemoryError;
+    verify('') checked the working folder and verify('x\\0y') said 'cannot be read as JSON'.
+    Only a regular file of at most MANIFEST_MAX bytes is opened now, without following a
+    link; the API refuses an empty path and a NUL by name, and says of a missing folder
+    that it does not exist (as the command does)."""
+    from digtwin.errors import ParameterError
+    from digtwin.outputset import MANIFEST_MAX
+    monkeypatch.chdir(tmp_path)
+    Path("ff/X").mkdir(parents=True)
+    os.mkfifo("ff/X/manifest.json")
+    v = verify("ff/X")                                     # returns: it did not open the FIFO
+    assert not v["complete"] and "not a regular file (a FIFO" in v["reason"], v
+    code, _, err = _run(["workspace", "--out", "ff/X"], capsys)
+    assert code == 0, err
+    assert verify("ff/X")["complete"] and os.listdir("ff") == ["X"]
+    Path("vf/Z").mkdir(parents=True)
+    Path("vf/Z/manifest.json").symlink_to("/dev/zero")
+    v = verify("vf/Z")
+    assert not v["complete"] and "symbolic link" in v["reason"], v
+    Path("big").mkdir()
+    with open("big/manifest.json", "wb") as fh:            # a sparse file beyond the limit
+        fh.truncate(MANIFEST_MAX + 1)
+    assert "more than a manifest is" in verify("big")["reason"]
+    for bad, words in (("", "is empty"), ("o\0x", "holds a NUL character")):
+        with pytest.raises(ParameterError, match=f"folder = {re.escape(repr(bad))} {words}"):
+            verify(bad)
+    assert verify("nothere")["reason"] == "nothere does not exist"
+    Path("afile").write_text("x")
+    assert verify("afile")["reason"] == "afile is not a folder"
+
+
+def test_thirty_first_corpus_a_users_temporary_looking_files_are_kept(tmp_path, capsys, monkeypatch):
+    """The thirty-first corpus, F3: .thesis.20241225.tmp, '.my notes.backup_1.tmp' and
+    .vimrc.swp_0001.tmp in --out were deleted (every .NAME.<8 characters>.tmp was taken for
+    a temporary file of digtwin's, which writes none into a set's folder). Kept now, as
+    foreign; only a staged file of a digtwin process that is gone is dropped."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["workspace", "--out", "X"], capsys)[0] == 0
+    mine = [".thesis.20241225.tmp", ".my notes.backup_1.tmp", ".vimrc.swp_0001.tmp",
+            f".r.toml.digtwin-{os.getpid()}-0123abcd.tmp"]      # this process is alive: not a leftover
+    for name in mine:
+        Path("X", name).write_text(name)
+    assert _run(["workspace", "--out", "X"], capsys)[0] == 0
+    assert all(Path("X", n).read_text() == n for n in mine) and verify("X")["complete"]
+
+
+def test_thirty_first_corpus_the_thesis_formulation_takes_the_return_pressure(capsys):
+    """The thirty-first corpus, F4: the seed's load flow (2.10) divided Pl by Ps, though its
+    qN is scaled to the drop Ps - Pr: with a 15 bar return the thesis formulation held a
+    load the two-chamber model (and the holding check) says sinks. Both now sink, the valve
+    full open, 1 % above the holding limit and hold at rest 1 % below it; with Pr = 0 the
+    law is the seed's, unchanged."""
+    from digtwin.statics import holding_force, static_forces
+    ov = {"supply.return_pressure": 15e5}
+    rig = digtwin.load_rig(overrides=ov)
+    cap = holding_force(rig, "tilt")
+    f0, f1 = static_forces(rig, 0.02, 0.142, 0.0)[1], static_forces(rig, 0.02, 0.142, 100.0)[1]
+    for frac in (0.99, 1.01):
+        heavy = digtwin.load_rig(overrides={**ov, "masses.load_mass": (frac * cap - f0) / (f1 - f0) * 100.0})
+        for form in ("two-chamber", "thesis"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = digtwin.simulate(heavy, Reference.step(heavy, xp0=0.02, xm0=0.142, duration=4.0),
+                                     formulation=form)
+            k = r.t >= r.t[-1] - 0.5
+            v, sat = np.polyfit(r.t[k], r.xm[k], 1)[0], r.summary()["valve_saturated_fraction"]["tilt"]
+            if frac < 1.0:
+                assert abs(v) < 1e-5 and sat == 0.0, (form, v, sat)
+            else:
+                assert v < -1e-3 and sat > 0.5, (form, v, sat)
+
+
+def test_thirty_first_corpus_names_counts_and_signs_in_what_is_printed(tmp_path, capsys, monkeypatch):
+    """The thirty-first corpus, F5, F6, F8: 'wrote ...' and verify printed an --out holding a
+    newline and a terminal's escape raw (two lines, a colour code); the holding warning
+    over a reference of 4001 rows said '(2000 of 2000 poses)', the count of its sample;
+    linear's JSON held -0.0 (the bristle states) and simulation.csv a vp of -0."""
+    monkeypatch.chdir(tmp_path)
+    name = "T\x1b[31m\nq"
+    code, out, err = _run(["simulate", "--step", "--duration", "0.3", "--out", name], capsys)
+    assert code == 0 and "\x1b" not in out and "wrote 'T\\x1b[31m\\nq'/simulation.csv" in out, out
+    code, out, err = _run(["verify", name], capsys)
+    assert code == 0 and out.count("\n") == 1 and out.startswith("'T\\x1b[31m\\nq': complete"), out
+    code, out, err = _run(["simulate", "--step", "--duration", "0.3", "--out", name, "--json"], capsys)
+    assert code == 0 and json.loads(out)["files"][0] == name + "/simulation.csv"
+    code, out, err = _run(["simulate", "--step", "--duration", "4", "--set", "masses.load_mass=300"], capsys)
+    assert code == 0 and "(2000 of 2000 rows of the reference checked, evenly spread over its 4001)" in out, out
+    code, out, err = _run(["linear", "--actuator", "horizontal", "--json"], capsys)
+    assert code == 0 and "-0.0" not in out and json.loads(out)
+    code, out, err = _run(["simulate", "--step", "--to", "0.1,0.1", "--duration", "1", "--out", "s"], capsys)
+    assert code == 0
+    rows = Path("s/simulation.csv").read_text().splitlines()
+    assert not any(c in ("-0", "-0.0") or c.startswith("-0e") for c in rows[1].split(",")), rows[1]

@@ -19,6 +19,13 @@ def as_path(path, what: str) -> Path:
     return Path(path)
 
 
+def shown_path(path) -> str:
+    """A path in a message of one line: as it is, or quoted with escapes when it holds a
+    character that is not printable (a newline, a terminal's escape, a byte that is not UTF-8)."""
+    s = str(path)
+    return s if s.isprintable() else repr(s)
+
+
 #: what to say when the working folder is gone (a shell left in a folder deleted under it)
 WORKING_FOLDER_GONE = ("the working folder no longer exists (it was deleted or moved while this shell was in "
                        "it): cd into a folder that exists")

@@ -55,18 +55,21 @@ def write_text(path: str | Path, text: str) -> Path:
 
 
 def to_jsonable(obj: Any) -> Any:
-    """NumPy scalars and arrays to Python numbers and lists; non-finite floats to None."""
+    """NumPy scalars and arrays to Python numbers and lists; non-finite floats to None;
+    -0.0 to 0.0 (a sign of zero is no information to a reader of the file)."""
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [to_jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        if obj.dtype.kind in "iub" or (obj.dtype.kind == "f" and np.all(np.isfinite(obj))):
-            return obj.tolist()                  # Python numbers already, in one C call
+        if obj.dtype.kind in "iub":
+            return obj.tolist()
+        if obj.dtype.kind == "f" and np.all(np.isfinite(obj)):
+            return (obj + 0.0).tolist()          # Python numbers already, in one C call; + 0.0: no -0.0
         return to_jsonable(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         f = float(obj)
-        return f if math.isfinite(f) else None
+        return f + 0.0 if math.isfinite(f) else None
     if isinstance(obj, np.integer):
         return int(obj)
     if isinstance(obj, np.bool_):
@@ -109,7 +112,7 @@ def write_csv(path: str | Path, names, data, units=None) -> Path:
     in brackets (``xp [m]``) when `units` maps names to units."""
     header = ",".join(f"{n} [{units[n]}]" if units and n in units else n for n in names)
 
-    arr = np.asarray(data, float)
+    arr = np.asarray(data, float) + 0.0          # -0.0 written as 0
     fmt = "%.10g"
     if arr.ndim == 2 and arr.shape[0] > 1:
         # ten digits, unless they would merge a time column's neighbouring samples (a time
@@ -138,7 +141,7 @@ def write_rows_csv(path: str | Path, names, rows, units=None) -> Path:
         if isinstance(v, (float, np.floating)):
             if not math.isfinite(v):
                 raise ValueError(f"{path}: a non-finite number would be written")
-            return f"{float(v):.10g}"
+            return f"{float(v) + 0.0:.10g}"
         return v
 
     def w(tmp):

@@ -49,7 +49,7 @@ def holding_openings(rig, xp: float, xm: float, formulation: str = "two-chamber"
     """The spool openings ``(xv_h, xv_t)`` that hold (xp, xm) at rest: a loaded cylinder
     that leaks needs its valve open just enough to feed the leak (0 without either); in
     the two-chamber model :func:`digtwin.linear.holding_spools`, in the seed's (2.10)
-    qN xv sqrt(1 - Pl/Ps) = Cip Pl."""
+    qN xv sqrt(1 - Pl/(Ps - Pr)) = Cip Pl (qN at the drop Ps - Pr)."""
     form = formulation_code(formulation)
     if forces is None:
         forces = static_forces(rig, xp, xm, load_mass)
@@ -60,7 +60,7 @@ def holding_openings(rig, xp: float, xm: float, formulation: str = "two-chamber"
     for f, act in zip(forces, (rig.horizontal, rig.tilt)):
         pl = f / act.cylinder.area
         qn = act.valve.nominal_flow * np.sqrt((ps - rig.supply.return_pressure) / act.valve.rated_pressure_drop)
-        xv = act.cylinder.leakage * pl / (qn * np.sqrt(max(1.0 - abs(pl) / ps, 1e-6)))
+        xv = act.cylinder.leakage * pl / (qn * np.sqrt(max(1.0 - abs(pl) / (ps - rig.supply.return_pressure), 1e-6)))
         out.append(float(np.clip(xv, -1.0, 1.0)))
     return tuple(out)
 

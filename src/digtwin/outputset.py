@@ -121,13 +121,41 @@ def _manifest_problem(tree) -> str:
     return ""
 
 
+#: the largest manifest read [bytes] (one of digtwin's lists a few dozen files in a few KiB)
+MANIFEST_MAX = 16 << 20
+
+
+def _manifest_text(path: Path) -> str:
+    """The manifest's text: only a regular file of at most MANIFEST_MAX bytes is opened (a
+    FIFO would block the open, a link to /dev/zero be read without end), without
+    following a link. OSError / ValueError saying what it is otherwise."""
+    import stat
+    st = os.lstat(path)
+    if stat.S_ISLNK(st.st_mode):
+        raise ValueError("it is a symbolic link, not a file of the set")
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError("it is not a regular file (a FIFO, a device or a folder)")
+    if st.st_size > MANIFEST_MAX:
+        raise ValueError(f"it is {st.st_size} bytes long, more than a manifest is ({MANIFEST_MAX})")
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        data = fh.read(MANIFEST_MAX + 1)
+    if len(data) > MANIFEST_MAX:
+        raise ValueError(f"it is more than {MANIFEST_MAX} bytes long")
+    return data.decode("utf-8")
+
+
 def _read_manifest(folder: Path, why: list | None = None):
     """The manifest of `folder` if it is one digtwin writes, else None (the reason appended
     to `why`)."""
     try:
-        tree = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        problem = "it cannot be read as JSON" if isinstance(exc, ValueError) else "there is none"
+        tree = json.loads(_manifest_text(folder / MANIFEST))
+    except FileNotFoundError:
+        problem, tree = "there is none", None
+    except OSError as exc:
+        problem, tree = f"it cannot be read ({exc.strerror or exc})", None
+    except ValueError as exc:       # (UnicodeDecodeError and JSONDecodeError are ValueErrors)
+        problem = (str(exc) if str(exc).startswith("it ") else "it cannot be read as JSON")
         tree = None
     else:
         problem = _manifest_problem(tree)
@@ -143,36 +171,45 @@ def verify(folder) -> dict:
     "run_id": ..., "files": [...]}``; complete when every listed file is there, a file of
     its own (not a symbolic link), with its size and hash, and nothing but foreign files
     (listed as such) is beside them."""
-    from ._files import as_path
+    from ._files import as_path, shown_path
+    given = folder
     folder = as_path(folder, "folder")
+    if str(given).strip() == "" or "\0" in str(given):
+        raise ParameterError(f"folder = {str(given)!r:.60} " + ("is empty" if "\0" not in str(given) else
+                             "holds a NUL character") + ": give the path of an output folder")
+    shown = shown_path(folder)
+
+    def incomplete(reason, tree=None):
+        return {"complete": False, "reason": reason, "run_id": None if tree is None else tree["run_id"],
+                "files": [] if tree is None else tree["files"]}
+    if not folder.is_dir():
+        return incomplete(f"{shown} " + ("is not a folder" if os.path.lexists(folder) else "does not exist"))
     why = []
     tree = _read_manifest(folder, why)
     if tree is None:
-        reason = (f"{folder} has no digtwin manifest" if why == ["there is none"]
-                  else f"{folder}'s manifest is not one digtwin writes: {why[0]}")
-        return {"complete": False, "reason": reason, "run_id": None, "files": []}
-
-    def incomplete(reason):
-        return {"complete": False, "reason": reason, "run_id": tree["run_id"], "files": tree["files"]}
+        return incomplete(f"{shown} has no digtwin manifest" if why == ["there is none"]
+                          else f"{shown}'s manifest is not one digtwin writes: {why[0]}")
     for entry in tree["files"]:
         p = folder / entry["name"]
         if p.is_symlink():
-            return incomplete(f"{p} is a symbolic link, not a file of the set")
+            return incomplete(f"{shown_path(p)} is a symbolic link, not a file of the set", tree)
         if not p.is_file():
-            return incomplete(f"{p} is missing")
+            return incomplete(f"{shown_path(p)} is missing", tree)
         if p.stat().st_size != entry["size"] or _sha256(p) != entry["sha256"]:
-            return incomplete(f"{p} differs from the manifest")
+            return incomplete(f"{shown_path(p)} differs from the manifest", tree)
     listed = {e["name"] for e in tree["files"]} | set(tree.get("foreign", [])) | {MANIFEST}
     extra = sorted(p.name for p in folder.iterdir() if p.name not in listed)
     if extra:
-        return incomplete(f"{folder} holds files the manifest does not list: {', '.join(extra)}")
+        return incomplete(f"{shown} holds files the manifest does not list: "
+                          f"{', '.join(shown_path(n) for n in extra)}", tree)
     return {"complete": True, "reason": "", "run_id": tree["run_id"], "files": tree["files"]}
 
 
-#: the names of digtwin's temporary files: io.write_atomic's (``.NAME.XXXXXXXX.tmp``, from
-#: mkstemp) and a staged external file's (``.NAME.digtwin-PID-HEX[.old].tmp``); a user's
-#: ``.notes.tmp`` is none of them
-_TEMPORARY = re.compile(r"\..+\.(?:[a-z0-9_]{8}|digtwin-\d+-[0-9a-f]{8}(?:\.old)?)\.tmp")
+#: the name of a staged file of digtwin's (``.NAME.digtwin-PID-HEX[.old].tmp``): one of a
+#: process that is gone is a leftover of a run cut short; a user's ``.notes.tmp`` or
+#: ``.thesis.20241225.tmp`` is not one (digtwin writes no other temporary file into a set's
+#: folder: they are written in the staging folder)
+_TEMPORARY = re.compile(r"\..+\.digtwin-(\d+)-[0-9a-f]{8}(?:\.old)?\.tmp")
 
 #: the longest name [bytes] a folder or file keeps in the names of its side folders and
 #: files (staging, old set, temporary): they add up to 30 characters, and a name may have
@@ -541,8 +578,9 @@ class OutputSet:
             if (p.is_dir() and not p.is_symlink()) or (p.name in ours and p.name not in self._inputs) \
                     or p.name in self._dropped or os.path.lexists(self.dir / p.name):
                 continue
-            if _TEMPORARY.fullmatch(p.name):
-                continue                   # a temporary file of digtwin's writers, left by a run cut short
+            m = _TEMPORARY.fullmatch(p.name)
+            if m and not _pid_alive(int(m.group(1))):
+                continue                   # a staged file of a digtwin run cut short
             try:                           # a symbolic link stays one (to a folder, or dangling, too)
                 os.link(p, self.dir / p.name, follow_symlinks=False)
             except OSError:

@@ -1173,8 +1173,9 @@ def _holding_warnings(rig, ref, load_mass) -> list[str]:
     xm = np.clip(ref.table[idx, 1], 0.0, rig.tilt.cylinder.stroke)
     def label(i):
         return f"t = {t[i]:.3f} s of the reference (xp = {xp[i] * 1e3:.1f} mm, xm = {xm[i] * 1e3:.1f} mm)"
+    rows = "rows of the reference" if idx.size == n else f"rows of the reference checked, evenly spread over its {n}"
     try:
-        return holding_check(rig, xp, xm, load_mass, label)
+        return holding_check(rig, xp, xm, load_mass, label, rows)
     except UnreachableError:
         return []
 

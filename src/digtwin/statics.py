@@ -149,12 +149,13 @@ def holding_force(rig, actuator: str) -> float:
     return float(rig.actuator(actuator).cylinder.area * holding_pressure(rig, actuator))
 
 
-def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> list[str]:
+def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None, poses: str = "poses") -> list[str]:
     """Where the supply cannot hold the load: one line per actuator, at the first pose
     (of the arrays `xp`, `xm`) whose static force exceeds :func:`holding_force`, naming
     the pose (``labels[i]``, default its piston positions), the force needed and the
     force available. Empty when every pose can be held. `labels`: a list, or a function
-    of the pose's index (built only for the pose reported)."""
+    of the pose's index (built only for the pose reported); `poses`: what the poses are,
+    in the count of those that cannot be held ("(3 of 9 poses)")."""
     xp = np.atleast_1d(np.asarray(xp, float))
     xm = np.atleast_1d(np.asarray(xm, float))
     fh, ft = (np.atleast_1d(f) for f in static_forces(rig, xp, xm, load_mass))
@@ -174,7 +175,7 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None) -> l
             where = f"xp = {xp[i] * 1e3:.1f} mm, xm = {xm[i] * 1e3:.1f} mm"
         else:
             where = labels(i) if callable(labels) else labels[i]
-        more = f" ({over.size} of {f.size} poses)" if f.size > 1 else ""
+        more = f" ({over.size} of {f.size} {poses})" if f.size > 1 else ""
         span = sup.pressure - sup.return_pressure
         if cap < area * span * (1.0 - 1e-9):          # the leak takes part of what the supply gives
             leak = rig.actuator(name).cylinder.leakage * 6e4 * 1e5

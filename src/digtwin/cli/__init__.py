@@ -10,6 +10,7 @@ from pathlib import Path
 
 from digtwin_early import ENDING, exit_code, signal_name
 
+from .._files import shown_path as _shown
 from ..errors import DigtwinError
 from ._common import _command_line, _print, _provenance, _write
 from .geometry import rig_summary
@@ -281,11 +282,6 @@ def _left(oset) -> str:
             else f" (nothing written to {_shown(oset.target)})")
 
 
-def _shown(path) -> str:
-    """A path in a message of one line: as it is, or quoted with escapes when it holds a
-    character that is not printable (a newline, a byte that is not UTF-8)."""
-    s = str(path)
-    return s if s.isprintable() else repr(s)
 
 
 def _one_line(exc) -> str:

@@ -237,10 +237,16 @@ def _emit(args, data: dict, text: str) -> None:
 
 def _print(args, data, text, oset=None) -> None:
     from ..io import dumps_json
-    out = dumps_json(data) if getattr(args, "json", False) else text.rstrip() + "\n"
+    as_json = getattr(args, "json", False)
+    out = dumps_json(data) if as_json else text.rstrip() + "\n"
     if oset is not None:
+        import json
+        from .._files import shown_path
         for staged, final in oset.renames():
-            out = out.replace(str(staged), str(final))
+            if as_json:                  # as the JSON text holds them (a newline escaped)
+                out = out.replace(json.dumps(str(staged))[1:-1], json.dumps(str(final))[1:-1])
+            else:                        # a name with a newline or a terminal's escape, escaped: one line
+                out = out.replace(str(staged), shown_path(final))
     if sys.stdout is None or getattr(sys.stdout, "closed", False):
         raise _UsageError("standard output is closed: there is nowhere to print the result")
     try:

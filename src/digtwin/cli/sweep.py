@@ -236,7 +236,7 @@ def _cmd_sweep(args):
     warned = [r for r in all_rows if r["status"] == "ok" and r.get("warning")]
     if warned:
         text += (f"\n  warning: {len(warned)} ok row(s) carry a physics warning (e.g. point {int(warned[0]['point'])}: "
-                 f"{warned[0]['warning'][:160]}): see the 'warning' column")
+                 f"{warned[0]['warning']}): see the 'warning' column")
     if redo:
         text += (f"\n  {redo} row(s) of the earlier run did not match this sweep's points, held a value that is "
                  "not finite or did not match their digest (edited by hand?): computed again")

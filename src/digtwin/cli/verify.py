@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._files import shown_path
 from ._common import _UsageError, _print
 
 
@@ -14,8 +15,8 @@ def _cmd_verify(args):
         raise _UsageError(f"FOLDER = {args.folder!r} " + ("is not a folder" if folder.exists() else "does not exist")
                           + ": give an output folder digtwin wrote (e.g. out/dig)")
     v = verify(folder)
-    text = (f"{args.folder}: complete ({len(v['files'])} files of run {v['run_id']})" if v["complete"]
-            else f"{args.folder}: not complete: {v['reason']}")
+    text = (f"{shown_path(args.folder)}: complete ({len(v['files'])} files of run {v['run_id']})" if v["complete"]
+            else f"{shown_path(args.folder)}: not complete: {v['reason']}")
     _print(args, v, text)
     if not v["complete"]:
         raise SystemExit(1)          # as cmp and diff: 1 is "not the same", 2 a bad input

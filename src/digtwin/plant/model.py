@@ -20,7 +20,7 @@ the transition pressure dp0 so that its derivative stays finite:
 
 For xv >= 0 supply feeds chamber 1 and chamber 2 drains; for xv < 0 the other
 way. K = qN / sqrt(dp_rated / 2). With p1 + p2 = Ps and Pr = 0 the load flow
-(q1 - q2)/2 is the seed's (2.10), qN xv sqrt(1 - sign(xv) Pl/Ps).
+(q1 - q2)/2 is the seed's (2.10), qN xv sqrt(1 - sign(xv) Pl/Ps) (Ps - Pr for Ps with a return).
 
 Chambers (2.12)-(2.13), (2.17): V1 = V01 + A x, V2 = V02 + A (S - x),
 
@@ -140,13 +140,16 @@ def thesis_load_flow(xv, pl, P, off):
     """Load flow of the seed's (2.10) [m^3/s], sign smoothed by (C.1) with eps = 1e4.
 
     The square root is the same regularised orifice law as the two-chamber model's,
-    on the normalised drop 1 - sgn(xv) Pl/Ps, so the two agree in the symmetric case;
-    beyond |Pl| = Ps, where (2.10) is undefined, the flow reverses.
+    on the normalised drop 1 - sgn(xv) Pl/(Ps - Pr) (the seed's Pl/Ps, its return at 0:
+    A_QN holds qN at the drop Ps - Pr, so the load takes its share of that drop, as in
+    the two-chamber model and the controllers' flow law), so the two agree in the
+    symmetric case; beyond |Pl| = Ps - Pr, where (2.10) is undefined, the flow reverses.
     """
     x = spool_opening(xv)
     sgn = _TWO_PI * math.atan(1e4 * x)
-    arg = 1.0 - sgn * pl / P[G_PS]
-    return P[off + A_QN] * x * orifice(arg, 2.0 * P[off + A_DPLIN] / P[G_PS])
+    span = P[G_PS] - P[G_PR]
+    arg = 1.0 - sgn * pl / span
+    return P[off + A_QN] * x * orifice(arg, 2.0 * P[off + A_DPLIN] / span)
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
