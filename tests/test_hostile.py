@@ -3543,3 +3543,68 @@ def test_thirty_first_corpus_names_counts_and_signs_in_what_is_printed(tmp_path,
     assert code == 0
     rows = Path("s/simulation.csv").read_text().splitlines()
     assert not any(c in ("-0", "-0.0") or c.startswith("-0e") for c in rows[1].split(",")), rows[1]
+
+
+def test_thirty_second_corpus_a_plan_whose_acceleration_steps_is_refused(tmp_path, capsys):
+    """The thirty-second corpus, F2: 300 dynamic setpoints on a 0.1 m circle, joined by lines
+    with 5 mm blends, planned with its acceleration stepping by up to 0.0099 m/s^2 at 19 of
+    its 16831 piece joins (5 times what a 1 ms sample allows at the jerk limit), while the
+    utilisation said jerk 100 %. check_trajectory now measures the steps between pieces
+    (PiecewisePoly.jumps, checked here against evaluation just either side of each join)
+    and refuses such a plan, naming the place; the dig task's plans have none."""
+    from digtwin.errors import PlanningError
+    n = 300
+    pts = [(0.75, 0.0, "static")] + [(0.9 + 0.1 * math.cos(2 * math.pi * i / n), -0.1 + 0.1 * math.sin(
+        2 * math.pi * i / n), "dynamic", "line", "5 mm") for i in range(n)] + [(0.75, 0.0, "static", "line")]
+    text = 'name = "many"\n'
+    for x, y, k, *r in pts:
+        text += f'[[setpoints]]\nx = {x!r}\ny = {y!r}\nkind = "{k}"\n'
+        if r:
+            text += f'path = "{r[0]}"\n'
+        if len(r) > 1:
+            text += f'blend = "{r[1]}"\n'
+    (tmp_path / "many.toml").write_text(text)
+    rig = digtwin.load_rig()
+    with pytest.raises(PlanningError, match=r"horizontal acceleration steps by 0\.009\d+ m/s\^2 at t = "):
+        digtwin.plan(rig, digtwin.load_task(tmp_path / "many.toml", rig))
+    for method in ("optimal", "thesis"):
+        tr = digtwin.plan(rig, digtwin.load_task(Path(digtwin.__file__).parent / "data" / "dig_task.toml", rig), method)
+        p = tr.poly
+        b = p.breaks[1:-1]
+        lo, hi = p.derivatives(b - 1e-9, [2])[0], p.derivatives(b + 1e-9, [2])[0]
+        step = p.jumps(2)
+        assert step.shape == (b.size, 2)
+        np.testing.assert_allclose(step, np.abs(hi - lo), atol=1e-6)
+        assert np.all(step <= np.asarray(tr.task.limits.jerk) * 1e-3)
+
+
+def test_thirty_second_corpus_two_estimates_of_coulomb_friction_that_disagree(tmp_path, capsys, monkeypatch):
+    """The thirty-second corpus, F3: identify all took the breakaway tests' Fc = 46.01 N
+    [45.97, 46.05] over constant-speed runs' 30.01 N [30.00, 30.02] without a word, and
+    wrote that narrow interval on. The breakaway value is kept, its interval widened to
+    cover both, and a note says so (as the bulk modulus's two FRF estimates are)."""
+    monkeypatch.chdir(tmp_path)
+    for argv in (["friction", "--set", "horizontal.friction.coulomb=30N", "--out", "fr"], ["breakaway", "--out", "br"]):
+        assert _run(["identify", argv[0], "--actuator", "horizontal", "--simulate", *argv[1:]], capsys)[0] == 0
+    Path("rec").mkdir()
+    shutil.copy("fr/friction_horizontal.csv", "rec")
+    shutil.copy("br/breakaway_horizontal.csv", "rec")
+    code, out, err = _run(["identify", "all", "--actuator", "horizontal", "--from", "rec", "--json"], capsys)
+    assert code == 0, err
+    res = json.loads(out)
+    fc = next(e for e in res["estimates"] if e["parameter"] == "horizontal.friction.coulomb")
+    assert fc["estimate"] == pytest.approx(46.0, abs=0.1)
+    assert fc["ci95"][0] < 30.05 and fc["ci95"][1] > 46.0 and "widened to cover" in fc["source"]
+    assert any("beyond their intervals: the breakaway value is kept" in w for w in res["warnings"]), res["warnings"]
+
+
+def test_thirty_second_corpus_a_replanned_cycle_says_how_many_cycles_learn(tmp_path, capsys, monkeypatch):
+    """The thirty-second corpus, F4: dig --cycles 2 --controller ilc at 50 bar re-planned
+    cycle 1 (its valve saturated) and then said 'give --cycles 2 or more' of --cycles 2;
+    it says that cycle 1 was re-planned and that --cycles 3 learns."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(["dig", "--cycles", "2", "--controller", "ilc", "--learned", "new.json", "--set",
+                           "supply.pressure=50bar", "--out", "o"], capsys)
+    assert code == 0, err
+    assert "nothing was learned to write to new.json (cycle 1 was re-planned" in out and "--cycles 3 or more" in out, out
+    assert not Path("new.json").exists()

@@ -530,6 +530,8 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
             if kind == "frf":
                 e_frf.append((act, e))
             elif not (kind == "friction" and e.parameter in merged and "breakaway" in merged[e.parameter].source):
+                if kind == "breakaway" and e.parameter in merged:
+                    e = _against_friction_runs(e, merged[e.parameter], notes)
                 merged[e.parameter] = e        # breakaway (after friction) sets the Coulomb friction
     if e_frf:
         # the seed took the plain mean of its two estimates (4.2.2); weighting each by its
@@ -555,6 +557,23 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
     skipped = [f"{k} {a}" for k in KINDS for a in ("horizontal", "tilt") if (k, a) not in records]
     ordered = sorted(merged.values(), key=lambda e: e.parameter)
     return IdentifyAllResult(results, ordered, skipped, notes)
+
+
+def _against_friction_runs(brk: Estimate, runs: Estimate, notes: list) -> Estimate:
+    """The breakaway tests' Coulomb friction, which the combination takes, held against the
+    constant-speed runs' estimate of the same parameter: where the two intervals do not
+    overlap, something one of the records does not follow (another actuator's record, a
+    seal that changed between them) is in them, so the interval is widened to cover both
+    and the note says so; the runs' viscous friction was fitted with their own Fc."""
+    if brk.ci[0] <= runs.ci[1] and runs.ci[0] <= brk.ci[1]:
+        return brk
+    notes.append(f"{brk.parameter}: the breakaway tests give {brk.value:.4g} N [{brk.ci[0]:.4g}, {brk.ci[1]:.4g}] and "
+                 f"the constant-speed runs {runs.value:.4g} N [{runs.ci[0]:.4g}, {runs.ci[1]:.4g}], beyond their "
+                 "intervals: the breakaway value is kept, its interval widened to cover both (the viscous friction "
+                 "was fitted with the runs' own Fc; check that both records are of this actuator and rig)")
+    lo, hi = min(brk.ci[0], runs.ci[0]), max(brk.ci[1], runs.ci[1])
+    return Estimate(brk.parameter, brk.value, (lo, hi), brk.source + ", the interval widened to cover the "
+                    "constant-speed runs' estimate, which disagrees", brk.model)
 
 
 #: the 97.5 % quantile of the normal distribution: a 95 % half-width in standard errors

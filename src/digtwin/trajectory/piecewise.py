@@ -193,6 +193,14 @@ class PiecewisePoly:
             out.append(vals / (dtp ** order)[:, None])
         return out
 
+    def jumps(self, order: int) -> np.ndarray:
+        """|the `order`-th derivative at the start of each piece less its value at the end
+        of the one before|, shape (pieces - 1, nch): 0 where the polynomial is C^order there."""
+        c = self._deriv(order)
+        dtp = np.diff(self.breaks)[:, None] ** order
+        end, start = c.sum(axis=1) / dtp, c[:, 0] / dtp
+        return np.abs(start[1:] - end[:-1])
+
     def __call__(self, t, order: int = 0):
         """Values of the `order`-th time derivative at times `t`, shape (len(t), nch)."""
         t = np.atleast_1d(np.asarray(t, float))

@@ -22,6 +22,9 @@ __all__ = ["Trajectory", "check_trajectory", "position_violation", "utilisation"
 
 #: derivative order of each dynamic limit
 ORDERS = {"velocity": 1, "acceleration": 2, "jerk": 3}
+#: the sample over which a step of a plan's acceleration between two pieces is counted as
+#: jerk [s]: a controller's 1 ms (a step above jerk limit x 1 ms is a limit broken)
+ACCELERATION_STEP_TIME = 1e-3
 _AXES = ("horizontal", "tilt")
 
 
@@ -157,6 +160,19 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
                     f"{traj.method} trajectory exceeds the {a} {name} limit: {d['max']:.6g} > "
                     f"{d['limit']:.6g} ({100 * (d['utilisation'] - 1):.3g} % over) at t = {d['t']:.4f} s"
                     f"{_near(traj, d['t'])}; lower the speed or add a setpoint there")
+    # the pieces' jerk holds inside each; a step of the acceleration between two of them is
+    # a jerk without bound, which a controller sampling at 1 ms sees as a step over one sample
+    if traj.poly.breaks.size > 2:
+        steps = traj.poly.jumps(2) / (np.asarray(lim.jerk, float) * ACCELERATION_STEP_TIME)
+        i, k = np.unravel_index(int(np.argmax(steps)), steps.shape)
+        if steps[i, k] > 1.0:
+            t = float(traj.poly.breaks[i + 1])
+            da = steps[i, k] * lim.jerk[k] * ACCELERATION_STEP_TIME
+            raise PlanningError(
+                f"{traj.method} trajectory's {_AXES[k]} acceleration steps by {da:.3g} m/s^2 at t = {t:.4f} s"
+                f"{_near(traj, t)}: its jerk is without bound there ({da / ACCELERATION_STEP_TIME:.3g} m/s^3 over a "
+                f"1 ms sample, the limit {lim.jerk[k]:.4g} m/s^3); move the setpoints there apart, or give them "
+                "spline paths")
     bad = position_violation(traj.poly, lim)
     if bad is not None:
         a, val, t, bound, side = bad
