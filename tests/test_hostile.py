@@ -3545,14 +3545,14 @@ def test_thirty_first_corpus_names_counts_and_signs_in_what_is_printed(tmp_path,
     assert not any(c in ("-0", "-0.0") or c.startswith("-0e") for c in rows[1].split(",")), rows[1]
 
 
-def test_thirty_second_corpus_a_plan_whose_acceleration_steps_is_refused(tmp_path, capsys):
+def test_thirty_second_corpus_a_plan_whose_acceleration_steps_says_so(tmp_path, capsys):
     """The thirty-second corpus, F2: 300 dynamic setpoints on a 0.1 m circle, joined by lines
     with 5 mm blends, planned with its acceleration stepping by up to 0.0099 m/s^2 at 19 of
     its 16831 piece joins (5 times what a 1 ms sample allows at the jerk limit), while the
     utilisation said jerk 100 %. check_trajectory now measures the steps between pieces
     (PiecewisePoly.jumps, checked here against evaluation just either side of each join)
-    and refuses such a plan, naming the place; the dig task's plans have none."""
-    from digtwin.errors import PlanningError
+    and says so in the plan's notes, naming the place (refusing such plans refused half of
+    ordinary blended tasks, the thirty-third corpus found); the dig task's plans have none."""
     n = 300
     pts = [(0.75, 0.0, "static")] + [(0.9 + 0.1 * math.cos(2 * math.pi * i / n), -0.1 + 0.1 * math.sin(
         2 * math.pi * i / n), "dynamic", "line", "5 mm") for i in range(n)] + [(0.75, 0.0, "static", "line")]
@@ -3565,8 +3565,9 @@ def test_thirty_second_corpus_a_plan_whose_acceleration_steps_is_refused(tmp_pat
             text += f'blend = "{r[1]}"\n'
     (tmp_path / "many.toml").write_text(text)
     rig = digtwin.load_rig()
-    with pytest.raises(PlanningError, match=r"horizontal acceleration steps by 0\.009\d+ m/s\^2 at t = "):
-        digtwin.plan(rig, digtwin.load_task(tmp_path / "many.toml", rig))
+    tr = digtwin.plan(rig, digtwin.load_task(tmp_path / "many.toml", rig))
+    assert any(re.match(r"the plan's horizontal acceleration steps by 0\.009\d+ m/s\^2 at t = ", n)
+               for n in tr.info["notes"]), tr.info["notes"]
     for method in ("optimal", "thesis"):
         tr = digtwin.plan(rig, digtwin.load_task(Path(digtwin.__file__).parent / "data" / "dig_task.toml", rig), method)
         p = tr.poly
@@ -3608,3 +3609,19 @@ def test_thirty_second_corpus_a_replanned_cycle_says_how_many_cycles_learn(tmp_p
     assert code == 0, err
     assert "nothing was learned to write to new.json (cycle 1 was re-planned" in out and "--cycles 3 or more" in out, out
     assert not Path("new.json").exists()
+
+
+
+def test_thirty_third_corpus_small_things(tmp_path, capsys, monkeypatch):
+    """The thirty-third corpus, F3 and F5: holding_force(None, 'tilt') raised AttributeError;
+    verify said a listed file replaced by a FIFO or a folder 'is missing'."""
+    from digtwin.errors import ParameterTypeError
+    from digtwin.statics import holding_force, holding_pressure
+    for f in (holding_force, holding_pressure):
+        with pytest.raises(ParameterTypeError, match="rig = None"):
+            f(None, "tilt")
+    monkeypatch.chdir(tmp_path)
+    assert _run(["workspace", "--out", "w"], capsys)[0] == 0
+    Path("w/rig.toml").unlink()
+    os.mkfifo("w/rig.toml")
+    assert verify("w")["reason"].endswith("w/rig.toml is not a regular file (a FIFO, a device or a folder)")

@@ -194,7 +194,8 @@ def verify(folder) -> dict:
         if p.is_symlink():
             return incomplete(f"{shown_path(p)} is a symbolic link, not a file of the set", tree)
         if not p.is_file():
-            return incomplete(f"{shown_path(p)} is missing", tree)
+            return incomplete(f"{shown_path(p)} " + ("is not a regular file (a FIFO, a device or a folder)"
+                                                     if os.path.lexists(p) else "is missing"), tree)
         if p.stat().st_size != entry["size"] or _sha256(p) != entry["sha256"]:
             return incomplete(f"{shown_path(p)} differs from the manifest", tree)
     listed = {e["name"] for e in tree["files"]} | set(tree.get("foreign", [])) | {MANIFEST}

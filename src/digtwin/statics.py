@@ -126,7 +126,9 @@ def holding_pressure(rig, actuator: str) -> float:
     (the holding openings of :func:`digtwin.operating.holding_spools` at xv = 1), which
     it does only up to a lower Pl: beyond it the piston sinks, its leak more than the open
     land passes (the seed's tilt, Cip = 3.32e-11 m^3/(s Pa), from 70 bar down to 50.4 bar)."""
+    from ._args import require_rig
     from .plant.params import land_flow, port_coefficient
+    require_rig(rig)
     act = rig.actuator(actuator)
     span = rig.supply.pressure - rig.supply.return_pressure
     cl = act.cylinder.leakage
@@ -146,7 +148,8 @@ def holding_force(rig, actuator: str) -> float:
     """The largest static force an actuator holds at rest, A |Pl|max [N]
     (:func:`holding_pressure`: A (Ps - Pr) for a cylinder that does not leak; a symmetric
     cylinder, so the same either way)."""
-    return float(rig.actuator(actuator).cylinder.area * holding_pressure(rig, actuator))
+    p = holding_pressure(rig, actuator)
+    return float(rig.actuator(actuator).cylinder.area * p)
 
 
 def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None, poses: str = "poses") -> list[str]:
