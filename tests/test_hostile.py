@@ -3597,6 +3597,15 @@ def test_thirty_second_corpus_two_estimates_of_coulomb_friction_that_disagree(tm
     assert fc["estimate"] == pytest.approx(46.0, abs=0.1)
     assert fc["ci95"][0] < 30.05 and fc["ci95"][1] > 46.0 and "widened to cover" in fc["source"]
     assert any("beyond their intervals: the breakaway value is kept" in w for w in res["warnings"]), res["warnings"]
+    # the spread written from it covers both estimates at 95 % (the thirty-third corpus, F2: a
+    # symmetric rel_sd from the interval's width, around 46 N, had left 30 N outside)
+    code, out, err = _run(["identify", "all", "--actuator", "horizontal", "--from", "rec", "--write-spread",
+                           "s.toml"], capsys)
+    assert code == 0, err
+    import tomllib
+    rel = tomllib.loads(Path("s.toml").read_text())["spread"]["horizontal.friction.coulomb"]["rel_sd"]
+    v = fc["estimate"]
+    assert v * math.exp(-1.96 * rel) <= fc["ci95"][0] + 1e-9 and v * math.exp(1.96 * rel) >= fc["ci95"][1] - 1e-9
 
 
 def test_thirty_second_corpus_a_replanned_cycle_says_how_many_cycles_learn(tmp_path, capsys, monkeypatch):
@@ -3607,7 +3616,7 @@ def test_thirty_second_corpus_a_replanned_cycle_says_how_many_cycles_learn(tmp_p
     code, out, err = _run(["dig", "--cycles", "2", "--controller", "ilc", "--learned", "new.json", "--set",
                            "supply.pressure=50bar", "--out", "o"], capsys)
     assert code == 0, err
-    assert "nothing was learned to write to new.json (cycle 1 was re-planned" in out and "--cycles 3 or more" in out, out
+    assert "nothing was learned to write to new.json (cycle 1 was re-planned" in out and "(--cycles 3 or more)" in out, out
     assert not Path("new.json").exists()
 
 

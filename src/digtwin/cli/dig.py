@@ -197,10 +197,9 @@ def _dig_cycles(args, rig, task, soil):
     summary.update({k: phys[k] for k in ("cavitation_s", "above_supply_s", "valve_saturated_fraction")})
     if args.learned and res.learned is None:
         last = max((k for k, c in enumerate(res.cycles) if c.get("replanned")), default=None)
-        if last is not None and len(res.cycles) - last <= 2:
-            # a re-planned cycle starts learning afresh: its own error is what the next one acts on
-            why = (f"cycle {last + 1} was re-planned (its valve saturated), and learning starts again on the new "
-                   f"plan, from its first cycle's error: give --cycles {last + 3} or more")
+        if last is not None:
+            why = (f"cycle {last + 1} was re-planned (its valve saturated), and the cycles after it left nothing "
+                   f"to keep on the new plan: give more cycles (--cycles {args.cycles + 1} or more)")
         else:
             why = "learning needs a cycle whose error it can act on: give --cycles 2 or more"
         res.warnings.append(f"nothing was learned to write to {args.learned} ({why})")

@@ -66,10 +66,19 @@ def _overrides(estimates) -> dict:
 
 
 def _spreads(estimates, label: str) -> dict:
+    """The estimates' intervals as robustness spreads: robustness draws a parameter as its
+    value times exp(rel_sd N(0, 1)), so rel_sd is the wider side's log-ratio over 1.96 (for
+    a narrow symmetric interval its half-width over 1.96 times the value), and the draws'
+    95 % range covers the interval on both sides, one widened to cover another estimate
+    too."""
     out = {}
     for e in estimates:
         lo, hi = e.ci
-        rel = min(1.0, abs(hi - lo) / (2 * 1.959964 * abs(e.value))) if e.value else 1.0
+        v = e.value
+        if v > 0 and lo > 0:
+            rel = min(1.0, max(np.log(hi / v), np.log(v / lo)) / 1.959964)
+        else:
+            rel = min(1.0, max(hi - v, v - lo) / (1.959964 * abs(v))) if v else 1.0
         out[e.parameter] = {"rel_sd": float(rel), "source": f"identified ({label}): 95 % interval "
                                                              f"[{lo:.6g}, {hi:.6g}] around {e.value:.6g} (SI)"}
     return out
