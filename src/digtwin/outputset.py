@@ -554,13 +554,13 @@ class OutputSet:
 
     def _manifest(self, foreign):
         # a symbolic link (a user's, carried as it was) is not a file of the set: listed as foreign
-        links = [p.name for p in self.dir.iterdir() if p.is_symlink()]
-        foreign = set(foreign) | set(links)
-        files = sorted(p for p in self.dir.iterdir() if p.is_file() and p.name != MANIFEST and not p.is_symlink())
+        entries = list(self.dir.iterdir())
+        foreign = set(foreign) | {p.name for p in entries if p.is_symlink()}
+        files = sorted(p for p in entries if p.is_file() and p.name != MANIFEST and p.name not in foreign)
         tree = {"format": _FORMAT, "version": _VERSION, "run_id": _RUN_ID, "command": self.command,
                 "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "files": [{"name": p.name, "size": p.stat().st_size, "sha256": _sha256(p)}
-                          for p in files if p.name not in foreign],
+                          for p in files],
                 "foreign": sorted(foreign),
                 "external": [str(final) for _, final in self._external]}
         tmp = self.dir / (MANIFEST + ".tmp")

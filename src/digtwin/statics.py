@@ -164,6 +164,7 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None, pose
     fh, ft = (np.atleast_1d(f) for f in static_forces(rig, xp, xm, load_mass))
     out = []
     sup = rig.supply          # the pressure the force is held by: the supply's less the return's
+    span = sup.pressure - sup.return_pressure
     drop = f"{(sup.pressure - sup.return_pressure) / 1e5:.3g} bar"
     less = "" if sup.return_pressure == 0 else (f": the {sup.pressure / 1e5:.3g} bar supply less the "
                                                 f"{sup.return_pressure / 1e5:.3g} bar return")
@@ -179,7 +180,6 @@ def holding_check(rig, xp, xm, load_mass: float | None = None, labels=None, pose
         else:
             where = labels(i) if callable(labels) else labels[i]
         more = f" ({over.size} of {f.size} {poses})" if f.size > 1 else ""
-        span = sup.pressure - sup.return_pressure
         if cap < area * span * (1.0 - 1e-9):          # the leak takes part of what the supply gives
             leak = rig.actuator(name).cylinder.leakage * 6e4 * 1e5
             of = f"{drop}" + (f" ({less[2:]})" if less else " supply")
