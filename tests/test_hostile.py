@@ -3634,3 +3634,17 @@ def test_thirty_third_corpus_small_things(tmp_path, capsys, monkeypatch):
     Path("w/rig.toml").unlink()
     os.mkfifo("w/rig.toml")
     assert verify("w")["reason"].endswith("w/rig.toml is not a regular file (a FIFO, a device or a folder)")
+
+
+def test_thirty_third_corpus_a_planning_refusal_names_the_task_file(tmp_path, capsys, monkeypatch):
+    """The thirty-third corpus, F6: `plan r31.toml` refused with the time and setpoints but
+    not the file; the one line names the task file first."""
+    monkeypatch.chdir(tmp_path)
+    pts = ((0.7712, 0.2307, "static"), (0.8524, -0.0229, "dynamic"), (0.7318, -0.0702, "dynamic"),
+           (0.8410, -0.2093, "static"))
+    Path("close.toml").write_text('name = "close"\n' + "".join(
+        f'[[setpoints]]\nx = {x}\ny = {y}\nkind = "{k}"\n' for x, y, k in pts))
+    for cmd in (["plan", "close.toml"], ["dig", "--task", "close.toml"]):
+        code, out, err = _run(cmd, capsys)
+        assert code == 2 and err.count("\n") == 1, err
+        assert err.startswith("digtwin: error: task close.toml: the path takes the horizontal piston to"), err

@@ -216,7 +216,7 @@ def _failed(exc, oset, args) -> int:
     if _PENDING:                              # the failure came from an interruption
         return _interrupted(signal_name(_PENDING[0]), exit_code(_PENDING[0]), note)
     if isinstance(exc, (DigtwinError, ValueError)):
-        line = f"digtwin: error: {_one_line(exc)}{_left(oset)}"
+        line = f"digtwin: error: {_task_named(exc, args)}{_one_line(exc)}{_left(oset)}"
     elif isinstance(exc, OSError):
         line = f"digtwin: error: {_os_error(exc)}{_left(oset)}"
     elif isinstance(exc, MemoryError):
@@ -228,6 +228,17 @@ def _failed(exc, oset, args) -> int:
                 "please report it with the command line")
     _say(line)
     return 2
+
+
+def _task_named(exc, args) -> str:
+    """'task FILE: ' before a planner's refusal, so the one line names the file the plan
+    came from (the planner knows setpoints, not files)."""
+    from ..errors import PlanningError
+    task_file = getattr(args, "_task_file", None) if args is not None else None
+    if not isinstance(exc, PlanningError) or task_file is None:
+        return ""
+    from .._files import shown_path
+    return f"task {shown_path(task_file)}: "
 
 
 def _say(line: str) -> None:
