@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import digtwin
@@ -3545,7 +3545,7 @@ def test_thirty_first_corpus_names_counts_and_signs_in_what_is_printed(tmp_path,
     assert not any(c in ("-0", "-0.0") or c.startswith("-0e") for c in rows[1].split(",")), rows[1]
 
 
-def test_thirty_second_corpus_a_plan_whose_acceleration_steps_says_so(tmp_path, capsys):
+def test_thirty_second_corpus_a_plan_whose_acceleration_steps_says_so(tmp_path, capsys, monkeypatch):
     """The thirty-second corpus, F2: 300 dynamic setpoints on a 0.1 m circle, joined by lines
     with 5 mm blends, planned with its acceleration stepping by up to 0.0099 m/s^2 at 19 of
     its 16831 piece joins (5 times what a 1 ms sample allows at the jerk limit), while the
@@ -3565,9 +3565,23 @@ def test_thirty_second_corpus_a_plan_whose_acceleration_steps_says_so(tmp_path, 
             text += f'blend = "{r[1]}"\n'
     (tmp_path / "many.toml").write_text(text)
     rig = digtwin.load_rig()
-    tr = digtwin.plan(rig, digtwin.load_task(tmp_path / "many.toml", rig))
+    task = digtwin.load_task(tmp_path / "many.toml", rig)
+    # the cause: the lines' joint-space paths were cubic Hermite pieces, C1 in k (q''
+    # stepped at every knot); as C2 splines the plan's acceleration is continuous
+    tr = digtwin.plan(rig, task)
+    assert not any(n.startswith("the plan's") for n in tr.info.get("notes", [])), tr.info["notes"]
+    assert np.max(tr.poly.jumps(2) / np.asarray(task.limits.jerk)) < 1e-3 * 1e-3
+    # the guard, with the former path (the Hermite pieces as they were) put back
+    from digtwin.trajectory import path as path_module
+
+    def hermite(run):
+        return (np.concatenate([run[0][0][:1]] + [br[1:] for br, _ in run]),
+                np.concatenate([c for _, c in run]))
+    monkeypatch.setattr(path_module, "_c2_run", hermite)
+    tr = digtwin.plan(rig, task)
     assert any(re.match(r"the plan's horizontal acceleration steps by 0\.009\d+ m/s\^2 at t = ", n)
                for n in tr.info["notes"]), tr.info["notes"]
+    monkeypatch.undo()
     for method in ("optimal", "thesis"):
         tr = digtwin.plan(rig, digtwin.load_task(Path(digtwin.__file__).parent / "data" / "dig_task.toml", rig), method)
         p = tr.poly
@@ -3648,3 +3662,54 @@ def test_thirty_third_corpus_a_planning_refusal_names_the_task_file(tmp_path, ca
         code, out, err = _run(cmd, capsys)
         assert code == 2 and err.count("\n") == 1, err
         assert err.startswith("digtwin: error: task close.toml: the path takes the horizontal piston to"), err
+
+
+_BLEND_RIG = []
+
+
+def _blend_rig():
+    if not _BLEND_RIG:
+        _BLEND_RIG.append(digtwin.load_rig())
+    return _BLEND_RIG[0]
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(st.data())
+def test_blended_lines_are_c2_and_on_their_lines(data):
+    """Lines joined by blends are one C2 spline in k: q'' is continuous at every knot but the
+    corners (the planner's acceleration steps came from C1 Hermite pieces), and the path
+    keeps within 0.5 um of each straight line outside the blends, measured through the
+    forward kinematics (not the backward kinematics the path was made from)."""
+    from digtwin.kinematics import forward
+    from digtwin.trajectory.path import section_path
+    rig = _blend_rig()
+    m = data.draw(st.integers(2, 6), label="segments")
+    pts = [(0.8, -0.05)]
+    for i in range(m):                      # a walk of steps 3-12 cm, inside the workspace mostly
+        r, a = data.draw(st.floats(0.03, 0.12), label=f"r{i}"), data.draw(st.floats(0, 2 * np.pi), label=f"a{i}")
+        pts.append((min(max(pts[-1][0] + r * np.cos(a), 0.68), 0.92), min(max(pts[-1][1] + r * np.sin(a), -0.2), 0.1)))
+    blend = data.draw(st.sampled_from([0.001, 0.005, 0.02]), label="blend")
+    P = np.array(pts)
+    assume(np.min(np.hypot(*np.diff(P, axis=0).T)) > 0.02)
+    try:
+        task = digtwin.task_from_setpoints(rig, [(x, y, "static" if i in (0, m) else "dynamic", "line",
+                                                  0.0 if i in (0, m) else blend) for i, (x, y) in enumerate(pts)])
+        sp = section_path(rig, P, task.pistons, ["line"] * m, [s.blend for s in task.setpoints])
+    except digtwin.UnreachableError:
+        assume(False)
+    inner = sp.poly.breaks[1:-1]
+    inner = inner[np.min(np.abs(inner[:, None] - np.array(sp.corners, float)[None, :]), axis=1) > 1e-9] \
+        if sp.corners else inner
+    d2 = np.abs(sp.poly(inner + 1e-9, 2) - sp.poly(inner - 1e-9, 2))
+    assert np.max(d2, initial=0.0) < 1e-5 * max(1.0, float(np.max(np.abs(sp.poly(inner, 2)), initial=0.0)))
+    k = np.linspace(0.0, m, 400 * m)
+    on_line = np.ones(k.size, bool)
+    for _, (_, _, k_in, k_out) in sp.blends.items():
+        on_line &= ~((k > k_in) & (k < k_out))
+    q = sp.poly(k)
+    x, y = forward(rig, q[:, 0], q[:, 1])
+    seg = np.minimum(k.astype(int), m - 1)
+    u = np.diff(P, axis=0)[seg]
+    u /= np.hypot(u[:, 0], u[:, 1])[:, None]
+    off = np.abs((x - P[seg, 0]) * u[:, 1] - (y - P[seg, 1]) * u[:, 0])
+    assert np.max(off[on_line]) < 0.5e-6

@@ -4,18 +4,25 @@ A section with m segments has the path parameter k in [0, m], setpoint i at
 k = i. Runs of "spline" segments are a natural C2 cubic spline through their
 setpoints (the seed's (5.2), App. E). A "line" segment is the straight line in
 Cartesian space between its setpoints, mapped to joint space by the backward
-kinematics and represented by cubic Hermite pieces with the exact joint
-derivatives (inverse Jacobian), accurate to well below a micrometre.
+kinematics at 24 points per segment. A run of lines joined by blends (below) is
+one cubic spline in k through those samples, clamped at its ends to the exact
+joint derivatives (inverse Jacobian): C2 in k, so the pistons' acceleration
+q' s'' + q'' (ds/dt)^2 is continuous wherever the timing passes a knot at speed
+(cubic Hermite pieces with the exact derivative at every knot, as before, were
+within 1 nm of the line but stepped q'' at each knot: the optimal plan's
+acceleration then stepped, a jerk without bound, up to 5 times what one 1 ms
+sample allows at the jerk limit). The spline keeps within 0.32 um of the line
+(the most over 40 random blended tasks, beside a blend taking 45 % of a short
+line; mid-line far less).
 
 Where two runs meet, or two straight lines meet at an angle, the tangent turns:
 such a ``corner`` must be passed at zero speed, which the optimal planner
 enforces. A corner between two lines at a dynamic setpoint that allows a
 ``blend`` is rounded instead: each line is cut back by the same distance d and a
 quintic Hermite curve in Cartesian space joins the cut points, tangent to both
-lines and with zero curvature where it meets them (C2 in Cartesian space; its
-joint-space Hermite pieces are C1 in k, as the lines' are), d
-the largest for which the curve passes within the blend of the setpoint (and
-at most 45 % of either line). The corner is then passed at speed;
+lines and with zero curvature where it meets them (C2 in Cartesian space, and in
+k with the lines it joins, one spline with them), d the largest for which the
+curve passes within the blend of the setpoint (and at most 45 % of either line). The corner is then passed at speed;
 ``blends`` reports each one's deviation from its setpoint.
 """
 from __future__ import annotations
@@ -111,6 +118,23 @@ def _blend_half(rig, points, i, d, info_i, second: bool):
     return _hermite_pieces(rig, X, dX, k_in + sig * (k_out - k_in))
 
 
+def _c2_run(run):
+    """One cubic spline in k through the knots of a run of Hermite pieces (lines joined by
+    blends, C2 in Cartesian space), clamped to their first and last slopes: the same
+    points, now C2 in k too. The Hermite pieces' second derivative steps at every knot,
+    and the pistons' acceleration q' s'' + q'' (ds/dt)^2 with it, a jerk without bound
+    at speed (the thirty-second corpus's steps of the optimal plan)."""
+    k = np.concatenate([run[0][0][:1]] + [br[1:] for br, _ in run])
+    c = np.concatenate([c for _, c in run])
+    q = np.concatenate([c[:, 0], c[-1:, 0] + c[-1:, 1] + c[-1:, 2] + c[-1:, 3]])
+    h0, h1 = k[1] - k[0], k[-1] - k[-2]
+    slope0 = c[0, 1] / h0
+    slope1 = (c[-1, 1] + 2 * c[-1, 2] + 3 * c[-1, 3]) / h1
+    cs = CubicSpline(k, q, bc_type=((1, slope0), (1, slope1)))
+    pp = PiecewisePoly.from_ppoly(cs)
+    return pp.breaks, pp.coeffs
+
+
 def _line_pieces(rig, X, dX, lam, i: int):
     """:func:`_hermite_pieces` of the straight line from task setpoint index i to i + 1;
     a line leaving the workspace is named by its setpoints (not by its samples)."""
@@ -174,26 +198,25 @@ def section_path(rig, points, pistons, kinds, blends=None, first: int = 0) -> Se
             breaks.append(pp.breaks[1:])
             coeffs.append(pp.coeffs)
         else:
+            run = []                               # the Hermite pieces of lines joined by blends
             for seg in range(i, j):
                 a, b = points[seg], points[seg + 1]
                 L = np.hypot(*(b - a))
-                u = (b - a) / L
                 if seg in info:                    # the second half of the blend at seg
-                    br, c = _blend_half(rig, points, seg, cut[seg], info[seg], second=True)
-                    breaks.append(br[1:])
-                    coeffs.append(c)
+                    run.append(_blend_half(rig, points, seg, cut[seg], info[seg], second=True))
                 k0 = seg + cut[seg] / L
                 k1 = seg + 1 - cut[seg + 1] / L
                 lam = np.linspace(k0, k1, LINE_PIECES + 1)
                 X = a + np.outer(lam - seg, b - a)
                 dX = np.tile(b - a, (lam.size, 1))
-                br, c = _line_pieces(rig, X, dX, lam, first + seg)
-                breaks.append(br[1:])
-                coeffs.append(c)
+                run.append(_line_pieces(rig, X, dX, lam, first + seg))
                 if seg + 1 in info:                # the first half of the blend at seg + 1
-                    br, c = _blend_half(rig, points, seg + 1, cut[seg + 1], info[seg + 1], second=False)
+                    run.append(_blend_half(rig, points, seg + 1, cut[seg + 1], info[seg + 1], second=False))
+                else:                              # the run ends at a corner (or the section's end)
+                    br, c = _c2_run(run)
                     breaks.append(br[1:])
                     coeffs.append(c)
+                    run = []
                 if seg > i and seg not in info:
                     corners.append(seg)            # two lines meet: a corner unless collinear
         if i > 0:

@@ -162,8 +162,8 @@ def check_trajectory(traj: Trajectory, tol: float = 1e-6) -> None:
                     f"{_near(traj, d['t'])}; lower the speed or add a setpoint there")
     # the pieces' jerk holds inside each; a step of the acceleration between two of them is
     # a jerk without bound, which a controller sampling at 1 ms sees as a step over one
-    # sample: said in the plan's notes (the optimal planner's timing makes rare small ones
-    # next to a very short piece; refusing them refused half of ordinary blended tasks)
+    # sample: said in the plan's notes (a guard: the lines' paths were C1 in k, their q''
+    # stepping at every knot, until they became C2 splines; see trajectory.path)
     if traj.poly.breaks.size > 2:
         steps = traj.poly.jumps(2) / (np.asarray(lim.jerk, float) * ACCELERATION_STEP_TIME)
         i, k = np.unravel_index(int(np.argmax(steps)), steps.shape)
