@@ -220,3 +220,36 @@ def test_a_logger_with_epoch_time_stamps_identifies_as_one_from_zero(tmp_path):
     assert epoch["bulk_modulus_Pa"] == pytest.approx(zero["bulk_modulus_Pa"], rel=1e-6)
     err = _frf_errors(got["epoch"], rec.truth)
     assert all(abs(v) <= FRF_ACC[40][k] for k, v in err.items()), err
+
+
+@pytest.mark.parametrize("other_fc", [1.0, 1.5])
+def test_identify_all_holds_breakaway_against_the_runs_on_foreign_records(tmp_path, other_fc):
+    """identify all takes the breakaway tests' Coulomb friction and holds it against the
+    constant-speed runs' (corpus 32, F3), here on the independent simulator's records in
+    the logger's units: from one plant the two agree, the interval holds the truth and no
+    note is made; with the breakaway record from a plant of 1.5 times the Coulomb friction
+    the breakaway value is kept, its interval widened to hold both plants' truths, and the
+    note says so."""
+    from digtwin.identify.workflow import identify_all
+    plant, rig, pose = matched("horizontal", law="hard")
+    runs = L.friction_record(plant, law="hard", snr_db=40, seed=2, units=LOGGER_UNITS, inner_hz=10000,
+                             x_other=other_position("horizontal", pose), noise_std={"x": 5e-6})
+    other = dataclasses.replace(plant, Fc=plant.Fc * other_fc)
+    brk = L.breakaway_record(other, law="hard", snr_db=40, seed=1, units=LOGGER_UNITS,
+                             x_other=other_position("horizontal", pose))
+    b = _read(brk, "breakaway", tmp_path)
+    b.pop("x_other")
+    res = identify_all(rig, {("friction", "horizontal"): _read(runs, "friction", tmp_path),
+                             ("breakaway", "horizontal"): b})
+    fc = next(e for e in res.estimates if e.parameter == "horizontal.friction.coulomb")
+    assert fc.value == pytest.approx(other.Fc, rel=0.02)
+    held = [n for n in res.notes if "beyond their intervals: the breakaway value is kept" in n]
+    if other_fc == 1.0:
+        assert not held, res.notes
+        assert fc.ci[0] <= plant.Fc <= fc.ci[1]
+    else:
+        assert held, res.notes
+        runs_fc = res.results["friction_horizontal"].result["coulomb_N"]
+        assert runs_fc == pytest.approx(plant.Fc, rel=0.005)
+        assert fc.ci[0] <= runs_fc and fc.ci[1] >= fc.value         # both estimates inside
+        assert fc.ci[0] <= plant.Fc * 1.005 and fc.ci[1] >= other.Fc * 0.98
