@@ -141,3 +141,17 @@ def test_fmu_references_start_at_the_start_pose_or_where_the_importer_sets_them(
     n = min(moved.size, r.t.size)
     # the FMU starts at the P loop's holding equilibrium, 1.4 um from the pose simulate starts at
     assert np.max(np.abs(moved["xp"][:n] - r.xp[:n])) < 5e-6
+
+
+def test_fmu_guid_names_the_model(tmp_path):
+    """The GUID is one per rig, input choice and digtwin version: two builds of one rig
+    carry the same (pythonfmu drew a new uuid1 per build), another rig or the other
+    inputs another; the FMU still runs in FMPy (which passes that GUID when it instantiates)."""
+    from digtwin.fmu import export_fmu
+    rig = digtwin.load_rig()
+    g = [fmpy.read_model_description(str(export_fmu(r, tmp_path / f"{i}.fmu", inputs))).guid
+         for i, (r, inputs) in enumerate([(rig, "currents"), (rig, "currents"), (rig, "references"),
+                                          (rig.with_overrides({"supply.pressure": 6e6}), "currents")])]
+    assert g[0] == g[1] and len({g[0], g[2], g[3]}) == 3
+    out = _simulate_fmu(str(tmp_path / "1.fmu"), stop_time=0.05, output_interval=0.01, output=["xp"])
+    assert np.all(np.isfinite(out["xp"]))
