@@ -96,11 +96,12 @@ def _index_text(n: int, i: int, shape=None) -> str:
 
 
 def _broadcast(a, b, na: str, nb: str):
-    try:
-        return np.broadcast_arrays(a, b)
-    except ValueError:
+    """`a` and `b` of one shape, or one of them a single number spread over the other's: no
+    other broadcasting (an n x 1 column beside an n-long one would make n^2 poses)."""
+    if a.shape != b.shape and a.size != 1 and b.size != 1:
         raise ParameterError(f"{na} (shape {a.shape}) and {nb} (shape {b.shape}) must have the same shape "
-                             "(or one be a single number)") from None
+                             "(or one be a single number)")
+    return np.broadcast_arrays(a, b)
 
 
 def check_strokes(rig, xp, xm, what: str = "pistons") -> None:

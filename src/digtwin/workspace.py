@@ -41,12 +41,8 @@ class Workspace:
     def contains(self, x, y):
         """True where (x, y) [m] is reachable within the limits (exact, via backward kinematics)."""
         from ._args import real_array
-        from .errors import ParameterError
-        x, y = real_array(x, "x", "m"), real_array(y, "y", "m")
-        try:
-            x, y = np.broadcast_arrays(x, y)
-        except ValueError:
-            raise ParameterError(f"x and y have shapes {x.shape} and {y.shape}, which do not broadcast") from None
+        from .kinematics import _broadcast
+        x, y = _broadcast(real_array(x, "x", "m"), real_array(y, "y", "m"), "x", "y")
         out = np.zeros(x.shape, bool)
         xp_lo, xp_hi, xm_lo, xm_hi = self.limits
         flat_x, flat_y, flat_o = x.ravel(), y.ravel(), out.ravel()
