@@ -142,7 +142,7 @@ def _record(n=20000, fs=1000.0):
 @pytest.mark.parametrize("mutate, words", [
     (lambda t, w, u, y: (t[:40], w[:40], u[:40], y[:40]), ["at least 64"]),
     (lambda t, w, u, y: (t[:3000], w[:3000], u[:3000], y[:3000]), ["at least 5 s"]),
-    (lambda t, w, u, y: (t, np.where(np.arange(t.size) == 7, np.nan, w), u, y), ["not finite", "row 7"]),
+    (lambda t, w, u, y: (t, np.where(np.arange(t.size) == 7, np.nan, w), u, y), ["not finite", "sample 8"]),
     (lambda t, w, u, y: (np.where(np.arange(t.size) == 9, t[8], t), w, u, y), ["not increasing"]),
     (lambda t, w, u, y: (t * (1 + 1e-3 * (np.arange(t.size) > 100)), w, u, y), ["not uniform"]),
     (lambda t, w, u, y: (t, w, u[:-1], y), ["column u"]),
@@ -170,7 +170,7 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
     rigfile = tmp_path / "identified.toml"
     for exp in ("frf", "friction", "flow", "breakaway"):
         assert main(["identify", exp, "--actuator", "tilt", "--simulate", "--snr", "40", "--out",
-                     str(tmp_path), "--write-rig", str(rigfile), "--json"]) == 0
+                     str(tmp_path / "id"), "--write-rig", str(rigfile), "--json"]) == 0
         capsys.readouterr()
     rig = digtwin.load_rig(rigfile)
     assert rig.sources["tilt.valve.nominal_flow"].startswith("identified")
@@ -180,16 +180,16 @@ def test_identify_cli_writes_a_rig_the_dig_task_runs_with(tmp_path, capsys):
     assert rig.sources["tilt.friction.coulomb"] == "identified: slow-ramp breakaway tests (4.8)"
     assert rig.tilt.friction.coulomb == pytest.approx(16.2, rel=0.02)
     # the written record reads back through --from-csv
-    assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "flow_tilt.csv"),
+    assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "id" / "flow_tilt.csv"),
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["nominal_flow_m3_s"] == pytest.approx(19e-3 / 60, rel=0.01)
     assert main(["identify", "breakaway", "--actuator", "tilt", "--from-csv",
-                 str(tmp_path / "breakaway_tilt.csv"), "--json"]) == 0
+                 str(tmp_path / "id" / "breakaway_tilt.csv"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["coulomb_N"] == pytest.approx(16.2, rel=0.02)
     assert main(["dig", "--rig", str(rigfile), "--out", str(tmp_path / "dig")]) == 0
     capsys.readouterr()
-    assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "frf_tilt.csv")]) == 2
+    assert main(["identify", "flow", "--actuator", "tilt", "--from-csv", str(tmp_path / "id" / "frf_tilt.csv")]) == 2
     assert "lacks the column" in capsys.readouterr().err
 
 
@@ -237,7 +237,7 @@ def test_breakaway_ramps_that_reverse_without_a_pause():
 @pytest.mark.parametrize("mutate, words", [
     (lambda t, x, i, dp: (t, x, np.abs(i), dp), ["usable ramp pairs", "out and back"]),
     (lambda t, x, i, dp: (t, np.zeros_like(x), i, dp), ["usable ramp pairs"]),
-    (lambda t, x, i, dp: (t, x, i, np.where(np.arange(t.size) == 5, np.nan, dp)), ["column dp", "row 5"]),
+    (lambda t, x, i, dp: (t, x, i, np.where(np.arange(t.size) == 5, np.nan, dp)), ["column dp", "sample 6"]),
     (lambda t, x, i, dp: (t, x, i[:-1], dp), ["column i"]),
 ])
 def test_bad_breakaway_records_are_refused(mutate, words):

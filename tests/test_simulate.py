@@ -253,8 +253,8 @@ def test_random_commands_and_end_stop_collisions_stay_physical(rig, seed):
 
 
 @pytest.mark.parametrize("make, words", [
-    (lambda rig: (np.array([0, 1, np.nan]), np.full(3, 0.1), np.full(3, 0.1)), ["not finite", "row 2"]),
-    (lambda rig: (np.array([0, 1, 1.0]), np.full(3, 0.1), np.full(3, 0.1)), ["not increasing", "row 2"]),
+    (lambda rig: (np.array([0, 1, np.nan]), np.full(3, 0.1), np.full(3, 0.1)), ["not finite", "sample 3"]),
+    (lambda rig: (np.array([0, 1, 1.0]), np.full(3, 0.1), np.full(3, 0.1)), ["not increasing", "sample 3"]),
     (lambda rig: (np.array([0, 1, 2.0]), np.array([0.1, 0.5, 0.1]), np.full(3, 0.1)), ["xp", "stroke"]),
     (lambda rig: (np.array([0.0]), np.array([0.1]), np.array([0.1])), ["at least 2"]),
 ])

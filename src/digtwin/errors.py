@@ -34,6 +34,16 @@ class PlanningError(DigtwinError, ValueError):
     """A planned trajectory breaks a limit; the message says which, where, and what to try."""
 
 
+def sample_error(text: str, index) -> ParameterError:
+    """A ParameterError about one sample of a record or reference, `index` counting from 0:
+    `text` names it where it holds ``{sample}`` ("sample 101", counting from 1, as a
+    spreadsheet's rows and a logger's sample numbers do); the error keeps ``sample`` (from
+    0), so an edge that read the samples from a file can name the file's line."""
+    err = ParameterError(text.replace("{sample}", f"sample {int(index) + 1}"))
+    err.sample = int(index)
+    return err
+
+
 class PhysicsWarning(UserWarning):
     """The run asks for what the machine cannot do (a load the supply cannot hold); the
     result models it (the load sinks) and its summary says so."""

@@ -264,6 +264,24 @@ def read_csv_columns(path: str | Path) -> dict:
     return out
 
 
+def csv_line(path, index: int) -> int | None:
+    """The line of a CSV file (from 1) that holds its sample `index` (from 0) as
+    :func:`read_csv_columns` reads it: after the header, blank and ``#`` comment lines
+    skipped, as numpy.loadtxt skips them. None where the file says otherwise."""
+    try:
+        with open(path, encoding="utf-8-sig") as fh:
+            next(fh, None)
+            n = -1
+            for k, line in enumerate(fh, 2):
+                if line.split("#", 1)[0].strip():
+                    n += 1
+                    if n == index:
+                        return k
+    except (OSError, UnicodeDecodeError):
+        return None
+    return None
+
+
 def _check_file_budget(path, kind: str, text: bool) -> None:
     """Refuse a table file whose numbers would not fit the memory budget once read: a
     text file holds at most one number per 4 bytes of its size in practice (``1.5,``),
@@ -369,7 +387,7 @@ def read_columns(path: str | Path) -> dict:
                 import pyarrow.compute as pc
                 first = int(pc.index(pc.is_null(col), True).as_py())
                 raise ParameterError(f"Parquet file {str(path)!r}: column {n!r} has {col.null_count} null value(s), "
-                                     f"the first at row {first} (counting from 0): a record's samples are numbers "
+                                     f"the first at sample {first + 1}: a record's samples are numbers "
                                      "(drop or fill the rows)")
             try:
                 if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
@@ -433,6 +451,8 @@ def _read_json_columns(path) -> dict:
         raise ParameterError(f"JSON file {str(path)!r} is not UTF-8 text") from None
     except ValueError as exc:
         raise ParameterError(f"JSON file {str(path)!r} is not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ParameterError(f"JSON file {str(path)!r} nests too deeply to be read") from None
     samples = tree.get("samples") if isinstance(tree, dict) else None
     if not isinstance(samples, dict) or not samples:
         raise ParameterError(f"JSON file {str(path)!r} has no 'samples' table of columns (as digtwin's "
@@ -619,6 +639,9 @@ def read_learned(path: str | Path, task: str | None = None, meta: dict | None = 
         tree = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ParameterError(f"learned file {str(path)!r} is not JSON: {exc}") from None
+    except RecursionError:
+        raise ParameterError(f"learned file {str(path)!r} nests too deeply to be read (not a digtwin "
+                             "learned feedforward)") from None
     if not isinstance(tree, dict) or tree.get("format") != "digtwin learned feedforward":
         raise ParameterError(f"learned file {str(path)!r} is not a digtwin learned feedforward "
                              "(written by 'digtwin dig --controller ilc --learned FILE')")

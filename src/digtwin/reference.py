@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, ParameterTypeError
+from .errors import ParameterError, ParameterTypeError, sample_error
 from .units import show_outside
 
 __all__ = ["Reference", "as_reference", "dig_like", "DIG_LIKE_POINTS"]
@@ -89,16 +89,15 @@ class Reference:
         bad = ~np.isfinite(tab)
         if bad.any():
             row, col = np.argwhere(bad)[0]
-            raise ParameterError(f"reference column {_COLUMNS[col]} is not finite at row {row}")
+            raise sample_error(f"reference column {_COLUMNS[col]} is not finite at {{sample}}", row)
         for k, (name, stroke) in enumerate((("xp", rig.horizontal.cylinder.stroke),
                                             ("xm", rig.tilt.cylinder.stroke))):
             a = tab[:, k]
             if a.min() < 0.0 or a.max() > stroke:
                 row = int(np.flatnonzero((a < 0.0) | (a > stroke))[0])
                 v, lo, hi = show_outside(float(a[row]), 0.0, stroke)
-                raise ParameterError(f"reference column {name} = {v} m at row {row} "
-                                     f"(t = {self.t0 + row * self.dt:.6g} s) is outside the stroke "
-                                     f"[{lo}, {hi}] m")
+                raise sample_error(f"reference column {name} = {v} m at {{sample}} "
+                                   f"(t = {self.t0 + row * self.dt:.6g} s) is outside the stroke [{lo}, {hi}] m", row)
         return self
 
     @classmethod
@@ -148,20 +147,20 @@ class Reference:
         for name, a in {"t": t, **arrays}.items():
             bad = np.flatnonzero(~np.isfinite(a))
             if bad.size:
-                raise ParameterError(f"reference column {name} = {float(a[bad[0]])!r} is not finite at row {bad[0]}"
-                                     + (f" (t = {t[bad[0]]:g} s)" if name != "t" else ""))
+                raise sample_error(f"reference column {name} = {float(a[bad[0]])!r} is not finite at {{sample}}"
+                                   + (f" (t = {t[bad[0]]:g} s)" if name != "t" else ""), bad[0])
         dts = np.diff(t)
         bad = np.flatnonzero(dts <= 0)
         if bad.size:
-            raise ParameterError(f"reference time column is not increasing at row {bad[0] + 1}: "
-                                 f"t = {t[bad[0]]:.9g} then {t[bad[0] + 1]:.9g} s")
+            raise sample_error(f"reference time column is not increasing at {{sample}}: "
+                               f"t = {t[bad[0]]:.9g} then {t[bad[0] + 1]:.9g} s", bad[0] + 1)
         for name, stroke in (("xp", rig.horizontal.cylinder.stroke), ("xm", rig.tilt.cylinder.stroke)):
             a = arrays[name]
             bad = np.flatnonzero((a < 0.0) | (a > stroke))
             if bad.size:
                 v, lo, hi = show_outside(float(a[bad[0]]), 0.0, stroke)
-                raise ParameterError(f"reference column {name} = {v} m at row {bad[0]} "
-                                     f"(t = {t[bad[0]]:.6g} s) is outside the stroke [{lo}, {hi}] m")
+                raise sample_error(f"reference column {name} = {v} m at {{sample}} "
+                                   f"(t = {t[bad[0]]:.6g} s) is outside the stroke [{lo}, {hi}] m", bad[0])
         for xn, vn, un in (("xp", "vp", "m"), ("xm", "vm", "m"), ("vp", "ap", "m/s"), ("vm", "am", "m/s")):
             if vn in arrays and xn in arrays and (np.any(arrays[vn] != 0.0) or _moves(arrays[xn])):
                 _check_rate(t, arrays[xn], arrays[vn], xn, vn, un)      # (zero rates: a step's, held)

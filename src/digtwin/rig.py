@@ -604,6 +604,9 @@ def _read_toml(path: Path | str, what: str) -> dict[str, Any]:
         raise ParameterError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ParameterError(f"{what} {str(path)!r} nests arrays or tables too deeply to be read: "
+                             "digtwin's TOML files are a few tables deep") from None
 
 
 def _from_tree(tree: Mapping[str, Any], where: str, base: Rig | None) -> Rig:

@@ -59,6 +59,17 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _file_line(exc, path) -> str:
+    """' (line N of the file)' after an error about one sample (`exc.sample`, from 0) of a
+    CSV file the samples were read from; '' for any other error or file."""
+    i = getattr(exc, "sample", None)
+    if i is None or path is None or Path(path).suffix.lower() in (".mat", ".parquet", ".json"):
+        return ""
+    from ..io import csv_line
+    k = csv_line(path, i)
+    return "" if k is None else f" (line {k} of the file)"
+
+
 class _UsageError(DigtwinError, ValueError):
     pass
 

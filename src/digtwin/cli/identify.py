@@ -9,7 +9,7 @@ import numpy as np
 from .. import units
 from ..errors import DigtwinError, ParameterError
 from ..identify.frf import MAX_DELAY
-from ._common import (_UsageError, _emit, _existing_toml, _pair, _progress_bar, _provenance, _rig, _scalar, _staged, _write_summary)
+from ._common import (_UsageError, _emit, _existing_toml, _file_line, _pair, _progress_bar, _provenance, _rig, _scalar, _staged, _write_summary)
 
 
 def _ad_text(ad) -> str:
@@ -296,7 +296,7 @@ def _cmd_identify(args):
     except ParameterError as exc:
         if args.simulate:
             raise
-        raise ParameterError(f"--from-csv {args.from_csv}: {exc}") from None
+        raise ParameterError(f"--from-csv {args.from_csv}: {exc}{_file_line(exc, args.from_csv)}") from None
     text = _estimate_text(r)
     files = []
     if out is not None:
@@ -350,7 +350,8 @@ def _identify_all(args, rig, out):
             if folder is None or not hasattr(exc, "record"):
                 raise
             kind, act = exc.record
-            raise ParameterError(f"--from {_record_in(folder, f'{kind}_{act}')}: {exc}") from None
+            src = _record_in(folder, f'{kind}_{act}')
+            raise ParameterError(f"--from {src}: {exc}{_file_line(exc, src)}") from None
         update(1.0)
     finally:
         bar.close()

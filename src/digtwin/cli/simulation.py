@@ -7,7 +7,7 @@ from pathlib import Path
 
 from .. import units
 from ..errors import DigtwinError, ParameterError
-from ._common import (_UsageError, _emit, _pair, _progress_bar, _rig, _scalar, _sets, _write_summary)
+from ._common import (_UsageError, _emit, _file_line, _pair, _progress_bar, _rig, _scalar, _sets, _write_summary)
 
 
 def _reference_from_args(args, rig):
@@ -35,11 +35,9 @@ def _reference_from_args(args, rig):
             msg = str(exc)
             if not msg.startswith("reference "):
                 raise
-            # the file named, as a reading error names it; its rows are the samples, from 0
+            # the file named, as a reading error names it, and the line of a sample
             msg = msg[len("reference "):]
-            if " row " in msg:
-                msg += " (rows count the samples from 0)"
-            raise ParameterError(f"reference {args.reference!r}: {msg}") from None
+            raise ParameterError(f"reference {args.reference!r}: {msg}{_file_line(exc, args.reference)}") from None
     if not args.step:
         raise _UsageError("give a REFERENCE.csv (columns t, xp, xm) or --step")
     xp0, xm0 = start_pose(rig) if args.start is None else _pair(args.start, "start")

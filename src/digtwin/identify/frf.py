@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, signal, stats
 
-from ..errors import ParameterError
+from ..errors import ParameterError, sample_error
 from ..units import show_outside
 
 #: Welch segments per record (about; 50 % overlap): long segments keep the Hann window's
@@ -77,18 +77,18 @@ def _check_record(t, cols: dict, min_duration: float = 5.0):
             raise ParameterError(f"record column {name} has {c.size} samples, t has {t.size}")
         bad = np.flatnonzero(~np.isfinite(c))
         if bad.size:
-            raise ParameterError(f"record column {name} is not finite at row {bad[0]}")
+            raise sample_error(f"record column {name} is not finite at {{sample}}", bad[0])
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.flatnonzero(dt <= 0)[0])
-        raise ParameterError(f"record time column is not increasing at row {i + 1}")
+        raise sample_error("record time column is not increasing at {sample}", i + 1)
     # uniform to a millionth of a step, or to what the time stamps resolve: a double at
     # an epoch's 1.7e9 s holds 2.4e-7 s, so a logger's exact 1 ms steps read back jitter
     resolved = 4.0 * float(np.spacing(np.max(np.abs(t))))
     if np.max(np.abs(dt - np.median(dt))) > 1e-6 * np.median(dt) + 1e-9 + resolved:
         i = int(np.argmax(np.abs(dt - np.median(dt))))
-        raise ParameterError(f"record time column is not uniform at row {i + 1}: step {dt[i]:.6g} s, "
-                             f"median {np.median(dt):.6g} s")
+        raise sample_error(f"record time column is not uniform at {{sample}}: step {dt[i]:.6g} s, "
+                           f"median {np.median(dt):.6g} s", i + 1)
     if t[-1] - t[0] < min_duration:
         shown, lo, _ = show_outside(float(t[-1] - t[0]), float(min_duration), None, 3)
         raise ParameterError(f"record is {shown} s long: at least {lo} s are needed")

@@ -20,7 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..control import CURRENT_MARGIN
-from ..errors import ParameterError
+from ..errors import ParameterError, sample_error
 from .experiments import COLUMNS, breakaway_runs, frf_experiment, full_opening_run, velocity_runs
 
 __all__ = ["KINDS", "OPTIONAL_COLUMNS", "Estimate", "IdentifyResult", "IdentifyAllResult", "run_experiment",
@@ -219,7 +219,7 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
             raise ParameterError(f"{where}: column {c} has {a.size} samples, t has {n}")
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
-            raise ParameterError(f"{where}: column {c} is not finite at row {int(bad[0])}")
+            raise sample_error(f"{where}: column {c} is not finite at {{sample}}", bad[0])
         out[c] = a
     if "t" in out and n > 1:
         t = out["t"]
@@ -284,7 +284,7 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
                 t = out.get("t")
                 at = f" between t = {t[k]:.6g} and {t[k + 1]:.6g} s" if t is not None else ""
                 raise ParameterError(f"{where}: column {c} (the {name} piston) jumps by {jump[k] * 1e3:.4g} mm in one "
-                                     f"sample (rows {k} and {k + 1}{at}), more than {JUMP_FRACTION:.0%} of its "
+                                     f"sample (samples {k + 1} and {k + 2}{at}, counting from 1), more than {JUMP_FRACTION:.0%} of its "
                                      f"{stroke * 1e3:.4g} mm stroke: a record must be one continuous run (records "
                                      "joined end to end? a glitch of the logger?)")
     return out
@@ -533,6 +533,7 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
         except ParameterError as exc:
             err = ParameterError(f"the {kind} record of the {act} actuator: {exc}")
             err.record = (kind, act)          # which record: the CLI names its file
+            err.sample = getattr(exc, "sample", None)
             raise err from None
         results[f"{kind}_{act}"] = r
         for e in r.estimates:
