@@ -2213,7 +2213,7 @@ def test_twenty_second_corpus_finds_reference_file_named(tmp_path, capsys):
     f.write_text("t [s],xp [m],xm [m]\n0,0.02,0.142\n1,0.02,0.142\n1,0.03,0.142\n2,0.03,0.142\n")
     code, out, err = _run(["simulate", str(f)], capsys)
     _one_line_error(code, err)
-    assert "duprow.csv': time column is not increasing at row 2" in err and "samples from 0" in err, err
+    assert "duprow.csv': time column is not increasing at sample 3: t = 1 then 1 s (line 4 of the file)" in err, err
 
 
 def test_twenty_second_corpus_finds_thesis_records(tmp_path, capsys):
@@ -2257,7 +2257,7 @@ def test_twenty_second_corpus_finds_reference_arrays(tmp_path, capsys):
     pq.write_table(pa.table({"t": [0.0, 1.0, 2.0], "xp": [0.02, None, 0.02], "xm": [0.142] * 3}), f)
     code, out, err = _run(["simulate", str(f)], capsys)
     _one_line_error(code, err)
-    assert "column 'xp' has 1 null value(s), the first at row 1" in err, err
+    assert "column 'xp' has 1 null value(s), the first at sample 2" in err, err
 
 
 def test_twenty_second_corpus_finds_an_old_set_that_stays(tmp_path, capsys, monkeypatch):
@@ -3329,7 +3329,9 @@ def test_thirtieth_corpus_a_closed_terminal_is_an_interruption(tmp_path):
         code, _, err = _interrupt(["dig", "--out", "sd/dig"], rng.uniform(2.5, 4.0), sig, tmp_path)
         name = signal.Signals(sig).name
         assert code == 128 + sig, (name, code, err)
-        assert err.strip().splitlines() == [f"digtwin: interrupted ({name}): sd/dig left as it was"] or \
+        # (sd/dig was not there: nothing written to it, the one wording of errors and
+        # interruptions; the thirty-fourth corpus found 'left as it was' said of it)
+        assert err.strip().splitlines() == [f"digtwin: interrupted ({name}): nothing written to sd/dig"] or \
             err.strip() == f"digtwin: interrupted ({name}) while starting: nothing written", err
         assert os.listdir(tmp_path / "sd") == [], name
 
@@ -3713,3 +3715,87 @@ def test_blended_lines_are_c2_and_on_their_lines(data):
     u /= np.hypot(u[:, 0], u[:, 1])[:, None]
     off = np.abs((x - P[seg, 0]) * u[:, 1] - (y - P[seg, 1]) * u[:, 0])
     assert np.max(off[on_line]) < 0.5e-6
+
+
+def test_thirty_fourth_corpus_output_sets_do_not_nest(tmp_path, capsys, monkeypatch):
+    """The thirty-fourth corpus, F1: --out s1/sub inside a complete set s1 was written, and
+    left s1 'not complete' and impossible to write again (its message calling the set sub
+    'not part of a digtwin output set'). A set inside another is refused; a folder holding
+    sets of their own is said to."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["workspace", "--out", "s1"], capsys)[0] == 0
+    code, out, err = _run(["workspace", "--out", "s1/sub"], capsys)
+    _one_line_error(code, err)
+    assert "--out = 's1/sub' is inside the output set" in err and "give a folder outside it" in err, err
+    assert not Path("s1/sub").exists() and verify("s1")["complete"]
+    Path("s2").mkdir()
+    assert _run(["workspace", "--out", "s2/a"], capsys)[0] == 0
+    code, out, err = _run(["workspace", "--out", "s2"], capsys)
+    _one_line_error(code, err)
+    assert "holds folders (a) (output sets of their own are not part of this one's)" in err, err
+    # a manifest.json digtwin did not write does not make its folder a set
+    Path("mine").mkdir()
+    Path("mine/manifest.json").write_text('{"name": "my project"}')
+    assert _run(["workspace", "--out", "mine/w"], capsys)[0] == 0
+
+
+def test_thirty_fourth_corpus_manifests_and_nesting(tmp_path, capsys, monkeypatch):
+    """The thirty-fourth corpus, F2, F4, F5: a rig file nested 5000 deep said 'an input nests
+    too deeply' without naming it, and verify of a manifest so nested exited 2 without
+    its answer; verify took "version": true or 1.0 and a key given twice for complete;
+    verify "" checked the working folder."""
+    monkeypatch.chdir(tmp_path)
+    Path("deep.toml").write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    code, out, err = _run(["statics", "--xp", "0.1", "--xm", "0.1", "--rig", "deep.toml"], capsys)
+    _one_line_error(code, err)
+    assert "rig file 'deep.toml' nests arrays or tables too deeply" in err, err
+    assert _run(["workspace", "--out", "w"], capsys)[0] == 0
+    good = Path("w/manifest.json").read_text()
+    for text, why in ((good.replace('"version": 1', '"version": true'), "its version True is not 1"),
+                      (good.replace('"version": 1', '"version": 1.0'), "its version 1.0 is not 1"),
+                      (good.replace('"version": 1', '"version": 1, "version": 1'), "the key 'version' twice"),
+                      ("[" * 100000 + "]" * 100000, "it nests too deeply to be read")):
+        Path("w/manifest.json").write_text(text)
+        code, out, err = _run(["verify", "w", "--json"], capsys)
+        assert code == 1 and why in json.loads(out)["reason"], (why, out, err)
+    code, out, err = _run(["verify", ""], capsys)
+    _one_line_error(code, err)
+    assert "FOLDER = '': give a folder name" in err
+
+
+def test_thirty_fourth_corpus_a_bad_sample_is_named_by_its_line(tmp_path, capsys, monkeypatch):
+    """The thirty-fourth corpus, F3: record errors counted rows from 0 ('not finite at row
+    100') while the CSV reader names file lines ('line 51'): a sample is counted from 1
+    and, read from a CSV file, its line named (blank and comment lines skipped as the
+    reader skips them)."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["identify", "friction", "--actuator", "tilt", "--simulate", "--out", "fr"], capsys)[0] == 0
+    lines = Path("fr/friction_tilt.csv").read_text().splitlines()
+    lines[101] = ",".join(lines[101].split(",")[:-1] + ["nan"])
+    lines.insert(50, "# a comment the logger wrote")
+    lines.insert(60, "")
+    Path("r.csv").write_text("\n".join(lines) + "\n")
+    code, out, err = _run(["identify", "friction", "--actuator", "tilt", "--from-csv", "r.csv"], capsys)
+    _one_line_error(code, err)
+    assert "column dp is not finite at sample 101 (line 104 of the file)" in err, err
+    assert Path("r.csv").read_text().splitlines()[103].endswith(",nan")
+
+
+def test_thirty_fourth_corpus_no_broadcasting_of_poses(tmp_path):
+    """The thirty-fourth corpus, F6: xp of shape (3, 1) beside xm of shape (2,) was spread to
+    6 poses (an n x 1 column beside an n-long one: n^2 plausible wrong poses), although the
+    message for (3,) and (2,) said they must have one shape. One shape, or one a single
+    number, and nothing else, in every function that takes a pose."""
+    rig = digtwin.load_rig()
+    col, row = np.full((3, 1), 0.1), np.full(2, 0.1)
+    for f in (digtwin.forward, digtwin.static_forces, digtwin.dynamic_masses, digtwin.jacobian,
+              digtwin.inverse_jacobian):
+        with pytest.raises(digtwin.ParameterError, match=r"shape \(3, 1\)\) and xm \(shape \(2,\)\) must have"):
+            f(rig, col, row)
+        assert np.shape(f(rig, 0.1, np.full(3, 0.12))[0])[:1] in ((3,), (2,))
+    with pytest.raises(digtwin.ParameterError, match="must have the same shape"):
+        digtwin.backward(rig, np.full((3, 1), 0.8), np.full(2, -0.1))
+    ws = digtwin.workspace(rig)
+    with pytest.raises(digtwin.ParameterError, match="must have the same shape"):
+        ws.contains(np.full((3, 1), 0.8), np.full(2, -0.1))
+    assert ws.contains(np.full(3, 0.8), -0.1).shape == (3,)

@@ -43,7 +43,7 @@ from pathlib import Path
 
 from digtwin_early import ENDING
 
-from ._files import refuse_relative_without_working_folder, working_folder
+from ._files import refuse_relative_without_working_folder, shown_path, working_folder
 from .errors import ParameterError
 
 __all__ = ["OutputSet", "check_output_folder", "verify", "MANIFEST", "run_id"]
@@ -90,7 +90,7 @@ def _manifest_problem(tree) -> str:
     a set lists at least one file of its own."""
     if not isinstance(tree, dict) or tree.get("format") != _FORMAT:
         return "it is not a digtwin manifest"
-    if tree.get("version") != _VERSION:
+    if type(tree.get("version")) is not int or tree["version"] != _VERSION:     # not true, not 1.0
         return f"its version {tree.get('version')!r:.40} is not {_VERSION}"
     if not isinstance(tree.get("run_id"), str):
         return "it names no run id"
@@ -145,11 +145,21 @@ def _manifest_text(path: Path) -> str:
     return data.decode("utf-8")
 
 
+def _once_each(pairs) -> dict:
+    """A JSON object whose every key is there once (json keeps the last of two silently,
+    and digtwin writes each once)."""
+    tree = dict(pairs)
+    if len(tree) != len(pairs):
+        twice = next(k for i, (k, _) in enumerate(pairs) if k in (q for q, _ in pairs[:i]))
+        raise ValueError(f"it holds the key {twice!r:.40} twice in one object")
+    return tree
+
+
 def _read_manifest(folder: Path, why: list | None = None):
     """The manifest of `folder` if it is one digtwin writes, else None (the reason appended
     to `why`)."""
     try:
-        tree = json.loads(_manifest_text(folder / MANIFEST))
+        tree = json.loads(_manifest_text(folder / MANIFEST), object_pairs_hook=_once_each)
     except FileNotFoundError:
         problem, tree = "there is none", None
     except OSError as exc:
@@ -157,6 +167,8 @@ def _read_manifest(folder: Path, why: list | None = None):
     except ValueError as exc:       # (UnicodeDecodeError and JSONDecodeError are ValueErrors)
         problem = (str(exc) if str(exc).startswith("it ") else "it cannot be read as JSON")
         tree = None
+    except RecursionError:
+        problem, tree = "it nests too deeply to be read", None
     else:
         problem = _manifest_problem(tree)
     if problem:
@@ -320,12 +332,22 @@ def check_output_folder(path, option: str = "--out") -> Path:
             raise ParameterError(f"{option} = {str(path)[:40]!r}...: its part {part[:20]!r}... is {n} bytes long, "
                                  f"more than a name may have here ({most}): give a shorter name")
     check_parents(p, path, option)
+    for up in resolved.parents:
+        # a set inside another would leave the outer one not complete (its manifest does
+        # not list the new folder), and the outer one could not be written again
+        if os.path.lexists(up / MANIFEST) and _read_manifest(up) is not None:
+            raise ParameterError(f"{option} = {str(path)!r} is inside the output set {shown_path(up)} (it has a "
+                                 "digtwin manifest): a set written there would leave that one not complete; "
+                                 "give a folder outside it")
     if p.is_dir():
         subs = sorted(q.name for q in p.iterdir() if q.is_dir() and not q.is_symlink())
         if subs:
+            sets = [s for s in subs if _read_manifest(p / s) is not None]
+            what = ("(output sets of their own are not part of this one's)" if sets else
+                    "that are not part of a digtwin output set")
             raise ParameterError(f"{option} = {str(path)!r} holds folders ({', '.join(subs[:3])}"
-                                 f"{', ...' if len(subs) > 3 else ''}) that are not part of a digtwin output set: "
-                                 "give a new folder, an empty one, or one digtwin wrote")
+                                 f"{', ...' if len(subs) > 3 else ''}) {what}: give a new folder, an empty one, "
+                                 "or one digtwin wrote")
     return p
 
 

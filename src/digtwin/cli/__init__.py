@@ -5,6 +5,7 @@ prints), and turns every failure or interruption into one line and an exit code.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -73,7 +74,7 @@ def _interrupted(sig_name: str, code: int, note: str = "") -> int:
     if note and not (s is not None and s.committed):     # a command's own note, unless its set is in
         s = None
     if s is not None and s.target is not None:
-        where = f": {_shown(s.target)} " + ("holds the complete new set" if s.committed else "left as it was")
+        where = f": {_outcome(s)}"
     elif s is not None and s._external:
         where = ": " + ", ".join(_shown(f) for _, f in s._external) + (" written" if s.committed else " left as they were")
     elif not where:           # before the command opened its output set (or it writes none)
@@ -284,15 +285,19 @@ def _abort(oset) -> None:
         s.abort()
 
 
+def _outcome(oset) -> str:
+    """What a command cut short left of its output folder, the one wording of an error's
+    and an interruption's line."""
+    if oset.committed:                        # a failure after the set was swapped in (printing it)
+        return f"{_shown(oset.target)} holds the complete new set"
+    return (f"{_shown(oset.target)} left as it was" if os.path.lexists(oset.target)
+            else f"nothing written to {_shown(oset.target)}")
+
+
 def _left(oset) -> str:
     if oset is None or oset.target is None:
         return ""
-    if oset.committed:                        # a failure after the set was swapped in (printing it)
-        return f" ({_shown(oset.target)} holds the complete new set)"
-    return (f" ({_shown(oset.target)} left as it was)" if oset.target.exists()
-            else f" (nothing written to {_shown(oset.target)})")
-
-
+    return f" ({_outcome(oset)})"
 
 
 def _one_line(exc) -> str:

@@ -10,6 +10,8 @@ from ._common import _UsageError, _print
 
 def _cmd_verify(args):
     from ..outputset import verify
+    if args.folder.strip() == "":
+        raise _UsageError(f"FOLDER = {args.folder!r}: give a folder name (e.g. out/dig)")
     folder = Path(args.folder)
     if not folder.is_dir():
         raise _UsageError(f"FOLDER = {args.folder!r} " + ("is not a folder" if folder.exists() else "does not exist")
