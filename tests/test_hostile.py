@@ -3799,3 +3799,13 @@ def test_thirty_fourth_corpus_no_broadcasting_of_poses(tmp_path):
     with pytest.raises(digtwin.ParameterError, match="must have the same shape"):
         ws.contains(np.full((3, 1), 0.8), np.full(2, -0.1))
     assert ws.contains(np.full(3, 0.8), -0.1).shape == (3,)
+
+
+def test_thirty_fourth_corpus_setpoints_closer_than_a_micrometre_say_how_close():
+    """The thirty-fourth corpus (an observation): setpoints 10 nm apart were 'identical
+    (x=0.75, y=0) m', both shown with the same digits; the distance and the bound are said."""
+    rig = digtwin.load_rig()
+    with pytest.raises(digtwin.ParameterError, match=r"setpoints 1 and 2 are 1e-08 m apart, closer than 1 um"):
+        digtwin.task_from_setpoints(rig, [(0.75, 0.0, "static"), (0.75 + 1e-8, 0.0, "static"), (0.8, -0.1, "static")])
+    with pytest.raises(digtwin.ParameterError, match=r"setpoints 1 and 2 are identical"):
+        digtwin.task_from_setpoints(rig, [(0.75, 0.0, "static"), (0.75, 0.0, "static"), (0.8, -0.1, "static")])

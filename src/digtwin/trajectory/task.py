@@ -454,9 +454,11 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
                 raise UnreachableError(
                     f"setpoint {setpoint_number(i)} (x={sp.x:.6g}, y={sp.y:.6g}) m needs {a} piston "
                     f"{ps} m, outside its limits [{los}, {his}] m")
-        if i > 0 and np.hypot(sp.x - sps[i - 1].x, sp.y - sps[i - 1].y) < 1e-6:
-            raise ParameterError(f"setpoints {setpoint_number(i - 1)} and {setpoint_number(i)} are identical (x={sp.x:.6g}, y={sp.y:.6g}) m: "
-                                 "remove one")
+        gap = float(np.hypot(sp.x - sps[i - 1].x, sp.y - sps[i - 1].y)) if i > 0 else np.inf
+        if gap < 1e-6:
+            what = "are identical" if gap == 0 else f"are {gap:.3g} m apart, closer than 1 um (one point)"
+            raise ParameterError(f"setpoints {setpoint_number(i - 1)} and {setpoint_number(i)} {what} "
+                                 f"(x={sp.x:.6g}, y={sp.y:.6g}) m: remove one")
     if end_time is not None and not (np.isfinite(end_time) and end_time > 0):
         raise ParameterError(f"task end_time = {end_time!r} s must be > 0")
     return Task(name, sps, lim, pistons, end_time)
