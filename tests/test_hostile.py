@@ -3748,7 +3748,7 @@ def test_thirty_fourth_corpus_manifests_and_nesting(tmp_path, capsys, monkeypatc
     Path("deep.toml").write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
     code, out, err = _run(["statics", "--xp", "0.1", "--xm", "0.1", "--rig", "deep.toml"], capsys)
     _one_line_error(code, err)
-    assert "rig file 'deep.toml' nests arrays or tables too deeply" in err, err
+    assert "rig file 'deep.toml' nests too deeply to be read" in err, err
     assert _run(["workspace", "--out", "w"], capsys)[0] == 0
     good = Path("w/manifest.json").read_text()
     for text, why in ((good.replace('"version": 1', '"version": true'), "its version True is not 1"),

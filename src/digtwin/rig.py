@@ -605,8 +605,8 @@ def _read_toml(path: Path | str, what: str) -> dict[str, Any]:
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
     except RecursionError:
-        raise ParameterError(f"{what} {str(path)!r} nests arrays or tables too deeply to be read: "
-                             "digtwin's TOML files are a few tables deep") from None
+        raise ParameterError(f"{what} {str(path)!r} nests too deeply to be read (arrays or tables past "
+                             "Python's recursion limit): digtwin's TOML files are a few tables deep") from None
 
 
 def _from_tree(tree: Mapping[str, Any], where: str, base: Rig | None) -> Rig:
