@@ -3809,3 +3809,11 @@ def test_thirty_fourth_corpus_setpoints_closer_than_a_micrometre_say_how_close()
         digtwin.task_from_setpoints(rig, [(0.75, 0.0, "static"), (0.75 + 1e-8, 0.0, "static"), (0.8, -0.1, "static")])
     with pytest.raises(digtwin.ParameterError, match=r"setpoints 1 and 2 are identical"):
         digtwin.task_from_setpoints(rig, [(0.75, 0.0, "static"), (0.75, 0.0, "static"), (0.8, -0.1, "static")])
+
+
+def test_thirty_fourth_corpus_a_vanishing_value_is_shown_in_the_unit_given(capsys):
+    """The thirty-fourth corpus (an observation): --set supply.pressure=1e-300 bar was
+    refused as '1e-295 Pa is a vanishing number', in a unit the user had not given."""
+    code, out, err = _run(["rig", "show", "--set", "supply.pressure=1e-300 bar"], capsys)
+    _one_line_error(code, err)
+    assert "supply.pressure = 1e-300 bar is a vanishing number (1e-295 Pa, below 1e-200 in SI)" in err, err

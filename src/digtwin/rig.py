@@ -227,8 +227,10 @@ class FieldSpec:
             raise ParameterError(f"rig parameter {self.name} = {value} is not finite: "
                                  f"must be a number in {self.allowed()}")
         if value != 0.0 and abs(value) < 1e-200:
-            raise ParameterError(f"rig parameter {self.name} = {value:g} {self.si} is a vanishing number (below "
-                                 f"1e-200), no physical value: must be a number in {self.allowed()}")
+            si = f"{value:g} {self.si}, " if self.edge != self.si else ""
+            raise ParameterError(f"rig parameter {self.name} = {units.from_si(value, self.edge):g} {self.edge} is a "
+                                 f"vanishing number ({si}below 1e-200 in SI), no physical value: must be a number "
+                                 f"in {self.allowed()}")
         bad_lo = value <= self.lo if self.lo_open else value < self.lo
         bad_hi = value >= self.hi if self.hi_open else value > self.hi
         if bad_lo or bad_hi:
