@@ -284,9 +284,9 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
                 t = out.get("t")
                 at = f" between t = {t[k]:.6g} and {t[k + 1]:.6g} s" if t is not None else ""
                 raise ParameterError(f"{where}: column {c} (the {name} piston) jumps by {jump[k] * 1e3:.4g} mm in one "
-                                     f"sample (samples {k + 1} and {k + 2}{at}, counting from 1), more than {JUMP_FRACTION:.0%} of its "
-                                     f"{stroke * 1e3:.4g} mm stroke: a record must be one continuous run (records "
-                                     "joined end to end? a glitch of the logger?)")
+                                     f"sample (samples {k + 1} and {k + 2}{at}, counting from 1), more than "
+                                     f"{JUMP_FRACTION:.0%} of its {stroke * 1e3:.4g} mm stroke: a record must be one "
+                                     "continuous run (records joined end to end? a glitch of the logger?)")
     return out
 
 
