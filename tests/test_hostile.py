@@ -3817,3 +3817,22 @@ def test_thirty_fourth_corpus_a_vanishing_value_is_shown_in_the_unit_given(capsy
     code, out, err = _run(["rig", "show", "--set", "supply.pressure=1e-300 bar"], capsys)
     _one_line_error(code, err)
     assert "supply.pressure = 1e-300 bar is a vanishing number (1e-295 Pa, below 1e-200 in SI)" in err, err
+
+
+def test_thirty_fifth_corpus_a_signal_while_the_output_module_is_imported(monkeypatch):
+    """The thirty-fifth corpus, F7: a signal that landed while digtwin.outputset was being
+    imported (about 1 s into a run) ran the handler, whose `from ..outputset import
+    holding` met the half-initialised module: an ImportError traceback, exit 1. The
+    handler looks the module up without importing it (no set can be swapping then)."""
+    import types
+
+    import digtwin.cli as cli
+    monkeypatch.setitem(sys.modules, "digtwin.outputset", types.ModuleType("digtwin.outputset"))
+    cli._PENDING.clear()
+    try:
+        with pytest.raises(cli._Terminated):
+            cli._on_signal(signal.SIGHUP, None)
+        assert cli._PENDING == [signal.SIGHUP]
+    finally:
+        cli._PENDING.clear()
+        cli._release_signals({})

@@ -93,11 +93,14 @@ def _on_signal(signum, frame):
     clean-up short; main releases them when it is done) and raise."""
     import signal
 
-    from ..outputset import holding
+    # not imported here: the signal may land while digtwin.outputset is itself being
+    # imported (half initialised, without `holding` yet); then no set is being swapped
+    outputset = sys.modules.get("digtwin.outputset")
+    holding = getattr(outputset, "holding", None)
     first = not _PENDING
     _PENDING.append(signum)
     _hold_signals()
-    if holding():             # an output set is being swapped in: answered once it is (check_interrupt)
+    if holding is not None and holding():   # a set is being swapped in: answered once it is (check_interrupt)
         return
     if first:                 # a second signal, delivered before the first was answered, is only noted
         raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated(signum)
@@ -140,13 +143,13 @@ def main(argv=None) -> int:
             handlers[sig] = signal.signal(sig, _on_signal)
     hook = sys.unraisablehook
     sys.unraisablehook = _unraisable(hook)
-    from ..outputset import OutputSet
-    OutputSet.current = None
     oset = None
     args = None
     started = _now()
     try:
         try:
+            from ..outputset import OutputSet      # (a signal may land while it is imported)
+            OutputSet.current = None
             parser = build_parser()
             try:
                 args = parser.parse_args(argv)
