@@ -3836,3 +3836,31 @@ def test_thirty_fifth_corpus_a_signal_while_the_output_module_is_imported(monkey
     finally:
         cli._PENDING.clear()
         cli._release_signals({})
+
+
+def test_thirty_fifth_corpus_csv_lines_counted_by_one_rule(tmp_path, capsys, monkeypatch):
+    """The thirty-fifth corpus, F2, F3: with a '#' comment line numpy skipped it but the
+    error's line finder did not, and blamed the comment ('line 12 ... is not a number')
+    for a bad cell on line 104; a line of a tab was not skipped at all ('the number of
+    columns changed from 3 to 1 at row 2'). One rule now: a line of blanks or a comment
+    holds no sample, in the reader, its errors and a sample's line."""
+    monkeypatch.chdir(tmp_path)
+    rows = ["t [s],xp [m],xm [m]"] + [f"{i * 0.01:.2f},0.02,0.142" for i in range(300)]
+    r = list(rows)
+    r.insert(11, "# logger restarted here, gain=2,3")
+    r.insert(20, "   ")
+    r.insert(30, "\t")
+    row103, r[103] = r[103], "1,0.02,abc"
+    Path("bad.csv").write_text("\n".join(r) + "\n")
+    code, out, err = _run(["simulate", "bad.csv"], capsys)
+    _one_line_error(code, err)
+    assert "CSV file 'bad.csv': line 104, column 'xm': 'abc' is not a number" in err, err
+    r[103] = row103 + " # a note, with a comma"
+    kept, r[150] = r[150], "nan,0.02,0.142"
+    Path("nan.csv").write_text("\r\n".join(r) + "\r\n")
+    code, out, err = _run(["simulate", "nan.csv"], capsys)
+    _one_line_error(code, err)
+    assert "(line 151 of the file)" in err, err
+    r[150] = kept.replace(",0.02,", ",0.021,")
+    Path("ok.csv").write_text("\r\n".join(r) + "\r\n")
+    assert _run(["simulate", "ok.csv", "--out", "o"], capsys)[0] == 0

@@ -182,20 +182,26 @@ def write_parquet(path: str | Path, names, data, units=None) -> Path:
     return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
-def _first_bad_row(path, names) -> str:
-    """Where a CSV file stops being rows of numbers (its line and column), for the error."""
+def _data_lines(path) -> list[tuple[int, str]]:
+    """A CSV file's data lines as ``[(line number from 1, text), ...]``: after the header,
+    without the lines that hold nothing but blanks or a ``#`` comment (a logger's notes),
+    the one rule the reader, its errors and :func:`csv_line` count by."""
+    with open(path, encoding="utf-8-sig") as fh:
+        return [(k, line) for k, line in enumerate(fh, 1) if k > 1 and line.split("#", 1)[0].strip()]
+
+
+def _first_bad_row(lines, names) -> str:
+    """Where a CSV file's data lines stop being rows of numbers (its line and column)."""
     import csv
-    with open(path, encoding="utf-8", newline="") as fh:
-        for line, row in enumerate(csv.reader(fh), start=1):
-            if line == 1 or not row or (len(row) == 1 and not row[0].strip()):
-                continue
-            if len(row) != len(names):
-                return f"line {line} has {len(row)} cells, the header names {len(names)} columns"
-            for name, cell in zip(names, row):
-                try:
-                    float(cell)
-                except ValueError:
-                    return f"line {line}, column {name!r}: {cell.strip()!r} is not a number"
+    for line, text in lines:
+        row = next(csv.reader([text.split("#", 1)[0]]))
+        if len(row) != len(names):
+            return f"line {line} has {len(row)} cells, the header names {len(names)} columns"
+        for name, cell in zip(names, row):
+            try:
+                float(cell)
+            except ValueError:
+                return f"line {line}, column {name!r}: {cell.strip()!r} is not a number"
     return ""
 
 
@@ -237,23 +243,23 @@ def read_csv_columns(path: str | Path) -> dict:
             raise ParameterError(f"CSV file {str(path)!r}: column {n!r} appears twice in the header")
         seen.add(n)
     try:
+        lines = _data_lines(path)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # an empty file is reported below
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8-sig",
+            data = np.loadtxt([text for _, text in lines], delimiter=",", ndmin=2,
                               usecols=range(len(names)) if trailing else None)
-    except ValueError as exc:
-        raise ParameterError(f"CSV file {str(path)!r}: {_first_bad_row(path, names) or str(exc).split(';')[0]}") from None
-    except UnicodeDecodeError:
-        raise ParameterError(f"CSV file {str(path)!r} is not UTF-8 text: save it as UTF-8 CSV") from None
+    except ValueError as exc:                        # (a UnicodeDecodeError too)
+        if isinstance(exc, UnicodeDecodeError):
+            raise ParameterError(f"CSV file {str(path)!r} is not UTF-8 text: save it as UTF-8 CSV") from None
+        raise ParameterError(f"CSV file {str(path)!r}: {_first_bad_row(lines, names) or str(exc).split(';')[0]}") from None
     if trailing:
         # the unnamed cells must be empty: a number there is a column without a name
-        with open(path, encoding="utf-8-sig") as fh:
-            for k, line in enumerate(fh, 1):
-                extra = line.rstrip("\r\n").split(",")[len(names):]
-                if k > 1 and any(c.strip() for c in extra):
-                    raise ParameterError(f"CSV file {str(path)!r}: line {k} has a value ({extra[0].strip() or '...'}) "
-                                         f"after its {len(names)} named columns, whose header cell is empty: name "
-                                         "the column or drop the value")
+        for k, line in lines:
+            extra = line.split("#", 1)[0].rstrip("\r\n").split(",")[len(names):]
+            if any(c.strip() for c in extra):
+                raise ParameterError(f"CSV file {str(path)!r}: line {k} has a value ({extra[0].strip() or '...'}) "
+                                     f"after its {len(names)} named columns, whose header cell is empty: name "
+                                     "the column or drop the value")
     if data.size == 0:
         raise ParameterError(f"CSV file {str(path)!r} has a header but no rows of numbers")
     if data.shape[1] != len(names):
@@ -266,20 +272,13 @@ def read_csv_columns(path: str | Path) -> dict:
 
 def csv_line(path, index: int) -> int | None:
     """The line of a CSV file (from 1) that holds its sample `index` (from 0) as
-    :func:`read_csv_columns` reads it: after the header, blank and ``#`` comment lines
-    skipped, as numpy.loadtxt skips them. None where the file says otherwise."""
+    :func:`read_csv_columns` reads it (blank and ``#`` comment lines skipped); None where
+    the file says otherwise."""
     try:
-        with open(path, encoding="utf-8-sig") as fh:
-            next(fh, None)
-            n = -1
-            for k, line in enumerate(fh, 2):
-                if line.split("#", 1)[0].strip():
-                    n += 1
-                    if n == index:
-                        return k
+        lines = _data_lines(path)
     except (OSError, UnicodeDecodeError):
         return None
-    return None
+    return lines[index][0] if 0 <= index < len(lines) else None
 
 
 def _check_file_budget(path, kind: str, text: bool) -> None:
