@@ -3663,7 +3663,7 @@ def test_thirty_third_corpus_a_planning_refusal_names_the_task_file(tmp_path, ca
     for cmd in (["plan", "close.toml"], ["dig", "--task", "close.toml"]):
         code, out, err = _run(cmd, capsys)
         assert code == 2 and err.count("\n") == 1, err
-        assert err.startswith("digtwin: error: task close.toml: the path takes the horizontal piston to"), err
+        assert err.startswith("digtwin: error: task file 'close.toml': the path takes the horizontal piston to"), err
 
 
 _BLEND_RIG = []
@@ -3864,3 +3864,28 @@ def test_thirty_fifth_corpus_csv_lines_counted_by_one_rule(tmp_path, capsys, mon
     r[150] = kept.replace(",0.02,", ",0.021,")
     Path("ok.csv").write_text("\r\n".join(r) + "\r\n")
     assert _run(["simulate", "ok.csv", "--out", "o"], capsys)[0] == 0
+
+
+def test_thirty_fifth_corpus_task_refusals_name_the_file_and_tiny_blends(tmp_path, capsys, monkeypatch):
+    """The thirty-fifth corpus, F1, F12: a straight line leaving the workspace and a line
+    given to the thesis method were refused without the task file; a blend of 1e-300 m
+    said 'point at index 0 (x=nan, y=nan) m is not finite' and one of 1e-16 m gave SciPy's
+    'x must be strictly increasing' (a bare ValueError in the API). A blend below 1 um is
+    refused by name; a planner's refusal of the task names its file."""
+    monkeypatch.chdir(tmp_path)
+    Path("bow.toml").write_text('name = "bow"\n[[setpoints]]\nx = 0.716\ny = -0.245\nkind = "static"\n'
+                                '[[setpoints]]\nx = 0.716\ny = 0.24\nkind = "static"\npath = "line"\n')
+    for argv, words in ((["plan", "bow.toml"], "task file 'bow.toml': the straight line from setpoint 1"),
+                        (["plan", "bow.toml", "--method", "thesis"], "task file 'bow.toml': method 'thesis' builds"),
+                        (["dig", "--task", "bow.toml"], "task file 'bow.toml': the straight line")):
+        code, out, err = _run(argv, capsys)
+        _one_line_error(code, err)
+        assert words in err, err
+    rig = digtwin.load_rig()
+    for b in (1e-300, 5e-324, 1e-16, 1e-7):
+        with pytest.raises(digtwin.ParameterError, match="blend = .* m is below 1e-06 m, too small a corner"):
+            digtwin.task_from_setpoints(rig, [(0.8, 0.0, "static"), (0.8, -0.2, "dynamic", "line", b),
+                                              (1.0, -0.2, "static", "line")])
+    tr = digtwin.plan(rig, digtwin.task_from_setpoints(rig, [(0.8, 0.0, "static"), (0.8, -0.2, "dynamic", "line", 1e-6),
+                                                             (1.0, -0.2, "static", "line")]))
+    assert np.all(np.isfinite(tr.poly.coeffs))

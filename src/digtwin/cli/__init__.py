@@ -235,14 +235,16 @@ def _failed(exc, oset, args) -> int:
 
 
 def _task_named(exc, args) -> str:
-    """'task FILE: ' before a planner's refusal, so the one line names the file the plan
-    came from (the planner knows setpoints, not files)."""
+    """'task FILE: ' before a planner's refusal (a PlanningError, or any error the planner
+    raised of the task: a line leaving the workspace, a path the method cannot build), so
+    the one line names the file the plan came from (the planner knows setpoints, not files)."""
     from ..errors import PlanningError
     task_file = getattr(args, "_task_file", None) if args is not None else None
-    if not isinstance(exc, PlanningError) or task_file is None:
+    if not (isinstance(exc, PlanningError) or getattr(exc, "of_task", False)) or task_file is None:
         return ""
-    from .._files import shown_path
-    return f"task {shown_path(task_file)}: "
+    if task_file.startswith("("):               # "(the shipped dig task)"
+        return f"{task_file[1:-1]}: "
+    return f"task file {str(task_file)!r}: "        # as a reading error names it
 
 
 def _say(line: str) -> None:

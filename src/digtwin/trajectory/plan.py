@@ -76,7 +76,12 @@ def plan(rig, task, method: str = "optimal", **kwargs):
         raise ParameterError(f"plan(..., {bad[0]}=...) is not an option of the {method} planner"
                              + (f": it takes {', '.join(known)}" if known else ": it takes none"))
     _check_duration(rig, task)
-    traj = planner(rig, task, **kwargs)
+    from ..errors import DigtwinError
+    try:
+        traj = planner(rig, task, **kwargs)
+    except DigtwinError as exc:
+        exc.of_task = True     # the task cannot be planned so: an edge that read it from a file names the file
+        raise
     sps = task.setpoints
     unused = [i for i in range(1, len(sps) - 1) if sps[i].blend > 0
               and not (method == "optimal" and not sps[i].static and sps[i].path == "line" and sps[i + 1].path == "line")]

@@ -278,6 +278,9 @@ def task_from_dict(rig, tree: Mapping[str, Any], where: str = "task") -> Task:
     if not (np.isfinite(default_blend) and 0.0 <= default_blend <= MAX_BLEND):
         raise ParameterError(f"task blend = {default_blend!r} m must be a distance in [0, {MAX_BLEND:g}] m "
                              "(how far the path may round the corners at its dynamic setpoints)")
+    if 0.0 < default_blend < MIN_BLEND:
+        raise ParameterError(f"task blend = {default_blend:g} m is below {MIN_BLEND:g} m, too small a corner to "
+                             "round: give 0 (corners are stopped at) or 1 um or more")
     raw = tree.get("setpoints")
     if not isinstance(raw, list):
         raise ParameterError("task needs a list of [[setpoints]] with x, y and kind")
@@ -374,6 +377,10 @@ def _soil(tree):
 
 #: the largest corner blend a setpoint may allow [m]
 MAX_BLEND = 0.5
+#: the smallest [m] (but 0, no blend): the rounded path's knots, a 1/12 of the cut-back
+#: apart in the path parameter, must be distinct numbers (at 1e-16 m they were not, and
+#: below 1e-30 m the curve's tangent was 0/0); a micrometre is below any rig's tracking
+MIN_BLEND = 1e-6
 
 #: the span of task limits a plan accepts, as factors of the rig's default limits: a
 #: velocity up to 100 times (the valves give 1.25 times it), acceleration and jerk far
@@ -442,6 +449,9 @@ def _validate(rig, sps: tuple, lim: Limits, name: str, end_time) -> Task:
                                  "(how far the path may round a corner there)")
         if sp.static and b > 0:
             raise ParameterError(f"setpoint {setpoint_number(i)} is static (passed at rest, exactly): it takes no blend = {b:g} m")
+        if 0.0 < b < MIN_BLEND:
+            raise ParameterError(f"setpoint {setpoint_number(i)} blend = {b:g} m is below {MIN_BLEND:g} m, too small a "
+                                 "corner to round: give 0 (the corner is stopped at) or 1 um or more")
         try:
             pistons[i] = backward(rig, sp.x, sp.y)
         except UnreachableError as exc:
