@@ -3889,3 +3889,44 @@ def test_thirty_fifth_corpus_task_refusals_name_the_file_and_tiny_blends(tmp_pat
     tr = digtwin.plan(rig, digtwin.task_from_setpoints(rig, [(0.8, 0.0, "static"), (0.8, -0.2, "dynamic", "line", 1e-6),
                                                              (1.0, -0.2, "static", "line")]))
     assert np.all(np.isfinite(tr.poly.coeffs))
+
+
+def test_thirty_fifth_corpus_a_users_manifest_and_files_into_other_sets(tmp_path, capsys, monkeypatch):
+    """The thirty-fifth corpus, F4, F5, F9: a user's own manifest.json in --out was replaced
+    without a word; --write-rig / --write-spread into another set (its folder, or a
+    subfolder made there) left that set not complete, and one named the set's own
+    rig.toml replaced it. A manifest.json digtwin did not write is refused as --out's; a
+    file into another set is refused; one into this run's --out still joins its set."""
+    monkeypatch.chdir(tmp_path)
+    Path("um").mkdir()
+    Path("um/manifest.json").write_text('{"mine": true}')
+    code, out, err = _run(["plan", "--out", "um"], capsys)
+    _one_line_error(code, err)
+    assert "holds a manifest.json digtwin did not write (it is not a digtwin manifest)" in err, err
+    assert Path("um/manifest.json").read_text() == '{"mine": true}'
+    assert _run(["plan", "--out", "pl"], capsys)[0] == 0
+    for option, target in (("--write-rig", "pl/myrig.toml"), ("--write-spread", "pl/sub/spread.toml"),
+                           ("--write-rig", "pl/rig.toml")):
+        code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--simulate", option, target], capsys)
+        _one_line_error(code, err)
+        assert f"{option} = '{target}' is inside the output set" in err, err
+    assert verify("pl")["complete"] and not Path("pl/sub").exists()
+    assert _run(["identify", "flow", "--actuator", "tilt", "--simulate", "--out", "pl",
+                 "--write-rig", "pl/myrig.toml"], capsys)[0] == 0
+    assert verify("pl")["complete"] and "myrig.toml" in {e["name"] for e in verify("pl")["files"]}
+
+
+def test_thirty_fifth_corpus_a_folder_renamed_during_the_run(tmp_path):
+    """The thirty-fifth corpus, F6: `dig --out ren/d1` with ren renamed during the run left
+    its 19 MB staging folder in the renamed folder and made an empty ren again. The set
+    finds its staging folder through its handle, wherever it went, and removes it; a
+    folder made again under the old name by a write after the rename goes too."""
+    (tmp_path / "ren").mkdir()
+    s = OutputSet(tmp_path / "ren" / "d1", command="test").__enter__()
+    (s.dir / "big.csv").write_text("1\n" * 1000)
+    (tmp_path / "ren").rename(tmp_path / "moved")
+    (tmp_path / "ren").mkdir()                 # a write's mkdir(parents=True) after the rename
+    s.dir.mkdir()
+    assert s.parent_moved()
+    s.__exit__(OSError, OSError("gone"), None)
+    assert sorted(os.listdir(tmp_path)) == ["moved"] and os.listdir(tmp_path / "moved") == []

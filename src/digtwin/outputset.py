@@ -155,6 +155,30 @@ def _once_each(pairs) -> dict:
     return tree
 
 
+def _identity(path) -> tuple | None:
+    """(device, inode) of `path`, None if it is not there."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
+
+
+def _someone_elses_manifest(folder: Path) -> str:
+    """Why `folder`'s regular file manifest.json is not digtwin's, a file a set written there
+    would replace ('' if there is none, it is digtwin's, damaged or not, or it is no file
+    of anyone's: a FIFO, a device, a link, which the set's own replaces)."""
+    try:
+        tree = json.loads(_manifest_text(folder / MANIFEST))
+    except UnicodeDecodeError:
+        return "it is not UTF-8 text"
+    except (ValueError, RecursionError) as exc:
+        return "" if str(exc).startswith("it ") else "it is not JSON"
+    except OSError:
+        return ""
+    return "" if isinstance(tree, dict) and tree.get("format") == _FORMAT else "it is not a digtwin manifest"
+
+
 def _read_manifest(folder: Path, why: list | None = None):
     """The manifest of `folder` if it is one digtwin writes, else None (the reason appended
     to `why`)."""
@@ -339,6 +363,11 @@ def check_output_folder(path, option: str = "--out") -> Path:
             raise ParameterError(f"{option} = {str(path)!r} is inside the output set {shown_path(up)} (it has a "
                                  "digtwin manifest): a set written there would leave that one not complete; "
                                  "give a folder outside it")
+    if p.is_dir() and os.path.lexists(p / MANIFEST):
+        why = _someone_elses_manifest(p)
+        if why:
+            raise ParameterError(f"{option} = {str(path)!r} holds a {MANIFEST} digtwin did not write ({why}), "
+                                 f"and the set writes its own there: move that file, or give another folder")
     if p.is_dir():
         subs = sorted(q.name for q in p.iterdir() if q.is_dir() and not q.is_symlink())
         if subs:
@@ -479,6 +508,10 @@ class OutputSet:
                         / f".{side_name(self.target.name)}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}")
             OutputSet.current = self          # first: an error making the folder names the target
             self.dir.mkdir()
+            # the staging folder's handle and its parent's identity: a parent renamed during
+            # the run takes the staging folder along, which abort then finds through it
+            self._dir_fd = os.open(self.dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+            self._parent_id = _identity(self.target.parent)
         OutputSet.current = self
         return self
 
@@ -499,6 +532,14 @@ class OutputSet:
             raise ParameterError(f"{what}: the output set of {self.option} {self.target} writes a {MANIFEST} "
                                  "of its own (the list of its files), and one of the two would be lost: give the "
                                  "file another name or put it outside the folder")
+        ours = None if self.target is None else self.target.resolve()
+        for up in final.resolve().parents:
+            # into another set (not this run's --out, which it joins): that set would no
+            # longer verify, and a file it lists (its rig.toml) be replaced
+            if up != ours and os.path.lexists(up / MANIFEST) and _read_manifest(up) is not None:
+                raise ParameterError(f"{what} is inside the output set {shown_path(up)} (it has a digtwin "
+                                     "manifest): a file written there would leave that set not complete; give a "
+                                     "path outside it")
         return final
 
     def external(self, path, option: str | None = None) -> Path:
@@ -679,6 +720,7 @@ class OutputSet:
                         except OSError:
                             pass
             self.committed = True
+        self._close()
 
     def _swap_in(self) -> None:
         if not self.target.exists():
@@ -706,17 +748,54 @@ class OutputSet:
 
     def abort(self) -> None:
         if self.committed:
+            self._close()
             return
         if self.dir is not None:
-            shutil.rmtree(self.dir, ignore_errors=True)
+            moved = self._staged_now()
+            if moved is not None and moved != self.dir:    # its parent was renamed during the run
+                shutil.rmtree(moved, ignore_errors=True)
+            shutil.rmtree(self.dir, ignore_errors=True)      # (one a write made again there, too)
+            parent = self.target.parent
+            if moved != self.dir and _identity(parent) not in (None, self._parent_id):
+                try:
+                    parent.rmdir()                           # made again by a write after the rename, empty
+                except OSError:
+                    pass
             for q in getattr(self, "_made", ()):            # deepest first; kept if anything is in it
                 try:
                     q.rmdir()
                 except OSError:
                     break
+            self._close()
         for staged, _ in self._external:
             try:
                 staged.unlink()
+            except OSError:
+                pass
+
+    def parent_moved(self) -> bool:
+        """True if the folder X is written into was renamed or removed during the run."""
+        pid = getattr(self, "_parent_id", None)
+        return pid is not None and _identity(self.target.parent) != pid
+
+    def _staged_now(self) -> Path | None:
+        """Where the staging folder is now (its parent may have been renamed), through its
+        handle (Linux's /proc/self/fd); its first path where that cannot be told, None if
+        it is gone."""
+        fd = getattr(self, "_dir_fd", None)
+        if fd is None:
+            return self.dir
+        try:
+            real = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            return self.dir
+        return None if real.endswith(" (deleted)") else Path(real)
+
+    def _close(self) -> None:
+        fd, self._dir_fd = getattr(self, "_dir_fd", None), None
+        if fd is not None:
+            try:
+                os.close(fd)
             except OSError:
                 pass
 
