@@ -3930,3 +3930,29 @@ def test_thirty_fifth_corpus_a_folder_renamed_during_the_run(tmp_path):
     assert s.parent_moved()
     s.__exit__(OSError, OSError("gone"), None)
     assert sorted(os.listdir(tmp_path)) == ["moved"] and os.listdir(tmp_path / "moved") == []
+
+
+def test_thirty_fifth_corpus_small_things(tmp_path, capsys, monkeypatch):
+    """The thirty-fifth corpus, F8, F10, F11: verify called complete a manifest with an empty
+    run id or a key digtwin does not write; `identify all --from FOLDER` without records
+    did not name the folder; dig left a blended task's corners out of summary.json and
+    the report (plan.json had them)."""
+    monkeypatch.chdir(tmp_path)
+    assert _run(["workspace", "--out", "w"], capsys)[0] == 0
+    good = json.loads(Path("w/manifest.json").read_text())
+    for tree, why in (({**good, "run_id": ""}, "its run id '' is not one digtwin gives"),
+                      ({**good, "extra": [[1]]}, "it holds 'extra', a key digtwin does not write")):
+        Path("w/manifest.json").write_text(json.dumps(tree))
+        assert why in verify("w")["reason"], verify("w")
+    Path("empty").mkdir()
+    code, out, err = _run(["identify", "all", "--from", "empty"], capsys)
+    _one_line_error(code, err)
+    assert "identify all --from 'empty': it holds no records" in err, err
+    Path("L.toml").write_text('name = "L"\nblend = "20 mm"\n[[setpoints]]\nx = 0.8\ny = 0.0\nkind = "static"\n'
+                              '[[setpoints]]\nx = 0.8\ny = -0.2\nkind = "dynamic"\npath = "line"\n'
+                              '[[setpoints]]\nx = 1.0\ny = -0.2\nkind = "static"\npath = "line"\n')
+    assert _run(["dig", "--task", "L.toml", "--out", "d"], capsys)[0] == 0
+    s = json.loads(Path("d/summary.json").read_text())
+    (b,) = s["blends"]
+    assert b["setpoint"] == 2 and b["rounded"] and b["deviation_m"] <= 0.02 and s["stops_at_corners"] == []
+    assert "corner blends</th><td>1 of 1 rounded, the nearest its bound setpoint 2" in Path("d/report.html").read_text()

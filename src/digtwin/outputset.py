@@ -84,6 +84,10 @@ def _plain_name(name) -> bool:
             and os.sep not in name and "\0" not in name)
 
 
+#: the keys of a manifest digtwin writes
+_MANIFEST_KEYS = {"format", "version", "run_id", "command", "created", "files", "foreign", "external"}
+
+
 def _manifest_problem(tree) -> str:
     """What makes `tree` (a manifest read as JSON) not one digtwin writes; "" if nothing.
     Only a plain name inside the folder may be listed, once, with its size and SHA-256;
@@ -92,8 +96,11 @@ def _manifest_problem(tree) -> str:
         return "it is not a digtwin manifest"
     if type(tree.get("version")) is not int or tree["version"] != _VERSION:     # not true, not 1.0
         return f"its version {tree.get('version')!r:.40} is not {_VERSION}"
-    if not isinstance(tree.get("run_id"), str):
-        return "it names no run id"
+    if not (isinstance(tree.get("run_id"), str) and re.fullmatch(r"[0-9a-f]{12}", tree["run_id"])):
+        return f"its run id {tree.get('run_id')!r:.40} is not one digtwin gives (12 hexadecimal digits)"
+    extra = sorted(set(tree) - _MANIFEST_KEYS)
+    if extra:
+        return f"it holds {extra[0]!r:.40}, a key digtwin does not write"
     files, foreign = tree.get("files"), tree.get("foreign", [])
     if not isinstance(files, list) or not files:
         return "it lists no files of the set"

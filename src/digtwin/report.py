@@ -55,6 +55,17 @@ def dig_report_html(summary: dict, figures: list[tuple[Path, str]]) -> str:
                                             summary.get("valve_saturated_fraction", {}).items()) or "-"),
              ("cavitation", ", ".join(f"{k} {v:.3g} s" for k, v in summary.get("cavitation_s", {}).items()
                                       if v > 0) or "none")]
+    blends = summary.get("blends") or []
+    if blends:
+        rounded = [b for b in blends if b["rounded"]]
+        far = max(rounded, key=lambda b: b["deviation_m"] / b["tolerance_m"]) if rounded else None
+        facts.append(("corner blends", f"{len(rounded)} of {len(blends)} rounded"
+                      + (f", the nearest its bound setpoint {far['setpoint']}, passed {far['deviation_m'] * 1e3:.3g} "
+                         f"mm from it (blend {far['tolerance_m'] * 1e3:.3g} mm)" if far else "")
+                      + (f"; stopped at setpoint(s) {', '.join(str(s) for s in summary.get('stops_at_corners', []))}"
+                         if summary.get("stops_at_corners") else "")))
+    for n in summary.get("plan_notes") or []:
+        facts.append(("plan note", html.escape(n)))
     fact_rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{v}</td></tr>" for k, v in facts)
     figs = "".join(_img(p, c) for p, c in figures)
     warn = _warnings_html(summary)

@@ -344,6 +344,10 @@ def _identify_all(args, rig, out):
                 continue
             records[(kind, act)] = _identify_record(args, rig, kind, act, src)
             update(0.8 * (n + 1) / len(todo))
+        if not records:
+            raise _UsageError(f"identify all --from {str(folder)!r}: it holds no records (give the folder that holds "
+                              "{frf,friction,breakaway,flow}_{horizontal,tilt}.csv, as --out writes them; .mat and "
+                              ".parquet records too)")
         try:
             res = identify_all(rig, records, simulated=bool(args.simulate))
         except ParameterError as exc:

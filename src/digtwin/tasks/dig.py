@@ -135,6 +135,10 @@ def run_dig(rig, task=None, *, planner: str = "optimal", controller: str | Contr
         "section_durations_s": traj.summary()["section_durations_s"],
         "active_constraint": traj.active,
         "utilisation": {k: {a: d["utilisation"] for a, d in v.items()} for k, v in traj.utilisation.items()},
+        # the plan's rounded corners (their deviations, verified), the corners stopped at
+        # and its notes, as plan.json has them
+        "blends": traj.info.get("blends", []), "stops_at_corners": traj.info.get("stops_at_corners", []),
+        "plan_notes": list(traj.info.get("notes", [])),
         "tracking": {a: s[a] for a in ("horizontal", "tilt")},
         "max_end_effector_tracking_error_mm": tracking / MM,
         "max_end_effector_path_deviation_mm": deviation / MM,
