@@ -3331,8 +3331,10 @@ def test_thirtieth_corpus_a_closed_terminal_is_an_interruption(tmp_path):
         assert code == 128 + sig, (name, code, err)
         # (sd/dig was not there: nothing written to it, the one wording of errors and
         # interruptions; the thirty-fourth corpus found 'left as it was' said of it)
-        assert err.strip().splitlines() == [f"digtwin: interrupted ({name}): nothing written to sd/dig"] or \
-            err.strip() == f"digtwin: interrupted ({name}) while starting: nothing written", err
+        # (or before the command opened its set, on a loaded machine: nothing written)
+        assert err.strip() in (f"digtwin: interrupted ({name}): nothing written to sd/dig",
+                               f"digtwin: interrupted ({name}): nothing written",
+                               f"digtwin: interrupted ({name}) while starting: nothing written"), err
         assert os.listdir(tmp_path / "sd") == [], name
 
 
