@@ -3912,6 +3912,7 @@ def test_thirty_fifth_corpus_a_users_manifest_and_files_into_other_sets(tmp_path
         code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--simulate", option, target], capsys)
         _one_line_error(code, err)
         assert f"{option} = '{target}' is inside the output set" in err, err
+        assert ("copy it out first: cp pl/rig.toml rig.toml" in err) == (target == "pl/rig.toml"), err
     assert verify("pl")["complete"] and not Path("pl/sub").exists()
     assert _run(["identify", "flow", "--actuator", "tilt", "--simulate", "--out", "pl",
                  "--write-rig", "pl/myrig.toml"], capsys)[0] == 0

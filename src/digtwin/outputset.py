@@ -544,9 +544,11 @@ class OutputSet:
             # into another set (not this run's --out, which it joins): that set would no
             # longer verify, and a file it lists (its rig.toml) be replaced
             if up != ours and os.path.lexists(up / MANIFEST) and _read_manifest(up) is not None:
+                again = (f" (to go on from the one it holds, copy it out first: cp {shown_path(path)} "
+                         f"{shown_path(final.name)})" if os.path.lexists(final) else "")
                 raise ParameterError(f"{what} is inside the output set {shown_path(up)} (it has a digtwin "
                                      "manifest): a file written there would leave that set not complete; give a "
-                                     "path outside it")
+                                     f"path outside it{again}")
         return final
 
     def external(self, path, option: str | None = None) -> Path:
