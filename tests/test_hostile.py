@@ -3856,7 +3856,7 @@ def test_thirty_fifth_corpus_csv_lines_counted_by_one_rule(tmp_path, capsys, mon
     Path("bad.csv").write_text("\n".join(r) + "\n")
     code, out, err = _run(["simulate", "bad.csv"], capsys)
     _one_line_error(code, err)
-    assert "CSV file 'bad.csv': line 104, column 'xm': 'abc' is not a number" in err, err
+    assert "CSV file 'bad.csv': line 104 (sample 100), column 'xm': 'abc' is not a number" in err, err
     r[103] = row103 + " # a note, with a comma"
     kept, r[150] = r[150], "nan,0.02,0.142"
     Path("nan.csv").write_text("\r\n".join(r) + "\r\n")
@@ -3959,3 +3959,52 @@ def test_thirty_fifth_corpus_small_things(tmp_path, capsys, monkeypatch):
     (b,) = s["blends"]
     assert b["setpoint"] == 2 and b["rounded"] and b["deviation_m"] <= 0.02 and s["stops_at_corners"] == []
     assert "corner blends</th><td>1 of 1 rounded, the nearest its bound setpoint 2" in Path("d/report.html").read_text()
+
+
+def test_thirty_sixth_corpus_csv_preambles_quotes_and_damaged_sets(tmp_path, capsys, monkeypatch):
+    """The thirty-sixth corpus: a logger's '#' preamble before the header was taken for the
+    header (F4); a quoted number gave numpy's own message and 0-based row (F5); a
+    manifest entry with a key digtwin does not write was shown as a truncated dict (F3);
+    --out inside a set whose manifest is damaged was taken for an ordinary folder (F2);
+    a folder the user made again under a moved parent's name was removed (F7)."""
+    monkeypatch.chdir(tmp_path)
+    rows = [f"{i * 0.01:.2f},0.02,0.142" for i in range(300)]
+    Path("pre.csv").write_text("# logger v1\n\n# t,xp,xm\nt [s],xp [m],xm [m] # header note\n" + "\n".join(rows) + "\n")
+    r = list(rows)
+    r[50] = '"0.50",0.02,0.142'
+    r[60] = "0.60,nan,0.142"
+    Path("q.csv").write_text("\ufeff# first\nt [s],xp [m],xm [m]\n" + "\n".join(r) + "\n")
+    assert _run(["simulate", "pre.csv", "--out", "o"], capsys)[0] == 0
+    code, out, err = _run(["simulate", "q.csv"], capsys)
+    _one_line_error(code, err)
+    assert "column xp = nan is not finite at sample 61 (t = 0.6 s) (line 63 of the file)" in err, err
+    r[50] = '"abc",0.02,0.142'
+    Path("a.csv").write_text("t [s],xp [m],xm [m]\n" + "\n".join(r) + "\n")
+    code, out, err = _run(["simulate", "a.csv"], capsys)
+    assert "line 52 (sample 51), column 't': 'abc' is not a number" in err, err
+    assert _run(["workspace", "--out", "w"], capsys)[0] == 0
+    tree = json.loads(Path("w/manifest.json").read_text())
+    tree["files"][0]["mode"] = 420
+    Path("w/manifest.json").write_text(json.dumps(tree))
+    assert verify("w")["reason"].endswith("its entry for 'rig.toml' holds 'mode', a key digtwin does not write")
+    code, out, err = _run(["workspace", "--out", "w/sub"], capsys)
+    _one_line_error(code, err)
+    assert "is inside the output set" in err, err
+    # the parent renamed, and made again by the user (no write of the run's there): kept
+    (tmp_path / "par").mkdir()
+    s = OutputSet(tmp_path / "par" / "x", command="test").__enter__()
+    (tmp_path / "par").rename(tmp_path / "par2")
+    (tmp_path / "par").mkdir()
+    s.__exit__(OSError, OSError("gone"), None)
+    assert (tmp_path / "par").is_dir() and os.listdir(tmp_path / "par2") == []
+
+
+def test_thirty_sixth_corpus_a_sweeps_task_errors_name_the_file(tmp_path, capsys, monkeypatch):
+    """The thirty-sixth corpus, F6: sweep refused a task's tiny blend or a setpoint outside the
+    workspace without naming the task file, as plan, dig and robustness name it."""
+    monkeypatch.chdir(tmp_path)
+    Path("u.toml").write_text('name = "u"\n[[setpoints]]\nx = 0.75\ny = 0\nkind = "static"\n'
+                              '[[setpoints]]\nx = 3.0\ny = -0.05\nkind = "static"\n')
+    code, out, err = _run(["sweep", "--task", "u.toml", "--set", "masses.load_mass=0:1:2", "--out", "sw"], capsys)
+    _one_line_error(code, err)
+    assert "task file 'u.toml': setpoint 2 (x=3, y=-0.05) m is outside the workspace" in err, err

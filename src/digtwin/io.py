@@ -182,26 +182,30 @@ def write_parquet(path: str | Path, names, data, units=None) -> Path:
     return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
-def _data_lines(path) -> list[tuple[int, str]]:
-    """A CSV file's data lines as ``[(line number from 1, text), ...]``: after the header,
-    without the lines that hold nothing but blanks or a ``#`` comment (a logger's notes),
-    the one rule the reader, its errors and :func:`csv_line` count by."""
+def _csv_lines(path) -> tuple[str, list[tuple[int, str]]]:
+    """A CSV file's header and its data lines ``[(line number from 1, text), ...]``: a line
+    that holds nothing but blanks or a ``#`` comment (a logger's preamble or notes) is
+    neither, before the header or after it; the one rule the reader, its errors and
+    :func:`csv_line` count by. The header's own ``#`` comment is dropped."""
     with open(path, encoding="utf-8-sig") as fh:
-        return [(k, line) for k, line in enumerate(fh, 1) if k > 1 and line.split("#", 1)[0].strip()]
+        lines = [(k, line) for k, line in enumerate(fh, 1) if line.split("#", 1)[0].strip()]
+    if not lines:
+        return "", []
+    return lines[0][1].split("#", 1)[0], lines[1:]
 
 
 def _first_bad_row(lines, names) -> str:
-    """Where a CSV file's data lines stop being rows of numbers (its line and column)."""
+    """Where a CSV file's data lines stop being rows of numbers (its line, sample and column)."""
     import csv
-    for line, text in lines:
+    for i, (line, text) in enumerate(lines):
         row = next(csv.reader([text.split("#", 1)[0]]))
         if len(row) != len(names):
-            return f"line {line} has {len(row)} cells, the header names {len(names)} columns"
+            return f"line {line} (sample {i + 1}) has {len(row)} cells, the header names {len(names)} columns"
         for name, cell in zip(names, row):
             try:
                 float(cell)
             except ValueError:
-                return f"line {line}, column {name!r}: {cell.strip()!r} is not a number"
+                return f"line {line} (sample {i + 1}), column {name!r}: {cell.strip()!r} is not a number"
     return ""
 
 
@@ -211,9 +215,8 @@ def read_csv_columns(path: str | Path) -> dict:
     import warnings
     from .errors import ParameterError
     path = check_regular_file(path, "CSV file")
-    try:
-        with open(path, encoding="utf-8-sig") as fh:      # a byte-order mark (Excel's UTF-8 CSV) skipped
-            header = fh.readline()
+    try:                                                  # a byte-order mark (Excel's UTF-8 CSV) skipped
+        header, lines = _csv_lines(path)
     except OSError as exc:
         raise ParameterError(f"CSV file {str(path)!r} cannot be read: {exc.strerror}") from None
     except UnicodeDecodeError:
@@ -243,14 +246,12 @@ def read_csv_columns(path: str | Path) -> dict:
             raise ParameterError(f"CSV file {str(path)!r}: column {n!r} appears twice in the header")
         seen.add(n)
     try:
-        lines = _data_lines(path)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")          # an empty file is reported below
-            data = np.loadtxt([text for _, text in lines], delimiter=",", ndmin=2,
+            # a quoted number ("0.05", as spreadsheets may write them) is a number
+            data = np.loadtxt([text for _, text in lines], delimiter=",", ndmin=2, quotechar='"',
                               usecols=range(len(names)) if trailing else None)
-    except ValueError as exc:                        # (a UnicodeDecodeError too)
-        if isinstance(exc, UnicodeDecodeError):
-            raise ParameterError(f"CSV file {str(path)!r} is not UTF-8 text: save it as UTF-8 CSV") from None
+    except ValueError as exc:
         raise ParameterError(f"CSV file {str(path)!r}: {_first_bad_row(lines, names) or str(exc).split(';')[0]}") from None
     if trailing:
         # the unnamed cells must be empty: a number there is a column without a name
@@ -275,7 +276,7 @@ def csv_line(path, index: int) -> int | None:
     :func:`read_csv_columns` reads it (blank and ``#`` comment lines skipped); None where
     the file says otherwise."""
     try:
-        lines = _data_lines(path)
+        _, lines = _csv_lines(path)
     except (OSError, UnicodeDecodeError):
         return None
     return lines[index][0] if 0 <= index < len(lines) else None

@@ -108,8 +108,13 @@ def _manifest_problem(tree) -> str:
         return "its foreign files are not a list"
     seen = set()
     for e in files:
-        if not isinstance(e, dict) or set(e) != {"name", "size", "sha256"}:
-            return f"its entry {e!r:.60} is not a name, a size and a SHA-256"
+        if not isinstance(e, dict):
+            return f"its entry {str(e)[:40]!r} is not a name, a size and a SHA-256"
+        if set(e) != {"name", "size", "sha256"}:
+            odd = sorted(set(e) - {"name", "size", "sha256"}, key=str)
+            what = (f"holds {odd[0]!r:.40}, a key digtwin does not write" if odd else
+                    f"lacks {sorted({'name', 'size', 'sha256'} - set(e))[0]!r}")
+            return f"its entry for {str(e.get('name'))[:60]!r} {what}"
         name, size, digest = e["name"], e["size"], e["sha256"]
         if not _plain_name(name):
             return f"it lists {name!r:.60}, not a file in the folder"
@@ -169,6 +174,18 @@ def _identity(path) -> tuple | None:
     except OSError:
         return None
     return st.st_dev, st.st_ino
+
+
+def _holds_a_set(folder: Path) -> bool:
+    """True if `folder` holds a digtwin manifest, whole or damaged (a JSON object with
+    digtwin's format marker: `verify` says what is wrong with a damaged one): a set is there."""
+    if not os.path.lexists(folder / MANIFEST):
+        return False
+    try:
+        tree = json.loads(_manifest_text(folder / MANIFEST))
+    except (OSError, ValueError, RecursionError):
+        return False
+    return isinstance(tree, dict) and tree.get("format") == _FORMAT
 
 
 def _someone_elses_manifest(folder: Path) -> str:
@@ -366,7 +383,7 @@ def check_output_folder(path, option: str = "--out") -> Path:
     for up in resolved.parents:
         # a set inside another would leave the outer one not complete (its manifest does
         # not list the new folder), and the outer one could not be written again
-        if os.path.lexists(up / MANIFEST) and _read_manifest(up) is not None:
+        if _holds_a_set(up):
             raise ParameterError(f"{option} = {str(path)!r} is inside the output set {shown_path(up)} (it has a "
                                  "digtwin manifest): a set written there would leave that one not complete; "
                                  "give a folder outside it")
@@ -378,7 +395,7 @@ def check_output_folder(path, option: str = "--out") -> Path:
     if p.is_dir():
         subs = sorted(q.name for q in p.iterdir() if q.is_dir() and not q.is_symlink())
         if subs:
-            sets = [s for s in subs if _read_manifest(p / s) is not None]
+            sets = [s for s in subs if _holds_a_set(p / s)]
             what = ("(output sets of their own are not part of this one's)" if sets else
                     "that are not part of a digtwin output set")
             raise ParameterError(f"{option} = {str(path)!r} holds folders ({', '.join(subs[:3])}"
@@ -543,7 +560,7 @@ class OutputSet:
         for up in final.resolve().parents:
             # into another set (not this run's --out, which it joins): that set would no
             # longer verify, and a file it lists (its rig.toml) be replaced
-            if up != ours and os.path.lexists(up / MANIFEST) and _read_manifest(up) is not None:
+            if up != ours and _holds_a_set(up):
                 again = (f" (to go on from the one it holds, copy it out first: cp {shown_path(path)} "
                          f"{shown_path(final.name)})" if os.path.lexists(final) else "")
                 raise ParameterError(f"{what} is inside the output set {shown_path(up)} (it has a digtwin "
@@ -761,13 +778,16 @@ class OutputSet:
             return
         if self.dir is not None:
             moved = self._staged_now()
+            # a write after the rename made the staging path again (and its parent with it),
+            # not a folder the user made there since
+            remade = moved != self.dir and self.dir.is_dir()
             if moved is not None and moved != self.dir:    # its parent was renamed during the run
                 shutil.rmtree(moved, ignore_errors=True)
-            shutil.rmtree(self.dir, ignore_errors=True)      # (one a write made again there, too)
+            shutil.rmtree(self.dir, ignore_errors=True)
             parent = self.target.parent
-            if moved != self.dir and _identity(parent) not in (None, self._parent_id):
+            if remade and _identity(parent) not in (None, self._parent_id):
                 try:
-                    parent.rmdir()                           # made again by a write after the rename, empty
+                    parent.rmdir()                           # empty: made by that write
                 except OSError:
                     pass
             for q in getattr(self, "_made", ()):            # deepest first; kept if anything is in it

@@ -223,7 +223,7 @@ def _failed(exc, oset, args) -> int:
         line = f"digtwin: error: {_task_named(exc, args)}{_one_line(exc)}{_left(oset)}"
     elif isinstance(exc, OSError) and oset is not None and oset.target is not None and oset.parent_moved():
         line = (f"digtwin: error: {_shown(oset.target.parent)}, the folder of {oset.option} {_shown(oset.target)}, "
-                f"was moved or removed during the run ({_os_error(exc)}){_left(oset)}")
+                f"was moved or removed during the run, and the set could not be written there{_left(oset)}")
     elif isinstance(exc, OSError):
         line = f"digtwin: error: {_os_error(exc)}{_left(oset)}"
     elif isinstance(exc, MemoryError):

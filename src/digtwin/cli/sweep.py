@@ -136,8 +136,14 @@ def _cmd_sweep(args):
     task_file = args.task or str(resources.files("digtwin").joinpath("data/dig_task.toml"))
     from ..rig import _read_toml
     tree = _read_toml(task_file, "task file")
+    from ..errors import DigtwinError
+    from ..rig import _in_file
     from ..trajectory.task import task_from_dict
-    args._task_obj, args._task_file = task_from_dict(rig, tree, Path(task_file).stem), args.task or "(the shipped dig task)"
+    try:
+        task = task_from_dict(rig, tree, Path(task_file).stem)
+    except DigtwinError as exc:               # named as load_task names its file
+        raise _in_file(exc, "task file", task_file) from None
+    args._task_obj, args._task_file = task, args.task or "(the shipped dig task)"
     args._task_tree = tree
     if names and all(n.startswith("limits.") for n in names):
         # the task's limits on this one rig: a value the task itself refuses is refused
