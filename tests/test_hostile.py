@@ -4008,3 +4008,27 @@ def test_thirty_sixth_corpus_a_sweeps_task_errors_name_the_file(tmp_path, capsys
     code, out, err = _run(["sweep", "--task", "u.toml", "--set", "masses.load_mass=0:1:2", "--out", "sw"], capsys)
     _one_line_error(code, err)
     assert "task file 'u.toml': setpoint 2 (x=3, y=-0.05) m is outside the workspace" in err, err
+
+
+def test_thirty_sixth_corpus_dotdot_through_a_link_a_damaged_resume_file_and_none(tmp_path, capsys, monkeypatch):
+    """The thirty-sixth corpus, F8, F9 and an observation: --out up/../psub with up a link
+    failed naming a staging path the user never gave (the lexical and the physical
+    parent mixed); a damaged resume file of a sweep blocked every later sweep with
+    pyarrow's text; setpoints None and method None were ValueErrors only."""
+    monkeypatch.chdir(tmp_path)
+    Path("out/deep/er").mkdir(parents=True)
+    assert _run(["workspace", "--out", "out/p1"], capsys)[0] == 0
+    Path("out/deep/er/up2").symlink_to("../../p1")
+    assert _run(["plan", "--out", "out/deep/er/up2/../psub", "--format", "csv"], capsys)[0] == 0
+    assert verify("out/psub")["complete"] and verify("out/p1")["complete"]
+    assert _run(["sweep", "--set", "masses.load_mass=0:4:2", "--out", "sw"], capsys)[0] == 0
+    Path(".sw.sweep-rows.parquet").write_text("garbage\n")
+    code, out, err = _run(["sweep", "--set", "masses.load_mass=0:4:2", "--out", "sw"], capsys)
+    _one_line_error(code, err)
+    assert ".sw.sweep-rows.parquet (the rows of an earlier sweep, kept to resume it) is not a Parquet file" in err, err
+    rig = digtwin.load_rig()
+    with pytest.raises(TypeError, match="setpoints = None"):
+        digtwin.task_from_setpoints(rig, None)
+    with pytest.raises(TypeError, match="method = None"):
+        digtwin.plan(rig, digtwin.default_dig_task(rig) if hasattr(digtwin, "default_dig_task") else
+                     digtwin.load_task(Path(digtwin.__file__).parent / "data" / "dig_task.toml", rig), method=None)

@@ -500,6 +500,10 @@ class OutputSet:
         if self.target is not None and self.target.is_symlink():
             self.link = self.target
             self.target = Path(os.path.realpath(self.target))
+        elif self.target is not None and ".." in self.target.parts:
+            # `up/..` is the folder above where up points, as the kernel reads it, where a
+            # path's lexical parent and a name made from it (the staging folder's) would differ
+            self.target = Path(os.path.realpath(self.target.parent)) / self.target.name
         self.command = command
         self.option = option
         self.keep = keep            # the old set's files the new one does not rewrite stay in it (bench, identify)

@@ -170,7 +170,13 @@ def _cmd_sweep(args):
     redo = 0
     for src in (path, partial):
         if src.exists():
-            old, meta = read_rows_parquet(src)
+            try:
+                old, meta = read_rows_parquet(src)
+            except DigtwinError as exc:
+                what = ("the rows of an earlier sweep, kept to resume it" if src == partial
+                        else "the earlier sweep's results")
+                raise _UsageError(f"--out {str(out)!r}: {src} ({what}) is not a Parquet file digtwin can read "
+                                  "(damaged or cut short?): delete it to start the sweep afresh") from None
             if meta.get("key") != key:
                 raise _UsageError(f"--out {str(out)!r} holds another sweep (different points, rig, task or "
                                   f"controller): give another folder, or delete {src} to start again")

@@ -63,7 +63,8 @@ def plan(rig, task, method: str = "optimal", **kwargs):
         raise ParameterTypeError(f"task = {task!r:.60} must be a digtwin Task (from digtwin.load_task or "
                              "digtwin.task_from_setpoints)")
     if not isinstance(method, str):
-        raise ParameterError(f"method = {method!r:.60} must be one of " + ", ".join(repr(k) for k in PLANNERS))
+        from ..errors import ParameterTypeError
+        raise ParameterTypeError(f"method = {method!r:.60} must be one of " + ", ".join(repr(k) for k in PLANNERS))
     try:
         planner = PLANNERS[method]
     except KeyError:

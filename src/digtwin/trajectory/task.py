@@ -206,7 +206,8 @@ def task_from_setpoints(rig, setpoints, limits: Limits | None = None, name: str 
         raise ParameterTypeError(f"limits = {limits!r:.60} must be a digtwin Limits (e.g. default_limits(rig) with "
                              "dataclasses.replace) or None; in a task file they are a [limits] table")
     if isinstance(setpoints, (str, bytes)) or not hasattr(setpoints, "__iter__"):
-        raise ParameterError(f"setpoints = {setpoints!r:.60} must be a list of (x, y, kind[, path])")
+        from ..errors import ParameterTypeError
+        raise ParameterTypeError(f"setpoints = {setpoints!r:.60} must be a list of (x, y, kind[, path])")
     if not isinstance(name, str):
         raise ParameterError(f"name = {name!r:.60} must be a string")
     sps = []
