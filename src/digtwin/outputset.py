@@ -176,31 +176,29 @@ def _identity(path) -> tuple | None:
     return st.st_dev, st.st_ino
 
 
-def _holds_a_set(folder: Path) -> bool:
-    """True if `folder` holds a digtwin manifest, whole or damaged (a JSON object with
-    digtwin's format marker: `verify` says what is wrong with a damaged one): a set is there."""
+def _whose_manifest(folder: Path) -> tuple[bool | None, str]:
+    """Whose `folder`'s manifest.json is: ``(True, "")`` digtwin's, whole or damaged (a JSON
+    object with digtwin's format marker: `verify` says what is wrong with a damaged one);
+    ``(False, why)`` a regular file of someone else's, which a set written there would
+    replace; ``(None, "")`` none, or no file of anyone's (a FIFO, a device, a link)."""
     if not os.path.lexists(folder / MANIFEST):
-        return False
-    try:
-        tree = json.loads(_manifest_text(folder / MANIFEST))
-    except (OSError, ValueError, RecursionError):
-        return False
-    return isinstance(tree, dict) and tree.get("format") == _FORMAT
-
-
-def _someone_elses_manifest(folder: Path) -> str:
-    """Why `folder`'s regular file manifest.json is not digtwin's, a file a set written there
-    would replace ('' if there is none, it is digtwin's, damaged or not, or it is no file
-    of anyone's: a FIFO, a device, a link, which the set's own replaces)."""
+        return None, ""
     try:
         tree = json.loads(_manifest_text(folder / MANIFEST))
     except UnicodeDecodeError:
-        return "it is not UTF-8 text"
+        return False, "it is not UTF-8 text"
     except (ValueError, RecursionError) as exc:
-        return "" if str(exc).startswith("it ") else "it is not JSON"
+        return (None, "") if str(exc).startswith("it ") else (False, "it is not JSON")
     except OSError:
-        return ""
-    return "" if isinstance(tree, dict) and tree.get("format") == _FORMAT else "it is not a digtwin manifest"
+        return None, ""
+    if isinstance(tree, dict) and tree.get("format") == _FORMAT:
+        return True, ""
+    return False, "it is not a digtwin manifest"
+
+
+def _holds_a_set(folder: Path) -> bool:
+    """True if `folder` holds a digtwin manifest, whole or damaged: a set is there."""
+    return _whose_manifest(folder)[0] is True
 
 
 def _read_manifest(folder: Path, why: list | None = None):
@@ -387,9 +385,9 @@ def check_output_folder(path, option: str = "--out") -> Path:
             raise ParameterError(f"{option} = {str(path)!r} is inside the output set {shown_path(up)} (it has a "
                                  "digtwin manifest): a set written there would leave that one not complete; "
                                  "give a folder outside it")
-    if p.is_dir() and os.path.lexists(p / MANIFEST):
-        why = _someone_elses_manifest(p)
-        if why:
+    if p.is_dir():
+        theirs, why = _whose_manifest(p)
+        if theirs is False:
             raise ParameterError(f"{option} = {str(path)!r} holds a {MANIFEST} digtwin did not write ({why}), "
                                  f"and the set writes its own there: move that file, or give another folder")
     if p.is_dir():
