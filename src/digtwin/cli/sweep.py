@@ -148,7 +148,6 @@ def _cmd_sweep(args):
     if names and all(n.startswith("limits.") for n in names):
         # the task's limits on this one rig: a value the task itself refuses is refused
         # here, before anything runs (with swept rig parameters the range moves per point)
-        from ..errors import DigtwinError
         from ..tasks.sweep import _point_task_tree
         for n in names:
             vals = [p[n] for p in points]
@@ -172,7 +171,7 @@ def _cmd_sweep(args):
         if src.exists():
             try:
                 old, meta = read_rows_parquet(src)
-            except DigtwinError as exc:
+            except DigtwinError:
                 what = ("the rows of an earlier sweep, kept to resume it" if src == partial
                         else "the earlier sweep's results")
                 raise _UsageError(f"--out {str(out)!r}: {src} ({what}) is not a Parquet file digtwin can read "
