@@ -4032,3 +4032,16 @@ def test_thirty_sixth_corpus_dotdot_through_a_link_a_damaged_resume_file_and_non
     with pytest.raises(TypeError, match="method = None"):
         digtwin.plan(rig, digtwin.default_dig_task(rig) if hasattr(digtwin, "default_dig_task") else
                      digtwin.load_task(Path(digtwin.__file__).parent / "data" / "dig_task.toml", rig), method=None)
+
+
+def test_thirty_seventh_corpus_a_virtual_record_too_noisy_is_said_so(capsys):
+    """The thirty-seventh corpus, F1 (in part) and F3: a simulated FRF at --snr 0.5 failed
+    blaming 'the mass, the pose and the seals' (the rig's own, in a virtual run); a
+    breakaway estimate 0.27 times the rig's at --snr 1 advised checking the file's name
+    (there is none). Both now name the record's noise."""
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal", "--snr", "0.5"], capsys)
+    _one_line_error(code, err)
+    assert "(the virtual record was made at --snr 0.5 dB: at that noise the estimate fails; raise --snr)" in err, err
+    code, out, err = _run(["identify", "breakaway", "--simulate", "--actuator", "tilt", "--snr", "1"], capsys)
+    assert code == 0 and "from a record simulated on that very rig: the estimate does not hold" in out, out
+    assert "check the file's name" not in out

@@ -294,6 +294,9 @@ def _cmd_identify(args):
     try:
         r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)
     except ParameterError as exc:
+        if args.simulate and args.snr is not None:   # the rig is the record's own: the noise is what is odd
+            raise ParameterError(f"{exc} (the virtual record was made at --snr {args.snr:g} dB: at that noise "
+                                 "the estimate fails; raise --snr)") from None
         if args.simulate:
             raise
         raise ParameterError(f"--from-csv {args.from_csv}: {exc}{_file_line(exc, args.from_csv)}") from None

@@ -476,8 +476,11 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
             unit = "GPa" if e.parameter == "supply.bulk_modulus" else (spec.edge if spec is not None else "")
             shown = (lambda v: f"{units.from_si(v, unit):.4g} {unit}") if unit else (lambda v: f"{v:.4g}")
             warnings.append(f"{e.parameter} = {shown(e.value)} is {e.value / before:.3g} times the rig file's "
-                            f"{shown(before)}: if the rig is right, this is the record of another actuator or "
-                            "experiment (check the file's name)")
+                            + (f"{shown(before)}, from a record simulated on that very rig: the estimate does not "
+                               "hold at this record's noise (raise the SNR), and is no value to write to a rig file"
+                               if simulated else
+                               f"{shown(before)}: if the rig is right, this is the record of another actuator or "
+                               "experiment (check the file's name)"))
     return IdentifyResult(kind, actuator, res, ests, model, warnings, cols)
 
 
