@@ -3794,7 +3794,11 @@ def test_thirty_fourth_corpus_no_broadcasting_of_poses(tmp_path):
               digtwin.inverse_jacobian):
         with pytest.raises(digtwin.ParameterError, match=r"shape \(3, 1\)\) and xm \(shape \(2,\)\) must have"):
             f(rig, col, row)
-        assert np.shape(f(rig, 0.1, np.full(3, 0.12))[0])[:1] in ((3,), (2,))
+        # a single number spread over the other's samples: each the same as the pose alone
+        many, one = f(rig, 0.1, np.full(3, 0.12)), f(rig, 0.1, 0.12)
+        for a, b in (zip(many, one) if isinstance(many, tuple) else [(many, one)]):
+            a, b = np.asarray(a), np.asarray(b)
+            assert a.shape[0] == 3 and np.allclose(a, np.broadcast_to(b, a.shape)), f.__name__
     with pytest.raises(digtwin.ParameterError, match="must have the same shape"):
         digtwin.backward(rig, np.full((3, 1), 0.8), np.full(2, -0.1))
     ws = digtwin.workspace(rig)

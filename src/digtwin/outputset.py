@@ -201,6 +201,13 @@ def _holds_a_set(folder: Path) -> bool:
     return _whose_manifest(folder)[0] is True
 
 
+def _set_above(path: Path, but: Path | None = None) -> Path | None:
+    """The output set a folder above `path` (resolved) holds, other than `but`; None if none:
+    a set or a file written there would leave that set not complete (its manifest does not
+    list it, or lists what it replaces), and the set could not be written again."""
+    return next((up for up in path.resolve().parents if up != but and _holds_a_set(up)), None)
+
+
 def _read_manifest(folder: Path, why: list | None = None):
     """The manifest of `folder` if it is one digtwin writes, else None (the reason appended
     to `why`)."""
@@ -378,13 +385,11 @@ def check_output_folder(path, option: str = "--out") -> Path:
             raise ParameterError(f"{option} = {str(path)[:40]!r}...: its part {part[:20]!r}... is {n} bytes long, "
                                  f"more than a name may have here ({most}): give a shorter name")
     check_parents(p, path, option)
-    for up in resolved.parents:
-        # a set inside another would leave the outer one not complete (its manifest does
-        # not list the new folder), and the outer one could not be written again
-        if _holds_a_set(up):
-            raise ParameterError(f"{option} = {str(path)!r} is inside the output set {shown_path(up)} (it has a "
-                                 "digtwin manifest): a set written there would leave that one not complete; "
-                                 "give a folder outside it")
+    up = _set_above(resolved)
+    if up is not None:
+        raise ParameterError(f"{option} = {str(path)!r} is inside the output set {shown_path(up)} (it has a "
+                             "digtwin manifest): a set written there would leave that one not complete; "
+                             "give a folder outside it")
     if p.is_dir():
         theirs, why = _whose_manifest(p)
         if theirs is False:
@@ -559,15 +564,13 @@ class OutputSet:
                                  "of its own (the list of its files), and one of the two would be lost: give the "
                                  "file another name or put it outside the folder")
         ours = None if self.target is None else self.target.resolve()
-        for up in final.resolve().parents:
-            # into another set (not this run's --out, which it joins): that set would no
-            # longer verify, and a file it lists (its rig.toml) be replaced
-            if up != ours and _holds_a_set(up):
-                again = (f" (to go on from the one it holds, copy it out first: cp {shown_path(path)} "
-                         f"{shown_path(final.name)})" if os.path.lexists(final) else "")
-                raise ParameterError(f"{what} is inside the output set {shown_path(up)} (it has a digtwin "
-                                     "manifest): a file written there would leave that set not complete; give a "
-                                     f"path outside it{again}")
+        up = _set_above(final, but=ours)          # this run's --out it joins
+        if up is not None:
+            again = (f" (to go on from the one it holds, copy it out first: cp {shown_path(path)} "
+                     f"{shown_path(final.name)})" if os.path.lexists(final) else "")
+            raise ParameterError(f"{what} is inside the output set {shown_path(up)} (it has a digtwin "
+                                 "manifest): a file written there would leave that set not complete; give a "
+                                 f"path outside it{again}")
         return final
 
     def external(self, path, option: str | None = None) -> Path:
