@@ -155,3 +155,40 @@ def test_fmu_guid_names_the_model(tmp_path):
     assert g[0] == g[1] and len({g[0], g[2], g[3]}) == 3
     out = _simulate_fmu(str(tmp_path / "1.fmu"), stop_time=0.05, output_interval=0.01, output=["xp"])
     assert np.all(np.isfinite(out["xp"]))
+
+
+def test_fmu_declares_units_an_importer_can_convert(tmp_path):
+    """Every number crossing the FMU carries its SI unit, defined in UnitDefinitions as
+    powers of the base units, with the display unit of files and `rig show` (pressures
+    in bar, pistons in mm): FMPy's validation of the modelDescription finds nothing. The
+    base units are checked by physics, not against the table that made them: pressure x
+    area is a force, a leakage coefficient x pressure a flow, a flow / area a velocity."""
+    from fmpy.validation import validate_fmu
+
+    from digtwin.fmu import export_fmu
+    from digtwin.rig import field_specs
+    specs = field_specs()
+    for inputs in ("currents", "references"):
+        path = str(export_fmu(digtwin.load_rig(), tmp_path / f"{inputs}.fmu", inputs))
+        assert validate_fmu(path) == []
+        md = fmpy.read_model_description(path)
+        units = {u.name: u for u in md.unitDefinitions}
+        var = {v.name: v for v in md.modelVariables}
+        for n, s in specs.items():
+            v = var[n.replace(".", "_")]
+            assert v.unit == (None if s.si in (None, "-") else s.si), n
+        for n in ("p1_h", "p2_h", "p1_t", "p2_t"):
+            assert (var[n].unit, var[n].displayUnit) == ("Pa", "bar")
+        ref = ("i_h", "A") if inputs == "currents" else ("xp_ref", "m")
+        assert var[ref[0]].unit == ref[1] and var["xp"].unit == "m" and var["vm"].unit == "m/s"
+
+        def dims(name):
+            b = units[name].baseUnit
+            return np.array([b.kg, b.m, b.s, b.A, b.rad])
+        assert np.array_equal(dims("Pa") + dims("m^2"), dims("N"))
+        assert np.array_equal(dims("m^3/(s*Pa)") + dims("Pa"), dims("m^3/s"))
+        assert np.array_equal(dims("m^3/s") - dims("m^2"), dims("m/s"))
+        assert np.array_equal(dims("N*s/m") + dims("m/s"), dims("N"))
+        shown = {d.name: d.factor for d in units["Pa"].displayUnits}
+        assert shown == {"bar": pytest.approx(1e-5, rel=1e-15)}
+        assert {d.name: d.factor for d in units["m^3/s"].displayUnits} == {"l/min": pytest.approx(6e4)}

@@ -16,7 +16,7 @@ import math
 import re
 
 __all__ = ["UNITS", "to_si", "from_si", "compatible", "parse_quantity", "normalise", "known",
-           "show_outside", "si_unit", "BAR", "LPM", "MM", "DEG"]
+           "show_outside", "si_unit", "base_exponents", "BAR", "LPM", "MM", "DEG"]
 
 #: Common factors, for code at the edges (plots, reports) that wants them by name.
 BAR = 1e5            # Pa per bar
@@ -171,6 +171,29 @@ def known(unit: str) -> bool:
 def si_unit(unit: str) -> str:
     """The SI unit that `unit` converts to ('Hz' -> its SI spelling, 'l/min' -> 'm^3/s')."""
     return _lookup(unit)[1]
+
+
+#: SI units digtwin writes, as powers of the SI base units (and rad, as FMI counts it)
+_BASE = {"-": {}, "m": {"m": 1}, "kg": {"kg": 1}, "s": {"s": 1}, "A": {"A": 1}, "rad": {"rad": 1},
+         "N": {"kg": 1, "m": 1, "s": -2}, "Pa": {"kg": 1, "m": -1, "s": -2}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1}}
+
+
+def base_exponents(unit: str) -> dict[str, int]:
+    """An SI unit string as powers of the base units, none zero: ``"m^3/(s*Pa)"`` ->
+    ``{"m": 4, "s": 1, "kg": -1}``; ``"V/V"`` and ``"-"`` -> ``{}`` (for FMI's BaseUnit)."""
+    from .errors import ParameterError
+    text = normalise(unit)
+    num, _, den = text.partition("/")
+    out: dict[str, int] = {}
+    for part, sign in ((num, 1), (den, -1)):
+        part = part.strip().removeprefix("(").removesuffix(")")
+        for factor in filter(None, part.split("*")):
+            sym, _, power = factor.partition("^")
+            if sym not in _BASE or (power and not power.isdigit()) or "/" in den:
+                raise ParameterError(f"unit = {unit!r} is not a product of the SI units {sorted(_BASE)}")
+            for base, n in _BASE[sym].items():
+                out[base] = out.get(base, 0) + sign * n * int(power or 1)
+    return {b: n for b, n in out.items() if n}
 
 
 def compatible(unit: str, si_unit: str) -> bool:
