@@ -115,3 +115,21 @@ def test_intervals_on_foreign_records(kind, law):
             t = rec.truth[truth_of[e.parameter]]
             hits.setdefault(e.parameter, []).append(e.ci[0] <= t <= e.ci[1])
     _check(_coverage(hits))
+
+
+def test_breakaway_intervals_on_noisy_foreign_records():
+    """At 6 dB (the position's noise half its signal) on the independent simulator's
+    records: the breakaway band placed by a hinge on the position, not by a
+    differentiated speed (which gave 10.9 N for 16.2 N at this noise, 0 of 5 covering)."""
+    plant, rig, _ = matched("tilt", law="lugre", Cip=0.0)
+    rig = rig.with_overrides({"tilt.cylinder.leakage": 0.0})
+    n, hits, vals = 30, [], []
+    for seed in range(n):
+        rec = L.breakaway_record(plant, law="lugre", snr_db=6, seed=6000 + seed)
+        data = rec.to_si()
+        data.pop("x_other", None)
+        e = identify_record(rig, "breakaway", "tilt", data).estimates[0]
+        hits.append(e.ci[0] <= rec.truth["coulomb_N"] <= e.ci[1])
+        vals.append(e.value)
+    _check({"tilt.friction.coulomb": float(np.mean(hits))}, n)
+    assert abs(np.median(vals) / rec.truth["coulomb_N"] - 1) < 0.03

@@ -4046,6 +4046,87 @@ def test_thirty_seventh_corpus_a_virtual_record_too_noisy_is_said_so(capsys):
     code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal", "--snr", "0.5"], capsys)
     _one_line_error(code, err)
     assert "(the virtual record was made at --snr 0.5 dB: at that noise the estimate fails; raise --snr)" in err, err
-    code, out, err = _run(["identify", "breakaway", "--simulate", "--actuator", "tilt", "--snr", "1"], capsys)
+    # the estimator no longer fails at --snr 1 (see the next test): made to, by scaling its result
+    import digtwin.identify as ident
+    real = ident.estimate_breakaway
+
+    def far(*a, **k):
+        r = dict(real(*a, **k))
+        r["coulomb_N"] *= 0.27
+        r["coulomb_ci_N"] = [0.26 * r["coulomb_N"] / 0.27, 0.28 * r["coulomb_N"] / 0.27]
+        return r
+    ident.estimate_breakaway = far
+    try:
+        code, out, err = _run(["identify", "breakaway", "--simulate", "--actuator", "tilt", "--snr", "1"], capsys)
+    finally:
+        ident.estimate_breakaway = real
     assert code == 0 and "from a record simulated on that very rig: the estimate does not hold" in out, out
     assert "check the file's name" not in out
+
+
+def test_thirty_seventh_corpus_breakaway_holds_at_low_snr():
+    """The thirty-seventh corpus, F1: the breakaway estimate fell off a cliff below 10 dB
+    (tilt at 6 dB 9.4 N, at 3 dB 5.7 N against the rig's 16.2 N, 0 of 12 intervals
+    covering): its sliding band was placed on a differentiated, noisy speed, which at
+    that noise passed the band's edge while the piston still stuck. The band is placed
+    by a hinge fitted to the position (:func:`_slide_onset`). On the package's own
+    experiment at 3 dB the rig's value lies inside the intervals and the estimate within
+    5 % of it (on the independent simulator's records at 6 dB: tests/test_coverage.py);
+    a ramp of noise alone does not count as a slide, an exact hinge is found exactly."""
+    from digtwin.identify import breakaway_runs, estimate_breakaway, identify_breakaway
+    from digtwin.identify.estimators import _SLIDE_F, _slide_onset
+    rig = digtwin.load_rig()
+    for act, truth in (("tilt", 16.2), ("horizontal", 46.0)):
+        got = [identify_breakaway(rig, breakaway_runs(rig, act, snr_db=3, seed=s), act) for s in range(4)]
+        assert all(g["coulomb_ci_N"][0] <= truth <= g["coulomb_ci_N"][1] for g in got), (act, got)
+        assert abs(np.median([g["coulomb_N"] for g in got]) / truth - 1) < 0.05
+    # noise alone, on a rising command: no slide
+    rng = np.random.default_rng(7)
+    t = np.arange(6000) * 1e-3
+    i = 1e-3 * np.exp((t - 6.0) / 0.5)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (i[1:] + i[:-1]) * 1e-3)])
+    assert max(_slide_onset(t, 0.1 + rng.normal(0, 1e-4, t.size), cum, 220)[3] for _ in range(50)) < _SLIDE_F
+    # and an exact hinge is found where it is
+    x = 0.1 + np.where(t >= t[2500], 2e-3 * (t - t[2500]) + 3.0 * (cum - cum[2500]), 0.0)
+    k, alpha, beta, F = _slide_onset(t, x, cum, 220)
+    assert k == 2500 and alpha == pytest.approx(2e-3, rel=1e-6) and beta == pytest.approx(3.0, rel=1e-6)
+    with pytest.raises(DigtwinError, match="usable ramp pairs"):
+        sign = np.where((t % 2.0) < 1.0, 1.0, -1.0)
+        estimate_breakaway(np.arange(12000) * 1e-3, 0.1 + rng.normal(0, 1e-4, 12000),
+                           np.concatenate([[0.0], np.tile(sign, 2)[1:]]) * 1e-3, np.full(12000, 1e5), area=1e-3)
+
+
+def test_thirty_seventh_corpus_frf_interval_says_what_it_holds(capsys):
+    """The thirty-seventh corpus, F2: the FRF's bulk-modulus interval is the record's noise
+    only; at the seed's centre pose (the actuators coupled, the fit not explaining the
+    record) the rig's 0.835 GPa lay outside it in every run, and the JSON said nothing.
+    The estimate carries what its interval holds and leaves out (JSON, text, the
+    uncertainty file); the virtual FRF can be run at the start pose (--at), where the two
+    decouple and the estimate comes within 0.2 %."""
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--json"], capsys)
+    assert code == 0, err
+    e = json.loads(out)["estimates"][0]
+    assert e["parameter"] == "supply.bulk_modulus" and not e["ci95"][0] <= 0.835e9 <= e["ci95"][1]
+    assert e["ci95_holds"] == "the record's noise"
+    assert "leaves out the fit's model error" in e["ci95_caveat"] and "couples" in e["ci95_caveat"]
+    assert "start pose (xp = 20 mm, xm = 142 mm)" in e["ci95_caveat"]
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--at", "20mm,142mm", "--json"],
+                          capsys)
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["pose_m"] == pytest.approx([0.02, 0.142], abs=2e-4)
+    e = s["estimates"][0]
+    assert abs(e["estimate"] / 0.835e9 - 1) < 2e-3 and "start pose" not in e.get("ci95_caveat", "")
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--at", "20mm,1142mm"], capsys)
+    _one_line_error(code, err)
+    assert "--at 20mm,1142mm" in err and "outside its stroke" in err
+    code, out, err = _run(["identify", "friction", "--simulate", "--actuator", "tilt", "--at", "20mm,142mm"], capsys)
+    _one_line_error(code, err)
+    assert "--at applies to the FRF" in err
+    # the API: the caveat reaches the uncertainty file's source; another experiment's pose is refused
+    from digtwin.identify.workflow import identify_record, run_experiment
+    rig = digtwin.load_rig()
+    r = identify_record(rig, "frf", "tilt", run_experiment(rig, "frf", "tilt", seed=2), simulated=True)
+    assert "leaves out the fit's model error" in r.spread_entries()["supply.bulk_modulus"]["source"]
+    with pytest.raises(DigtwinError, match="runs at the start pose"):
+        run_experiment(rig, "flow", "tilt", pose=(0.02, 0.142))

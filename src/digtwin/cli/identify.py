@@ -27,7 +27,11 @@ def _identify_record(args, rig, kind, act, source):
     from ..identify.workflow import OPTIONAL_COLUMNS, run_experiment
     from ..io import read_record
     if source is None:
-        return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed)
+        at = None if getattr(args, "at", None) is None else _pair(args.at, "at")
+        if at is not None:
+            from ..kinematics import check_strokes
+            check_strokes(rig, *at, f"--at {args.at}")
+        return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed, pose=at)
     need = [c for c in COLUMNS[kind] if c not in OPTIONAL_COLUMNS[kind]]
     unused = []
     data = read_record(source, COLUMNS[kind], required=need, what=f"{kind} record", unused=unused)
@@ -60,7 +64,7 @@ def _frf_options(args, kind):
     return {"delay": delay, "fit_valve": bool(args.fit_valve), "hold": hold, "at": at}
 
 
-def _estimate_text(r) -> str:
+def _estimate_text(r, rig) -> str:
     """The summary lines of one experiment's result."""
     res, act = r.result, r.actuator
     if r.kind == "frf":
@@ -84,10 +88,19 @@ def _estimate_text(r) -> str:
                                                                          fit.beta_ci_),
                         ("E", r.model["bulk_modulus_Pa"], res["bulk_modulus_Pa"], res["bulk_modulus_ci_Pa"]))
                        if not ci[0] <= own <= ci[1]]
-            if outside:
+            caveat = r.estimates[0].caveat
+            if outside and caveat:
+                text += f"\n  note: the model's own lies outside the 95 % interval ({', '.join(outside)})"
+            elif outside:
                 text += (f"\n  note: the model's own lies outside the 95 % interval ({', '.join(outside)}): the "
                          "interval is the record's noise only, not the error of a one-mode fit to the nonlinear "
                          "model's record (see the warnings)")
+        caveat = r.estimates[0].caveat
+        if caveat:
+            from ..kinematics import start_pose
+            there = ",".join(f"{v * 1e3:.0f}mm" for v in start_pose(rig))
+            text += f"\n  note: bulk modulus: {caveat}" + (f" (run it there: --at {there})"
+                                                          if r.model and "start pose" in caveat else "")
     elif r.kind == "friction":
         text = (f"{act} friction: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
                 f"{res['coulomb_ci_N'][1]:.2f}], Cv = {res['viscous_N_s_m']:.1f} N s/m "
@@ -222,10 +235,6 @@ def _check_identify_args(args):
         for o, v in (("--write-rig", args.write_rig), ("--write-spread", args.write_spread)):
             if v is not None:
                 OutputSet.current.check_external(v, o)
-    if args.simulate and args.at is not None:
-        raise _UsageError("--at names the pose a measured record was taken at: the virtual experiments run at "
-                          "their own poses (the FRF around the centre position, 4.2.1; the others at the start "
-                          "pose), so --at goes with --from-csv")
     if args.seed is not None and not args.simulate:
         raise _UsageError(f"--seed {args.seed} seeds the simulated sensor noise: it goes with --simulate (a measured "
                           "record has its own noise)")
@@ -300,7 +309,7 @@ def _cmd_identify(args):
         if args.simulate:
             raise
         raise ParameterError(f"--from-csv {args.from_csv}: {exc}{_file_line(exc, args.from_csv)}") from None
-    text = _estimate_text(r)
+    text = _estimate_text(r, rig)
     files = []
     if out is not None:
         if args.simulate:
@@ -363,7 +372,7 @@ def _identify_all(args, rig, out):
     finally:
         bar.close()
     for key, r in res.results.items():
-        lines.append(_estimate_text(r))
+        lines.append(_estimate_text(r, rig))
         if out is not None:
             if args.simulate:
                 files.append(_write_record(out, r.kind, r.actuator, r.record))

@@ -167,7 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     ide.add_argument("--hold", metavar="SECONDS",
                      help="FRF: the controller's hold time (default: the record's own sample time)")
     ide.add_argument("--at", metavar="XP,XM",
-                     help="FRF: the pose the record was taken at [m] (default: from its y and x_other)")
+                     help="FRF: the pose the record was taken at [m] (default: from its y and x_other); with "
+                          "--simulate the pose the virtual FRF is run at (default: the centre position, 4.2.1)")
     ide.add_argument("--snr", type=_float_type(0.0, 200.0, "a signal-to-noise ratio", "dB", open_lo=True), default=None,
                      help="simulated sensor noise: signal-to-noise ratio, dB > 0 (default per experiment: "
                           "FRF 40, friction, breakaway and flow 40)")

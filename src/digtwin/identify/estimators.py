@@ -326,6 +326,48 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
             "max_velocity_m_s": float(v), "load_pressure_Pa": pl}
 
 
+def _slide_onset(t, x, cum, tail: int):
+    """The least-squares hinge of a ramp's position: at rest (x = x0) up to sample c, then
+    x = x0 + alpha (t - t_c) + beta (cum - cum_c), the speed affine in the valve command
+    (cum its integral), over every c in [1, n - tail] at once (from suffix sums of the
+    normal equations). Returns (c, alpha, beta, F), F the statistic of the slide against
+    a piston at rest throughout (2 and n - 4 degrees of freedom)."""
+    n = t.size
+    xc = x - x.mean()
+    T = t - t[0]
+    C = cum / max(float(np.ptp(cum)), 1e-300)
+
+    def suffix(a):
+        return np.cumsum(a[::-1])[::-1]
+    St, SC, Sx = suffix(T), suffix(C), suffix(xc)
+    c = np.arange(1, n - tail + 1)
+    m, tc, cc = n - c, T[c], C[c]
+    A = np.empty((c.size, 3, 3))
+    A[:, 0, 0] = n
+    A[:, 0, 1] = A[:, 1, 0] = St[c] - m * tc
+    A[:, 0, 2] = A[:, 2, 0] = SC[c] - m * cc
+    A[:, 1, 1] = suffix(T * T)[c] - 2 * tc * St[c] + m * tc ** 2
+    A[:, 2, 2] = suffix(C * C)[c] - 2 * cc * SC[c] + m * cc ** 2
+    A[:, 1, 2] = A[:, 2, 1] = suffix(T * C)[c] - cc * St[c] - tc * SC[c] + m * tc * cc
+    b = np.stack([np.full(c.size, xc.sum()), suffix(T * xc)[c] - tc * Sx[c], suffix(C * xc)[c] - cc * Sx[c]], axis=1)
+    with np.errstate(all="ignore"):     # pinv: a constant command makes t and its integral collinear
+        coef = (np.linalg.pinv(A) @ b[..., None])[..., 0]
+        sse = np.sum(xc * xc) - np.sum(coef * b, axis=1)
+    sse[~np.isfinite(sse)] = np.inf
+    k = int(c[int(np.argmin(sse))])
+    after = np.arange(n) >= k
+    X = np.column_stack([np.ones(n), np.where(after, t - t[k], 0.0), np.where(after, cum - cum[k], 0.0)])
+    coef = np.linalg.lstsq(X, x, rcond=None)[0]
+    sse1, sse0 = float(np.sum((X @ coef - x) ** 2)), float(np.sum(xc * xc))
+    F = (sse0 - sse1) / 2 / (sse1 / (n - 4)) if sse1 > 0 else np.inf
+    return k, float(coef[1]), float(coef[2]), F
+
+
+#: the hinge's F statistic below which a ramp counts as not sliding (a record of noise
+#: alone gives about 7 at most, a slide at -6 dB SNR 60 or more)
+_SLIDE_F = 20.0
+
+
 def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass: float | None = None,
                        window: float = 0.2, band=(0.4, 0.9)) -> dict:
     """Coulomb friction from slow-ramp breakaway tests (4.8): Fc = A Pc.
@@ -339,16 +381,25 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     which it broke away (friction plus the gravity load) and k v the viscous and
     inertial part that grows with the speed. Per ramp, A dp is regressed on the
     velocity over the sliding stretch, from when the speed passes the lower `band`
-    fraction of the ramp's peak speed to when it last stays below the upper (the
-    velocity a Savitzky-Golay derivative of the position over `window` seconds,
-    fitted as an affine function of the valve command over the stretch), and the
+    fraction of the ramp's peak speed to when it last stays below the upper, and the
     intercept is the breakaway force: the pressure "when the piston starts to move",
-    free of the speed it has when the motion is seen. A pair of
+    free of the speed it has when the motion is seen.
+
+    The speed is never differentiated from the noisy position: it is affine in the
+    (noise-free) valve command while the piston slides, v = alpha + beta i (the valve
+    meters a flow proportional to its opening, less the leakage), and alpha and beta are
+    fitted to the position itself, x = x0 + alpha t + beta int(i dt), whose noise is
+    white. First as a hinge over the whole ramp (at rest, then sliding: the break found
+    by least squares, :func:`_slide_onset`), which places the band; then refitted from
+    half the band's lower edge to the end of the ramp. (A band placed on a
+    differentiated speed is placed by its noise: at 6 dB SNR it started while the piston
+    still stuck and halved the estimate.) The band ends `window` / 2 before the ramp
+    does, where the piston's speed lags the command's last rise. A pair of
     ramps, out and back, gives Fc = (F_b+ - F_b-) / 2, in which the gravity load and
     any pressure-sensor offset cancel. `static_force` [N] per sample (the statics of
     the measured pose) is subtracted first, for the small change of the load between
     the two breakaway positions; with the dynamic `mass` [kg] the inertia force M a
-    too (a from the same fit), so that the intercept does not depend on how the
+    too (a = beta di/dt), so that the intercept does not depend on how the
     speed grows (with leakage the speed is not proportional to the command, and
     without this the intercept would carry M a at v = 0). The band starts at 40 % of
     the peak speed: below it the piston has not slid far enough since breaking away
@@ -358,7 +409,6 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     breakaway forces and the time each ramp's sliding band starts), the Anderson-Darling
     test of them (8 pairs or more) and warnings.
     """
-    from scipy.signal import savgol_filter
     fs = _check_record(t, {"x": x, "i": i_cmd, "dp": dp}, min_duration=1.0)
     t, x, i_cmd, dp = (np.asarray(a, float) for a in (t, x, i_cmd, dp))
     lo_f, hi_f = band
@@ -370,14 +420,12 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     n_win = max(5, int(round(window * fs)) | 1)
     if n_win >= x.size:
         raise ParameterError(f"window = {window:g} s is longer than the record ({x.size / fs:.3g} s)")
-    v = savgol_filter(x, n_win, 2, deriv=1, delta=1.0 / fs)
     # a ramp: a run of samples whose command departs from the rest command one way
     # (pauses at rest between them, or none: a ramp may reverse straight into the next).
     # The record starts at rest: its first command is the rest command (zero, or the
     # current that holds a loaded, leaking piston still)
     base = float(i_cmd[0])
     sign = np.sign(i_cmd - base)
-    on = sign != 0
     cuts = np.flatnonzero(np.diff(sign)) + 1
     bounds = np.concatenate([[0], cuts, [x.size]])
     ramps = []
@@ -387,36 +435,36 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
         if sign[a] == 0:
             continue
         sgn = float(sign[a])
-        sl = slice(a, max(a, b - half))              # the derivative's window stays in the ramp
-        vs = sgn * v[sl]
-        if vs.size == 0:
+        if b - a < 2 * half + 40:
+            warnings.append(f"ramp at t = {t[a]:.3g} s: {b - a} samples, too short to slide on (skipped)")
             continue
-        peak = float(np.max(vs))
-        above = np.flatnonzero(vs > lo_f * peak)
-        i0 = int(above[0]) if above.size else vs.size
-        below = np.flatnonzero(vs[i0:] < hi_f * peak)
-        i1 = i0 + int(below[-1]) + 1 if below.size else i0
-        if i1 - i0 < 20 or peak <= 0:
+        ia, ta, xa, fa = i_cmd[a:b], t[a:b] - t[a], x[a:b], force[a:b]
+        cum = np.concatenate([[0.0], np.cumsum(0.5 * (ia[1:] + ia[:-1]) * np.diff(ta))])
+        onset, alpha, beta, F = _slide_onset(ta, xa, cum, tail=2 * half + 20)
+        v1 = sgn * (alpha + beta * ia)
+        v1[:onset] = 0.0
+        end = ia.size - half                          # the band ends half a window before the ramp
+        peak = float(v1[end - 1])
+        if not (F > _SLIDE_F and peak > 0):
             warnings.append(f"ramp at t = {t[a]:.3g} s: the piston did not slide measurably (skipped)")
             continue
-        # The speed regressed on is affine in the (noise-free) valve command, v = alpha +
-        # beta i (sliding, the valve meters a flow proportional to its opening, less the
-        # leakage), alpha and beta fitted to the position itself, x = x0 + alpha t + beta
-        # int(i dt), whose noise is white, over the whole sliding stretch (from half the
-        # band's lower edge to the end of the ramp: far more travel than the band):
-        # regressing on the noisy derivative would bias the intercept (errors in the
-        # variable). The acceleration is beta di/dt.
-        j0 = int(np.flatnonzero(vs > 0.5 * lo_f * peak)[0])
-        ia = i_cmd[a:b][j0:]
-        ta = t[a:b][j0:] - t[a:b][j0]
-        cum = np.concatenate([[0.0], np.cumsum(0.5 * (ia[1:] + ia[:-1]) * np.diff(ta))])
-        X = np.column_stack([np.ones_like(ta), ta, cum])
-        _, alpha, beta = np.linalg.lstsq(X, x[a:b][j0:], rcond=None)[0]
-        iw = i_cmd[sl][i0:i1]
+        # refit the sliding speed from half the band's lower edge to the end of the ramp
+        j0 = int(np.flatnonzero(v1 > 0.5 * lo_f * peak)[0])
+        X = np.column_stack([np.ones(ia.size - j0), ta[j0:] - ta[j0], cum[j0:] - cum[j0]])
+        _, alpha, beta = np.linalg.lstsq(X, xa[j0:], rcond=None)[0]
+        vs = sgn * (alpha + beta * ia[:end])
+        above = np.flatnonzero(vs > lo_f * peak)
+        i0 = int(above[0]) if above.size else end
+        below = np.flatnonzero(vs[i0:] < hi_f * peak)
+        i1 = i0 + int(below[-1]) + 1 if below.size else i0
+        if i1 - i0 < 20:
+            warnings.append(f"ramp at t = {t[a]:.3g} s: the piston did not slide measurably (skipped)")
+            continue
+        iw = ia[i0:i1]
         v_hat = alpha + beta * iw
-        f_w = force[sl][i0:i1]
+        f_w = fa[i0:i1]
         if mass:                                     # the inertia force of the speeding up
-            f_w = f_w - mass * beta * np.gradient(iw, t[sl][i0:i1])
+            f_w = f_w - mass * beta * np.gradient(iw, ta[i0:i1])
         if not np.ptp(v_hat) > 0:
             warnings.append(f"ramp at t = {t[a]:.3g} s: the command does not change while the piston "
                             "slides (skipped)")
@@ -444,14 +492,6 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     mean = float(np.mean(vals))
     se = float(np.std(vals, ddof=1) / np.sqrt(n))
     tq = stats.t.ppf(0.975, n - 1)
-    # the noise floor of the derivative, against the band's lower edge
-    rest = ~on
-    if rest.any():
-        floor = 1.4826 * float(np.median(np.abs(v[rest] - np.median(v[rest]))))
-        low = min(r[3] for r in ramps) * lo_f
-        if low < 3 * floor:
-            warnings.append(f"the velocity noise ({floor * 1e3:.3g} mm/s) is close to the band's lower edge "
-                            f"({low * 1e3:.3g} mm/s): use a longer window or faster ramps")
     ad, warn = _normality(vals, "pairs")
     if warn:
         warnings.append(warn)

@@ -44,10 +44,17 @@ class Estimate:
     ci: tuple
     source: str
     model: float | None = None
+    #: what the interval does not hold, when it holds the record's noise only and the
+    #: estimator's model does not explain the record (None: nothing known to be left out)
+    caveat: str | None = None
+    #: what the interval holds
+    holds: str = "the record's noise"
 
     def as_dict(self) -> dict:
         d = {"parameter": self.parameter, "estimate": float(self.value), "ci95": [float(v) for v in self.ci],
-             "source": self.source}
+             "source": self.source, "ci95_holds": self.holds}
+        if self.caveat:
+            d["ci95_caveat"] = self.caveat
         if self.model is not None:
             d["model"] = float(self.model)
             d["error_pct"] = 100.0 * (self.value / self.model - 1.0) if self.model else None
@@ -80,7 +87,8 @@ def _spreads(estimates, label: str) -> dict:
         else:
             rel = min(1.0, max(hi - v, v - lo) / (1.959964 * abs(v))) if v else 1.0
         out[e.parameter] = {"rel_sd": float(rel), "source": f"identified ({label}): 95 % interval "
-                                                             f"[{lo:.6g}, {hi:.6g}] around {e.value:.6g} (SI)"}
+                                                             f"[{lo:.6g}, {hi:.6g}] around {e.value:.6g} (SI)"
+                                                             + (f"; {e.caveat}" if e.caveat else "")}
     return out
 
 
@@ -134,9 +142,35 @@ def _plain(obj):
     return obj
 
 
-def run_experiment(rig, kind: str, actuator: str, *, snr_db: float | None = None, seed: int = 0) -> dict:
+def _frf_caveat(rig, res: dict) -> str | None:
+    """What an FRF's bulk-modulus interval leaves out: it is the record's noise only, and a
+    one-mode fit that does not explain the record (chi2_red above EXPLAINED_CHI2), or the
+    other actuator coupling into the response (by more than 5 %), adds an error it does
+    not hold (at the seed's centre pose the tilt's E came 7 % off, its interval 0.3 % wide)."""
+    from .frf import EXPLAINED_CHI2
+    fit, why = res["fit"], []
+    if fit.chi2_red_ > EXPLAINED_CHI2:
+        why.append(f"the one-mode fit does not explain the record (chi2_red {fit.chi2_red_:.3g})")
+    if res["max_coupling"] > 0.05:
+        why.append(f"the other actuator couples into the response at this pose (by {100 * res['max_coupling']:.0f} "
+                   "% by the model)")
+    if not why:
+        return None
+    from ..kinematics import start_pose
+    xp, xm = (float(v) for v in start_pose(rig))
+    text = f"the interval is the record's noise only and leaves out the fit's model error: {' and '.join(why)}"
+    if max(abs(xp - res["pose_m"][0]), abs(xm - res["pose_m"][1])) > 1e-3:
+        text += (f"; an FRF taken at the start pose (xp = {xp * 1e3:.0f} mm, xm = {xm * 1e3:.0f} mm), where the two "
+                 "decouple, is the one to trust")
+    return text
+
+
+def run_experiment(rig, kind: str, actuator: str, *, snr_db: float | None = None, seed: int = 0,
+                   pose=None) -> dict:
     """The virtual experiment `kind` on the model (see :mod:`digtwin.identify.experiments`),
-    at its default signal-to-noise ratio unless `snr_db` [dB] (> 0) is given."""
+    at its default signal-to-noise ratio unless `snr_db` [dB] (> 0) is given; the FRF at
+    `pose` (xp, xm) [m] if given (default the seed's centre position; the others run at
+    the start pose)."""
     from .._args import require_rig, whole
     require_rig(rig)
     _kind(kind)
@@ -146,6 +180,11 @@ def run_experiment(rig, kind: str, actuator: str, *, snr_db: float | None = None
         raise ParameterError(f"snr_db = {snr_db!r} must be a signal-to-noise ratio > 0 dB (None: the "
                              "experiment's default)")
     kw = {} if snr_db is None else {"snr_db": float(snr_db)}
+    if pose is not None:
+        if kind != "frf":
+            raise ParameterError(f"pose = {pose!r:.60}: the virtual {kind} experiment runs at the start pose (4.17); "
+                                 "only the FRF's pose can be chosen")
+        kw["pose"] = pose
     return _EXPERIMENTS[kind](rig, actuator, seed=int(seed), **kw)
 
 
@@ -393,7 +432,7 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
         ests.append(Estimate("supply.bulk_modulus", res["bulk_modulus_Pa"], tuple(res["bulk_modulus_ci_Pa"]),
                              f"identified: closed-loop FRF of the {actuator} actuator, (4.6) at "
                              f"xp = {res['pose_m'][0] * 1e3:.0f} mm, xm = {res['pose_m'][1] * 1e3:.0f} mm",
-                             rig.supply.bulk_modulus if simulated else None))
+                             rig.supply.bulk_modulus if simulated else None, _frf_caveat(rig, res)))
     elif kind == "friction":
         _check_dp_unit(kind, actuator, act, cols)
         _check_dp_supply(kind, actuator, rig, cols)
@@ -563,10 +602,13 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
                          f"the combined interval is widened {scale:.3g} times to their scatter (the PDG scale "
                          "factor), and the fits' own warnings say what each record does not follow")
             how += f", the interval widened {scale:.3g} times to their scatter"
+        # the caveats of the estimates stand unless their scatter widened the interval
+        left = [f"{a}: {e.caveat}" for a, e in e_frf if e.caveat] if scale <= 1.0 else []
         merged["supply.bulk_modulus"] = Estimate(
             "supply.bulk_modulus", E, (E - hE, E + hE),
             f"identified: mean of the closed-loop FRF estimates of {acts}, {how} (4.6)",
-            rig.supply.bulk_modulus if simulated else None)
+            rig.supply.bulk_modulus if simulated else None, "; ".join(left) or None,
+            "the records' noise" if scale <= 1.0 else "the records' noise, widened to the estimates' scatter")
     skipped = [f"{k} {a}" for k in KINDS for a in ("horizontal", "tilt") if (k, a) not in records]
     ordered = sorted(merged.values(), key=lambda e: e.parameter)
     return IdentifyAllResult(results, ordered, skipped, notes)
@@ -586,7 +628,8 @@ def _against_friction_runs(brk: Estimate, runs: Estimate, notes: list) -> Estima
                  "was fitted with the runs' own Fc; check that both records are of this actuator and rig)")
     lo, hi = min(brk.ci[0], runs.ci[0]), max(brk.ci[1], runs.ci[1])
     return Estimate(brk.parameter, brk.value, (lo, hi), brk.source + ", the interval widened to cover the "
-                    "constant-speed runs' estimate, which disagrees", brk.model)
+                    "constant-speed runs' estimate, which disagrees", brk.model,
+                    holds="the record's noise, widened to cover the constant-speed runs' estimate")
 
 
 #: the 97.5 % quantile of the normal distribution: a 95 % half-width in standard errors
