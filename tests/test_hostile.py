@@ -477,7 +477,7 @@ def test_a_fresh_corpus_finds_one_line_answers(tmp_path, capsys):
         (["identify", "flow", "--actuator", "tilt", "--from-csv", str(flow)], ["80 bar", "supply"]),
         (["identify", "flow", "--actuator", "horizontal", "--simulate", "--set", "masses.load_mass=10000"],
          ["the supply cannot hold the load", "lower masses.load_mass"]),
-        (["identify", "frf", "--actuator", "tilt", "--simulate", "--at", "0,0"], ["--at", "--from-csv"]),
+        (["identify", "frf", "--actuator", "tilt", "--simulate", "--at", "0,0"], ["--at 0,0", "end stop"]),
     ]
     for argv, words in cases:
         code, _, err = _run(argv, capsys)

@@ -28,10 +28,14 @@ def _identify_record(args, rig, kind, act, source):
     from ..io import read_record
     if source is None:
         at = None if getattr(args, "at", None) is None else _pair(args.at, "at")
-        if at is not None:
-            from ..kinematics import check_strokes
-            check_strokes(rig, *at, f"--at {args.at}")
-        return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed, pose=at)
+        if at is None:
+            return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed)
+        from ..kinematics import check_strokes
+        check_strokes(rig, *at, f"--at {args.at}")
+        try:
+            return run_experiment(rig, kind, act, snr_db=args.snr, seed=args.seed, pose=at)
+        except ParameterError as exc:
+            raise ParameterError(f"--at {args.at}: {exc}") from None
     need = [c for c in COLUMNS[kind] if c not in OPTIONAL_COLUMNS[kind]]
     unused = []
     data = read_record(source, COLUMNS[kind], required=need, what=f"{kind} record", unused=unused)

@@ -140,6 +140,12 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
                                     and 0 <= pp[1] <= rig.tilt.cylinder.stroke):
             raise ParameterError(f"pose = {pose!r:.60} must be (xp, xm) within the strokes [m]")
         xp0, xm0 = (float(v) for v in pp)
+        from ..linear import END_STOP_ZONE
+        for name, x, s in (("xp", xp0, rig.horizontal.cylinder.stroke), ("xm", xm0, rig.tilt.cylinder.stroke)):
+            if min(x, s - x) < END_STOP_ZONE:      # before the run: its estimate would be refused after it
+                raise ParameterError(f"pose: {name} = {x:g} m is at its piston's end stop (within "
+                                     f"{END_STOP_ZONE * 1e6:g} um of 0 or {s:g} m): an FRF there measures the "
+                                     "stop's contact, not the oil column; choose a pose inside the stroke")
     _holdable(rig, xp0, xm0, f"the frf experiment on the {actuator} actuator")
     rng = np.random.default_rng(seed)
     dt = rig.controller.sample_time or 1e-3
