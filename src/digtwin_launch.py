@@ -50,6 +50,11 @@ def main() -> int:
     except KeyboardInterrupt:      # pragma: no cover - a handler installed by someone else
         sys.stderr.write("digtwin: interrupted (SIGINT) while starting: nothing written\n")
         return 130
+    except Exception as exc:       # noqa: BLE001 - the package would not import: still one line
+        why = " ".join(str(exc).split())[:300]
+        sys.stderr.write(f"digtwin: internal error while starting: {type(exc).__name__}: {why}; nothing written; "
+                         "please report it with the command line\n")
+        return 2
     if digtwin_early.ENV_REFUSED:  # numba would have gone on with its default, without a word
         name, value = digtwin_early.ENV_REFUSED[0]
         sys.stderr.write(f"digtwin: error: environment variable {name} = {value!r} is not a value numba can read "

@@ -16,8 +16,10 @@ import random
 import shutil
 import re
 import signal
+import stat
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -912,7 +914,9 @@ def test_seventh_corpus_finds(capsys, tmp_path):
     # a value past a limit reads past it
     assert "= 1000.00001 bar is out of range: allowed [0.1, 1000] bar" in err_of(
         ["rig", "show", "--set", "supply.pressure=1000.00001"])
-    with pytest.raises(digtwin.ParameterError, match=r"= 0\.09999999 bar is out of range"):
+    # (a bare number in the API is SI: shown as given, in Pa, the range in Pa and in bar)
+    with pytest.raises(digtwin.ParameterError, match=r"= 9999\.999 Pa is out of range: allowed \[10000, 1e\+08\] Pa "
+                                                     r"\(\[0\.1, 1000\] bar\)"):
         digtwin.load_rig(overrides={"supply.pressure": 9999.999})
     lim = tmp_path / "v.toml"
     lim.write_text('[limits.horizontal]\nvelocity = 4.7352024922119\n[[setpoints]]\nx = 0.75\ny = 0.0\n'
@@ -4130,3 +4134,110 @@ def test_thirty_seventh_corpus_frf_interval_says_what_it_holds(capsys):
     assert "leaves out the fit's model error" in r.spread_entries()["supply.bulk_modulus"]["source"]
     with pytest.raises(DigtwinError, match="runs at the start pose"):
         run_experiment(rig, "flow", "tilt", pose=(0.02, 0.142))
+
+
+def test_thirty_eighth_corpus_numba_without_a_cache_folder(tmp_path, monkeypatch):
+    """The thirty-eighth corpus, F1: run by a user who can write neither the package's
+    __pycache__ nor a HOME (a service account of a shared install), numba refused to
+    declare a cached kernel and every command, --help and `import digtwin` too, ended in
+    a traceback ("cannot cache function ...: no locator available"). The kernels then go
+    to this user's private folder under the temporary directory, one nobody else can
+    write (numba's cache files are pickles); a folder of that name that is not this
+    user's own, or that others can write, is passed over for a new one."""
+    from numba.core import config
+
+    from digtwin._numba_cache import ensure_cache_dir
+    ro = tmp_path / "pkg"
+    (ro / "sub").mkdir(parents=True)
+    (ro / "__init__.py").write_text("")
+    (ro / "sub" / "__init__.py").write_text("")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    import digtwin._numba_cache as nc
+    # the package's folders and the user's cache cannot be written (as for a user other than root)
+    monkeypatch.setattr(nc, "_writable", lambda folder, real=nc._writable: False if (
+        str(folder).startswith(str(ro)) or "nonexistent" in str(folder)) else real(folder))
+    monkeypatch.setattr(nc, "_user_cache_dir", lambda: Path("/nonexistent/.cache/numba"))
+    got = ensure_cache_dir(ro)
+    assert got == str(tmp / f"digtwin-numba-{os.getuid()}") and config.CACHE_DIR == got
+    assert os.environ["NUMBA_CACHE_DIR"] == got
+    assert stat.S_IMODE(os.lstat(got).st_mode) == 0o700
+    # kept once set (a worker process of a sweep inherits it)
+    assert ensure_cache_dir(ro) is None
+    # a folder of that name others can write is not used
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    os.chmod(got, 0o777)
+    other = ensure_cache_dir(ro)
+    assert other != got and Path(other).parent == tmp and stat.S_IMODE(os.lstat(other).st_mode) == 0o700
+    # a writable package tree: numba's own choice stands
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    monkeypatch.setattr(nc, "_writable", lambda folder: True)
+    assert ensure_cache_dir(ro) is None and config.CACHE_DIR == ""
+
+
+@pytest.mark.skipif(not (hasattr(os, "getuid") and os.getuid() == 0 and shutil.which("setpriv")),
+                    reason="needs root and setpriv to run as another user")
+def test_thirty_eighth_corpus_another_user_runs_digtwin():
+    """F1 end to end: `nobody`, HOME not existing, runs --help and statics (which
+    compiles kernels), caching them in its private folder."""
+    import digtwin as pkg
+    src = Path(pkg.__file__).resolve().parents[1]
+    probe = subprocess.run(["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "test", "-r",
+                            str(src / "digtwin" / "__init__.py")], capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip("the package's files cannot be read by another user here")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CACHE")}
+    tmp_path = Path(tempfile.mkdtemp(prefix="digtwin-other-user-"))     # one `nobody` can reach
+    os.chmod(tmp_path, 0o777)
+    env.update(HOME="/nonexistent", TMPDIR=str(tmp_path), PYTHONPATH=str(src))
+    try:
+        for argv in (["--help"], ["statics", "--xp", "0.2", "--xm", "0.142"]):
+            p = subprocess.run(["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-m",
+                                "digtwin", *argv], capture_output=True, text=True, env=env, cwd=str(tmp_path),
+                               timeout=600)
+            assert p.returncode == 0 and "Traceback" not in p.stderr, (argv, p.stderr[-2000:])
+        cache = tmp_path / "digtwin-numba-65534"
+        assert cache.is_dir() and os.lstat(cache).st_uid == 65534 and any(cache.iterdir())
+    finally:
+        shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+def test_thirty_eighth_corpus_a_closed_pipe_is_not_a_success(tmp_path):
+    """F2: with stdout a pipe whose reader went away (`| true`, a consumer that died),
+    the write failed with EPIPE and the command exited 0 without a word: the result was
+    never delivered. Now one line naming standard output and exit 141 (128 + SIGPIPE,
+    as a command the signal ended), and no traceback from the interpreter's own flush;
+    an output set, swapped in before the print, is said to hold the complete new set."""
+    for argv, out in ((["statics", "--xp", "0.2", "--xm", "0.142"], None),
+                      (["plan", "--json", "--out", str(tmp_path / "p")], tmp_path / "p")):
+        r, w = os.pipe()
+        os.close(r)                       # the reader is gone before the command writes
+        p = subprocess.run([sys.executable, "-m", "digtwin", *argv], stdout=w, stderr=subprocess.PIPE, text=True,
+                           cwd=str(tmp_path), timeout=600)
+        os.close(w)
+        lines = p.stderr.strip().splitlines()
+        assert p.returncode == 141 and len(lines) == 1, p.stderr
+        assert lines[0].startswith("digtwin: error: standard output: the reader closed the pipe"), lines
+        if out is not None:
+            assert "holds the complete new set" in lines[0] and verify(out)["complete"]
+
+
+def test_thirty_eighth_corpus_out_of_range_shown_as_given(capsys):
+    """F3: a value just past a limit was shown after a round trip through SI
+    (1000.0000000000002 bar as 1000.0000000000003 bar; a value in Pa shown in bar).
+    It is shown with the digits and in the unit it was given in."""
+    code, out, err = _run(["rig", "show", "--set", "supply.pressure=1000.0000000000002 bar"], capsys)
+    _one_line_error(code, err)
+    assert "supply.pressure = 1000.0000000000002 bar is out of range: allowed [0.1, 1000] bar" in err, err
+    code, out, err = _run(["rig", "show", "--set", "supply.pressure=100000000.00000003 Pa"], capsys)
+    _one_line_error(code, err)
+    assert "= 100000000.00000003 Pa is out of range: allowed [10000, 100000000] Pa ([0.1, 1000] bar)" in err, err
+    with pytest.raises(DigtwinError, match=r"= 0\.05 bar is out of range: allowed \[0\.1, 1000\] bar"):
+        digtwin.load_rig(overrides={"supply.pressure": "0.05 bar"})
+    with pytest.raises(DigtwinError, match=r"= 5000 Pa is out of range: allowed \[10000, 1e\+08\] Pa"):
+        digtwin.load_rig(overrides={"supply.pressure": 5000.0})

@@ -18,6 +18,10 @@ if _sys.argv[:1] == ["-m"]:     # ``python -m digtwin``: runpy imports this befo
 
 import logging as _logging
 
+from ._numba_cache import ensure_cache_dir as _ensure_cache_dir
+
+_ensure_cache_dir()             # before any kernel is declared: a user who can write no cache folder
+
 from .errors import (DigtwinError, ParameterError, ParameterTypeError, PhysicsWarning, PlanningError,
                      SimulationError, UnreachableError)
 from .kinematics import backward, forward, forward_pose, inverse_jacobian, jacobian, start_pose

@@ -216,8 +216,10 @@ class FieldSpec:
         return (f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'} "
                 f"{self.edge}")
 
-    def check(self, value) -> None:
-        """Raise ParameterError unless `value` (SI) is allowed."""
+    def check(self, value, given: tuple[float, str] | None = None) -> None:
+        """Raise ParameterError unless `value` (SI) is allowed; `given`, the number and unit
+        it was given as, shows it so when it is outside the range (with the user's digits,
+        not those of a round trip through SI)."""
         if self.choices is not None:
             if value not in self.choices:
                 raise ParameterError(f"rig parameter {self.name} = {value!r} is not allowed: "
@@ -234,6 +236,16 @@ class FieldSpec:
         bad_lo = value <= self.lo if self.lo_open else value < self.lo
         bad_hi = value >= self.hi if self.hi_open else value > self.hi
         if bad_lo or bad_hi:
+            if given is not None:
+                g, unit = given
+                lo_u, hi_u = float(units.from_si(self.lo, unit)), float(units.from_si(self.hi, unit))
+                if (g < lo_u if bad_lo else g > hi_u):     # it reads outside in the unit given too
+                    shown, lo, hi = units.show_outside(g, lo_u, hi_u)
+                    where = f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'} {unit}"
+                    if units.normalise(unit) != self.edge:
+                        where += f" ({self.allowed()})"
+                    raise ParameterError(f"rig parameter {self.name} = {shown} {unit} is out of range: "
+                                         f"allowed {where}")
             shown, lo, hi = units.show_outside(units.from_si(value, self.edge), units.from_si(self.lo, self.edge),
                                                units.from_si(self.hi, self.edge))
             raise ParameterError(f"rig parameter {self.name} = {shown} {self.edge} is out of "
@@ -431,7 +443,8 @@ def _is_number(value) -> bool:
 
 
 def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
-    """Turn a file or override value into SI, checking its type and unit (not its range).
+    """Turn a file or override value into SI, checking its type and unit (and its range,
+    to say a value outside it as given: its other checks come with the rig's).
 
     A bare number (or a string without a unit) is in `bare` (None: the field's edge
     unit, as rig files and ``--set`` give them; the Python API passes the SI unit); a
@@ -490,6 +503,8 @@ def _convert(spec: FieldSpec, raw, where: str, bare: str | None = None):
         # finite as given, beyond a float in SI (1e308 bar): say so in the user's unit
         raise ParameterError(f"rig parameter {spec.name} = {float(value):g} {unit} is out of range "
                              f"(beyond any float in {spec.si}): allowed {spec.allowed()}")
+    if math.isfinite(si):      # out of range: said in the unit and with the digits given
+        spec.check(si, given=(given, unit))
     return si + 0.0            # -0.0 is 0
 
 

@@ -221,6 +221,9 @@ def _failed(exc, oset, args) -> int:
         return _interrupted(signal_name(_PENDING[0]), exit_code(_PENDING[0]), note)
     if isinstance(exc, (DigtwinError, ValueError)):
         line = f"digtwin: error: {_task_named(exc, args)}{_one_line(exc)}{_left(oset)}"
+        if getattr(exc, "exit_code", 2) != 2:          # a closed pipe: 141, as SIGPIPE would end it
+            _say(line)
+            return exc.exit_code
     elif isinstance(exc, OSError) and oset is not None and oset.target is not None and oset.parent_moved():
         line = (f"digtwin: error: {_shown(oset.target.parent)}, the folder of {oset.option} {_shown(oset.target)}, "
                 f"was moved or removed during the run, and the set could not be written there{_left(oset)}")

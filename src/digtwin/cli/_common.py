@@ -7,6 +7,7 @@ __all__ = ['_soil_variation', '_Formatter', '_Parser', '_UsageError', '_int_type
 
 import argparse
 import errno
+import os
 import sys
 from pathlib import Path
 
@@ -71,7 +72,13 @@ def _file_line(exc, path) -> str:
 
 
 class _UsageError(DigtwinError, ValueError):
-    pass
+    exit_code = 2
+
+
+class _PipeClosed(_UsageError):
+    """The reader of standard output went away before the result was all printed: exit
+    141 (128 + SIGPIPE), as a command the signal ended, and one line saying so."""
+    exit_code = 141
 
 
 # ---------------------------------------------------------------- helpers
@@ -265,7 +272,17 @@ def _print(args, data, text, oset=None) -> None:
         sys.stdout.flush()
     except OSError as exc:       # a full device, a pipe that closed: not the output folder's disk
         if exc.errno == errno.EPIPE:
-            return               # the reader has what it wanted (| head)
+            # the reader closed its end (| head, or a consumer that died): what it did not
+            # read is lost, so not a success; the interpreter's own flush at exit, into
+            # the same closed pipe, would add a traceback: stdout goes to /dev/null
+            try:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, sys.stdout.fileno())
+                os.close(devnull)
+            except (OSError, ValueError, AttributeError):
+                pass
+            raise _PipeClosed("standard output: the reader closed the pipe (Broken pipe) before the result was "
+                              "all printed") from None
         raise _UsageError(f"standard output: {exc.strerror or exc}: the result could not be printed") from None
 
 
