@@ -350,8 +350,11 @@ def _slide_onset(t, x, cum, tail: int):
     A[:, 2, 2] = suffix(C * C)[c] - 2 * cc * SC[c] + m * cc ** 2
     A[:, 1, 2] = A[:, 2, 1] = suffix(T * C)[c] - cc * St[c] - tc * SC[c] + m * tc * cc
     b = np.stack([np.full(c.size, xc.sum()), suffix(T * xc)[c] - tc * Sx[c], suffix(C * xc)[c] - cc * Sx[c]], axis=1)
-    with np.errstate(all="ignore"):     # pinv: a constant command makes t and its integral collinear
-        coef = (np.linalg.pinv(A) @ b[..., None])[..., 0]
+    # a constant command makes t and its integral collinear: a ridge of 1e-10 of the
+    # diagonal keeps every system solvable (its bias far below any noise)
+    A += 1e-10 * np.einsum("kii->ki", A)[:, :, None] * np.eye(3)
+    with np.errstate(all="ignore"):
+        coef = np.linalg.solve(A, b[..., None])[..., 0]
         sse = np.sum(xc * xc) - np.sum(coef * b, axis=1)
     sse[~np.isfinite(sse)] = np.inf
     k = int(c[int(np.argmin(sse))])
