@@ -206,15 +206,15 @@ class FieldSpec:
     doc: str
     choices: tuple[str, ...] | None
 
-    def allowed(self, lo: str | None = None, hi: str | None = None) -> str:
-        """What values are allowed, in edge units, for error messages (`lo`, `hi`: the
-        ends as already shown)."""
+    def allowed(self, lo: str | None = None, hi: str | None = None, unit: str | None = None) -> str:
+        """What values are allowed, in edge units (or `unit`), for error messages (`lo`,
+        `hi`: the ends as already shown)."""
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
-        lo = f"{units.from_si(self.lo, self.edge):g}" if lo is None else lo
-        hi = f"{units.from_si(self.hi, self.edge):g}" if hi is None else hi
-        return (f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'} "
-                f"{self.edge}")
+        unit = self.edge if unit is None else unit
+        lo = f"{units.from_si(self.lo, unit):g}" if lo is None else lo
+        hi = f"{units.from_si(self.hi, unit):g}" if hi is None else hi
+        return f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'} {unit}"
 
     def check(self, value, given: tuple[float, str] | None = None) -> None:
         """Raise ParameterError unless `value` (SI) is allowed; `given`, the number and unit
@@ -239,9 +239,11 @@ class FieldSpec:
             if given is not None:
                 g, unit = given
                 lo_u, hi_u = float(units.from_si(self.lo, unit)), float(units.from_si(self.hi, unit))
-                if (g < lo_u if bad_lo else g > hi_u):     # it reads outside in the unit given too
+                past = ((g <= lo_u if self.lo_open else g < lo_u) if bad_lo else
+                        (g >= hi_u if self.hi_open else g > hi_u))
+                if past:                                   # it reads outside in the unit given too
                     shown, lo, hi = units.show_outside(g, lo_u, hi_u)
-                    where = f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'} {unit}"
+                    where = self.allowed(lo, hi, unit)
                     if units.normalise(unit) != self.edge:
                         where += f" ({self.allowed()})"
                     raise ParameterError(f"rig parameter {self.name} = {shown} {unit} is out of range: "

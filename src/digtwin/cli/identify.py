@@ -72,7 +72,7 @@ def _estimate_text(r, rig) -> str:
     """The summary lines of one experiment's result."""
     res, act = r.result, r.actuator
     if r.kind == "frf":
-        fit = res["fit"]
+        fit, caveat = res["fit"], r.estimates[0].caveat
         text = (f"{act} FRF: w0 = {fit.w0_:.2f} rad/s [{fit.w0_ci_[0]:.2f}, {fit.w0_ci_[1]:.2f}], "
                 f"beta = {fit.beta_:.4f} [{fit.beta_ci_[0]:.4f}, {fit.beta_ci_[1]:.4f}], c3 = {fit.c3_:.4g} m/s, "
                 f"c4 = {fit.c4_:.4g} s^2, c5 = {fit.c5_:.4g} s (95 %)")
@@ -92,19 +92,18 @@ def _estimate_text(r, rig) -> str:
                                                                          fit.beta_ci_),
                         ("E", r.model["bulk_modulus_Pa"], res["bulk_modulus_Pa"], res["bulk_modulus_ci_Pa"]))
                        if not ci[0] <= own <= ci[1]]
-            caveat = r.estimates[0].caveat
             if outside and caveat:
                 text += f"\n  note: the model's own lies outside the 95 % interval ({', '.join(outside)})"
             elif outside:
                 text += (f"\n  note: the model's own lies outside the 95 % interval ({', '.join(outside)}): the "
                          "interval is the record's noise only, not the error of a one-mode fit to the nonlinear "
                          "model's record (see the warnings)")
-        caveat = r.estimates[0].caveat
         if caveat:
             from ..kinematics import start_pose
-            there = ",".join(f"{v * 1e3:.0f}mm" for v in start_pose(rig))
-            text += f"\n  note: bulk modulus: {caveat}" + (f" (run it there: --at {there})"
-                                                          if r.model and "start pose" in caveat else "")
+            start = [float(v) for v in start_pose(rig)]
+            away = max(abs(a - b) for a, b in zip(start, res["pose_m"])) > 1e-3
+            there = ",".join(f"{v * 1e3:.0f}mm" for v in start)
+            text += f"\n  note: bulk modulus: {caveat}" + (f" (run it there: --at {there})" if r.model and away else "")
     elif r.kind == "friction":
         text = (f"{act} friction: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
                 f"{res['coulomb_ci_N'][1]:.2f}], Cv = {res['viscous_N_s_m']:.1f} N s/m "
