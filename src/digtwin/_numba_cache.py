@@ -67,9 +67,12 @@ def ensure_cache_dir(package: Path | None = None) -> str | None:
         user = None
     if not given and user is not None and _writable(user):
         return None
-    folder = Path(tempfile.gettempdir()) / f"digtwin-numba-{os.getuid()}"
-    if not _private(folder):
-        folder = Path(tempfile.mkdtemp(prefix="digtwin-numba-"))     # 0700, new: this run only
+    try:
+        folder = Path(tempfile.gettempdir()) / f"digtwin-numba-{os.getuid()}"
+        if not _private(folder):
+            folder = Path(tempfile.mkdtemp(prefix="digtwin-numba-"))     # 0700, new: this run only
+    except OSError:             # no temporary directory can be written either: numba's own error stands
+        return None
     os.environ["NUMBA_CACHE_DIR"] = str(folder)      # for worker processes (a sweep's)
     config.CACHE_DIR = str(folder)
     return str(folder)
