@@ -4118,7 +4118,7 @@ def test_thirty_seventh_corpus_frf_interval_says_what_it_holds(capsys):
                           capsys)
     assert code == 0, err
     s = json.loads(out)
-    assert s["pose_m"] == pytest.approx([0.02, 0.142], abs=2e-4)
+    assert s["pose_m"] == pytest.approx([0.02, 0.142], abs=3e-3)      # where it was held
     e = s["estimates"][0]
     assert abs(e["estimate"] / 0.835e9 - 1) < 2e-3 and "start pose" not in e.get("ci95_caveat", "")
     code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--at", "20mm,1142mm"], capsys)
@@ -4241,3 +4241,27 @@ def test_thirty_eighth_corpus_out_of_range_shown_as_given(capsys):
         digtwin.load_rig(overrides={"supply.pressure": "0.05 bar"})
     with pytest.raises(DigtwinError, match=r"= 5000 Pa is out of range: allowed \[10000, 1e\+08\] Pa"):
         digtwin.load_rig(overrides={"supply.pressure": 5000.0})
+
+
+def test_virtual_frf_held_in_an_end_stop_is_refused(capsys):
+    """Corpus 39 (seen while it ran): `identify frf --simulate --at 0.399,0.142` gave the
+    horizontal's bulk modulus 9.74 GPa for the rig's 0.835 GPa, its interval 0.06 % wide:
+    the P loop holds a loaded piston off its reference by the error that holds the load
+    (1 mm there), so the piston rested on its end stop and the FRF measured the stop's
+    contact; and the estimate took the pose asked for, not the one held. The experiment
+    is refused naming where the piston was held and how far inside to go; the estimate
+    takes the record's own pose."""
+    from digtwin.identify import frf_experiment
+    rig = digtwin.load_rig()
+    with pytest.raises(DigtwinError, match=r"holds the horizontal piston at 400\.0\d\d mm.*in its end stop"):
+        frf_experiment(rig, "horizontal", pose=(0.399, 0.142))
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal", "--at", "0.399,0.142"],
+                          capsys)
+    _one_line_error(code, err)
+    assert err.startswith("digtwin: error: --at 0.399,0.142: pose: the P loop holds") and "inside the stroke" in err
+    code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "horizontal", "--at", "0.39,0.142",
+                           "--json"], capsys)
+    assert code == 0, err
+    s = json.loads(out)
+    held = frf_experiment(rig, "horizontal", pose=(0.39, 0.142))["y"].mean()
+    assert s["pose_m"][0] == pytest.approx(held, abs=2e-4) and abs(held - 0.39) > 3e-3

@@ -64,7 +64,9 @@ def _frf_options(args, kind):
         hold = _scalar(args.hold, "s", "hold")
         if not hold > 0:
             raise _UsageError(f"--hold = {args.hold!r} must be a time > 0 s")
-    at = None if args.at is None else _pair(args.at, "at")
+    # with --simulate, --at is where the virtual experiment runs: the estimate takes the
+    # pose the record was held at (off the reference by the error that holds the load)
+    at = None if args.at is None or args.simulate else _pair(args.at, "at")
     return {"delay": delay, "fit_valve": bool(args.fit_valve), "hold": hold, "at": at}
 
 
@@ -100,10 +102,10 @@ def _estimate_text(r, rig) -> str:
                          "model's record (see the warnings)")
         if caveat:
             from ..kinematics import start_pose
-            start = [float(v) for v in start_pose(rig)]
-            away = max(abs(a - b) for a, b in zip(start, res["pose_m"])) > 1e-3
-            there = ",".join(f"{v * 1e3:.0f}mm" for v in start)
-            text += f"\n  note: bulk modulus: {caveat}" + (f" (run it there: --at {there})" if r.model and away else "")
+            there = ",".join(f"{float(v) * 1e3:.0f}mm" for v in start_pose(rig))
+            coupled = res["max_coupling"] > 0.05          # the caveat then advises the start pose
+            text += f"\n  note: bulk modulus: {caveat}" + (f" (run it there: --at {there})" if r.model and coupled
+                                                          else "")
     elif r.kind == "friction":
         text = (f"{act} friction: Fc = {res['coulomb_N']:.2f} N [{res['coulomb_ci_N'][0]:.2f}, "
                 f"{res['coulomb_ci_N'][1]:.2f}], Cv = {res['viscous_N_s_m']:.1f} N s/m "

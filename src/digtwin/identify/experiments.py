@@ -104,6 +104,26 @@ def _presliding(rig, actuators=("horizontal", "tilt"), why="experiment at rest: 
     return rig.with_overrides({f"{a}.friction.law": "lugre" for a in smooth}, source=why)
 
 
+def _held_inside(rig, run, n0: int, pose) -> None:
+    """ParameterError where the P loops hold a piston in its end stop over the record (from
+    sample `n0`): a loaded piston settles off its reference by the error that holds its
+    load (3.8 mm for the horizontal one at the start pose's tilt), and a reference 1 mm
+    inside the stroke then rests on the stop, whose contact the FRF would measure (w0
+    three times the oil column's)."""
+    from ..linear import END_STOP_ZONE
+    for name, x, ref, s in (("horizontal", run.xp[n0:], pose[0], rig.horizontal.cylinder.stroke),
+                            ("tilt", run.xm[n0:], pose[1], rig.tilt.cylinder.stroke)):
+        lo, hi = float(np.min(x)), float(np.max(x))
+        if lo < END_STOP_ZONE or hi > s - END_STOP_ZONE:
+            held = hi if hi > s - END_STOP_ZONE else lo
+            inside = abs(held - ref) + 1e-3
+            raise ParameterError(f"pose: the P loop holds the {name} piston at {held * 1e3:.3f} mm, "
+                                 f"{abs(held - ref) * 1e3:.2g} mm off its reference {ref * 1e3:.4g} mm (the error "
+                                 f"that holds its load), in its end stop (its stroke is 0 to {s * 1e3:g} mm): an "
+                                 f"FRF there measures the stop's contact; choose a pose at least "
+                                 f"{inside * 1e3:.2g} mm inside the stroke")
+
+
 def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: float = 0.001,
                    snr_db: float | None = 40.0, seed: int = 0, pose=None, settle: float = 2.0,
                    presliding: bool = True) -> dict:
@@ -158,6 +178,7 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
     # recorded at the controller's rate, sample by sample with the injected noise
     opts = dict(method=_FRF_METHOD[0], rtol=_FRF_METHOD[1], output_rate=1.0 / dt)
     clean = simulate(rig, ref.with_injection(**inj), **opts)
+    _held_inside(rig, clean, n0, (xp0, xm0))
     x_clean = (clean.xp if k == 0 else clean.xm)[n0:]
     # the SNR counts the signal in the identification band (above 5 rad/s): below it the
     # closed loop's slow wander of the position would set the noise level

@@ -159,7 +159,7 @@ def _frf_caveat(rig, res: dict) -> str | None:
     from ..kinematics import start_pose
     xp, xm = (float(v) for v in start_pose(rig))
     text = f"the interval is the record's noise only and leaves out the fit's model error: {' and '.join(why)}"
-    if max(abs(xp - res["pose_m"][0]), abs(xm - res["pose_m"][1])) > 1e-3:
+    if res["max_coupling"] > 0.05:
         text += (f"; an FRF taken at the start pose (xp = {xp * 1e3:.0f} mm, xm = {xm * 1e3:.0f} mm), where the two "
                  "decouple, is the one to trust")
     return text
