@@ -235,8 +235,12 @@ def test_breakaway_ramps_that_reverse_without_a_pause():
 
 
 @pytest.mark.parametrize("mutate, words", [
-    (lambda t, x, i, dp: (t, x, np.abs(i), dp), ["usable ramp pairs", "out and back"]),
-    (lambda t, x, i, dp: (t, np.zeros_like(x), i, dp), ["usable ramp pairs"]),
+    # the refusal says why: the ramps, the piston, the rate (corpus 39)
+    (lambda t, x, i, dp: (t, x, np.abs(i), dp), ["usable ramp pairs", "out and back", "do not alternate"]),
+    (lambda t, x, i, dp: (t, np.zeros_like(x), i, dp), ["usable ramp pairs", "6 of its 6 ramps were skipped",
+                                                         "did not slide measurably"]),
+    (lambda t, x, i, dp: (t[::40], x[::40], i[::40], dp[::40]), ["fewer than 20 at 25 Hz: log faster"]),
+    (lambda t, x, i, dp: (t, x, np.full_like(i, 1e-3), dp), ["never leaves its first value 0.001 A"]),
     (lambda t, x, i, dp: (t, x, i, np.where(np.arange(t.size) == 5, np.nan, dp)), ["column dp", "sample 6"]),
     (lambda t, x, i, dp: (t, x, i[:-1], dp), ["column i"]),
 ])

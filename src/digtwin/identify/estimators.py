@@ -461,7 +461,9 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
         below = np.flatnonzero(vs[i0:] < hi_f * peak)
         i1 = i0 + int(below[-1]) + 1 if below.size else i0
         if i1 - i0 < 20:
-            warnings.append(f"ramp at t = {t[a]:.3g} s: the piston did not slide measurably (skipped)")
+            warnings.append(f"ramp at t = {t[a]:.3g} s: its sliding band ({lo_f:.0%} to {hi_f:.0%} of the peak "
+                            f"speed) holds {i1 - i0} samples, fewer than 20 at {fs:.3g} Hz: log faster, or ramp "
+                            "more slowly (skipped)")
             continue
         iw = ia[i0:i1]
         v_hat = alpha + beta * iw
@@ -488,8 +490,20 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
         else:
             i += 1
     if len(values) < 2:
+        n_ramps = sum(1 for a in bounds[:-1] if sign[a] != 0)
+        if n_ramps == 0:
+            why = (f"; its valve command never leaves its first value {base:.4g} A (a breakaway record starts at "
+                   "rest, its first command the rest command, and ramps away from it)")
+        else:
+            why = ""
+            if warnings:
+                was = "was" if len(warnings) == 1 else "were"
+                why = (f"; {len(warnings)} of its {n_ramps} ramps {was} skipped, the first: "
+                       f"{warnings[0].removesuffix(' (skipped)')}")
+            if len(ramps) >= 2:
+                why += f"; the {len(ramps)} ramps {'left ' if warnings else ''}do not alternate in direction"
         raise ParameterError(f"breakaway record has {len(values)} usable ramp pairs (out and back): "
-                             "at least 2 are needed")
+                             f"at least 2 are needed{why}")
     vals = np.array(values)
     n = vals.size
     mean = float(np.mean(vals))
