@@ -273,7 +273,10 @@ def check_record(kind: str, data: Mapping[str, Any], where: str = "record", rig=
             off = float(np.max(np.abs(out["t"] - grid)))
             if off <= max(1e-3 * step, 8.0 * float(np.spacing(np.max(np.abs(t))))):
                 out["t"] = grid
-            elif off <= 8.0 * float(np.spacing(np.float32(np.max(np.abs(t))))):
+            elif off <= (single := 8.0 * float(np.spacing(np.float32(np.max(np.abs(t)))))) and \
+                    float(np.max(np.abs(np.diff(t) - step))) <= single:
+                # (each step within a single's rounding too: a dropped sample, a step twice
+                # the others, is not one, and is said so below)
                 raise ParameterError(f"{where}: column t is {off:.3g} s off an even {step:.6g} s grid, what a "
                                      f"single-precision time resolves at {np.max(np.abs(t)):.4g} s: log the time "
                                      "in double precision (or as a sample count)")
