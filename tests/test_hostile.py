@@ -4284,3 +4284,29 @@ def test_thirty_ninth_corpus_a_dropped_sample_is_not_single_precision():
     # a single-precision logger's stamps are still said to be such
     with pytest.raises(digtwin.ParameterError, match="single-precision time resolves at 1290 s"):
         check_record("flow", {**rec, "t": (1e-3 * np.arange(n)).astype(np.float32).astype(float)})
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda m: m.update(external=[5]), "not a list of paths"),
+    (lambda m: m.update(external="abc"), "not a list of paths"),
+    (lambda m: m.update(external=None), "not a list of paths"),
+    (lambda m: m.update(external=[{"name": "/etc/passwd"}]), "not a list of paths"),
+    (lambda m: m.update(external=["a.toml", "a.toml"]), "'a.toml' outside the folder twice"),
+    (lambda m: m.pop("external"), "lacks 'external'"),
+    (lambda m: m.pop("foreign"), "lacks 'foreign'"),
+    (lambda m: m.pop("command"), "lacks 'command'"),
+    (lambda m: m.update(command=12), "its command 12 is not a command line"),
+    (lambda m: m.update(created=[1, {}]), "not one digtwin writes (ISO 8601)"),
+    (lambda m: m.update(created="yesterday"), "not one digtwin writes (ISO 8601)"),
+])
+def test_thirty_ninth_corpus_verify_checks_every_key(tmp_path, capsys, edit, words):
+    """Corpus 39, F6: verify said complete for manifests digtwin never writes: the keys
+    external, foreign, command and created were not checked (a list of numbers, a key
+    left out, a path twice, a time that is none)."""
+    assert main(["workspace", "--out", str(tmp_path / "ws")]) == 0
+    capsys.readouterr()
+    m = json.loads((tmp_path / "ws" / MANIFEST).read_text())
+    edit(m)
+    (tmp_path / "ws" / MANIFEST).write_text(json.dumps(m))
+    v = verify(tmp_path / "ws")
+    assert not v["complete"] and words in v["reason"], v

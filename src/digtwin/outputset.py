@@ -101,11 +101,25 @@ def _manifest_problem(tree) -> str:
     extra = sorted(set(tree) - _MANIFEST_KEYS)
     if extra:
         return f"it holds {extra[0]!r:.40}, a key digtwin does not write"
-    files, foreign = tree.get("files"), tree.get("foreign", [])
+    missing = sorted(_MANIFEST_KEYS - set(tree))
+    if missing:
+        return f"it lacks {missing[0]!r}, a key digtwin writes"
+    if not (tree["command"] is None or isinstance(tree["command"], str)):
+        return f"its command {tree['command']!r:.40} is not a command line"
+    try:
+        datetime.datetime.fromisoformat(tree["created"])
+    except (TypeError, ValueError):
+        return f"its time of creation {tree['created']!r:.40} is not one digtwin writes (ISO 8601)"
+    files, foreign, external = tree["files"], tree["foreign"], tree["external"]
     if not isinstance(files, list) or not files:
         return "it lists no files of the set"
     if not isinstance(foreign, list):
         return "its foreign files are not a list"
+    if not (isinstance(external, list) and all(isinstance(p, str) and p and "\0" not in p for p in external)):
+        return f"its files outside the folder {external!r:.60} are not a list of paths"
+    if len(set(external)) != len(external):
+        twice = next(p for p in external if external.count(p) > 1)
+        return f"it lists {twice!r:.60} outside the folder twice"
     seen = set()
     for e in files:
         if not isinstance(e, dict):
