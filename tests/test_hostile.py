@@ -4271,12 +4271,13 @@ def test_thirty_ninth_corpus_a_dropped_sample_is_not_single_precision():
     """Corpus 39 (seen while it ran): a long record (1290 s at 1 kHz) with nine dropped
     samples was blamed on single-precision time stamps (its stamps 0.9 ms off an even
     grid, within what a single resolves at 1290 s); its steps of 2 ms are not rounding:
-    the line names the first such step."""
+    the line names the first such step (F8: it named the largest, a later one)."""
     from digtwin.identify.frf import _check_record
     from digtwin.identify.workflow import check_record
     n = 1_290_000
     t = 1e-3 * np.arange(n)
     t[129_000:] += 1e-3 * (1 + np.arange(n - 129_000) // 129_000).clip(max=9)    # nine dropped samples
+    t[900_000:] += 5e-3                                 # a larger gap later: the first is named
     rec = {"t": t, "x": np.linspace(0.05, 0.15, n), "dp": np.full(n, 1e5)}
     checked = check_record("flow", rec)          # the columns pass; the estimators' own check names the step
     with pytest.raises(digtwin.ParameterError, match=r"not uniform at sample 129001: step 0\.002 s"):

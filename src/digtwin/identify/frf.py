@@ -85,8 +85,9 @@ def _check_record(t, cols: dict, min_duration: float = 5.0):
     # uniform to a millionth of a step, or to what the time stamps resolve: a double at
     # an epoch's 1.7e9 s holds 2.4e-7 s, so a logger's exact 1 ms steps read back jitter
     resolved = 4.0 * float(np.spacing(np.max(np.abs(t))))
-    if np.max(np.abs(dt - np.median(dt))) > 1e-6 * np.median(dt) + 1e-9 + resolved:
-        i = int(np.argmax(np.abs(dt - np.median(dt))))
+    off = np.abs(dt - np.median(dt)) > 1e-6 * np.median(dt) + 1e-9 + resolved
+    if np.any(off):
+        i = int(np.argmax(off))                  # the first step unlike the others
         raise sample_error(f"record time column is not uniform at {{sample}}: step {dt[i]:.6g} s, "
                            f"median {np.median(dt):.6g} s", i + 1)
     if t[-1] - t[0] < min_duration:
