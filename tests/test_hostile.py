@@ -711,7 +711,7 @@ def test_fourth_corpus_output_sets_records_and_sweeps(tmp_path, capsys, monkeypa
                        # a virtual record's hold is its controller's (a measured record's 1 s hold:
                        # "Nyquist", in the twenty-fourth corpus's test)
                        (["identify", "frf", "--simulate", "--actuator", "tilt", "--hold", "1", "--out", "f"],
-                        "--hold 1000 ms with --simulate")):
+                        "--hold 1 with --simulate")):
         code, _, err = _run(argv, capsys)
         _one_line_error(code, err)
         assert word in err, err
@@ -4311,3 +4311,17 @@ def test_thirty_ninth_corpus_verify_checks_every_key(tmp_path, capsys, edit, wor
     (tmp_path / "ws" / MANIFEST).write_text(json.dumps(m))
     v = verify(tmp_path / "ws")
     assert not v["complete"] and words in v["reason"], v
+
+
+def test_thirty_ninth_corpus_hold_refusal_advises_what_the_rig_allows(capsys):
+    """Corpus 39, F9: the refusal of --hold with --simulate advised a --set that is itself
+    refused (1e-06 ms, 10000 ms) and showed a value given in seconds in ms. The hold is
+    shown as given; the way to simulate it only when the rig allows that period."""
+    for hold, words in (("1e-9", "the rig cannot simulate that period (rig parameter controller.sample_time = "
+                                 "1e-06 ms must be 0 (continuous) or at least 0.01 ms"),
+                        ("10", "the rig cannot simulate that period (rig parameter controller.sample_time = "
+                               "10000 ms is out of range"),
+                        ("2 ms", 'to simulate one of 2 ms, --set "controller.sample_time=2 ms"')):
+        code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--hold", hold], capsys)
+        _one_line_error(code, err)
+        assert f"--hold {hold} with --simulate" in err and words in err, err

@@ -303,7 +303,7 @@ def _cmd_identify(args):
     opts = _frf_options(args, kind)
     if args.simulate:                 # before the virtual experiment's 10 s
         check_simulated_hold(rig, opts.get("hold"), "--hold", "--simulate (a virtual record)",
-                             '--set "controller.sample_time={ms} ms"')
+                             '--set "controller.sample_time={ms} ms"', shown=args.hold)
     data = _identify_record(args, rig, kind, act, None if args.simulate else args.from_csv)
     try:
         r = identify_record(rig, kind, act, data, simulated=bool(args.simulate), **opts)

@@ -378,19 +378,29 @@ def _check_dp_supply(kind: str, actuator: str, rig, cols) -> None:
 
 
 def check_simulated_hold(rig, hold, option: str = "hold", with_what: str = "a simulated record",
-                         how: str = "set controller.sample_time") -> None:
+                         how: str = "set controller.sample_time", shown: str | None = None) -> None:
     """A declared controller hold [s] on a simulated FRF record must be the hold its
     controller ran with (controller.sample_time): the fit takes that one, and a hold
     declares a measured record's. `option`, `with_what` and `how` (a template with
-    ``{ms}``) word the refusal for the caller (the CLI names --hold and --set)."""
+    ``{ms}``) word the refusal for the caller (the CLI names --hold and --set); `shown`,
+    the hold as given (default in ms). The way to simulate that hold is given only when
+    the rig allows it as its controller's period."""
     if hold is None:
         return
     own = float(rig.controller.sample_time)
     if not math.isclose(float(hold), own, rel_tol=1e-6):
+        from ..rig import field_specs
         ms = f"{float(hold) * 1e3:.6g}"
-        raise ParameterError(f"{option} {ms} ms with {with_what}: its controller held for {own * 1e3:.6g} ms "
-                             f"(controller.sample_time), which the fit takes; {option} declares a measured "
-                             f"record's; to simulate one of {ms} ms, {how.format(ms=ms)}")
+        spec = field_specs()["controller.sample_time"]
+        try:
+            spec.check(float(hold))
+            rig.with_overrides({"controller.sample_time": float(hold)}, source="check")
+            way = f"to simulate one of {ms} ms, {how.format(ms=ms)}"
+        except ParameterError as exc:
+            way = f"the rig cannot simulate that period ({exc})"
+        raise ParameterError(f"{option} {shown or ms + ' ms'} with {with_what}: its controller held for "
+                             f"{own * 1e3:.6g} ms (controller.sample_time), which the fit takes; {option} declares "
+                             f"a measured record's; {way}")
 
 
 def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, simulated: bool = False,
