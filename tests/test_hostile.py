@@ -4325,3 +4325,45 @@ def test_thirty_ninth_corpus_hold_refusal_advises_what_the_rig_allows(capsys):
         code, out, err = _run(["identify", "frf", "--simulate", "--actuator", "tilt", "--hold", hold], capsys)
         _one_line_error(code, err)
         assert f"--hold {hold} with --simulate" in err and words in err, err
+
+
+def test_thirty_ninth_corpus_estimators_check_their_arguments():
+    """Corpus 39, F5: the public estimators took a negative, zero or NaN area, mass,
+    supply or leakage and returned NaN or nonsense (area=nan made LAPACK print to the
+    terminal); other bad arguments raised NumPy's errors. Each is a digtwin error naming
+    the argument; a string may carry a unit."""
+    from digtwin.identify import (breakaway_runs, estimate_breakaway, estimate_flow_gain, estimate_friction,
+                                  full_opening_run, velocity_runs)
+    rig = digtwin.load_rig()
+    A = rig.tilt.cylinder.area
+    d = breakaway_runs(rig, "tilt", pairs=2)
+    b = (d["t"], d["x"], d["i"], d["dp"])
+    f = velocity_runs(rig, "tilt")
+    fr = (f["t"], f["x"], f["v_ref"], f["dp"])
+    g = full_opening_run(rig, "tilt")
+    fl = (g["t"], g["x"], g["dp"])
+    cases = [
+        (lambda: estimate_breakaway(*b, area=-1.0), "area = -1 m^2 is out of range"),
+        (lambda: estimate_breakaway(*b, area=0.0), "area = 0 m^2 is out of range"),
+        (lambda: estimate_breakaway(*b, area=float("nan")), "area = nan m^2 is not finite"),
+        (lambda: estimate_breakaway(*b, area=A, window=float("nan")), "window = nan s is not finite"),
+        (lambda: estimate_breakaway(*b, area=A, window=-1.0), "window = -1 s is out of range"),
+        (lambda: estimate_breakaway(*b, area=A, mass=-5.0), "mass = -5 kg is out of range"),
+        (lambda: estimate_breakaway(*b, area=A, static_force=np.zeros(5)), "static_force has shape (5,)"),
+        (lambda: estimate_breakaway(*b, area=A, band=3), "band = 3 must be two fractions"),
+        (lambda: estimate_friction(*fr, area=float("nan")), "area = nan m^2 is not finite"),
+        (lambda: estimate_friction(*fr, area=A, smoothing=-1.0), "smoothing = -1 s/m is out of range"),
+        (lambda: estimate_flow_gain(*fl, area=A, supply=float("nan")), "supply = nan Pa is not finite"),
+        (lambda: estimate_flow_gain(*fl, area=A, supply=-7e6), "supply = -7e+06 Pa is out of range"),
+        (lambda: estimate_flow_gain(*fl, area=-A, supply=7e6), "area = -0.00135 m^2 is out of range"),
+        (lambda: estimate_flow_gain(*fl, area=A, supply=7e6, leakage=float("nan")), "leakage = nan"),
+        (lambda: estimate_flow_gain(*fl, area=A, supply=7e6, return_pressure=8e6), "must be below supply"),
+        (lambda: estimate_flow_gain(*fl, area=A, supply=7e6, window=(1.0,)), "window = (1.0,) must be (t0, t1)"),
+    ]
+    for call, words in cases:
+        with pytest.raises(DigtwinError) as info:
+            call()
+        assert words in str(info.value), (words, str(info.value))
+    # a unit in a string: the same estimate as the SI number
+    assert estimate_breakaway(*b, area=f"{A * 1e4} cm^2")["coulomb_N"] == pytest.approx(
+        estimate_breakaway(*b, area=A)["coulomb_N"], rel=1e-12)

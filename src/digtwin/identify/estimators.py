@@ -6,10 +6,33 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from ..errors import ParameterError
+from ..errors import DigtwinError, ParameterError
 from .frf import _check_record
 
 __all__ = ["estimate_friction", "estimate_flow_gain", "estimate_breakaway"]
+
+
+def _arg(value, name: str, unit: str, lo: float = 0.0, *, positive: bool = False, none: bool = False):
+    """A scalar argument of an estimator checked (SI; a string may carry a unit): finite,
+    at least `lo` (above it if `positive`), or None where `none` allows."""
+    from .._args import real
+    if value is None and none:
+        return None
+    return real(value, name, unit, lo, None, open_lo=positive)
+
+
+def _per_sample(value, name: str, n: int, unit: str = "N"):
+    """A per-sample argument (one finite value for each of the record's `n` samples), or None."""
+    if value is None:
+        return None
+    from .._args import real_array
+    a = real_array(value, name, unit)
+    if a.shape != (n,):
+        raise ParameterError(f"{name} has shape {a.shape}: one value per sample of the record ({n}) is needed")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise ParameterError(f"{name} is not finite at sample {int(bad[0]) + 1}")
+    return a
 
 
 def _windows(v_ref, t, settle: float = 0.3, settle_fraction: float = 0.4):
@@ -96,8 +119,12 @@ def estimate_friction(t, x, v_ref, dp, *, area: float, smoothing: float | None =
     from scipy import optimize
     _check_record(t, {"x": x, "v_ref": v_ref, "dp": dp}, min_duration=1.0)
     t, x, v_ref, dp = (np.asarray(a, float) for a in (t, x, v_ref, dp))
+    area = _arg(area, "area", "m^2", positive=True)
+    smoothing = _arg(smoothing, "smoothing", "s/m", none=True)
+    mass = _arg(mass, "mass", "kg", none=True)
+    static_force = _per_sample(static_force, "static_force", t.size)
     if static_force is not None:
-        dp = dp - np.asarray(static_force, float) / area
+        dp = dp - static_force / area
     wins = _windows(v_ref, t)
     outs = [w for w in wins if w[2] > 0]
     backs = [w for w in wins if w[2] < 0]
@@ -266,6 +293,24 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
     from scipy.signal import savgol_filter
     fs = _check_record(t, {"x": x, "dp": dp}, min_duration=0.5)
     t, x, dp = (np.asarray(a, float) for a in (t, x, dp))
+    area = _arg(area, "area", "m^2", positive=True)
+    supply = _arg(supply, "supply", "Pa", positive=True)
+    return_pressure = _arg(return_pressure, "return_pressure", "Pa")
+    if return_pressure >= supply:
+        raise ParameterError(f"return_pressure = {return_pressure:g} Pa must be below supply = {supply:g} Pa")
+    leakage = _arg(leakage, "leakage", "m^3/(s*Pa)")
+    rated_drop = _arg(rated_drop, "rated_drop", "Pa", positive=True, none=True)
+    if window is not None:              # (t0, t1) [s], t1 None: to the record's end
+        try:
+            w0, w1 = window
+            window = (_arg(w0, "window start", "s", -np.inf), None if w1 is None else _arg(w1, "window end", "s",
+                                                                                         -np.inf))
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, DigtwinError):
+                raise
+            raise ParameterError(f"window = {window!r:.60} must be (t0, t1) [s], t1 None for the record's end") from None
+    transition_pressure = _arg(transition_pressure, "transition_pressure", "Pa")
+    compliance = _arg(compliance, "compliance", "m^3/Pa")
     if window is None:
         if np.ptp(x) < 1e-3:
             raise ParameterError("flow record: the piston does not move (less than 1 mm over the record): "
@@ -414,12 +459,19 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     """
     fs = _check_record(t, {"x": x, "i": i_cmd, "dp": dp}, min_duration=1.0)
     t, x, i_cmd, dp = (np.asarray(a, float) for a in (t, x, i_cmd, dp))
-    lo_f, hi_f = band
+    area = _arg(area, "area", "m^2", positive=True)
+    mass = _arg(mass, "mass", "kg", none=True)
+    window = _arg(window, "window", "s", positive=True)
+    try:
+        lo_f, hi_f = (float(b) for b in band)
+    except (TypeError, ValueError):
+        lo_f = hi_f = float("nan")
     if not 0.0 < lo_f < hi_f <= 1.0:
-        raise ParameterError(f"band = {band!r} must be two fractions 0 < lo < hi <= 1 of the peak speed")
+        raise ParameterError(f"band = {band!r:.60} must be two fractions 0 < lo < hi <= 1 of the peak speed")
     force = area * dp
+    static_force = _per_sample(static_force, "static_force", t.size)
     if static_force is not None:
-        force = force - np.asarray(static_force, float)
+        force = force - static_force
     n_win = max(5, int(round(window * fs)) | 1)
     if n_win >= x.size:
         raise ParameterError(f"window = {window:g} s is longer than the record ({x.size / fs:.3g} s)")
