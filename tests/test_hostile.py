@@ -4367,3 +4367,25 @@ def test_thirty_ninth_corpus_estimators_check_their_arguments():
     # a unit in a string: the same estimate as the SI number
     assert estimate_breakaway(*b, area=f"{A * 1e4} cm^2")["coulomb_N"] == pytest.approx(
         estimate_breakaway(*b, area=A)["coulomb_N"], rel=1e-12)
+
+
+def test_thirty_ninth_corpus_loaded_experiments_stay_within_the_valve():
+    """Corpus 39, F3: with a 200 kg load (which the supply holds) the virtual breakaway
+    test gave 38.9 N for the rig's 16.2 N and the friction runs 29.4 N and 846 N s/m, exit
+    0: the breakaway ramps rose from the 26 mA hold current past the valve's rated 45 mA
+    (the record logging a command the valve did not get), the constant-speed runs asked
+    70 % of the no-load speed, which the loaded valve cannot give. The ramps stay within
+    the rated current, the default speeds within what the valve gives under the load, and
+    a run whose valve saturated is refused saying so."""
+    from digtwin.identify import velocity_runs
+    from digtwin.identify.workflow import identify_record, run_experiment
+    rig = digtwin.load_rig(overrides={"masses.load_mass": 200.0})
+    for kind in ("breakaway", "friction"):
+        r = identify_record(rig, kind, "tilt", run_experiment(rig, kind, "tilt", seed=1), simulated=True)
+        for e in r.estimates:
+            assert e.ci[0] <= e.model <= e.ci[1], (kind, e)
+    heavy = digtwin.load_rig(overrides={"masses.load_mass": 280.0})
+    with pytest.raises(DigtwinError, match="which leaves the ramps no room"):
+        run_experiment(heavy, "breakaway", "tilt")
+    with pytest.raises(DigtwinError, match=r"its valve was fully open .* of the run, so the piston could not hold"):
+        velocity_runs(digtwin.load_rig(overrides={"masses.load_mass": 250.0}), "tilt", speeds=[0.12], repeats=1)

@@ -238,8 +238,16 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     from .._args import real, real_array, whole
     travel = (hi - lo) if travel is None else real(travel, "travel", "m", 0.0, hi - lo, open_lo=True)
     repeats = whole(repeats, "repeats", 1, 1000)
-    if speeds is None:                            # 10 % to 70 % of the no-load speed
-        speeds = tuple(act.max_speed * f for f in (0.1, 0.2, 0.35, 0.5, 0.7))
+    # the speed the valve gives against the stretch's largest static load (the lifting
+    # direction): the no-load speed times sqrt(1 - Pl / (Ps - Pr)), less what leaks past
+    # the piston at that load (Cip Pl / A)
+    from ..statics import static_forces
+    f_static = np.abs(static_forces(rig, span if k == 0 else np.full(9, xp0), np.full(9, xm0) if k == 0 else span)[k])
+    drop = rig.supply.pressure - rig.supply.return_pressure
+    pl = float(np.max(f_static)) / c.area
+    loaded = max(0.0, act.max_speed * float(np.sqrt(max(0.0, 1.0 - pl / drop))) - c.leakage * pl / c.area)
+    if speeds is None:                            # 10 % to 70 % of the speed under the load
+        speeds = tuple(loaded * f for f in (0.1, 0.2, 0.35, 0.5, 0.7))
     sp = np.atleast_1d(real_array(speeds, "speeds", "m/s"))
     if sp.ndim != 1 or sp.size == 0 or not np.all(np.isfinite(sp) & (sp > 0) & (sp <= act.max_speed)):
         raise ParameterError(f"speeds = {speeds!r:.60} must be piston speeds in (0, {act.max_speed:.3g}] m/s "
@@ -263,6 +271,12 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
             vp, vm = (vel, np.zeros_like(vel)) if k == 0 else (np.zeros_like(vel), vel)
             ref = Reference.from_arrays(rig, times, xp, xm, vp, vm, dt=1e-3)
             r = simulate(rig, ref, initial=(xp[0], xm[0]))
+            sat = r.physics()["valve_saturated_fraction"][actuator]
+            if sat > 0.0:       # the loop could not hold the speed: the record would not be of it
+                raise ParameterError(f"the friction test on the {actuator} actuator at {v * 1e3:.4g} mm/s: its valve "
+                                     f"was fully open {sat:.1%} of the run, so the piston could not hold that speed "
+                                     f"(against a static load of up to {np.max(f_static):.0f} N the valve gives "
+                                     f"{loaded * 1e3:.3g} mm/s): give speeds below it, or a lighter masses.load_mass")
             x = r.xp if k == 0 else r.xm
             dp = (r.p1_h - r.p2_h) if k == 0 else (r.p1_t - r.p2_t)
             sdx = 0.0 if snr_db is None else POSITION_NOISE_40DB * 10 ** ((40.0 - snr_db) / 20)
@@ -378,12 +392,19 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
     pl = min(f_load / c.area, 0.9 * span)
     q_noload = v.nominal_flow * np.sqrt(span / v.rated_pressure_drop)
     i1 = v.rated_current * (c.area * final_speed + c.leakage * pl) / (q_noload * np.sqrt(1.0 - pl / span))
-    i1 = min(i1, v.rated_current)
     # a loaded cylinder that leaks sinks with its valve closed: the ramps start from the
     # current that holds it (as on the rig: hold the pose in closed loop, then switch to
     # that current)
     from ..linear import holding_spools
     i_hold = holding_spools(rig, pose[0], pose[1])[k] * v.rated_current
+    # the ramps stay within the valve's rated current: beyond it the valve saturates and
+    # the speed no longer follows the command the record logs
+    room = v.rated_current - abs(i_hold)
+    if room < 0.05 * v.rated_current:
+        raise ParameterError(f"the breakaway test on the {actuator} actuator: holding its load takes "
+                             f"{abs(i_hold) * 1e3:.3g} mA of the valve's rated {v.rated_current * 1e3:.3g} mA, which "
+                             "leaves the ramps no room: lower masses.load_mass or raise supply.pressure")
+    i1 = min(i1, room)
     dt = 1e-3
     tr = np.arange(0.0, ramp_time, dt)
     ramp = i1 * np.exp((tr - ramp_time) / tau)
