@@ -4389,3 +4389,47 @@ def test_thirty_ninth_corpus_loaded_experiments_stay_within_the_valve():
         run_experiment(heavy, "breakaway", "tilt")
     with pytest.raises(DigtwinError, match=r"its valve was fully open .* of the run, so the piston could not hold"):
         velocity_runs(digtwin.load_rig(overrides={"masses.load_mass": 250.0}), "tilt", speeds=[0.12], repeats=1)
+
+
+def test_thirty_ninth_corpus_breakaway_interval_holds_the_method_and_the_resolution():
+    """Corpus 39, F1 and F4: at a high SNR the breakaway interval (the pairs' scatter)
+    shrank below the estimator's own bias (+0.1 % on the model's tilt: 16.2157
+    [16.2157, 16.2158] at 100 dB for 16.2 N); positions quantised in 0.1 mm steps shifted
+    a built record's 30 N by 0.15 to 0.2 N, outside its interval every time. The interval
+    holds the method's own error (0.2 %, twice its largest bias on noise-free records) and
+    the most the positions' resolution can shift the estimate (the fit's weights times
+    half a step), and says so. The record is built here (its own friction, mass and
+    noise), not by the package."""
+    from digtwin.identify import breakaway_runs, estimate_breakaway
+    from digtwin.identify.workflow import identify_record
+    rig = digtwin.load_rig()
+    r = identify_record(rig, "breakaway", "tilt", breakaway_runs(rig, "tilt", snr_db=100, seed=1), simulated=True)
+    e = r.estimates[0]
+    assert e.ci[0] <= 16.2 <= e.ci[1] and "method's own error (0.2 %)" in e.holds
+
+    def built(seed, quantum=None, fc=30.0, area=13.5e-4, cv=945.0, mass=188.6):
+        rng = np.random.default_rng(seed)
+        t, x, i, dp, pos, now = [], [], [], [], 0.142, 0.0
+        for _ in range(8):
+            for s in (1.0, -1.0):
+                nb, ns = 1000 + int(fc / area / 5e3 * 1000), 500
+                k = np.arange(nb)
+                v = 2e-3 * np.arange(ns) / ns
+                xs = pos + s * np.cumsum(v) / 1000
+                t.append(now + np.arange(nb + ns) / 1000)
+                x.append(np.concatenate([np.full(nb, pos), xs]))
+                i.append(np.concatenate([4.23e-3 + s * 1e-4 * k / nb, 4.23e-3 + s * 1e-4 * (1 + np.arange(ns) / ns)]))
+                dp.append(np.concatenate([8.4e5 + s * 5e3 * k / 1000,
+                                          8.4e5 + s * (fc + cv * v + mass * 2e-3 / 0.5) / area]))
+                pos, now = xs[-1], t[-1][-1] + 1e-3
+        t, x, i, dp = (np.concatenate(a) for a in (t, x, i, dp))
+        x = x + rng.normal(0, 5e-6, x.size)
+        if quantum:
+            x = np.round(x / quantum) * quantum
+        return t, x, i, dp + rng.normal(0, 300, dp.size)
+    for seed in range(3):
+        q = estimate_breakaway(*built(seed, 1e-4), area=13.5e-4, mass=188.6)
+        assert q["coulomb_ci_N"][0] <= 30.0 <= q["coulomb_ci_N"][1], q["coulomb_ci_N"]
+        assert q["quantum_m"] == pytest.approx(1e-4) and any("quantised in steps of 0.1 mm" in w for w in q["warnings"])
+        plain = estimate_breakaway(*built(seed), area=13.5e-4, mass=188.6)
+        assert plain["quantum_m"] == 0.0 and plain["quantisation_shift_N"] == 0.0

@@ -411,6 +411,27 @@ def _slide_onset(t, x, cum, tail: int):
     return k, float(coef[1]), float(coef[2]), F
 
 
+#: the breakaway estimator's own relative error, in every interval: twice the largest
+#: bias on noise-free records (+0.097 % on the model's tilt, -0.002 % its horizontal,
+#: +0.001 % on the independent simulator's LuGre and hard-Coulomb tilt)
+BREAKAWAY_METHOD_ERROR = 0.002
+
+
+def _quantum(x) -> float:
+    """The step of quantised positions (a converter's or a logger's resolution): the
+    smallest change between samples when 99 % of the changes are whole multiples of it
+    and there are at least 20; 0.0 for positions that are not quantised (noise, a record
+    written with its full digits)."""
+    d = np.abs(np.diff(np.asarray(x, float)))
+    d = d[d > 0]
+    if d.size < 20:
+        return 0.0
+    q = float(np.min(d))
+    k = d / q
+    whole = np.abs(k - np.round(k)) < 1e-3
+    return q if np.mean(whole) >= 0.99 and np.median(k) < 1e3 else 0.0
+
+
 #: the hinge's F statistic below which a ramp counts as not sliding (a record of noise
 #: alone gives about 7 at most, a slide at -6 dB SNR 60 or more)
 _SLIDE_F = 20.0
@@ -486,6 +507,7 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     ramps = []
     warnings = []
     half = n_win // 2
+    quantum = _quantum(x)
     for a, b in zip(bounds[:-1], bounds[1:]):
         if sign[a] == 0:
             continue
@@ -527,15 +549,26 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
                             "slides (skipped)")
             continue
         fit = stats.linregress(v_hat, f_w)
-        ramps.append((sgn, float(fit.intercept), float(t[a + i0]), peak))
+        # quantised positions: the worst the reading's error (at most q/2 a sample) can
+        # shift the fitted speed at the band's ends, through the least-squares weights
+        # of alpha + beta i, times the force's slope on the speed, shifts the intercept
+        shift = 0.0
+        if quantum > 0:
+            W = np.linalg.pinv(X)                      # (3, m): the fit's weights on x
+            ends = (ia[i0], ia[i1 - 1])
+            dv = max(float(np.sum(np.abs(W[1] + i_e * W[2]))) for i_e in ends) * quantum / 2
+            shift = abs(float(fit.slope)) * dv
+        ramps.append((sgn, float(fit.intercept), float(t[a + i0]), peak, shift))
     # pairs of consecutive ramps of opposite sign
     values, pairs = [], []
     i = 0
+    shifts = []
     while i + 1 < len(ramps):
-        (s1, f1, t1, _), (s2, f2, t2, _) = ramps[i], ramps[i + 1]
+        (s1, f1, t1, _, q1), (s2, f2, t2, _, q2) = ramps[i], ramps[i + 1]
         if s1 * s2 < 0:
             fc = 0.5 * (f1 - f2) * s1
             values.append(fc)
+            shifts.append(0.5 * (q1 + q2))
             pairs.append({"t_slide_s": [t1, t2], "breakaway_N": [f1, f2], "coulomb_N": fc,
                           "offset_N": 0.5 * (f1 + f2)})
             i += 2
@@ -564,6 +597,15 @@ def estimate_breakaway(t, x, i_cmd, dp, *, area: float, static_force=None, mass:
     ad, warn = _normality(vals, "pairs")
     if warn:
         warnings.append(warn)
-    return {"coulomb_N": mean, "coulomb_ci_N": [mean - tq * se, mean + tq * se],
+    # the interval: the pairs' scatter, with the method's own error (BREAKAWAY_METHOD_ERROR,
+    # in quadrature) and, for quantised positions, the worst shift the quantisation can
+    # give (added: it is the same in every pair, and the pairs' scatter does not show it)
+    h = float(np.hypot(tq * se, BREAKAWAY_METHOD_ERROR * abs(mean)))
+    q_shift = float(np.mean(shifts)) if quantum > 0 else 0.0
+    if quantum > 0:
+        warnings.append(f"the positions are quantised in steps of {quantum * 1e3:.3g} mm: the interval is widened "
+                        f"by {q_shift:.3g} N, the most that resolution can shift the estimate")
+    return {"coulomb_N": mean, "coulomb_ci_N": [mean - h - q_shift, mean + h + q_shift],
+            "quantum_m": quantum, "quantisation_shift_N": q_shift,
             "coulomb_sd_N": float(np.std(vals, ddof=1)), "pairs": pairs, "anderson_darling": ad,
             "warnings": warnings}

@@ -465,9 +465,14 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
         warnings = list(res.get("warnings", []))
         if simulated:
             model = {"coulomb_N": act.friction.coulomb}
+        from .estimators import BREAKAWAY_METHOD_ERROR
+        holds = f"the record's noise and the method's own error ({100 * BREAKAWAY_METHOD_ERROR:g} %)"
+        if res.get("quantisation_shift_N"):
+            holds += (f", widened by the most the positions' {res['quantum_m'] * 1e3:.3g} mm steps can shift the "
+                      "estimate")
         ests.append(Estimate(f"{actuator}.friction.coulomb", res["coulomb_N"], tuple(res["coulomb_ci_N"]),
                              "identified: slow-ramp breakaway tests (4.8)",
-                             act.friction.coulomb if simulated else None))
+                             act.friction.coulomb if simulated else None, holds=holds))
     else:
         res = identify_flow(rig, cols, actuator)
         warnings = list(res.get("warnings", []))
