@@ -4433,3 +4433,25 @@ def test_thirty_ninth_corpus_breakaway_interval_holds_the_method_and_the_resolut
         assert q["quantum_m"] == pytest.approx(1e-4) and any("quantised in steps of 0.1 mm" in w for w in q["warnings"])
         plain = estimate_breakaway(*built(seed), area=13.5e-4, mass=188.6)
         assert plain["quantum_m"] == 0.0 and plain["quantisation_shift_N"] == 0.0
+
+
+def test_fortieth_corpus_identification_on_changed_rigs(capsys):
+    """Corpus 40: F1, a leakier tilt's constant-speed runs (default speeds cut to what
+    the valve gives less the leak, 8 to 57 mm/s) took a smoothed sign and gave Fc 20.6 N
+    for 16.2: the speeds are the seed's fractions of the no-load speed the loaded valve
+    gives (now within 5 %, not 27 %); F2, a breakaway test on a rig with Stribeck
+    friction measures the breakaway force, not the Coulomb level (69 N for 46): said so,
+    and identify all keeps the constant-speed runs' value; F5, `linear` called a real
+    pole 29 times faster than w0 "slow"."""
+    from digtwin.identify.workflow import identify_record, run_experiment
+    leaky = digtwin.load_rig(overrides={"tilt.cylinder.leakage": 7e-11})
+    r = identify_record(leaky, "friction", "tilt", run_experiment(leaky, "friction", "tilt", snr_db=None),
+                        simulated=True)
+    fc = next(e for e in r.estimates if e.parameter.endswith("coulomb"))
+    assert abs(fc.value / 16.2 - 1) < 0.05, fc
+    strib = digtwin.load_rig(overrides={"horizontal.friction.stribeck_force": 20.0})
+    b = identify_record(strib, "breakaway", "horizontal", run_experiment(strib, "breakaway", "horizontal"),
+                        simulated=True).estimates[0]
+    assert "Stribeck (static) friction of 20 N" in b.caveat and b.as_dict()["ci95_caveat"] == b.caveat
+    code, out, err = _run(["linear", "--actuator", "tilt", "--set", "masses.load_mass=250"], capsys)
+    assert code == 0 and "slow pole" not in out and "real pole 480" in out and "faster than the pair here" in out, out

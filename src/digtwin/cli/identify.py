@@ -127,6 +127,10 @@ def _estimate_text(r, rig) -> str:
         text += "\n  the model's own: " + ", ".join(
             f"{e.parameter.split('.')[-1]} {units.from_si(e.model, specs[e.parameter].edge):.6g} "
             f"{specs[e.parameter].edge}" for e in r.estimates)
+    if r.kind != "frf":                   # (the FRF's caveat is said above, with its advice)
+        for e in r.estimates:
+            if e.caveat:
+                text += f"\n  note: {e.parameter}: {e.caveat}"
     for w in r.warnings:
         text += f"\n  warning: {w}"
     return text

@@ -172,7 +172,9 @@ def _cmd_linear(args):
             f"  x/xv = c3 / (c4 s^3 + c5 s^2 + s + c0): c3 = {tm.c3:.4g} m/s, c4 = {tm.c4:.4g} s^2, "
             f"c5 = {tm.c5:.4g} s, c0 = {tm.c0:.4g} ((2.26) with the seals in presliding; c0 = 0 sliding)\n"
             f"  Pl/xv: c6 = {tm.c6:.4g} Pa s\n"
-            f"  w0 = {tm.w0:.1f} rad/s, beta = {tm.beta:.3f}, slow pole {tm.pole:.2f} rad/s "
+            f"  w0 = {tm.w0:.1f} rad/s, beta = {tm.beta:.3f}, real pole {tm.pole:.2f} rad/s"
+            + (" (faster than the pair here: the pair is no longer the oil column's mode)" if tm.pole > tm.w0 else "")
+            + " "
             f"(dynamic mass {tm.M:.1f} kg, seal stiffness {tm.K:.3g} N/m)\n"
             + (f"  numerical linearisation of the nonlinear model: w0 = {mode['w0']:.1f} rad/s, "
                f"damping {mode['damping']:.3f}" if mode["w0"] is not None else

@@ -246,8 +246,15 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     drop = rig.supply.pressure - rig.supply.return_pressure
     pl = float(np.max(f_static)) / c.area
     loaded = max(0.0, act.max_speed * float(np.sqrt(max(0.0, 1.0 - pl / drop))) - c.leakage * pl / c.area)
-    if speeds is None:                            # 10 % to 70 % of the speed under the load
-        speeds = tuple(loaded * f for f in (0.1, 0.2, 0.35, 0.5, 0.7))
+    if speeds is None:
+        # 10 % to 70 % of the no-load speed, those the valve gives under the load with a
+        # tenth to spare; where fewer than three are left, the fractions of the loaded
+        # speed (lower speeds than needed leave the sign law ambiguous: a leaky tilt's
+        # runs at 8 to 57 mm/s took a smoothed sign and gave Fc 27 % high)
+        fractions = (0.1, 0.2, 0.35, 0.5, 0.7)
+        speeds = tuple(v for v in (act.max_speed * f for f in fractions) if v <= 0.9 * loaded)
+        if len(speeds) < 3:
+            speeds = tuple(loaded * f for f in fractions)
     sp = np.atleast_1d(real_array(speeds, "speeds", "m/s"))
     if sp.ndim != 1 or sp.size == 0 or not np.all(np.isfinite(sp) & (sp > 0) & (sp <= act.max_speed)):
         raise ParameterError(f"speeds = {speeds!r:.60} must be piston speeds in (0, {act.max_speed:.3g}] m/s "

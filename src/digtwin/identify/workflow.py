@@ -470,9 +470,15 @@ def identify_record(rig, kind: str, actuator: str, data: Mapping[str, Any], *, s
         if res.get("quantisation_shift_N"):
             holds += (f", widened by the most the positions' {res['quantum_m'] * 1e3:.3g} mm steps can shift the "
                       "estimate")
+        caveat = None
+        if act.friction.stribeck_force > 0:
+            caveat = (f"the rig file gives the {actuator} actuator a Stribeck (static) friction of "
+                      f"{act.friction.stribeck_force:.4g} N: a breakaway test measures the force it breaks away at, "
+                      "the Coulomb level with what of the Stribeck term its sliding band still holds, not the Coulomb "
+                      "level alone (the constant-speed runs give that)")
         ests.append(Estimate(f"{actuator}.friction.coulomb", res["coulomb_N"], tuple(res["coulomb_ci_N"]),
                              "identified: slow-ramp breakaway tests (4.8)",
-                             act.friction.coulomb if simulated else None, holds=holds))
+                             act.friction.coulomb if simulated else None, caveat, holds=holds))
     else:
         res = identify_flow(rig, cols, actuator)
         warnings = list(res.get("warnings", []))
@@ -601,6 +607,10 @@ def identify_all(rig, records: Mapping, *, simulated: bool = False) -> IdentifyA
                 e_frf.append((act, e))
             elif not (kind == "friction" and e.parameter in merged and "breakaway" in merged[e.parameter].source):
                 if kind == "breakaway" and e.parameter in merged:
+                    if e.caveat:              # a Stribeck rig: the runs' Coulomb level stands
+                        notes.append(f"{e.parameter}: the constant-speed runs' value is kept, not the breakaway "
+                                     f"test's {e.value:.4g} N: {e.caveat}")
+                        continue
                     e = _against_friction_runs(e, merged[e.parameter], notes)
                 merged[e.parameter] = e        # breakaway (after friction) sets the Coulomb friction
     if e_frf:
