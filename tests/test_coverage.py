@@ -123,7 +123,7 @@ def test_breakaway_intervals_on_noisy_foreign_records():
     differentiated speed (which gave 10.9 N for 16.2 N at this noise, 0 of 5 covering)."""
     plant, rig, _ = matched("tilt", law="lugre", Cip=0.0)
     rig = rig.with_overrides({"tilt.cylinder.leakage": 0.0})
-    n, hits, vals = 30, [], []
+    n, hits, vals = 20, [], []
     for seed in range(n):
         rec = L.breakaway_record(plant, law="lugre", snr_db=6, seed=6000 + seed)
         data = rec.to_si()

@@ -4455,3 +4455,32 @@ def test_fortieth_corpus_identification_on_changed_rigs(capsys):
     assert "Stribeck (static) friction of 20 N" in b.caveat and b.as_dict()["ci95_caveat"] == b.caveat
     code, out, err = _run(["linear", "--actuator", "tilt", "--set", "masses.load_mass=250"], capsys)
     assert code == 0 and "slow pole" not in out and "real pole 480" in out and "faster than the pair here" in out, out
+
+
+def test_fortieth_corpus_flow_gain_under_load(capsys):
+    """Corpus 40, F3 and F4: the flow gain's interval (widened by 5e-4 of qN for its law's
+    own error) missed the rig's value on a loaded or leakier tilt (+0.13 % at 150 kg,
+    -0.064 % at 2.3 times the leak); the law's own error is now 3e-3, twice the largest
+    bias on noise-free records. With 250 kg (which the supply holds) the estimate was
+    1 % of the truth, blamed on the noise: the piston, its valve closed for the first
+    0.1 s, sank faster than the loaded valve then lifted it, and the estimate took the
+    sinking for the valve's speed. The run starts on the current that holds the load
+    (250 kg: 19.00 l/min for 19); a run still not of the valve is refused saying so."""
+    from digtwin.identify.workflow import identify_record, run_experiment
+    for ov in ({"masses.load_mass": 150.0}, {"tilt.cylinder.leakage": 7e-11}):
+        rig = digtwin.load_rig(overrides=ov)
+        e = identify_record(rig, "flow", "tilt", run_experiment(rig, "flow", "tilt", seed=1), simulated=True).estimates[0]
+        assert e.ci[0] <= e.model <= e.ci[1], (ov, e)
+    heavy = digtwin.load_rig(overrides={"masses.load_mass": 250.0})
+    e = identify_record(heavy, "flow", "tilt", run_experiment(heavy, "flow", "tilt"), simulated=True).estimates[0]
+    assert e.ci[0] <= e.model <= e.ci[1], e
+    import digtwin.identify.experiments as ex
+    real = ex._loaded_speed
+    ex._loaded_speed = lambda *a: (real(*a)[0], 10 * real(*a)[1])       # as if the valve gave ten times more
+    try:
+        code, out, err = _run(["identify", "flow", "--actuator", "tilt", "--simulate", "--set",
+                               "masses.load_mass=250"], capsys)
+    finally:
+        ex._loaded_speed = real
+    _one_line_error(code, err)
+    assert "the run is of the load and the leak, not of the valve" in err, err

@@ -268,9 +268,11 @@ def _normality(samples, what: str):
 
 
 #: the relative half-width the flow-gain interval gets for its law's own error (its
-#: approximations): 5e-4, about four times the largest bias measured on the model's
-#: nearly noiseless records (1.3e-4 of qN, the horizontal at rest load)
-FLOW_LAW_ERROR = 5e-4
+#: approximations): 3e-3, twice the largest bias measured on the model's nearly
+#: noiseless records (1.3e-4 of qN on the horizontal at rest; 1.3e-3 on the tilt with a
+#: 150 kg load or 2.3 times its leakage, where the law's chambers symmetric about half
+#: the supply depart most from the model's)
+FLOW_LAW_ERROR = 3e-3
 
 
 def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure: float = 0.0,
@@ -364,8 +366,8 @@ def estimate_flow_gain(t, x, dp, *, area: float, supply: float, return_pressure:
     dq = tq * np.hypot(area * sv / root * scale, dq_dpl * sp)
     # and the law's own error (its approximations: the chambers' pressures symmetric
     # about half the supply, the flow steady over the window): on the model's own
-    # nearly noiseless records the estimate is off by 0.5e-4 to 1.3e-4 of qN, far
-    # outside the speed's interval alone
+    # nearly noiseless records the estimate is off by up to 1.3e-3 of qN (a loaded or
+    # leakier tilt), far outside the speed's interval alone
     dq = float(np.hypot(dq, FLOW_LAW_ERROR * abs(q)))
     return {"nominal_flow_m3_s": float(q), "nominal_flow_ci_m3_s": [float(q - dq), float(q + dq)],
             "max_velocity_m_s": float(v), "load_pressure_Pa": pl}

@@ -205,6 +205,20 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
                      "friction_law": act.friction.law, "settle_s": settle}}
 
 
+def _loaded_speed(rig, actuator: str, xp, xm):
+    """(the largest static force [N] over the poses, the speed [m/s] the fully open valve
+    gives against it): the no-load speed times sqrt(1 - Pl / (Ps - Pr)), less what leaks
+    past the piston at that load (Cip Pl / A)."""
+    from ..statics import static_forces
+    k = _axis(actuator)
+    act = rig.actuator(actuator)
+    f = np.abs(np.atleast_1d(static_forces(rig, xp, xm)[k]))
+    drop = rig.supply.pressure - rig.supply.return_pressure
+    pl = float(np.max(f)) / act.cylinder.area
+    speed = act.max_speed * float(np.sqrt(max(0.0, 1.0 - pl / drop))) - act.cylinder.leakage * pl / act.cylinder.area
+    return f, max(0.0, speed)
+
+
 def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = None,
                   repeats: int = 4, snr_db: float | None = 40.0, seed: int = 0) -> dict:
     """Constant-velocity runs in both directions over the same stretch (seed 4.3.2):
@@ -238,14 +252,8 @@ def velocity_runs(rig, actuator: str, speeds=None, *, travel: float | None = Non
     from .._args import real, real_array, whole
     travel = (hi - lo) if travel is None else real(travel, "travel", "m", 0.0, hi - lo, open_lo=True)
     repeats = whole(repeats, "repeats", 1, 1000)
-    # the speed the valve gives against the stretch's largest static load (the lifting
-    # direction): the no-load speed times sqrt(1 - Pl / (Ps - Pr)), less what leaks past
-    # the piston at that load (Cip Pl / A)
-    from ..statics import static_forces
-    f_static = np.abs(static_forces(rig, span if k == 0 else np.full(9, xp0), np.full(9, xm0) if k == 0 else span)[k])
-    drop = rig.supply.pressure - rig.supply.return_pressure
-    pl = float(np.max(f_static)) / c.area
-    loaded = max(0.0, act.max_speed * float(np.sqrt(max(0.0, 1.0 - pl / drop))) - c.leakage * pl / c.area)
+    f_static, loaded = _loaded_speed(rig, actuator, span if k == 0 else np.full(9, xp0),
+                                     np.full(9, xm0) if k == 0 else span)
     if speeds is None:
         # 10 % to 70 % of the no-load speed, those the valve gives under the load with a
         # tenth to spare; where fewer than three are left, the fractions of the loaded
@@ -338,7 +346,12 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     t_travel = travel / act.max_speed
     duration = 0.1 + t_travel
     ref = Reference.step(rig, xp0=start[0], xm0=start[1], duration=duration)
-    w = np.where(ref.t > 0.1, act.valve.rated_current, 0.0)
+    # at rest the first 0.1 s on the current that holds a loaded, leaking piston (with the
+    # valve closed it sinks, faster than the loaded valve then lifts it: the estimate
+    # took the sinking for the valve's speed)
+    from ..linear import holding_spools
+    i_hold = float(np.clip(holding_spools(rig, start[0], start[1])[k], -1.0, 1.0)) * act.valve.rated_current
+    w = np.where(ref.t > 0.1, act.valve.rated_current, i_hold)
     gains = (0.0, None) if k == 0 else (None, 0.0)
     ctl = PController(kp_horizontal=gains[0], kp_tilt=gains[1])
     r = simulate(rig, ref.with_injection(**({"wh": w} if k == 0 else {"wt": w})), ctl)
@@ -347,6 +360,17 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     rng = np.random.default_rng(seed)
     window = (0.1 + 0.25 * t_travel, 0.1 + 0.9 * t_travel)
     m = (r.t > window[0]) & (r.t < window[1])
+    # the run must be of the valve, not of the load: near the holding limit the leak
+    # takes most of the flow (and the piston sinks while the valve is still closed)
+    f_static, loaded = _loaded_speed(rig, actuator, span if k == 0 else np.full(9, start[0]),
+                                     np.full(9, start[1]) if k == 0 else span)
+    moved = float(np.polyfit(r.t[m], x[m], 1)[0]) if m.sum() > 2 else 0.0
+    if moved < 0.5 * loaded or loaded <= 0.0:
+        raise ParameterError(f"the flow-gain test on the {actuator} actuator: at full opening the piston moved at "
+                             f"{moved * 1e3:.3g} mm/s, where the valve gives {act.max_speed * 1e3:.3g} mm/s at no load "
+                             f"and {loaded * 1e3:.3g} mm/s against its static load of up to {np.max(f_static):.0f} N "
+                             "less the leak: the run is of the load and the leak, not of the valve; lower "
+                             "masses.load_mass or raise supply.pressure")
     sdx = 0.0 if snr_db is None else POSITION_NOISE_40DB * 10 ** ((40.0 - snr_db) / 20)
     sdp = _noise_std(dp[m], snr_db) if snr_db is not None else 0.0
     return {"t": r.t, "x": x + rng.normal(0, sdx, x.size), "dp": dp + rng.normal(0, sdp, dp.size),
