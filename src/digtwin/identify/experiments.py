@@ -205,6 +205,14 @@ def frf_experiment(rig, actuator: str, *, duration: float = 60.0, amplitude: flo
                      "friction_law": act.friction.law, "settle_s": settle}}
 
 
+def _hold_current(rig, k: int, pose) -> float:
+    """The valve current [A] that holds actuator `k`'s loaded, leaking piston still at
+    `pose` (its valve closed, it sinks), within the rated current."""
+    from ..linear import holding_spools
+    act = (rig.horizontal, rig.tilt)[k]
+    return float(np.clip(holding_spools(rig, pose[0], pose[1])[k], -1.0, 1.0)) * act.valve.rated_current
+
+
 def _loaded_speed(rig, actuator: str, xp, xm):
     """(the largest static force [N] over the poses, the speed [m/s] the fully open valve
     gives against it): the no-load speed times sqrt(1 - Pl / (Ps - Pr)), less what leaks
@@ -349,8 +357,7 @@ def full_opening_run(rig, actuator: str, *, snr_db: float | None = 40.0, seed: i
     # at rest the first 0.1 s on the current that holds a loaded, leaking piston (with the
     # valve closed it sinks, faster than the loaded valve then lifts it: the estimate
     # took the sinking for the valve's speed)
-    from ..linear import holding_spools
-    i_hold = float(np.clip(holding_spools(rig, start[0], start[1])[k], -1.0, 1.0)) * act.valve.rated_current
+    i_hold = _hold_current(rig, k, start)
     w = np.where(ref.t > 0.1, act.valve.rated_current, i_hold)
     gains = (0.0, None) if k == 0 else (None, 0.0)
     ctl = PController(kp_horizontal=gains[0], kp_tilt=gains[1])
@@ -426,8 +433,7 @@ def breakaway_runs(rig, actuator: str, *, pairs: int = 8, snr_db: float | None =
     # a loaded cylinder that leaks sinks with its valve closed: the ramps start from the
     # current that holds it (as on the rig: hold the pose in closed loop, then switch to
     # that current)
-    from ..linear import holding_spools
-    i_hold = holding_spools(rig, pose[0], pose[1])[k] * v.rated_current
+    i_hold = _hold_current(rig, k, pose)
     # the ramps stay within the valve's rated current: beyond it the valve saturates and
     # the speed no longer follows the command the record logs
     room = v.rated_current - abs(i_hold)
